@@ -1,0 +1,93 @@
+"""Classical washout for the G-seat (the thesis's baseline, SPEC section 5).
+
+``theta = limit( m / (r k) * scale * [LP(s) + HP_onset(s)] u_a )`` with the sustained-cue
+low-pass ``LP = w^2 / (s^2 + 2 zeta w s + w^2)`` and the optional onset high-pass
+``HP = s^2 / (s^2 + 2 zeta_h w_h s + w_h^2)`` (thesis eq. 1.2), discretised exactly (ZOH)
+at the control period and run with the command lead of SPEC section 3.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import control as ct
+import numpy as np
+
+from benchmark import CueingAlgorithm
+from benchmark.errors import ConfigError
+from benchmark.filters import LeadFilter
+
+__all__ = ["ClassicalWashout"]
+
+
+class ClassicalWashout(CueingAlgorithm):
+    """Classical washout: scale, low-pass sustained cue, optional onset, static map, limiter.
+
+    Parameters
+    ----------
+    scale : float
+        Gain on the demand (dimensionless), default 1.
+    omega_radps : float
+        Low-pass natural frequency ``w`` [rad/s], default 4.
+    zeta : float
+        Low-pass damping ratio, default 1.
+    onset : bool
+        Add the second-order high-pass onset branch, default False.
+    omega_onset_radps : float
+        Onset high-pass natural frequency ``w_h`` [rad/s], default 2.5.
+    zeta_onset : float
+        Onset high-pass damping ratio ``zeta_h``, default 1.
+    limit : bool
+        Clip the command to the flap's angle limits, default True.
+    """
+
+    defaults: ClassVar[dict[str, Any]] = {
+        "scale": 1.0,
+        "omega_radps": 4.0,
+        "zeta": 1.0,
+        "onset": False,
+        "omega_onset_radps": 2.5,
+        "zeta_onset": 1.0,
+        "limit": True,
+    }
+
+    def setup(self) -> None:
+        scale = self._param_float("scale")
+        w = self._param_float("omega_radps", strictly_positive=True)
+        zeta = self._param_float("zeta", strictly_positive=True)
+        for flag in ("onset", "limit"):
+            if not isinstance(self.params[flag], bool):
+                raise ConfigError(f"classical: parameter {flag} must be true or false, "
+                                  f"got {self.params[flag]!r}")
+        c = self.problem.plant.cushion
+        static_rad_per_mps2 = c.mass_kg / (c.lever_m_per_rad * c.stiffness_Npm)
+        tf = ct.tf([w * w], [1.0, 2.0 * zeta * w, w * w])
+        if self.params["onset"]:
+            wh = self._param_float("omega_onset_radps", strictly_positive=True)
+            zh = self._param_float("zeta_onset", strictly_positive=True)
+            tf = tf + ct.tf([1.0, 0.0, 0.0], [1.0, 2.0 * zh * wh, wh * wh])
+        self.transfer_function = tf * (scale * static_rad_per_mps2)
+        self._filter = LeadFilter(ct.ss(self.transfer_function), self.problem.dt_s,
+                                  self.problem.command_lead_s)
+        self._theta_max = self.problem.plant.limits.theta_max_rad
+        self._limit = bool(self.params["limit"])
+
+    def reset(self) -> None:
+        self._filter.reset()
+
+    def step(self, demand: float, future: np.ndarray | None = None) -> float:
+        theta = self._filter.step(demand)
+        if self._limit:
+            theta = min(max(theta, 0.0), self._theta_max)
+        return theta
+
+    def design(self) -> dict[str, Any]:
+        tf = self.transfer_function
+        return {
+            "kind": "transfer_function",
+            "num": [float(v) for v in np.atleast_1d(tf.num[0][0])],
+            "den": [float(v) for v in np.atleast_1d(tf.den[0][0])],
+            "input": "demand_mps2",
+            "output": "theta_rad",
+            "dc_gain": float(np.real(tf.dcgain())),
+        }

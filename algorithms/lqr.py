@@ -1,0 +1,143 @@
+"""LQR optimal washout (Sivan; Telban & Cardullo; the thesis's chapter 2, SPEC section 5).
+
+Offline: the CARE of the shared design model (python-control) with the cost
+``J = E int (Q e^2 + r1 theta^2 + r2 theta_dot^2 + R u^2) dt`` gives ``u = -K x``. With the
+demand state ``x_n`` replaced by the measured demand ``u_a``, the closed loop is a filter
+from ``u_a`` to ``theta``; it is discretised exactly (ZOH) at ``dt_s`` and run online as a
+plain state update that returns the command one ``command_lead_s`` ahead.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import control as ct
+import numpy as np
+
+from benchmark import CueingAlgorithm
+from benchmark.errors import ConfigError
+from benchmark.filters import LeadFilter
+
+__all__ = ["LQRWashout", "design_lqr"]
+
+
+def design_lqr(design_model: Any, Q: float, r1: float, r2: float, R: float
+               ) -> dict[str, Any]:
+    """Solve the LQR of the optimal washout on a :class:`~benchmark.problem.DesignModel`.
+
+    Parameters
+    ----------
+    design_model : DesignModel
+        The shared LTI design model (states ``[x_p, theta, theta_dot, x_n]``).
+    Q, r1, r2, R : float
+        Weights on the sensed error ``e``, ``theta`` [1/rad^2], ``theta_dot`` [s^2/rad^2]
+        and the flap acceleration ``u`` [s^4/rad^2].
+
+    Returns
+    -------
+    dict
+        ``K`` (1 x n), ``P`` (CARE solution), ``filter`` (continuous ``StateSpace`` from
+        demand [m/s^2] to theta [rad]), ``care_residual`` (relative).
+    """
+    A = design_model.A
+    B = design_model.B_u
+    Cz = design_model.C_z
+    Qx = Cz.T @ np.diag([Q, r1, r2]) @ Cz
+    Qx = 0.5 * (Qx + Qx.T)  # python-control rejects round-off asymmetry
+    Rm = np.array([[R]])
+    try:
+        K, P, _ = ct.lqr(A, B, Qx, Rm)
+    except Exception as exc:  # slycot/scipy raise various types for a failed CARE
+        raise ConfigError(f"lqr: the CARE has no stabilising solution for Q={Q}, r1={r1}, "
+                          f"r2={r2}, R={R} ({exc})") from None
+    K = np.asarray(K)
+    P = np.asarray(P)
+    res = A.T @ P + P @ A - P @ B @ np.linalg.solve(Rm, B.T @ P) + Qx
+    scale = (np.linalg.norm(A.T @ P) + np.linalg.norm(P @ A)
+             + np.linalg.norm(P @ B @ np.linalg.solve(Rm, B.T @ P)) + np.linalg.norm(Qx))
+    i_n = design_model.i_demand
+    keep = [i for i in range(A.shape[0]) if i != i_n]
+    Acl = A - B @ K
+    Af = Acl[np.ix_(keep, keep)]
+    Bf = Acl[keep, i_n][:, None]  # x_n = u_a enters as an input
+    Cf = np.zeros((1, len(keep)))
+    Cf[0, keep.index(design_model.i_theta)] = 1.0
+    filt = ct.ss(Af, Bf, Cf, 0.0, inputs=["demand"], outputs=["theta"])
+    return {"K": K, "P": P, "filter": filt, "care_residual": float(np.linalg.norm(res) / scale)}
+
+
+class LQRWashout(CueingAlgorithm):
+    """LQR optimal washout filter from heave demand to flap angle.
+
+    Parameters
+    ----------
+    Q : float
+        Weight on the sensed pressure error ``e`` (model units^-2), default 5.5e6.
+    r1 : float
+        Weight on the flap angle [1/rad^2], default 1.25e4.
+    r2 : float
+        Weight on the flap rate [s^2/rad^2], default 1e3.
+    R : float
+        Weight on the flap acceleration (control) [s^4/rad^2], default 1e-4; > 0.
+    gamma_radps : float or None
+        Shaping-filter break frequency of the demand model [rad/s]; None = the problem's
+        (1 rad/s).
+    pade_order : int or None
+        Pade order of the perception delay in the design model; None = the problem's (3).
+    """
+
+    defaults: ClassVar[dict[str, Any]] = {
+        "Q": 5.5e6,
+        "r1": 1.25e4,
+        "r2": 1.0e3,
+        "R": 1.0e-4,
+        "gamma_radps": None,
+        "pade_order": None,
+    }
+
+    def setup(self) -> None:
+        Q = self._param_float("Q", minimum=0.0)
+        r1 = self._param_float("r1", minimum=0.0)
+        r2 = self._param_float("r2", minimum=0.0)
+        R = self._param_float("R", strictly_positive=True)
+        gamma = self._param_float("gamma_radps", strictly_positive=True, allow_none=True)
+        order = self.params["pade_order"]
+        if order is not None and not (isinstance(order, int) and order >= 1):
+            raise ConfigError(f"lqr: parameter pade_order must be a positive integer or None, "
+                              f"got {order!r}")
+        model = self.problem.design_model(gamma_radps=gamma, pade_order=order)
+        d = design_lqr(model, Q, r1, r2, R)  # type: ignore[arg-type]
+        poles = np.asarray(d["filter"].poles())
+        if np.max(poles.real) >= -1e-9 * max(1.0, float(np.max(np.abs(poles)))):
+            raise ConfigError(f"lqr: unstable or marginal design (filter pole "
+                              f"{poles[np.argmax(poles.real)]:.4g}) for Q={Q}, r1={r1}, "
+                              f"r2={r2}, R={R}; raise r1 (theta weight) above 0")
+        self.K = d["K"]
+        self.care_solution = d["P"]
+        self.care_residual = d["care_residual"]
+        self.filter = d["filter"]
+        self.poles = poles
+        self.dc_gain = float(np.real(self.filter.dcgain()))
+        self._filter = LeadFilter(self.filter, self.problem.dt_s, self.problem.command_lead_s)
+
+    def reset(self) -> None:
+        self._filter.reset()
+
+    def step(self, demand: float, future: np.ndarray | None = None) -> float:
+        return self._filter.step(demand)
+
+    def design(self) -> dict[str, Any]:
+        tf = ct.ss2tf(self.filter)
+        poles = sorted(self.poles, key=lambda p: (p.real, p.imag))
+        return {
+            "kind": "state_feedback",
+            "K": [float(v) for v in self.K.ravel()],
+            "poles": [[float(p.real), float(p.imag)] for p in poles],
+            "dc_gain": self.dc_gain,
+            "num": [float(v) for v in np.atleast_1d(tf.num[0][0])],
+            "den": [float(v) for v in np.atleast_1d(tf.den[0][0])],
+            "care_residual": self.care_residual,
+            "input": "demand_mps2",
+            "output": "theta_rad",
+            "states": list(self.problem.design_model().continuous.state_labels),
+        }

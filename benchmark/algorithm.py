@@ -1,0 +1,165 @@
+"""The interface every cueing algorithm implements (built-in and plugins alike).
+
+A subclass declares its parameters with defaults in ``defaults`` (and their meaning, with
+units, in its docstring), does its offline work in :meth:`CueingAlgorithm.setup`, returns
+to neutral in :meth:`CueingAlgorithm.reset`, and maps one heave demand sample [m/s^2] to
+one flap command [rad] in :meth:`CueingAlgorithm.step`, called once per control period.
+
+Example
+-------
+>>> import numpy as np
+>>> from benchmark import CueingAlgorithm, CueingProblem
+>>> class Static(CueingAlgorithm):
+...     '''theta = gain * m u / (r k).'''
+...     defaults = {"gain": 1.0}
+...     def setup(self):
+...         c = self.problem.plant.cushion
+...         self._k = self.params["gain"] * c.mass_kg / (c.lever_m_per_rad * c.stiffness_Npm)
+...     def step(self, demand, future=None):
+...         return self._k * demand
+>>> Static(CueingProblem.from_preset("thesis")).step(2.0)  # doctest: +ELLIPSIS
+0.07
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Mapping
+from types import MappingProxyType
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from benchmark.errors import ConfigError
+from benchmark.problem import CueingProblem
+
+__all__ = ["CueingAlgorithm", "params_hash"]
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in sorted(value.items())}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return repr(value)
+    return value
+
+
+def params_hash(name: str, params: Mapping[str, Any]) -> str:
+    """Stable short hash (16 hex digits) of an algorithm name and its parameters.
+
+    Identical parameters give identical hashes across processes and machines (canonical
+    JSON with sorted keys, ``repr`` of floats).
+    """
+    text = json.dumps({"algorithm": name, "params": _jsonable(params)}, sort_keys=True,
+                      separators=(",", ":"), default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+class CueingAlgorithm:
+    """Base class of all cueing algorithms.
+
+    Parameters
+    ----------
+    problem : CueingProblem
+        The shared plant, perception model and timing.
+    **params
+        Algorithm parameters; names not in the class's ``defaults`` raise
+        :class:`~benchmark.errors.ConfigError`.
+
+    Attributes
+    ----------
+    params : Mapping
+        The effective parameters (defaults updated with the given ones), read-only.
+    solver_failure_count : int
+        Control steps whose solver failed or hit a limit (model-predictive algorithms).
+    """
+
+    #: Parameter names and default values; subclasses override.
+    defaults: ClassVar[dict[str, Any]] = {}
+    #: True when ``step`` needs the next demand samples (offline upper bounds only).
+    needs_preview: ClassVar[bool] = False
+    #: Registered name (set by the registry; the class name otherwise).
+    name: ClassVar[str] = ""
+
+    def __init__(self, problem: CueingProblem, **params: Any) -> None:
+        if not isinstance(problem, CueingProblem):
+            raise ConfigError(f"{type(self).__name__}: the first argument must be a "
+                              f"CueingProblem, got {type(problem).__name__}")
+        unknown = sorted(set(params) - set(self.defaults))
+        if unknown:
+            allowed = ", ".join(sorted(self.defaults)) or "none"
+            raise ConfigError(f"{self.algorithm_name()}: unknown parameter(s) "
+                              f"{', '.join(unknown)}; allowed: {allowed}")
+        merged = dict(self.defaults)
+        merged.update(params)
+        self.problem = problem
+        self.params: Mapping[str, Any] = MappingProxyType(merged)
+        self.solver_failure_count = 0
+        self.setup()
+        self.reset()
+
+    @classmethod
+    def algorithm_name(cls) -> str:
+        """Registered name, or the class name for unregistered classes."""
+        return cls.name or cls.__name__
+
+    @property
+    def params_hash(self) -> str:
+        """Stable hash of the algorithm name and its effective parameters."""
+        return params_hash(self.algorithm_name(), self.params)
+
+    def setup(self) -> None:
+        """Offline work (filter design, QP construction); called once by ``__init__``."""
+
+    def reset(self) -> None:
+        """Return to the neutral state (flap retracted, filters at rest)."""
+
+    def step(self, demand: float, future: NDArray[np.float64] | None = None) -> float:
+        """Map one demand sample to one flap command.
+
+        Parameters
+        ----------
+        demand : float
+            Heave demand ``u_a`` [m/s^2] at ``t_k`` (increment from 1 g, positive presses
+            the pilot into the seat).
+        future : ndarray, optional
+            The next demand samples on the control grid, only for ``needs_preview``.
+
+        Returns
+        -------
+        float
+            Flap angle [rad] wanted at ``t_k + problem.command_lead_s``.
+        """
+        raise NotImplementedError
+
+    def design(self) -> dict[str, Any]:
+        """JSON-ready description of the offline design (for reports); empty by default."""
+        return {}
+
+    # helpers for subclasses -----------------------------------------------------
+    def _param_float(self, name: str, *, minimum: float | None = None,
+                     strictly_positive: bool = False, allow_none: bool = False) -> float | None:
+        """Read a numeric parameter, raising ``ConfigError`` that names it when invalid."""
+        value = self.params[name]
+        if value is None and allow_none:
+            return None
+        try:
+            x = float(value)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{self.algorithm_name()}: parameter {name} must be a number, "
+                              f"got {value!r}") from None
+        if not math.isfinite(x):
+            raise ConfigError(f"{self.algorithm_name()}: parameter {name} must be finite")
+        if strictly_positive and x <= 0:
+            raise ConfigError(f"{self.algorithm_name()}: parameter {name} must be > 0, got {x}")
+        if minimum is not None and x < minimum:
+            raise ConfigError(f"{self.algorithm_name()}: parameter {name} must be >= "
+                              f"{minimum}, got {x}")
+        return x

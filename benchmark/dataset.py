@@ -1,0 +1,158 @@
+"""The :class:`Dataset` type: body-axis specific force at the pilot over time.
+
+SPEC section 1: ``f = a - g`` as an accelerometer reads it, aerospace body axes (x forward,
+y right, z down), m/s^2; level flight reads ``(0, 0, -9.80665)``. The G-seat cues
+increments from 1 g: heave demand ``u_a = -(f_z + g0)``, surge demand ``u_x = f_x``; with
+platform columns the seat cues the difference between vehicle and platform.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from benchmark.errors import DatasetError
+from benchmark.units import G0_MPS2
+
+__all__ = ["Dataset"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Dataset:
+    """A specific-force time history.
+
+    Parameters
+    ----------
+    name : str
+        Dataset name (``thesis_step``, a file stem, ...).
+    t_s : array_like, shape (N,)
+        Strictly increasing, finite sample times [s].
+    f_mps2 : array_like, shape (N, 3)
+        Body-axis specific force ``(f_x, f_y, f_z)`` at the pilot [m/s^2].
+    platform_mps2 : array_like, shape (N, 3), optional
+        Specific force already delivered by a motion platform [m/s^2].
+    kind : str
+        ``step`` (resampled by holding the previous value; metrics add rise/overshoot/
+        settling) or ``trajectory`` (resampled linearly).
+    step_time_s : float, optional
+        Time of the step [s], for ``kind = "step"``.
+    metadata : dict
+        Provenance (``source``, ``description``, ...).
+    """
+
+    name: str
+    t_s: FloatArray
+    f_mps2: FloatArray
+    platform_mps2: FloatArray | None = None
+    kind: str = "trajectory"
+    step_time_s: float | None = None
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.t_s, dtype=float)
+        f = np.asarray(self.f_mps2, dtype=float)
+        where = self.metadata.get("path", self.name)
+        if t.ndim != 1 or t.size < 2:
+            raise DatasetError(f"{where}: column t needs at least 2 samples")
+        if f.shape != (t.size, 3):
+            raise DatasetError(f"{where}: specific force must have shape ({t.size}, 3), "
+                               f"got {f.shape}")
+        for col, values in (("t", t), ("fx", f[:, 0]), ("fy", f[:, 1]), ("fz", f[:, 2])):
+            bad = np.flatnonzero(~np.isfinite(values))
+            if bad.size:
+                raise DatasetError(f"{where}: column {col} row {int(bad[0]) + 1} is not finite")
+        dec = np.flatnonzero(np.diff(t) <= 0)
+        if dec.size:
+            raise DatasetError(f"{where}: column t is not strictly increasing at row "
+                               f"{int(dec[0]) + 2}")
+        if self.kind not in ("step", "trajectory"):
+            raise DatasetError(f"{where}: kind must be step or trajectory, got {self.kind!r}")
+        p = None
+        if self.platform_mps2 is not None:
+            p = np.asarray(self.platform_mps2, dtype=float)
+            if p.shape != f.shape or not np.all(np.isfinite(p)):
+                raise DatasetError(f"{where}: platform columns must be finite, shape {f.shape}")
+        object.__setattr__(self, "t_s", t)
+        object.__setattr__(self, "f_mps2", f)
+        object.__setattr__(self, "platform_mps2", p)
+
+    @classmethod
+    def from_heave_demand(cls, name: str, t_s: ArrayLike, demand_mps2: ArrayLike,
+                          **kwargs: Any) -> Dataset:
+        """Build a dataset from a heave demand ``u_a`` [m/s^2] (``f_z = -(g0 + u_a)``)."""
+        t = np.asarray(t_s, dtype=float)
+        u = np.asarray(demand_mps2, dtype=float)
+        f = np.zeros((t.size, 3))
+        f[:, 2] = -(G0_MPS2 + u)
+        return cls(name, t, f, **kwargs)
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def heave_demand_mps2(self) -> FloatArray:
+        """Seat-pan demand ``u_a = -(f_z + g0)`` less the platform's part [m/s^2]."""
+        u = -(self.f_mps2[:, 2] + G0_MPS2)
+        if self.platform_mps2 is not None:
+            u = u + (self.platform_mps2[:, 2] + G0_MPS2)
+        return u
+
+    @property
+    def surge_demand_mps2(self) -> FloatArray:
+        """Backrest demand ``u_x = f_x`` less the platform's part [m/s^2]."""
+        u = self.f_mps2[:, 0].copy()
+        if self.platform_mps2 is not None:
+            u = u - self.platform_mps2[:, 0]
+        return u
+
+    @property
+    def duration_s(self) -> float:
+        """``t[-1] - t[0]`` [s]."""
+        return float(self.t_s[-1] - self.t_s[0])
+
+    @property
+    def sample_rate_hz(self) -> float:
+        """Median sample rate [Hz]."""
+        return float(1.0 / np.median(np.diff(self.t_s)))
+
+    @property
+    def source(self) -> str:
+        """Provenance line (``source`` metadata, else ``arrays``)."""
+        return str(self.metadata.get("source", "arrays"))
+
+    def content_hash(self) -> str:
+        """SHA-256 (16 hex digits) of the samples, kind and step time."""
+        h = hashlib.sha256()
+        h.update(self.t_s.tobytes())
+        h.update(self.f_mps2.tobytes())
+        if self.platform_mps2 is not None:
+            h.update(self.platform_mps2.tobytes())
+        h.update(f"{self.kind}|{self.step_time_s!r}".encode())
+        return h.hexdigest()[:16]
+
+    def resample(self, dt_s: float) -> Dataset:
+        """Return the dataset on a uniform grid ``t0 + j dt_s`` up to ``t[-1]``.
+
+        Step datasets hold the previous sample (a step stays a step); trajectories are
+        interpolated linearly. A grid already uniform at ``dt_s`` is returned unchanged.
+        """
+        t0, t1 = float(self.t_s[0]), float(self.t_s[-1])
+        n = int(np.floor((t1 - t0) / dt_s + 1e-9)) + 1
+        grid = t0 + dt_s * np.arange(n)
+        if self.t_s.size == n and np.allclose(self.t_s, grid, rtol=0, atol=1e-9 * dt_s + 1e-12):
+            return self
+        def remap(values: FloatArray) -> FloatArray:
+            if self.kind == "step":
+                idx = np.searchsorted(self.t_s, grid + 1e-9 * dt_s, side="right") - 1
+                return values[np.clip(idx, 0, values.shape[0] - 1)]
+            return np.column_stack([np.interp(grid, self.t_s, values[:, j])
+                                    for j in range(values.shape[1])])
+        plat = None if self.platform_mps2 is None else remap(self.platform_mps2)
+        meta = dict(self.metadata)
+        meta["resampled_dt_s"] = dt_s
+        return Dataset(self.name, grid, remap(self.f_mps2), plat, self.kind, self.step_time_s,
+                       meta)

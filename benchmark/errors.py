@@ -1,0 +1,36 @@
+"""Exception tree of cueing-bench.
+
+Every error the suite raises on purpose derives from :class:`CueingBenchError`; its
+message names the file, field or option at fault and what is allowed, so the command line
+can print it as one line and exit with code 2.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "AlgorithmError",
+    "ConfigError",
+    "CueingBenchError",
+    "DatasetError",
+    "ResultsError",
+]
+
+
+class CueingBenchError(Exception):
+    """Root of every error raised on purpose by cueing-bench."""
+
+
+class DatasetError(CueingBenchError):
+    """A dataset file or array is malformed (names the file, column and row)."""
+
+
+class AlgorithmError(CueingBenchError):
+    """An algorithm misbehaved: bad command (NaN/inf), failed to load, not a CueingAlgorithm."""
+
+
+class ConfigError(CueingBenchError, ValueError):
+    """A parameter, preset, option or override is invalid (names it and what is allowed)."""
+
+
+class ResultsError(CueingBenchError):
+    """A results directory or file is missing, malformed or inconsistent."""

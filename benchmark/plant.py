@@ -1,0 +1,387 @@
+"""The G-seat plant: flap kinematics, limits, cam map, quantisation and cushion force.
+
+One equivalent heave flap by default (the two seat-pan flaps acting together); the
+thesis's four-flap seat is a :class:`SeatConfig` of the same classes. SPEC section 3.
+
+Order of operations for each control command (:meth:`GSeatPlant.advance`): non-finite
+command -> :class:`~benchmark.errors.AlgorithmError`; position clamp; inverse cam map;
+rounding to 0.1 deg of disk (half away from zero); forward cam map; rate limit;
+acceleration limit (with braking so the flap never passes a position limit). The
+transport delay and the servo's interpolation are timing, applied by the closed loop.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from benchmark.errors import AlgorithmError, ConfigError
+from benchmark.units import DEG
+
+__all__ = [
+    "LIMIT_ACCEL",
+    "LIMIT_ANGLE",
+    "LIMIT_RATE",
+    "CamMap",
+    "CushionParams",
+    "Flap",
+    "FlapLimits",
+    "GSeatPlant",
+    "SeatConfig",
+]
+
+#: Flag bit: the command was clamped to the angle limits.
+LIMIT_ANGLE = 1
+#: Flag bit: the rate limit shortened the move.
+LIMIT_RATE = 2
+#: Flag bit: the acceleration limit (or braking before a position limit) changed the move.
+LIMIT_ACCEL = 4
+
+#: Maximum flap angle [rad] (16.5 deg).
+THETA_MAX_RAD = 16.5 * DEG
+#: Maximum flap rate [rad/s]: 600 rad/s of motor through 3675 deg per 16.5 deg of flap.
+RATE_MAX_RADPS = 600.0 * 16.5 / 3675.0
+#: Full cam-disk travel [deg] for the full flap travel.
+DISK_MAX_DEG = 136.5
+#: EtherCAT target resolution [deg of disk].
+DISK_STEP_DEG = 0.1
+
+
+@dataclass(frozen=True)
+class CushionParams:
+    """Occupant and cushion parameters of one flap channel.
+
+    Attributes
+    ----------
+    mass_kg : float
+        Occupant mass carried by the channel [kg] (vehicle force ``F_a = m u_a``).
+    stiffness_Npm : float
+        Cushion stiffness ``k`` [N/m].
+    damping_Nspm : float
+        Cushion damping ``c_s`` [N s/m].
+    lever_m_per_rad : float
+        Lever arm ``r`` [m/rad]: cushion compression ``x = r theta``.
+    """
+
+    mass_kg: float = 70.0
+    stiffness_Npm: float = 2.0e4
+    damping_Nspm: float = 3000.0
+    lever_m_per_rad: float = 0.10
+
+    def __post_init__(self) -> None:
+        for name in ("mass_kg", "stiffness_Npm", "lever_m_per_rad"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"cushion {name} must be a positive finite number, got {value}")
+        if not (math.isfinite(self.damping_Nspm) and self.damping_Nspm >= 0):
+            raise ConfigError(f"cushion damping_Nspm must be >= 0, got {self.damping_Nspm}")
+
+    @classmethod
+    def preset(cls, name: str) -> CushionParams:
+        """``default`` (c_s = 3000 N s/m) or ``soft_cushion`` (c_s = 500 N s/m)."""
+        if name == "default":
+            return cls()
+        if name == "soft_cushion":
+            return cls(damping_Nspm=500.0)
+        raise ConfigError(f"unknown cushion {name!r}; allowed: default, soft_cushion")
+
+    def force_N(self, theta_rad: NDArray[np.float64] | float,
+                theta_dot_radps: NDArray[np.float64] | float) -> NDArray[np.float64]:
+        """Seat force ``max(0, r (k theta + c_s theta_dot))`` [N] (contact loss floor)."""
+        r = self.lever_m_per_rad
+        raw = r * (self.stiffness_Npm * np.asarray(theta_rad)
+                   + self.damping_Nspm * np.asarray(theta_dot_radps))
+        return np.maximum(raw, 0.0)
+
+
+@dataclass(frozen=True)
+class FlapLimits:
+    """Hard limits at the flap.
+
+    Attributes
+    ----------
+    theta_max_rad : float
+        Upper angle limit [rad]; the lower one is 0 (flap retracted).
+    rate_max_radps : float
+        ``|theta_dot|`` limit [rad/s].
+    accel_max_radps2 : float or None
+        ``|theta_ddot|`` limit [rad/s^2] between control segments, or None for none.
+    """
+
+    theta_max_rad: float = THETA_MAX_RAD
+    rate_max_radps: float = RATE_MAX_RADPS
+    accel_max_radps2: float | None = 100.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.theta_max_rad) and self.theta_max_rad > 0):
+            raise ConfigError(f"theta_max_rad must be > 0, got {self.theta_max_rad}")
+        if not (math.isfinite(self.rate_max_radps) and self.rate_max_radps > 0):
+            raise ConfigError(f"rate_max_radps must be > 0, got {self.rate_max_radps}")
+        a = self.accel_max_radps2
+        if a is not None and not (math.isfinite(a) and a > 0):
+            raise ConfigError(f"theta_ddot_max must be > 0 rad/s^2 or None, got {a}")
+
+
+@dataclass(frozen=True)
+class CamMap:
+    """Monotone map between cam-disk angle and flap angle, from a table of points.
+
+    Between points the map is linear (as for measured points); the inverse is the same
+    piecewise-linear map read the other way.
+
+    Attributes
+    ----------
+    disk_deg, flap_deg : ndarray
+        Strictly increasing tables [deg], starting at (0, 0).
+    source : str
+        ``stand-in`` or the path of the measured CSV.
+    """
+
+    disk_deg: NDArray[np.float64]
+    flap_deg: NDArray[np.float64]
+    source: str = "stand-in"
+
+    def __post_init__(self) -> None:
+        d = np.asarray(self.disk_deg, dtype=float)
+        f = np.asarray(self.flap_deg, dtype=float)
+        where = self.source
+        if d.ndim != 1 or d.shape != f.shape or d.size < 2:
+            raise ConfigError(f"{where}: cam table needs >= 2 rows of disk_deg, flap_deg")
+        if not (np.all(np.isfinite(d)) and np.all(np.isfinite(f))):
+            raise ConfigError(f"{where}: cam table has non-finite values")
+        for col, values in (("disk_deg", d), ("flap_deg", f)):
+            bad = np.flatnonzero(np.diff(values) <= 0)
+            if bad.size:
+                raise ConfigError(f"{where}: column {col} is not strictly increasing at row "
+                                  f"{int(bad[0]) + 2}; the cam map must be monotone")
+        object.__setattr__(self, "disk_deg", d)
+        object.__setattr__(self, "flap_deg", f)
+
+    @classmethod
+    def standin(cls, theta_max_rad: float = THETA_MAX_RAD,
+                disk_max_deg: float = DISK_MAX_DEG) -> CamMap:
+        """Stand-in table ``flap/flap_max = u + 0.15 sin(pi u)``, ``u = disk/disk_max``,
+        tabulated every 0.01 deg of disk."""
+        disk = np.linspace(0.0, disk_max_deg, round(disk_max_deg / 0.01) + 1)
+        u = disk / disk_max_deg
+        flap = (u + 0.15 * np.sin(np.pi * u)) / 1.0 * (theta_max_rad / DEG)
+        return cls(disk, flap, "stand-in")
+
+    @classmethod
+    def from_csv(cls, path: str | Path) -> CamMap:
+        """Load a measured cam table with columns ``disk_deg, flap_deg``.
+
+        Raises
+        ------
+        ConfigError
+            Missing file or column, non-numeric cell, or a table that is not monotone.
+        """
+        p = Path(path)
+        try:
+            with p.open(newline="") as fh:
+                rows = [r for r in csv.reader(line for line in fh if not line.startswith("#"))]
+        except OSError as exc:
+            raise ConfigError(f"{p}: cannot read cam table ({exc.strerror})") from None
+        if not rows:
+            raise ConfigError(f"{p}: empty cam table")
+        header = [h.strip() for h in rows[0]]
+        for col in ("disk_deg", "flap_deg"):
+            if col not in header:
+                raise ConfigError(f"{p}: missing column {col!r} (have {', '.join(header)})")
+        i_d, i_f = header.index("disk_deg"), header.index("flap_deg")
+        disk, flap = [], []
+        for n, row in enumerate(rows[1:], start=2):
+            try:
+                disk.append(float(row[i_d]))
+                flap.append(float(row[i_f]))
+            except (ValueError, IndexError):
+                raise ConfigError(f"{p}: row {n} has a non-numeric disk_deg/flap_deg") from None
+        return cls(np.array(disk), np.array(flap), str(p))
+
+    @property
+    def disk_max_deg(self) -> float:
+        """Full disk travel [deg]."""
+        return float(self.disk_deg[-1])
+
+    def flap_to_disk_deg(self, flap_deg: float) -> float:
+        """Inverse map: flap angle [deg] -> disk angle [deg]."""
+        return float(np.interp(flap_deg, self.flap_deg, self.disk_deg))
+
+    def disk_to_flap_deg(self, disk_deg: float) -> float:
+        """Forward map: disk angle [deg] -> flap angle [deg]."""
+        return float(np.interp(disk_deg, self.disk_deg, self.flap_deg))
+
+    def quantise_rad(self, theta_rad: float) -> float:
+        """Flap -> disk -> rounded to 0.1 deg of disk (half away from zero) -> flap [rad]."""
+        disk = self.flap_to_disk_deg(theta_rad / DEG)
+        steps = math.floor(abs(disk) / DISK_STEP_DEG + 0.5)
+        disk_q = math.copysign(steps * DISK_STEP_DEG, disk)
+        disk_q = min(max(disk_q, 0.0), self.disk_max_deg)
+        return self.disk_to_flap_deg(disk_q) * DEG
+
+    def disk_command_tenths(self, theta_rad: float) -> int:
+        """Hardware command: disk target in tenths of a degree (EtherCAT unit)."""
+        disk = self.flap_to_disk_deg(theta_rad / DEG)
+        return int(math.floor(abs(disk) / DISK_STEP_DEG + 0.5))
+
+
+@dataclass(frozen=True)
+class Flap:
+    """One flap actuator of a G-seat.
+
+    Attributes
+    ----------
+    name : str
+        Label, e.g. ``seat_left``.
+    channel : str
+        ``heave`` (seat pan, cues ``u_a = -(f_z + g0)``) or ``surge`` (backrest, ``f_x``).
+    position_m : tuple of float
+        Flap pivot in the seat frame (x forward, y right, z down) [m].
+    normal : tuple of float
+        Unit direction of the force the flap applies to the pilot.
+    """
+
+    name: str
+    channel: str
+    position_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    normal: tuple[float, float, float] = (0.0, 0.0, -1.0)
+
+    def __post_init__(self) -> None:
+        if self.channel not in ("heave", "surge"):
+            raise ConfigError(f"flap {self.name!r}: channel must be heave or surge, "
+                              f"got {self.channel!r}")
+        n = np.asarray(self.normal, dtype=float)
+        if n.shape != (3,) or not math.isclose(float(np.linalg.norm(n)), 1.0, rel_tol=1e-6):
+            raise ConfigError(f"flap {self.name!r}: normal must be a unit 3-vector")
+
+
+@dataclass(frozen=True)
+class SeatConfig:
+    """A G-seat as a set of flaps; channels with several flaps act as one equivalent flap.
+
+    The default is the single equivalent heave flap (the two seat-pan flaps together).
+    """
+
+    flaps: tuple[Flap, ...] = (Flap("seat_pan", "heave"),)
+
+    @classmethod
+    def thesis_four_flap(cls) -> SeatConfig:
+        """The thesis's seat (Fig. 1.6): two seat-pan and two backrest flaps."""
+        return cls((
+            Flap("seat_left", "heave", (0.10, -0.10, 0.0), (0.0, 0.0, -1.0)),
+            Flap("seat_right", "heave", (0.10, 0.10, 0.0), (0.0, 0.0, -1.0)),
+            Flap("back_left", "surge", (-0.05, -0.10, -0.30), (1.0, 0.0, 0.0)),
+            Flap("back_right", "surge", (-0.05, 0.10, -0.30), (1.0, 0.0, 0.0)),
+        ))
+
+    def channels(self) -> list[str]:
+        """Distinct channels, in first-appearance order."""
+        seen: list[str] = []
+        for f in self.flaps:
+            if f.channel not in seen:
+                seen.append(f.channel)
+        return seen
+
+
+def _braking_velocity_radps(room_rad: float, dt_s: float, accel_max: float) -> float:
+    """Largest velocity [rad/s] toward a limit ``room_rad`` away from which the flap can
+    still stop in time, decelerating by at most ``accel_max * dt_s`` per segment.
+
+    With ``d = accel_max dt_s`` and ``n = floor(v / d)``, the distance covered by
+    segments of velocity ``v, v - d, ..., v - n d`` is ``dt ((n+1) v - d n (n+1)/2)``,
+    piecewise linear in ``v``; this inverts it.
+    """
+    if room_rad <= 0.0:
+        return 0.0
+    d = accel_max * dt_s
+    n = math.floor((-1.0 + math.sqrt(1.0 + 8.0 * room_rad / (dt_s * d))) / 2.0)
+    return (room_rad / dt_s + d * n * (n + 1) / 2.0) / (n + 1)
+
+
+@dataclass
+class GSeatPlant:
+    """One flap channel: kinematics, limits, cam map and cushion.
+
+    Parameters
+    ----------
+    cushion : CushionParams
+        Occupant mass and cushion parameters.
+    limits : FlapLimits
+        Angle, rate and optional acceleration limits.
+    cam : CamMap
+        Disk/flap map (stand-in by default).
+    quantize : bool
+        Round each target to 0.1 deg of disk through the cam map.
+    """
+
+    cushion: CushionParams = field(default_factory=CushionParams)
+    limits: FlapLimits = field(default_factory=FlapLimits)
+    cam: CamMap = field(default_factory=CamMap.standin)
+    quantize: bool = True
+    theta_rad: float = field(default=0.0, init=False)
+    velocity_radps: float = field(default=0.0, init=False)
+
+    def reset(self) -> None:
+        """Return to rest at ``theta = 0``."""
+        self.theta_rad = 0.0
+        self.velocity_radps = 0.0
+
+    def with_changes(self, **changes: object) -> GSeatPlant:
+        """Copy with some fields replaced (at rest)."""
+        plant = replace(self, **changes)  # type: ignore[arg-type]
+        plant.reset()
+        return plant
+
+    def advance(self, command_rad: float, dt_s: float) -> tuple[float, float, int]:
+        """Move the flap over one control segment of ``dt_s`` toward ``command_rad``.
+
+        Returns
+        -------
+        theta_end_rad : float
+            Flap angle at the end of the segment [rad].
+        velocity_radps : float
+            Constant flap velocity over the segment [rad/s].
+        flags : int
+            OR of ``LIMIT_ANGLE``, ``LIMIT_RATE``, ``LIMIT_ACCEL`` that were active.
+
+        Raises
+        ------
+        AlgorithmError
+            The command is NaN or infinite.
+        """
+        if not math.isfinite(command_rad):
+            raise AlgorithmError(f"non-finite flap command {command_rad!r} rad")
+        lim = self.limits
+        flags = 0
+        target = min(max(command_rad, 0.0), lim.theta_max_rad)
+        if target != command_rad:
+            flags |= LIMIT_ANGLE
+        if self.quantize:
+            target = min(self.cam.quantise_rad(target), lim.theta_max_rad)
+        theta = self.theta_rad
+        v = (target - theta) / dt_s
+        rate = lim.rate_max_radps
+        if abs(v) > rate:
+            v = math.copysign(rate, v)
+            flags |= LIMIT_RATE
+        a_max = lim.accel_max_radps2
+        if a_max is not None:
+            dv = a_max * dt_s
+            v_prev = self.velocity_radps
+            hi = min(v_prev + dv, rate,
+                     _braking_velocity_radps(lim.theta_max_rad - theta, dt_s, a_max))
+            lo = max(v_prev - dv, -rate, -_braking_velocity_radps(theta, dt_s, a_max))
+            v_lim = max(lo, min(v, hi)) if lo <= hi else hi
+            if v_lim != v:
+                flags |= LIMIT_ACCEL
+            v = v_lim
+        theta_end = min(max(theta + v * dt_s, 0.0), lim.theta_max_rad)
+        v = (theta_end - theta) / dt_s
+        self.theta_rad = theta_end
+        self.velocity_radps = v
+        return theta_end, v, flags

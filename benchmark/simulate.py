@@ -1,0 +1,207 @@
+"""Closed loop of one algorithm on one demand signal, with exact perception.
+
+:func:`simulate` resamples the dataset to ``sim_dt_s``, calls ``step()`` once per control
+period (timing each call), moves the flap through the plant (limits, cam, quantisation,
+timing of SPEC section 3), computes the seat force, and evaluates the sensed pressure of
+vehicle and seat force exactly (SPEC section 6): the vehicle force is held over each
+sample, the flap moves linearly between samples, and the seat force's contact-loss floor
+is applied exactly inside each sample period.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from benchmark.algorithm import CueingAlgorithm
+from benchmark.dataset import Dataset
+from benchmark.errors import AlgorithmError
+from benchmark.exact import AffineSegments, hold_segments
+from benchmark.plant import LIMIT_ACCEL, LIMIT_ANGLE, LIMIT_RATE
+from benchmark.problem import CueingProblem
+
+__all__ = ["TIMESERIES_COLUMNS", "sensed_seat_from_theta", "simulate"]
+
+#: Time-series columns of SPEC section 8 (in this order).
+TIMESERIES_COLUMNS: tuple[str, ...] = (
+    "t_s", "demand_mps2", "theta_cmd_rad", "theta_rad", "theta_dot_radps", "force_vehicle_N",
+    "force_seat_N", "sensed_vehicle", "sensed_seat", "sensed_error",
+)
+
+#: Tolerance [rad] beyond which a command counts as leaving the angle limits.
+COMMAND_VIOLATION_TOL_RAD = 1e-9
+
+
+def _seat_force_segments(problem: CueingProblem, theta_rad: NDArray[np.float64]
+                         ) -> tuple[AffineSegments, NDArray[np.float64]]:
+    """Affine seat-force segments (before the floor) and the flap rate per sample."""
+    h = problem.sim_dt_s
+    c = problem.plant.cushion
+    r, k, cs = c.lever_m_per_rad, c.stiffness_Npm, c.damping_Nspm
+    theta_dot = np.empty_like(theta_rad)
+    theta_dot[:-1] = np.diff(theta_rad) / h
+    theta_dot[-1:] = 0.0
+    theta_next = np.empty_like(theta_rad)
+    theta_next[:-1] = theta_rad[1:]
+    theta_next[-1:] = theta_rad[-1:]
+    start = r * (k * theta_rad + cs * theta_dot)
+    end = r * (k * theta_next + cs * theta_dot)
+    return AffineSegments(start, end, h), theta_dot
+
+
+def sensed_seat_from_theta(problem: CueingProblem, theta_rad: NDArray[np.float64]
+                           ) -> NDArray[np.float64]:
+    """Exact sensed pressure of the seat force for a flap angle sampled at ``sim_dt_s``
+    and moving linearly between samples (contact-loss floor included)."""
+    seg, _ = _seat_force_segments(problem, np.asarray(theta_rad, dtype=float))
+    return problem.perception.sensed(seg, floor_zero=True)
+
+
+def simulate(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Dataset,
+             *, reset: bool = True) -> pd.DataFrame:
+    """Run ``algorithm`` in closed loop with the plant on ``dataset``.
+
+    Parameters
+    ----------
+    problem : CueingProblem
+        Plant, perception and timing (the algorithm should have been built on it).
+    algorithm : CueingAlgorithm
+        The cueing algorithm; ``reset()`` is called first unless ``reset=False``.
+    dataset : Dataset
+        Specific-force history; resampled to ``problem.sim_dt_s``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per simulation sample with :data:`TIMESERIES_COLUMNS` plus
+        ``theta_ddot_radps2`` (acceleration between control segments), the limit flags
+        ``limit_angle``, ``limit_rate``, ``limit_accel`` (bool) and ``step_time_us`` (wall
+        time of the ``step()`` call issued at that sample, NaN where none was). ``attrs``
+        holds ``step_time_ns`` (int array), ``command_violation_count``,
+        ``solver_failure_count``, ``n_steps`` and the problem description.
+
+    Raises
+    ------
+    AlgorithmError
+        The algorithm returned a non-finite command, or raised (the cause is chained).
+    """
+    ds = dataset.resample(problem.sim_dt_s)
+    t = ds.t_s
+    demand = ds.heave_demand_mps2
+    n_sim = t.size
+    r = problem.steps_per_control
+    h = problem.sim_dt_s
+    dt = problem.dt_s
+    n_ctrl = (n_sim - 1) // r + 1
+    ctrl_idx = np.arange(n_ctrl) * r
+    demand_ctrl = demand[ctrl_idx].copy()
+    lead_samples = round(problem.command_lead_s / h)
+    theta_max = problem.plant.limits.theta_max_rad
+
+    plant = problem.plant
+    plant.reset()
+    if reset:
+        algorithm.reset()
+    preview_n = int(algorithm.params.get("horizon", 0)) if algorithm.needs_preview else 0
+    padded = np.concatenate([demand_ctrl, np.full(preview_n, demand_ctrl[-1])])
+
+    commands = np.empty(n_ctrl)
+    theta_end = np.empty(n_ctrl)
+    velocity = np.empty(n_ctrl)
+    flags = np.empty(n_ctrl, dtype=np.int64)
+    step_ns = np.empty(n_ctrl, dtype=np.int64)
+    clock = time.perf_counter_ns
+    step = algorithm.step
+    advance = plant.advance
+    violations = 0
+    for k in range(n_ctrl):
+        d = float(demand_ctrl[k])
+        try:
+            if preview_n:
+                future = padded[k + 1:k + 1 + preview_n]
+                t0 = clock()
+                cmd = step(d, future)
+                t1 = clock()
+            else:
+                t0 = clock()
+                cmd = step(d)
+                t1 = clock()
+        except AlgorithmError:
+            raise
+        except Exception as exc:
+            raise AlgorithmError(f"{algorithm.algorithm_name()}.step() raised at t = "
+                                 f"{t[ctrl_idx[k]]:.4f} s: {type(exc).__name__}: {exc}") from exc
+        step_ns[k] = t1 - t0
+        try:
+            cmd = float(cmd)
+        except (TypeError, ValueError):
+            raise AlgorithmError(f"{algorithm.algorithm_name()}.step() returned "
+                                 f"{type(cmd).__name__}, not a number") from None
+        if not np.isfinite(cmd):
+            raise AlgorithmError(f"{algorithm.algorithm_name()}.step() returned a non-finite "
+                                 f"command ({cmd}) at t = {t[ctrl_idx[k]]:.4f} s")
+        if cmd < -COMMAND_VIOLATION_TOL_RAD or cmd > theta_max + COMMAND_VIOLATION_TOL_RAD:
+            violations += 1
+        commands[k] = cmd
+        theta_end[k], velocity[k], flags[k] = advance(cmd, dt)
+
+    # Flap trajectory on the simulation grid: segment k spans samples
+    # (s_k, s_k + r] with s_k = k r + lead - r; the flap rests at 0 before segment 0.
+    s0 = lead_samples - r
+    idx = np.arange(n_sim) - s0
+    seg = np.where(idx >= 1, (idx - 1) // r, -1)
+    seg_c = np.clip(seg, 0, n_ctrl - 1)
+    theta_start = np.concatenate([[0.0], theta_end[:-1]])
+    frac = np.clip(idx - seg_c * r, 0, r) * h
+    theta = np.where(seg < 0, 0.0, theta_start[seg_c] + velocity[seg_c] * frac)
+    past_end = seg > n_ctrl - 1
+    theta = np.where(past_end, theta_end[-1], theta)
+    theta = np.clip(theta, 0.0, theta_max)  # exact already; guards round-off only
+    seg_flags = np.where((seg >= 0) & ~past_end, flags[seg_c], 0)
+    v_prev = np.concatenate([[0.0], velocity[:-1]])
+    accel_seg = (velocity - v_prev) / dt
+    accel = np.where((seg >= 0) & ~past_end, accel_seg[seg_c], 0.0)
+
+    theta_cmd = np.repeat(commands, r)[:n_sim]
+    force_vehicle = plant.cushion.mass_kg * demand
+    seat_seg, theta_dot = _seat_force_segments(problem, theta)
+    force_seat = np.maximum(seat_seg.start, 0.0)
+    perception = problem.perception
+    sensed_vehicle = perception.sensed(hold_segments(force_vehicle, h))
+    sensed_seat = perception.sensed(seat_seg, floor_zero=True)
+    step_time_us = np.full(n_sim, np.nan)
+    step_time_us[ctrl_idx] = step_ns / 1e3
+
+    frame = pd.DataFrame({
+        "t_s": t,
+        "demand_mps2": demand,
+        "theta_cmd_rad": theta_cmd,
+        "theta_rad": theta,
+        "theta_dot_radps": theta_dot,
+        "force_vehicle_N": force_vehicle,
+        "force_seat_N": force_seat,
+        "sensed_vehicle": sensed_vehicle,
+        "sensed_seat": sensed_seat,
+        "sensed_error": sensed_seat - sensed_vehicle,
+        "theta_ddot_radps2": accel,
+        "limit_angle": (seg_flags & LIMIT_ANGLE) != 0,
+        "limit_rate": (seg_flags & LIMIT_RATE) != 0,
+        "limit_accel": (seg_flags & LIMIT_ACCEL) != 0,
+        "step_time_us": step_time_us,
+    })
+    attrs: dict[str, Any] = {
+        "step_time_ns": step_ns,
+        "n_steps": n_ctrl,
+        "command_violation_count": violations,
+        "solver_failure_count": int(getattr(algorithm, "solver_failure_count", 0)),
+        "problem": problem.describe(),
+        "dataset": ds.name,
+        "kind": ds.kind,
+        "step_time_s": ds.step_time_s,
+    }
+    frame.attrs.update(attrs)
+    return frame
