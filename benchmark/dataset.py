@@ -44,6 +44,9 @@ class Dataset:
         Time of the step [s], for ``kind = "step"``.
     metadata : dict
         Provenance (``source``, ``description``, ...).
+    heave_exact_mps2 : array_like, shape (N,), optional
+        The heave demand itself when the dataset was built from it (keeps it exact
+        instead of recomputing ``-(f_z + g0)`` in floating point).
     """
 
     name: str
@@ -53,6 +56,7 @@ class Dataset:
     kind: str = "trajectory"
     step_time_s: float | None = None
     metadata: dict[str, Any] = field(default_factory=dict)
+    heave_exact_mps2: FloatArray | None = None
 
     def __post_init__(self) -> None:
         t = np.asarray(self.t_s, dtype=float)
@@ -78,6 +82,11 @@ class Dataset:
             p = np.asarray(self.platform_mps2, dtype=float)
             if p.shape != f.shape or not np.all(np.isfinite(p)):
                 raise DatasetError(f"{where}: platform columns must be finite, shape {f.shape}")
+        if self.heave_exact_mps2 is not None:
+            u = np.asarray(self.heave_exact_mps2, dtype=float)
+            if u.shape != t.shape:
+                raise DatasetError(f"{where}: heave demand must have shape {t.shape}")
+            object.__setattr__(self, "heave_exact_mps2", u)
         object.__setattr__(self, "t_s", t)
         object.__setattr__(self, "f_mps2", f)
         object.__setattr__(self, "platform_mps2", p)
@@ -90,12 +99,14 @@ class Dataset:
         u = np.asarray(demand_mps2, dtype=float)
         f = np.zeros((t.size, 3))
         f[:, 2] = -(G0_MPS2 + u)
-        return cls(name, t, f, **kwargs)
+        return cls(name, t, f, heave_exact_mps2=u, **kwargs)
 
     # ------------------------------------------------------------------ derived
     @property
     def heave_demand_mps2(self) -> FloatArray:
         """Seat-pan demand ``u_a = -(f_z + g0)`` less the platform's part [m/s^2]."""
+        if self.heave_exact_mps2 is not None and self.platform_mps2 is None:
+            return self.heave_exact_mps2
         u = -(self.f_mps2[:, 2] + G0_MPS2)
         if self.platform_mps2 is not None:
             u = u + (self.platform_mps2[:, 2] + G0_MPS2)
@@ -131,6 +142,8 @@ class Dataset:
         h.update(self.f_mps2.tobytes())
         if self.platform_mps2 is not None:
             h.update(self.platform_mps2.tobytes())
+        if self.heave_exact_mps2 is not None:
+            h.update(self.heave_exact_mps2.tobytes())
         h.update(f"{self.kind}|{self.step_time_s!r}".encode())
         return h.hexdigest()[:16]
 
@@ -149,10 +162,13 @@ class Dataset:
             if self.kind == "step":
                 idx = np.searchsorted(self.t_s, grid + 1e-9 * dt_s, side="right") - 1
                 return values[np.clip(idx, 0, values.shape[0] - 1)]
+            if values.ndim == 1:
+                return np.interp(grid, self.t_s, values)
             return np.column_stack([np.interp(grid, self.t_s, values[:, j])
                                     for j in range(values.shape[1])])
         plat = None if self.platform_mps2 is None else remap(self.platform_mps2)
+        heave = None if self.heave_exact_mps2 is None else remap(self.heave_exact_mps2)
         meta = dict(self.metadata)
         meta["resampled_dt_s"] = dt_s
         return Dataset(self.name, grid, remap(self.f_mps2), plat, self.kind, self.step_time_s,
-                       meta)
+                       meta, heave)

@@ -13,6 +13,7 @@ __all__ = [
     "CueingBenchError",
     "DatasetError",
     "ResultsError",
+    "RowTimeout",
 ]
 
 
@@ -34,3 +35,7 @@ class ConfigError(CueingBenchError, ValueError):
 
 class ResultsError(CueingBenchError):
     """A results directory or file is missing, malformed or inconsistent."""
+
+
+class RowTimeout(AlgorithmError):
+    """A benchmark row exceeded its wall-time budget."""

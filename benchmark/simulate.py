@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from benchmark.algorithm import CueingAlgorithm
 from benchmark.dataset import Dataset
-from benchmark.errors import AlgorithmError
+from benchmark.errors import AlgorithmError, RowTimeout
 from benchmark.exact import AffineSegments, hold_segments
 from benchmark.plant import LIMIT_ACCEL, LIMIT_ANGLE, LIMIT_RATE
 from benchmark.problem import CueingProblem
@@ -62,7 +62,7 @@ def sensed_seat_from_theta(problem: CueingProblem, theta_rad: NDArray[np.float64
 
 
 def simulate(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Dataset,
-             *, reset: bool = True) -> pd.DataFrame:
+             *, reset: bool = True, budget_s: float | None = None) -> pd.DataFrame:
     """Run ``algorithm`` in closed loop with the plant on ``dataset``.
 
     Parameters
@@ -73,6 +73,11 @@ def simulate(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Datase
         The cueing algorithm; ``reset()`` is called first unless ``reset=False``.
     dataset : Dataset
         Specific-force history; resampled to ``problem.sim_dt_s``.
+    reset : bool
+        Call ``algorithm.reset()`` before the run.
+    budget_s : float, optional
+        Wall-time budget [s] of the closed loop; exceeding it raises
+        :class:`~benchmark.errors.RowTimeout`.
 
     Returns
     -------
@@ -88,6 +93,8 @@ def simulate(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Datase
     ------
     AlgorithmError
         The algorithm returned a non-finite command, or raised (the cause is chained).
+    RowTimeout
+        The run took longer than ``budget_s``.
     """
     ds = dataset.resample(problem.sim_dt_s)
     t = ds.t_s
@@ -118,7 +125,11 @@ def simulate(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Datase
     step = algorithm.step
     advance = plant.advance
     violations = 0
+    deadline_ns = None if budget_s is None else clock() + int(budget_s * 1e9)
     for k in range(n_ctrl):
+        if deadline_ns is not None and k % 64 == 0 and clock() > deadline_ns:
+            raise RowTimeout(f"{algorithm.algorithm_name()} exceeded the row budget of "
+                             f"{budget_s:g} s at t = {t[ctrl_idx[k]]:.3f} s")
         d = float(demand_ctrl[k])
         try:
             if preview_n:

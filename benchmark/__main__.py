@@ -1,0 +1,7 @@
+"""``python -m benchmark`` is ``cuebench``."""
+
+import sys
+
+from benchmark.cli import main
+
+sys.exit(main())

@@ -1,0 +1,420 @@
+"""``cuebench run``: every selected algorithm on every selected dataset, scored and stored.
+
+The run is validated completely before anything is written (bad preset, override,
+algorithm, parameter or dataset: :class:`~benchmark.errors.CueingBenchError`, no output).
+Rows whose dataset hash, parameters hash (algorithm parameters + problem) and code version
+are unchanged are skipped unless ``rerun``; each finished row is saved at once (atomic
+writes), so an interrupted run keeps what it finished and the next run resumes.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+import tomllib
+import traceback
+import warnings
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from benchmark.algorithm import CueingAlgorithm, params_hash
+from benchmark.dataset import Dataset
+from benchmark.datasets import builtin_datasets, load_dataset
+from benchmark.errors import ConfigError, CueingBenchError, RowTimeout
+from benchmark.metrics import QUALITY_COLUMNS, TIMING_COLUMNS, score
+from benchmark.problem import PRESETS, CueingProblem
+from benchmark.provenance import code_version, git_info, machine_info, package_versions
+from benchmark.registry import get_algorithm, loadable_algorithms
+from benchmark.results import ResultsTable, atomic_write, read_meta, write_json
+from benchmark.simulate import TIMESERIES_COLUMNS, simulate
+
+__all__ = ["RunConfig", "RunSummary", "parse_value", "run"]
+
+#: Status of a row whose solver failed on more than this fraction of steps.
+SOLVER_FAILURE_FRAC = 0.01
+_TS_EXTRA = ("theta_ddot_radps2", "limit_angle", "limit_rate", "limit_accel", "step_time_us")
+
+
+def parse_value(text: str) -> Any:
+    """Parse a command-line value: TOML scalar (number, bool, string, array) or ``none``."""
+    if text.strip().lower() in ("none", "null"):
+        return None
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+@dataclass
+class RunConfig:
+    """Everything a run needs; see ``cuebench run --help``.
+
+    Attributes
+    ----------
+    preset : str
+        Problem preset (``thesis``, ``default``, ``realtime``).
+    problem : dict
+        Preset overrides (SPEC section 4).
+    algorithms : list of str or None
+        Registered names or ``module:Class``; None = every registered algorithm.
+    datasets : list of str or None
+        Built-in dataset names; None = every built-in (unless only files are given).
+    dataset_files : list of str
+        Extra CSV / Parquet files.
+    params : dict
+        ``{algorithm: {parameter: value}}``.
+    out : Path
+        Output directory.
+    jobs : int
+        Parallel worker processes (timings are only comparable at 1).
+    rerun : bool
+        Recompute rows even when unchanged.
+    timeseries : str
+        ``parquet``, ``csv`` or ``none``.
+    budget_s : float
+        Wall-time budget per row [s].
+    report : bool
+        Build figures and reports at the end.
+    """
+
+    preset: str = "default"
+    problem: dict[str, Any] = field(default_factory=dict)
+    algorithms: list[str] | None = None
+    datasets: list[str] | None = None
+    dataset_files: list[str] = field(default_factory=list)
+    params: dict[str, dict[str, Any]] = field(default_factory=dict)
+    out: Path = Path("reports/latest")
+    jobs: int = 1
+    rerun: bool = False
+    timeseries: str = "parquet"
+    budget_s: float = 600.0
+    report: bool = True
+    progress: bool = True
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> RunConfig:
+        """Read a run file (keys as the attributes; ``[problem]`` and ``[params.ALGO]``)."""
+        p = Path(path)
+        try:
+            data = tomllib.loads(p.read_text())
+        except FileNotFoundError:
+            raise ConfigError(f"{p}: run file not found") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{p}: invalid TOML ({exc})") from None
+        allowed = {"preset", "problem", "algorithms", "datasets", "dataset_files", "params",
+                   "out", "jobs", "rerun", "timeseries", "budget_s"}
+        unknown = sorted(set(data) - allowed)
+        if unknown:
+            raise ConfigError(f"{p}: unknown key(s) {', '.join(unknown)}; allowed: "
+                              f"{', '.join(sorted(allowed))}")
+        cfg = cls()
+        for key, value in data.items():
+            setattr(cfg, key, Path(value) if key == "out" else value)
+        return cfg
+
+
+@dataclass
+class RunSummary:
+    """Outcome of :func:`run`."""
+
+    out: Path
+    n_rows: int
+    n_run: int
+    n_skipped: int
+    n_failed: int
+    elapsed_s: float
+
+    @property
+    def exit_code(self) -> int:
+        """0 when every row is ok, 1 otherwise (SPEC section 9)."""
+        return 0 if self.n_failed == 0 else 1
+
+
+# ---------------------------------------------------------------------- validation
+def _validate(cfg: RunConfig) -> tuple[list[str], list[tuple[str, str]], dict[str, Any]]:
+    """Resolve algorithms and datasets and check every option; write nothing."""
+    if cfg.preset not in PRESETS:
+        raise ConfigError(f"--preset {cfg.preset!r} unknown; allowed: {', '.join(PRESETS)}")
+    if cfg.timeseries not in ("parquet", "csv", "none"):
+        raise ConfigError(f"--timeseries {cfg.timeseries!r} unknown; allowed: parquet, csv, none")
+    if not isinstance(cfg.jobs, int) or cfg.jobs < 1:
+        raise ConfigError(f"--jobs must be a positive integer, got {cfg.jobs!r}")
+    if not (isinstance(cfg.budget_s, (int, float)) and cfg.budget_s > 0):
+        raise ConfigError(f"budget_s must be > 0 s, got {cfg.budget_s!r}")
+    problem = CueingProblem.from_preset(cfg.preset, **cfg.problem)
+    if cfg.algorithms is None:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            names = [s.name for s in loadable_algorithms()]
+        for w in caught:
+            print(f"warning: {w.message}", file=sys.stderr)
+    else:
+        names = list(dict.fromkeys(cfg.algorithms))
+    if not names:
+        raise ConfigError("no algorithms selected")
+    for algo in cfg.params:
+        if algo not in names:
+            raise ConfigError(f"--param {algo}.*: algorithm {algo!r} is not in the run "
+                              f"(selected: {', '.join(names)})")
+    for name in names:
+        cls = get_algorithm(name)
+        params = cfg.params.get(name, {})
+        unknown = sorted(set(params) - set(cls.defaults))
+        if unknown:
+            raise ConfigError(f"--param {name}.{unknown[0]}: unknown parameter; allowed: "
+                              f"{', '.join(sorted(cls.defaults)) or 'none'}")
+        try:  # values are checked by the algorithm itself; plugin crashes fail their rows
+            cls(problem, **params)
+        except ConfigError:
+            raise
+        except Exception:  # noqa: BLE001 - reported in the row instead
+            pass
+    if cfg.datasets is None:
+        ds_names = [] if cfg.dataset_files else [d.name for d in builtin_datasets()]
+    else:
+        ds_names = list(dict.fromkeys(cfg.datasets))
+    datasets: list[tuple[str, str]] = []
+    for d in ds_names:
+        load_dataset(d)  # raises DatasetError naming it
+        datasets.append((d, d))
+    for f in cfg.dataset_files:
+        ds = load_dataset(f)
+        datasets.append((ds.name, str(f)))
+    seen: set[str] = set()
+    for name, _ in datasets:
+        if name in seen:
+            raise ConfigError(f"dataset name {name!r} appears twice in the run")
+        seen.add(name)
+    if not datasets:
+        raise ConfigError("no datasets selected")
+    return names, datasets, problem.describe()
+
+
+# ---------------------------------------------------------------------- one row
+def _row_base(dataset: str, algorithm: str, cfg_preset: str) -> dict[str, Any]:
+    row: dict[str, Any] = {"dataset": dataset, "algorithm": algorithm, "preset": cfg_preset}
+    for col in QUALITY_COLUMNS + TIMING_COLUMNS:
+        row[col] = math.nan
+    return row
+
+
+def _write_timeseries(frame: Any, path: Path, fmt: str) -> None:
+    cols = list(TIMESERIES_COLUMNS) + list(_TS_EXTRA)
+    out = pd.DataFrame({c: frame[c].to_numpy() for c in cols})  # no attrs into the file
+    if fmt == "parquet":
+        atomic_write(path, lambda p: out.to_parquet(p, index=False, compression="zstd"))
+    else:
+        atomic_write(path, lambda p: out.to_csv(p, index=False, float_format="%.17g"))
+
+
+def run_row(task: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Run one (dataset, algorithm) row; never raises for algorithm faults.
+
+    Returns the results row and the algorithm's design (empty when it failed).
+    """
+    row = _row_base(task["dataset"], task["algorithm"], task["preset"])
+    row.update(params_hash=task["params_hash"], code_version=task["code_version"],
+               dataset_hash=task["dataset_hash"], status="ok", message="")
+    design: dict[str, Any] = {}
+    problem = CueingProblem.from_preset(task["preset"], **task["problem"])
+    dataset = load_dataset(task["dataset_source"])
+    if dataset.name != task["dataset"]:
+        dataset = Dataset(task["dataset"], dataset.t_s, dataset.f_mps2, dataset.platform_mps2,
+                          dataset.kind, dataset.step_time_s, dataset.metadata,
+                          dataset.heave_exact_mps2)
+    try:
+        cls = get_algorithm(task["algorithm"])
+        t0 = time.perf_counter()
+        algo: CueingAlgorithm = cls(problem, **task["params"])
+        setup_s = time.perf_counter() - t0
+        design = algo.design()
+        frame = simulate(problem, algo, dataset, budget_s=task["budget_s"])
+    except RowTimeout as exc:
+        row.update(status="timeout", message=str(exc))
+        return row, design
+    except Exception as exc:  # noqa: BLE001 - a failing algorithm fails only its row
+        msg = str(exc) if isinstance(exc, CueingBenchError) else (
+            f"{type(exc).__name__}: {exc}")
+        if not isinstance(exc, CueingBenchError):
+            tb = traceback.extract_tb(exc.__traceback__)
+            if tb:
+                msg += f" (at {Path(tb[-1].filename).name}:{tb[-1].lineno})"
+        row.update(status="error", message=msg.replace("\n", " "))
+        return row, design
+    lim = problem.plant.limits
+    metrics = score(frame, dt_s=problem.dt_s, sim_dt_s=problem.sim_dt_s,
+                    theta_max_rad=lim.theta_max_rad, rate_max_radps=lim.rate_max_radps,
+                    accel_max_radps2=lim.accel_max_radps2, kind=dataset.kind,
+                    step_time_s=dataset.step_time_s,
+                    step_time_ns=frame.attrs["step_time_ns"])
+    row.update(metrics)
+    row["setup_time_s"] = setup_s
+    row["command_violation_count"] = frame.attrs["command_violation_count"]
+    failures = frame.attrs["solver_failure_count"]
+    row["solver_failure_count"] = failures
+    if failures > SOLVER_FAILURE_FRAC * frame.attrs["n_steps"]:
+        row.update(status="solver_failure",
+                   message=f"solver failed or hit its limit on {failures} of "
+                           f"{frame.attrs['n_steps']} steps")
+    if task["timeseries"] != "none":
+        ext = "parquet" if task["timeseries"] == "parquet" else "csv"
+        path = Path(task["out"]) / "timeseries" / f"{task['dataset']}__{task['algorithm']}.{ext}"
+        _write_timeseries(frame, path, task["timeseries"])
+    return row, design
+
+
+# ---------------------------------------------------------------------- the run
+def _progress(total: int, enabled: bool) -> Any:
+    if not enabled or not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="row", file=sys.stderr, dynamic_ncols=True)
+
+
+def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
+    """Run the benchmark (what ``cuebench run`` does).
+
+    Parameters
+    ----------
+    config : RunConfig, optional
+        The run; keyword arguments override its attributes (e.g. ``algorithms=["lqr"]``).
+
+    Returns
+    -------
+    RunSummary
+        Counts and the exit code (0 all ok, 1 some rows failed).
+
+    Raises
+    ------
+    CueingBenchError
+        Bad input or configuration; nothing is written then.
+    """
+    cfg = config or RunConfig()
+    for key, value in kwargs.items():
+        if not hasattr(cfg, key):
+            raise ConfigError(f"run(): unknown option {key!r}")
+        setattr(cfg, key, Path(value) if key == "out" else value)
+    start = time.perf_counter()
+    algorithms, datasets, problem_desc = _validate(cfg)
+    out = Path(cfg.out)
+    version = code_version()
+
+    tasks: list[dict[str, Any]] = []
+    for ds_name, ds_source in datasets:
+        ds_hash = load_dataset(ds_source).content_hash()
+        for algo in algorithms:
+            cls = get_algorithm(algo)
+            params = dict(cls.defaults)
+            params.update(cfg.params.get(algo, {}))
+            tasks.append({
+                "dataset": ds_name, "dataset_source": ds_source, "dataset_hash": ds_hash,
+                "algorithm": algo, "params": cfg.params.get(algo, {}),
+                "params_hash": params_hash(algo, {"params": params, "problem": problem_desc}),
+                "preset": cfg.preset, "problem": cfg.problem, "code_version": version,
+                "timeseries": cfg.timeseries, "out": str(out), "budget_s": float(cfg.budget_s),
+                "full_params": params,
+            })
+
+    out.mkdir(parents=True, exist_ok=True)
+    table = ResultsTable(out)
+    try:
+        meta = read_meta(out)
+    except CueingBenchError:
+        meta = {}
+    meta.update({
+        "suite": "cueing-bench", "code_version": version, "git": git_info(),
+        "packages": package_versions(), "machine": machine_info(), "jobs": cfg.jobs,
+        "timeseries": cfg.timeseries, "preset": cfg.preset, "problem": problem_desc,
+        "timing_note": "step times are comparable only for runs with jobs = 1",
+    })
+    meta.setdefault("algorithms", {})
+    meta.setdefault("datasets", {})
+    meta.setdefault("problems", {})[cfg.preset] = problem_desc
+
+    todo = []
+    skipped = 0
+    for task in tasks:
+        old = table.find(task["dataset"], task["algorithm"], task["preset"])
+        unchanged = (old is not None and old.get("params_hash") == task["params_hash"]
+                     and old.get("dataset_hash") == task["dataset_hash"]
+                     and old.get("code_version") == task["code_version"])
+        if unchanged and not cfg.rerun:
+            skipped += 1
+        else:
+            todo.append(task)
+    for ds_name, ds_source in datasets:
+        ds = load_dataset(ds_source)
+        meta["datasets"][ds_name] = {
+            "source": ds.source, "kind": ds.kind, "duration_s": ds.duration_s,
+            "sample_rate_hz": ds.sample_rate_hz, "hash": ds.content_hash(),
+            "step_time_s": ds.step_time_s,
+            "peak_demand_mps2": float(abs(ds.heave_demand_mps2).max()),
+        }
+
+    def record(task: dict[str, Any], row: dict[str, Any], design: dict[str, Any]) -> None:
+        table.put(row)
+        table.save()
+        entry = meta["algorithms"].setdefault(task["algorithm"], {})
+        entry.setdefault("presets", {})[task["preset"]] = {
+            "params": task["full_params"], "params_hash": task["params_hash"],
+            "design": design or entry.get("presets", {}).get(task["preset"], {}).get("design", {}),
+        }
+        write_json(out / "results.meta.json", meta)
+
+    write_json(out / "results.meta.json", meta)
+    bar = _progress(len(todo), cfg.progress)
+    n_done = 0
+
+    def announce(task: dict[str, Any], row: dict[str, Any], secs: float) -> None:
+        nonlocal n_done
+        n_done += 1
+        line = (f"[{n_done}/{len(todo)}] {task['algorithm']} on {task['dataset']}: "
+                f"{row['status']}" + (f" ({row['message']})" if row["message"] else "")
+                + f" in {secs:.1f} s")
+        if bar is not None:
+            bar.set_postfix_str(f"{task['dataset']} / {task['algorithm']}")
+            bar.update(1)
+            if row["status"] != "ok":
+                bar.write(line)
+        elif cfg.progress:
+            print(line, file=sys.stderr, flush=True)
+
+    try:
+        if cfg.jobs == 1:
+            for task in todo:
+                if bar is not None:
+                    bar.set_postfix_str(f"{task['dataset']} / {task['algorithm']}")
+                t0 = time.perf_counter()
+                row, design = run_row(task)
+                record(task, row, design)
+                announce(task, row, time.perf_counter() - t0)
+        else:
+            with ProcessPoolExecutor(max_workers=cfg.jobs) as pool:
+                pending: dict[Future[Any], tuple[dict[str, Any], float]] = {
+                    pool.submit(run_row, task): (task, time.perf_counter()) for task in todo}
+                while pending:
+                    finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in finished:
+                        task, t0 = pending.pop(fut)
+                        row, design = fut.result()
+                        record(task, row, design)
+                        announce(task, row, time.perf_counter() - t0)
+    finally:
+        if bar is not None:
+            bar.close()
+
+    frame = table.frame()
+    n_failed = int((frame["status"] != "ok").sum())
+    if cfg.report:
+        from benchmark.report import build_report
+
+        build_report(out)
+    return RunSummary(out, len(frame), len(todo), skipped, n_failed,
+                      time.perf_counter() - start)
+
