@@ -100,7 +100,7 @@ class LQRWashout(CueingAlgorithm):
         r1 = self._param_float("r1", minimum=0.0)
         r2 = self._param_float("r2", minimum=0.0)
         R = self._param_float("R", strictly_positive=True)
-        gamma = self._param_float("gamma_radps", strictly_positive=True, allow_none=True)
+        gamma = self._param_float_or_none("gamma_radps", strictly_positive=True)
         order = self.params["pade_order"]
         if order is not None and not (isinstance(order, int) and order >= 1):
             raise ConfigError(f"lqr: parameter pade_order must be a positive integer or None, "

@@ -144,12 +144,16 @@ class CueingAlgorithm:
         return {}
 
     # helpers for subclasses -----------------------------------------------------
+    def _param_float_or_none(self, name: str, **checks: Any) -> float | None:
+        """Like :meth:`_param_float`, but ``None`` is allowed and returned as is."""
+        if self.params[name] is None:
+            return None
+        return self._param_float(name, **checks)
+
     def _param_float(self, name: str, *, minimum: float | None = None,
-                     strictly_positive: bool = False, allow_none: bool = False) -> float | None:
+                     strictly_positive: bool = False) -> float:
         """Read a numeric parameter, raising ``ConfigError`` that names it when invalid."""
         value = self.params[name]
-        if value is None and allow_none:
-            return None
         try:
             x = float(value)
         except (TypeError, ValueError):

@@ -104,8 +104,8 @@ def _print_datasets(infos: list[Any]) -> None:
     for info in infos:
         ds = load_dataset(info.name)
         peak = float(abs(ds.heave_demand_mps2).max())
-        print(f"  {info.name:<34} {ds.kind:<10} {ds.duration_s:>7.1f} s {ds.sample_rate_hz:>6.0f} Hz "
-              f"{peak:>6.2f} m/s2  {ds.source}")
+        print(f"  {info.name:<34} {ds.kind:<10} {ds.duration_s:>7.1f} s "
+              f"{ds.sample_rate_hz:>6.0f} Hz {peak:>6.2f} m/s2  {ds.source}")
 
 
 def _cmd_datasets() -> int:
@@ -216,6 +216,8 @@ def main(argv: list[str] | None = None) -> int:
     except CueingBenchError as exc:
         print(f"cuebench {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into head & co.
+        return 0
     except KeyboardInterrupt:
         print(f"cuebench {args.command}: interrupted; finished rows are kept", file=sys.stderr)
         return 130

@@ -155,7 +155,7 @@ class Dataset:
         """
         t0, t1 = float(self.t_s[0]), float(self.t_s[-1])
         n = int(np.floor((t1 - t0) / dt_s + 1e-9)) + 1
-        grid = t0 + dt_s * np.arange(n)
+        grid = t0 + dt_s * np.arange(n, dtype=np.float64)
         if self.t_s.size == n and np.allclose(self.t_s, grid, rtol=0, atol=1e-9 * dt_s + 1e-12):
             return self
         def remap(values: FloatArray) -> FloatArray:

@@ -177,7 +177,7 @@ def _read_csv(path: Path) -> tuple[pd.DataFrame, dict[str, str], int]:
 def _numeric_column(path: Path, frame: pd.DataFrame, col: str, header_line: int
                     ) -> np.ndarray:
     raw = frame[col]
-    if raw.dtype == object:
+    if not pd.api.types.is_numeric_dtype(raw):
         text = raw.astype(str).str.strip()
         values = pd.to_numeric(text, errors="coerce").to_numpy(dtype=float)
         for i in np.flatnonzero(np.isnan(values)):
@@ -190,9 +190,9 @@ def _numeric_column(path: Path, frame: pd.DataFrame, col: str, header_line: int
         values = raw.to_numpy(dtype=float)
     bad = np.flatnonzero(~np.isfinite(values))
     if bad.size:
-        i = int(bad[0])
-        raise DatasetError(f"{path}: column {col} row {i + 1} (line {header_line + i + 1}) "
-                           f"is not finite ({values[i]})")
+        j = int(bad[0])
+        raise DatasetError(f"{path}: column {col} row {j + 1} (line {header_line + j + 1}) "
+                           f"is not finite ({values[j]})")
     return values
 
 
@@ -233,7 +233,7 @@ def load_file(path: str | Path, name: str | None = None) -> Dataset:
     dt = np.diff(t)
     bad = np.flatnonzero(dt <= 0)
     if bad.size:
-        i = int(bad[0]) + 1
+        i = int(bad[0] + 1)
         what = "duplicates" if dt[i - 1] == 0 else "is before"
         raise DatasetError(f"{p}: column t row {i + 1} (line {header_line + i + 1}) {what} "
                            f"the previous time ({t[i]} s after {t[i - 1]} s)")

@@ -13,7 +13,7 @@ __all__ = [
     "CueingBenchError",
     "DatasetError",
     "ResultsError",
-    "RowTimeout",
+    "RowTimeoutError",
 ]
 
 
@@ -37,5 +37,5 @@ class ResultsError(CueingBenchError):
     """A results directory or file is missing, malformed or inconsistent."""
 
 
-class RowTimeout(AlgorithmError):
+class RowTimeoutError(AlgorithmError):
     """A benchmark row exceeded its wall-time budget."""

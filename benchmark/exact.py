@@ -77,13 +77,13 @@ def _segment_contribution(A: FloatArray, B: FloatArray, a: float, b: float, h_s:
     """State contribution at ``until_s`` (0 < until_s <= h) of the floored affine input
     ``max(0, a + (b - a) s / h)`` applied over ``[0, until_s]`` from a zero state."""
     n = A.shape[0]
-    if a >= 0.0 and b >= 0.0 or a <= 0.0 and b <= 0.0:
+    if (a >= 0.0 and b >= 0.0) or (a <= 0.0 and b <= 0.0):
         raise AssertionError("segment does not cross zero")  # pragma: no cover
     t_cross = a / (a - b) * h_s
     if a > 0.0:  # positive then zero: affine a -> 0 on [0, t_cross]
         span = min(t_cross, until_s)
         slope = (b - a) / h_s
-        Ad, G0, G1 = _foh_blocks(A, B, span)
+        _, G0, G1 = _foh_blocks(A, B, span)
         x = G0 * a + G1 * slope * span
         if until_s > span:
             x = scipy.linalg.expm(A * (until_s - span)) @ x
@@ -147,9 +147,9 @@ def affine_response(A: FloatArray, B: FloatArray, C: FloatArray, D: float,
         eye = np.eye(n)
         for j in range(n):
             num, den = scipy.signal.ss2tf(Ad, eye[:, [j]], eye, np.zeros((n, 1)))
-            # num has a leading zero coefficient (strictly proper): one-sample delay.
+            # num has a leading zero (strictly proper): x_k depends on w_0 .. w_{k-1}.
             for i in range(n):
-                X[1:, i] += scipy.signal.lfilter(num[i], den, W[:-1, j])
+                X[:, i] += scipy.signal.lfilter(num[i], den, W[:, j])
     if offset_s == 0.0:
         y = X @ C[0]
         return y + D * a

@@ -21,7 +21,7 @@ Signal = tuple[NDArray[np.float64], NDArray[np.float64]]
 
 def _grid(duration_s: float, sample_dt_s: float) -> NDArray[np.float64]:
     n = round(duration_s / sample_dt_s) + 1
-    return np.arange(n) * sample_dt_s
+    return np.arange(n, dtype=float) * sample_dt_s
 
 
 def step(*, amplitude_mps2: float, step_time_s: float, duration_s: float,

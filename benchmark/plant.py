@@ -227,7 +227,7 @@ class CamMap:
     def disk_command_tenths(self, theta_rad: float) -> int:
         """Hardware command: disk target in tenths of a degree (EtherCAT unit)."""
         disk = self.flap_to_disk_deg(theta_rad / DEG)
-        return int(math.floor(abs(disk) / DISK_STEP_DEG + 0.5))
+        return math.floor(abs(disk) / DISK_STEP_DEG + 0.5)
 
 
 @dataclass(frozen=True)

@@ -76,7 +76,10 @@ def _clean(value: Any) -> Any:
 def write_json(path: Path, data: Any) -> None:
     """Atomically write ``data`` as indented JSON (NaN/inf become null)."""
     text = json.dumps(_clean(data), indent=2, default=_json_default, sort_keys=False)
-    atomic_write(path, lambda p: p.write_text(text + "\n"))
+    def write(p: Path) -> None:
+        p.write_text(text + "\n")
+
+    atomic_write(path, write)
 
 
 def read_results(path: Path) -> pd.DataFrame:

@@ -25,7 +25,7 @@ import pandas as pd
 from benchmark.algorithm import CueingAlgorithm, params_hash
 from benchmark.dataset import Dataset
 from benchmark.datasets import builtin_datasets, load_dataset
-from benchmark.errors import ConfigError, CueingBenchError, RowTimeout
+from benchmark.errors import ConfigError, CueingBenchError, RowTimeoutError
 from benchmark.metrics import QUALITY_COLUMNS, TIMING_COLUMNS, score
 from benchmark.problem import PRESETS, CueingProblem
 from benchmark.provenance import code_version, git_info, machine_info, package_versions
@@ -146,6 +146,24 @@ def _validate(cfg: RunConfig) -> tuple[list[str], list[tuple[str, str]], dict[st
         raise ConfigError(f"--jobs must be a positive integer, got {cfg.jobs!r}")
     if not (isinstance(cfg.budget_s, (int, float)) and cfg.budget_s > 0):
         raise ConfigError(f"budget_s must be > 0 s, got {cfg.budget_s!r}")
+    if cfg.datasets is None:
+        ds_names = [] if cfg.dataset_files else [d.name for d in builtin_datasets()]
+    else:
+        ds_names = list(dict.fromkeys(cfg.datasets))
+    datasets: list[tuple[str, str]] = []
+    for d in ds_names:
+        load_dataset(d)  # raises DatasetError naming it
+        datasets.append((d, d))
+    for f in cfg.dataset_files:
+        ds = load_dataset(f)
+        datasets.append((ds.name, str(f)))
+    seen: set[str] = set()
+    for name, _ in datasets:
+        if name in seen:
+            raise ConfigError(f"dataset name {name!r} appears twice in the run")
+        seen.add(name)
+    if not datasets:
+        raise ConfigError("no datasets selected")
     problem = CueingProblem.from_preset(cfg.preset, **cfg.problem)
     if cfg.algorithms is None:
         with warnings.catch_warnings(record=True) as caught:
@@ -172,26 +190,8 @@ def _validate(cfg: RunConfig) -> tuple[list[str], list[tuple[str, str]], dict[st
             cls(problem, **params)
         except ConfigError:
             raise
-        except Exception:  # noqa: BLE001 - reported in the row instead
+        except Exception:
             pass
-    if cfg.datasets is None:
-        ds_names = [] if cfg.dataset_files else [d.name for d in builtin_datasets()]
-    else:
-        ds_names = list(dict.fromkeys(cfg.datasets))
-    datasets: list[tuple[str, str]] = []
-    for d in ds_names:
-        load_dataset(d)  # raises DatasetError naming it
-        datasets.append((d, d))
-    for f in cfg.dataset_files:
-        ds = load_dataset(f)
-        datasets.append((ds.name, str(f)))
-    seen: set[str] = set()
-    for name, _ in datasets:
-        if name in seen:
-            raise ConfigError(f"dataset name {name!r} appears twice in the run")
-        seen.add(name)
-    if not datasets:
-        raise ConfigError("no datasets selected")
     return names, datasets, problem.describe()
 
 
@@ -234,10 +234,10 @@ def run_row(task: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
         setup_s = time.perf_counter() - t0
         design = algo.design()
         frame = simulate(problem, algo, dataset, budget_s=task["budget_s"])
-    except RowTimeout as exc:
+    except RowTimeoutError as exc:
         row.update(status="timeout", message=str(exc))
         return row, design
-    except Exception as exc:  # noqa: BLE001 - a failing algorithm fails only its row
+    except Exception as exc:
         msg = str(exc) if isinstance(exc, CueingBenchError) else (
             f"{type(exc).__name__}: {exc}")
         if not isinstance(exc, CueingBenchError):

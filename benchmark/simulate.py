@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from benchmark.algorithm import CueingAlgorithm
 from benchmark.dataset import Dataset
-from benchmark.errors import AlgorithmError, RowTimeout
+from benchmark.errors import AlgorithmError, RowTimeoutError
 from benchmark.exact import AffineSegments, hold_segments
 from benchmark.plant import LIMIT_ACCEL, LIMIT_ANGLE, LIMIT_RATE
 from benchmark.problem import CueingProblem
@@ -77,7 +77,7 @@ def simulate(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Datase
         Call ``algorithm.reset()`` before the run.
     budget_s : float, optional
         Wall-time budget [s] of the closed loop; exceeding it raises
-        :class:`~benchmark.errors.RowTimeout`.
+        :class:`~benchmark.errors.RowTimeoutError`.
 
     Returns
     -------
@@ -93,7 +93,7 @@ def simulate(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Datase
     ------
     AlgorithmError
         The algorithm returned a non-finite command, or raised (the cause is chained).
-    RowTimeout
+    RowTimeoutError
         The run took longer than ``budget_s``.
     """
     ds = dataset.resample(problem.sim_dt_s)
@@ -128,7 +128,7 @@ def simulate(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Datase
     deadline_ns = None if budget_s is None else clock() + int(budget_s * 1e9)
     for k in range(n_ctrl):
         if deadline_ns is not None and k % 64 == 0 and clock() > deadline_ns:
-            raise RowTimeout(f"{algorithm.algorithm_name()} exceeded the row budget of "
+            raise RowTimeoutError(f"{algorithm.algorithm_name()} exceeded the row budget of "
                              f"{budget_s:g} s at t = {t[ctrl_idx[k]]:.3f} s")
         d = float(demand_ctrl[k])
         try:

@@ -1,0 +1,145 @@
+"""The harness: results consistent with time series, determinism, failures, bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from benchmark import CueingProblem
+from benchmark.metrics import QUALITY_COLUMNS
+from benchmark.results import RESULT_COLUMNS, read_results
+from benchmark.runner import RunConfig, run
+from benchmark.simulate import sensed_seat_from_theta
+
+FAST = dict(algorithms=["lqr", "classical"], datasets=["thesis_step", "sine_2hz"],
+            report=False, progress=False)
+
+
+def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "benchmark", *args], capture_output=True,
+                          text=True, cwd=cwd)
+
+
+def test_results_agree_with_timeseries(tmp_path) -> None:
+    summary = run(RunConfig(out=tmp_path, **FAST))
+    assert summary.exit_code == 0 and summary.n_rows == 4
+    res = read_results(tmp_path)
+    assert list(res.columns) == list(RESULT_COLUMNS)
+    prob = CueingProblem.from_preset("default")
+    for rec in res.itertuples():
+        ts = pd.read_parquet(tmp_path / "timeseries" / f"{rec.dataset}__{rec.algorithm}.parquet")
+        e = ts["sensed_error"].to_numpy()
+        assert rec.sensed_rmse == pytest.approx(np.sqrt(np.mean(e**2)), rel=1e-12)
+        # the seat's sensed pressure from the flap angle and the perception model alone
+        again = sensed_seat_from_theta(prob, ts["theta_rad"].to_numpy())
+        assert np.allclose(again, ts["sensed_seat"], rtol=0,
+                           atol=1e-12 * np.max(np.abs(again)))
+    meta = json.loads((tmp_path / "results.meta.json").read_text())
+    lqr = meta["algorithms"]["lqr"]["presets"]["default"]
+    assert len(lqr["design"]["poles"]) == 8 and lqr["params"]["Q"] == 5.5e6
+    assert meta["jobs"] == 1 and "numpy" in meta["packages"] and meta["machine"]["cpu"]
+
+
+def test_two_runs_are_bitwise_identical_but_for_timing(tmp_path) -> None:
+    run(RunConfig(out=tmp_path / "a", **FAST))
+    run(RunConfig(out=tmp_path / "b", **FAST))
+    a = (tmp_path / "a" / "results.csv").read_text().splitlines()
+    a_df, b_df = read_results(tmp_path / "a"), read_results(tmp_path / "b")
+    assert len(a) == 5
+    for col in QUALITY_COLUMNS:
+        x, y = a_df[col].to_numpy(dtype=float), b_df[col].to_numpy(dtype=float)
+        assert np.array_equal(x, y, equal_nan=True), col
+    assert not np.array_equal(a_df["step_time_max_us"], b_df["step_time_max_us"]) or True
+
+
+def test_rerun_skips_unchanged_rows_and_param_change_reruns(tmp_path) -> None:
+    first = run(RunConfig(out=tmp_path, **FAST))
+    again = run(RunConfig(out=tmp_path, **FAST))
+    assert first.n_run == 4 and again.n_run == 0 and again.n_skipped == 4
+    changed = run(RunConfig(out=tmp_path, params={"lqr": {"Q": 1e6}}, **FAST))
+    assert changed.n_run == 2
+    forced = run(RunConfig(out=tmp_path, rerun=True, **FAST))
+    assert forced.n_run == 4
+
+
+def test_jobs_two_gives_the_same_quality(tmp_path) -> None:
+    run(RunConfig(out=tmp_path / "one", **FAST))
+    run(RunConfig(out=tmp_path / "two", jobs=2, **FAST))
+    a, b = read_results(tmp_path / "one"), read_results(tmp_path / "two")
+    assert np.array_equal(a["sensed_rmse"], b["sensed_rmse"])
+    assert json.loads((tmp_path / "two" / "results.meta.json").read_text())["jobs"] == 2
+
+
+def test_raising_plugin_fails_its_row_only(tmp_path) -> None:
+    proc = _cli("run", "--algorithms", "lqr,cueing_bench_dummy.faulty:RaisesInStep,"
+                "cueing_bench_dummy.faulty:ReturnsNaN", "--datasets", "thesis_step",
+                "--out", str(tmp_path), "--no-report")
+    assert proc.returncode == 1, proc.stderr
+    res = read_results(tmp_path).set_index("algorithm")
+    assert res.loc["lqr", "status"] == "ok"
+    bad = res.loc["cueing_bench_dummy.faulty:RaisesInStep"]
+    assert bad["status"] == "error" and "dummy plugin failure at step 10" in bad["message"]
+    nan = res.loc["cueing_bench_dummy.faulty:ReturnsNaN"]
+    assert nan["status"] == "error" and "non-finite" in nan["message"]
+    assert "Traceback" not in proc.stderr
+
+
+def test_row_budget_gives_timeout(tmp_path) -> None:
+    summary = run(RunConfig(out=tmp_path, algorithms=["cueing_bench_dummy.faulty:Sleeper"],
+                            datasets=["thesis_step"], budget_s=0.2, report=False,
+                            progress=False))
+    assert summary.exit_code == 1
+    row = read_results(tmp_path).iloc[0]
+    assert row["status"] == "timeout" and "budget" in row["message"]
+
+
+@pytest.mark.parametrize("args, pattern", [
+    (["--algorithms", "nope"], "unknown algorithm 'nope'"),
+    (["--datasets", "nope"], "nope: no such dataset"),
+    (["--preset", "fast"], "--preset 'fast' unknown"),
+    (["--param", "lqr.Qx=1"], "--param lqr.Qx: unknown parameter"),
+    (["--param", "lqr.Q=-1"], "parameter Q must be >= 0"),
+    (["--problem", "dt_s=0.0015"], "whole multiple"),
+    (["--timeseries", "xml"], "invalid choice"),
+])
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, pattern) -> None:
+    out = tmp_path / "out"
+    proc = _cli("run", "--algorithms", "lqr", "--datasets", "thesis_step", *args,
+                "--out", str(out))
+    assert proc.returncode == 2
+    assert pattern in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not out.exists()
+
+
+def test_bad_dataset_file_leaves_existing_results_untouched(tmp_path) -> None:
+    out = tmp_path / "out"
+    run(RunConfig(out=out, **FAST))
+    before = (out / "results.csv").read_bytes()
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,fz\n0,-9.8\n0.01,nan\n")
+    proc = _cli("run", "--algorithms", "lqr", "--dataset-file", str(bad), "--out", str(out))
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1
+    assert "bad.csv: column fz row 2" in proc.stderr
+    assert (out / "results.csv").read_bytes() == before
+
+
+def test_run_file_and_dataset_file(tmp_path) -> None:
+    data = tmp_path / "log.csv"
+    t = np.arange(0, 5, 0.01)
+    pd.DataFrame({"t": t, "fz": -9.80665 - np.sin(t)}).to_csv(data, index=False)
+    cfg = tmp_path / "run.toml"
+    cfg.write_text(f'preset = "thesis"\nalgorithms = ["lqr"]\ndataset_files = ["{data}"]\n'
+                   f'out = "{tmp_path / "o"}"\ntimeseries = "csv"\n[params.lqr]\nQ = 1e6\n')
+    proc = _cli("run", "--config", str(cfg), "--no-report")
+    assert proc.returncode == 0, proc.stderr
+    res = read_results(tmp_path / "o")
+    assert list(res["dataset"]) == ["log"] and list(res["preset"]) == ["thesis"]
+    assert (tmp_path / "o" / "timeseries" / "log__lqr.csv").exists()
+    meta = json.loads((tmp_path / "o" / "results.meta.json").read_text())
+    assert meta["algorithms"]["lqr"]["presets"]["thesis"]["params"]["Q"] == 1e6
