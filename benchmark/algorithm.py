@@ -83,8 +83,9 @@ class CueingAlgorithm:
 
     #: Parameter names and default values; subclasses override.
     defaults: ClassVar[dict[str, Any]] = {}
-    #: True when ``step`` needs the next demand samples (offline upper bounds only).
-    needs_preview: ClassVar[bool] = False
+    #: True when ``step`` needs the next demand samples (offline upper bounds only); an
+    #: algorithm may set it per instance in ``setup()``.
+    needs_preview: bool = False
     #: Registered name (set by the registry; the class name otherwise).
     name: ClassVar[str] = ""
 

@@ -14,3 +14,39 @@ def make_step(amplitude_mps2: float = 2.0, step_time_s: float = 1.0, duration_s:
     t = np.arange(n) * dt_s
     u = np.where(np.arange(n) >= round(step_time_s / dt_s), amplitude_mps2, 0.0)
     return Dataset.from_heave_demand("test_step", t, u, kind="step", step_time_s=step_time_s)
+
+
+def flaky_osqp_class():
+    """An mpc_osqp whose iteration cap is forced to 1 on every ``fail_every``-th step."""
+    from algorithms.mpc_osqp import MPCOsqp
+
+    class FlakyOsqp(MPCOsqp):
+        defaults = {**MPCOsqp.defaults, "fail_every": 50}
+
+        def reset(self):
+            super().reset()
+            self._k = 0
+
+        def solve(self, q, lower, upper):
+            self._k += 1
+            force = self._k % self.params["fail_every"] == 0
+            if force:
+                self._solver.update_settings(max_iter=1)
+                self._solver.warm_start(x=np.zeros(self.mpc.P.shape[0]),
+                                        y=np.zeros(self.mpc.A.shape[0]))
+            try:
+                return super().solve(q, lower, upper)
+            finally:
+                if force:
+                    self._solver.update_settings(max_iter=self.params["max_iter"])
+
+    return FlakyOsqp
+
+
+
+
+
+def __getattr__(name):
+    if name == "FlakyOsqp":
+        return flaky_osqp_class()
+    raise AttributeError(name)

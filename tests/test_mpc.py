@@ -1,0 +1,191 @@
+"""Constrained MPC cueing: the dlqr equality, backend agreement, limits, failures."""
+
+from __future__ import annotations
+
+import control as ct
+import numpy as np
+import pytest
+
+from algorithms.lqr import LQRWashout
+from algorithms.mpc_casadi import MPCCasadi
+from algorithms.mpc_osqp import MPCOsqp
+from algorithms.mpc_qp import MPCQpsolvers
+from benchmark import CueingAlgorithm, CueingProblem, load_dataset, simulate
+from benchmark.datasets import builtin_datasets
+from benchmark.metrics import sensed_nrmse
+from benchmark.runner import RunConfig, run
+from benchmark.results import read_results
+from helpers import make_step
+
+Q_Z = np.diag([5.5e6, 1.25e4, 1e3])
+R_U = 1e-4
+
+
+class DlqrLoop(CueingAlgorithm):
+    """control.dlqr on the ZOH design model, run in the MPC's loop (independent code)."""
+
+    def setup(self) -> None:
+        prob = self.problem
+        model = prob.design_model()
+        dsys = model.discrete(prob.dt_s)
+        Ad, Bd = np.asarray(dsys.A), np.asarray(dsys.B)[:, [0]]
+        Qx = model.C_z.T @ Q_Z @ model.C_z
+        self.K, _, _ = ct.dlqr(Ad, Bd, 0.5 * (Qx + Qx.T), R_U)
+        A_hold = model.A.copy()
+        A_hold[model.i_demand] = 0.0
+        hold = ct.sample_system(ct.ss(A_hold, model.B_u, np.eye(A_hold.shape[0]), 0),
+                                prob.dt_s)
+        self.Ah, self.Bh = np.asarray(hold.A), np.asarray(hold.B)[:, 0]
+        self.i_n, self.i_th = model.i_demand, model.i_theta
+
+    def reset(self) -> None:
+        self.x = np.zeros(self.Ah.shape[0])
+
+    def step(self, demand, future=None):
+        self.x[self.i_n] = demand
+        u = float(-(self.K @ self.x)[0])
+        self.x = self.Ah @ self.x + self.Bh * u
+        return float(self.x[self.i_th])
+
+
+@pytest.fixture(scope="module")
+def unconstrained():
+    prob = CueingProblem.from_preset("default", theta_ddot_max=None)
+    ds = make_step(0.2)
+    ref = simulate(prob, DlqrLoop(prob), ds)["theta_cmd_rad"].to_numpy()
+    return prob, ds, ref
+
+
+def _rel(cmd: np.ndarray, ref: np.ndarray) -> float:
+    return float(np.max(np.abs(cmd - ref)) / np.max(np.abs(ref)))
+
+
+def test_mpc_osqp_decay_equals_dlqr(unconstrained) -> None:
+    prob, ds, ref = unconstrained
+    mpc = MPCOsqp(prob, prediction="decay", eps_abs=1e-9, eps_rel=1e-9, polish=True,
+                  max_iter=100000)
+    cmd = simulate(prob, mpc, ds)["theta_cmd_rad"].to_numpy()
+    assert mpc.solver_failure_count == 0
+    assert _rel(cmd, ref) < 1e-6
+
+
+@pytest.mark.parametrize("make", [
+    lambda p: MPCCasadi(p),
+    lambda p: MPCQpsolvers(p, solver="daqp"),
+    lambda p: MPCQpsolvers(p, solver="proxqp"),
+    lambda p: MPCOsqp(p, form="sparse", eps_abs=1e-8, eps_rel=1e-8, max_iter=100000),
+], ids=["casadi-qpoases", "qpsolvers-daqp", "qpsolvers-proxqp", "osqp-sparse"])
+def test_backends_match_mpc_osqp(unconstrained, make) -> None:
+    prob, ds, ref = unconstrained
+    osqp_cmd = simulate(prob, MPCOsqp(prob), ds)["theta_cmd_rad"].to_numpy()
+    algo = make(prob)
+    cmd = simulate(prob, algo, ds)["theta_cmd_rad"].to_numpy()
+    assert algo.solver_failure_count == 0
+    assert _rel(cmd, osqp_cmd) < 1e-4
+    assert _rel(osqp_cmd, ref) < 1e-4
+
+
+def _limit_datasets() -> list[str]:
+    names = [d.name for d in builtin_datasets()]
+    jsb = [n for n in names if n.startswith("jsbsim_")]
+    return ["step_8mps2", "step_10mps2", *jsb]
+
+
+@pytest.fixture(scope="module")
+def default_problem_module():
+    return CueingProblem.from_preset("default")
+
+
+@pytest.mark.parametrize("name", _limit_datasets())
+def test_mpc_respects_limits_and_beats_clipped_lqr(default_problem_module, name) -> None:
+    prob = default_problem_module
+    ds = load_dataset(name)
+    lqr = simulate(prob, LQRWashout(prob), ds)
+    mpc_algo = MPCOsqp(prob)
+    mpc = simulate(prob, mpc_algo, ds)
+    assert mpc.attrs["command_violation_count"] == 0
+    assert mpc_algo.solver_failure_count == 0
+    e_lqr = sensed_nrmse(lqr["sensed_error"], lqr["sensed_vehicle"])
+    e_mpc = sensed_nrmse(mpc["sensed_error"], mpc["sensed_vehicle"])
+    assert e_mpc <= 1.01 * e_lqr
+    if lqr["limit_rate"].any() or lqr["limit_accel"].any():
+        assert e_mpc < e_lqr
+    for other in (MPCQpsolvers(prob), MPCCasadi(prob)):
+        assert simulate(prob, other, ds).attrs["command_violation_count"] == 0
+
+
+@pytest.mark.parametrize("name", ["step_8mps2", "step_10mps2"])
+def test_nonlinear_casadi_respects_limits(default_problem_module, name) -> None:
+    prob = default_problem_module
+    algo = MPCCasadi(prob, nonlinear=True, horizon=20)
+    df = simulate(prob, algo, load_dataset(name))
+    assert df.attrs["command_violation_count"] == 0
+    assert df["theta_cmd_rad"].max() <= prob.plant.limits.theta_max_rad
+
+
+def test_osqp_on_step_8_no_cap_hits_and_accurate_first_move(default_problem_module) -> None:
+    import qpsolvers
+
+    prob = default_problem_module
+    algo = MPCOsqp(prob, horizon=50)
+    records = []
+    solve = algo.solve
+
+    def recording(q, lower, upper):
+        z = solve(q, lower, upper)
+        records.append((q.copy(), lower.copy(), upper.copy(), algo.iterations, z))
+        return z
+
+    algo.solve = recording
+    simulate(prob, algo, load_dataset("step_8mps2"))
+    assert algo.solver_failure_count == 0
+    assert max(r[3] for r in records) < algo.params["max_iter"]
+    mm = algo.mpc
+    Pd = mm.P.toarray()
+    H = Pd + Pd.T - np.diag(np.diag(Pd))
+    A = mm.A.toarray()
+    worst = 0.0
+    for q, lo, up, _, z in records[::5]:
+        exact = qpsolvers.solve_qp(H, q, np.vstack([A, -A]), np.concatenate([up, -lo]),
+                                   solver="daqp")
+        # first move u_0 in rad/s^2 (z is scaled by the acceleration limit)
+        worst = max(worst, abs(z[0] - exact[0]) * mm.var_scale[0])
+    u_peak = mm.var_scale[0]
+    assert worst / u_peak < 1e-4
+
+
+def test_preview_and_hold_predictions(default_problem_module) -> None:
+    prob = default_problem_module
+    ds = load_dataset("sine_2hz")
+    res = {}
+    for pred in ("hold", "decay", "preview"):
+        algo = MPCQpsolvers(prob, prediction=pred, horizon=30)
+        assert algo.needs_preview == (pred == "preview")
+        df = simulate(prob, algo, ds)
+        assert df.attrs["command_violation_count"] == 0
+        res[pred] = sensed_nrmse(df["sensed_error"], df["sensed_vehicle"])
+    assert res["preview"] < min(res["hold"], res["decay"])  # the offline upper bound
+
+
+def test_injected_failures_are_safe_and_counted(tmp_path) -> None:
+    from helpers import flaky_osqp_class
+
+    prob = CueingProblem.from_preset("default")
+    cls = flaky_osqp_class()
+    algo = cls(prob, fail_every=25)
+    df = simulate(prob, algo, load_dataset("step_8mps2"))
+    assert algo.solver_failure_count >= 30
+    assert df.attrs["command_violation_count"] == 0
+    assert df["theta_cmd_rad"].between(0, prob.plant.limits.theta_max_rad).all()
+    # status through the harness: below 1 % of steps ok, above it solver_failure
+    few = run(RunConfig(out=tmp_path / "few", algorithms=["helpers:FlakyOsqp"],
+                        datasets=["thesis_step"], params={"helpers:FlakyOsqp": {"fail_every": 200}},
+                        report=False, progress=False))
+    row = read_results(tmp_path / "few").iloc[0]
+    assert row["solver_failure_count"] > 0 and row["status"] == "ok"
+    assert few.exit_code == 0
+    many = run(RunConfig(out=tmp_path / "many", algorithms=["helpers:FlakyOsqp"],
+                         datasets=["thesis_step"], params={"helpers:FlakyOsqp": {"fail_every": 20}},
+                         report=False, progress=False))
+    row = read_results(tmp_path / "many").iloc[0]
+    assert row["status"] == "solver_failure" and many.exit_code == 1
