@@ -193,7 +193,10 @@ def build_mpc(problem: Any, *, horizon: int, prediction: str, form: str, Q: floa
 
     u_scale = a_max if a_max is not None else 100.0
     # ---- constraint rows on z_raw: value = row @ z_raw, bounds lo..hi
-    rows, lo, hi, names = [], [], [], {}
+    rows: list[Array] = []
+    lo: list[float] = []
+    hi: list[float] = []
+    names: dict[str, int] = {}
     def add(block: Array, low: float, high: float, scale: float, label: str) -> None:
         names[label] = names.get(label, 0) + block.shape[0]
         rows.append(block / scale)
@@ -222,7 +225,7 @@ def build_mpc(problem: Any, *, horizon: int, prediction: str, form: str, Q: floa
 
     # ---- lead-time flap angle (SPEC section 3: the command is theta at t_k + lead)
     lead = problem.command_lead_s
-    m = int(math.floor(lead / dt + 1e-9))
+    m = math.floor(lead / dt + 1e-9)
     tau = lead - m * dt
     if m > N - 1:
         raise ConfigError(f"mpc: horizon {N} is shorter than the command lead "
@@ -250,7 +253,8 @@ def build_mpc(problem: Any, *, horizon: int, prediction: str, form: str, Q: floa
     l0, u0 = lo_a, hi_a
     return MPCMatrices(
         n=n, horizon=N, form=form, P=P, A=A_csc, q_x=q_x, q_d=q_d, l0=l0, u0=u0,
-        b_x=b_x, b_d=b_d, b_v=b_v, lead_x=lead_row[ix].copy(), lead_z=lead_z, lead_d=lead_row[idd].copy(),
+        b_x=b_x, b_d=b_d, b_v=b_v, lead_x=lead_row[ix].copy(), lead_z=lead_z,
+        lead_d=lead_row[idd].copy(),
         plan_x=Umap[:, ix].copy(), plan_z=plan_z, plan_d=Umap[:, idd].copy(),
         A_step=A_hold, B_step=B_d[:, 0].copy(), K=K, P_terminal=P_term, Qx=Qx, R=R,
         A_decay=A_dec, B_d=B_d, cost_scale=cost_scale, var_scale=var_scale,
@@ -276,7 +280,7 @@ def _sparse_form(problem: Any, A_pred: Array, B_d: Array, K: Array, P_term: Arra
     col_u = lambda j: nx + j  # noqa: E731
     # cost
     blocks = [S[:, None] * Qx * S[None, :]] * (N - 1) + [S[:, None] * P_term * S[None, :]]
-    H = sp.block_diag(blocks + [sp.identity(N) * (R * su * su)], format="csc") * 2.0
+    H = sp.block_diag([*blocks, sp.identity(N) * (R * su * su)], format="csc") * 2.0
     cost_scale = float(np.mean(H.diagonal()))
     P = sp.triu(H / cost_scale, format="csc")
     rows_i: list[int] = []
@@ -324,7 +328,7 @@ def _sparse_form(problem: Any, A_pred: Array, B_d: Array, K: Array, P_term: Arra
             e = np.zeros(n)
             e[i_thd] = 1.0
             return ent, e
-        return ent + [(col_x(j - 1) + i_thd, S[i_thd])], None
+        return [*ent, (col_x(j - 1) + i_thd, S[i_thd])], None
 
     for j in range(N):
         ent, b0 = v_entries(j)
@@ -449,7 +453,7 @@ class LinearMPC(CueingAlgorithm):
         self._theta_max = self.problem.plant.limits.theta_max_rad
         self._a_max = self.problem.plant.limits.accel_max_radps2
         self._dt = self.problem.dt_s
-        self._lead_steps = int(math.floor(self.problem.command_lead_s / self._dt + 1e-9))
+        self._lead_steps = math.floor(self.problem.command_lead_s / self._dt + 1e-9)
         self._lead_tau = self.problem.command_lead_s - self._lead_steps * self._dt
         self.solve_iterations: list[int] = []
         self.setup_solver()

@@ -110,7 +110,7 @@ class MPCCasadi(LinearMPC):
         c = prob.plant.cushion
         lim = prob.plant.limits
         cam = prob.plant.cam
-        i_th, i_thd, i_n = mm.i_theta, mm.i_theta_dot, mm.i_demand
+        i_th, _i_thd, i_n = mm.i_theta, mm.i_theta_dot, mm.i_demand
         npc = i_th  # perception states come first
         model = prob.design_model(gamma_radps=self.params["gamma_radps"],
                                   pade_order=self.params["pade_order"])
@@ -163,7 +163,7 @@ class MPCCasadi(LinearMPC):
         scale = float(Q) * 1e-4 + 1.0
         nlp = {"x": S, "p": par, "f": J / scale, "g": casadi.vertcat(*g)}
         max_iter = int(self.params["max_iter"] or 100)
-        opts = {"ipopt": {"print_level": 0, "max_iter": max_iter, "tol": 1e-8,
+        opts: dict[str, Any] = {"ipopt": {"print_level": 0, "max_iter": max_iter, "tol": 1e-8,
                           "warm_start_init_point": "yes", "sb": "yes"},
                 "print_time": False, "error_on_fail": False}
         self._nlp = casadi.nlpsol("cueing_nmpc", "ipopt", nlp, opts)

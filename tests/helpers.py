@@ -31,8 +31,10 @@ def flaky_osqp_class():
             self._k += 1
             force = self._k % self.params["fail_every"] == 0
             if force:
+                # one iteration from a start far from the optimum cannot converge (from
+                # zero it can: v = 0 is the unconstrained optimum of the decay model)
                 self._solver.update_settings(max_iter=1)
-                self._solver.warm_start(x=np.zeros(self.mpc.P.shape[0]),
+                self._solver.warm_start(x=np.ones(self.mpc.P.shape[0]),
                                         y=np.zeros(self.mpc.A.shape[0]))
             try:
                 return super().solve(q, lower, upper)

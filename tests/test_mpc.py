@@ -5,6 +5,7 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 import pytest
+from helpers import make_step
 
 from algorithms.lqr import LQRWashout
 from algorithms.mpc_casadi import MPCCasadi
@@ -13,9 +14,8 @@ from algorithms.mpc_qp import MPCQpsolvers
 from benchmark import CueingAlgorithm, CueingProblem, load_dataset, simulate
 from benchmark.datasets import builtin_datasets
 from benchmark.metrics import sensed_nrmse
-from benchmark.runner import RunConfig, run
 from benchmark.results import read_results
-from helpers import make_step
+from benchmark.runner import RunConfig, run
 
 Q_Z = np.diag([5.5e6, 1.25e4, 1e3])
 R_U = 1e-4
@@ -154,17 +154,67 @@ def test_osqp_on_step_8_no_cap_hits_and_accurate_first_move(default_problem_modu
     assert worst / u_peak < 1e-4
 
 
-def test_preview_and_hold_predictions(default_problem_module) -> None:
+@pytest.mark.parametrize("prediction", ["hold", "decay", "preview"])
+def test_condensed_qp_equals_brute_force_prediction(prediction: str) -> None:
+    """The condensed QP's cost and input plan equal a step-by-step simulation."""
+    from algorithms._mpc import build_mpc
+
+    prob = CueingProblem.from_preset("default")
+    N = 6
+    mm = build_mpc(prob, horizon=N, prediction=prediction, form="condensed", Q=5.5e6,
+                   r1=1.25e4, r2=1e3, R=1e-4, gamma=None, pade_order=None)
+    model = prob.design_model()
+    A = model.A.copy()
+    if prediction != "decay":
+        A[model.i_demand] = 0.0
+    sys = ct.sample_system(ct.ss(A, model.B_u, np.eye(A.shape[0]), 0), prob.dt_s)
+    Ad, Bd = np.asarray(sys.A), np.asarray(sys.B)[:, 0]
+    rng = np.random.default_rng(1)
+    d = rng.normal(size=N) * 3.0 if prediction == "preview" else None
+    x0 = rng.normal(size=mm.n) * mm.state_scale
+    x0[mm.i_demand] = 2.0 if d is None else d[0]
+
+    def simulate_cost(z):
+        x, J, U = x0.copy(), 0.0, []
+        for j in range(N):
+            u = float(-mm.K[0] @ x) + mm.var_scale[j] * z[j]
+            U.append(u)
+            J += x @ mm.Qx @ x + mm.R * u * u
+            x = Ad @ x + Bd * u
+            if d is not None:
+                x[mm.i_demand] = d[min(j + 1, N - 1)]
+        return J + x @ mm.P_terminal @ x, np.array(U)
+
+    xq = x0.copy()
+    dd = np.zeros(0)
+    if d is not None:
+        xq[mm.i_demand] = 0.0
+        dd = d
+    q = mm.q_x @ xq + mm.q_d @ dd
+    P = mm.P.toarray()
+    P = P + P.T - np.diag(np.diag(P))
+    J0, _ = simulate_cost(np.zeros(N))
+    for _ in range(3):
+        z = rng.normal(size=N)
+        J, U = simulate_cost(z)
+        assert (0.5 * z @ P @ z + q @ z) * mm.cost_scale + J0 == pytest.approx(J, rel=1e-9)
+        assert np.allclose(mm.plan_x @ xq + mm.plan_z @ z + mm.plan_d @ dd, U, rtol=1e-9,
+                           atol=1e-9 * np.max(np.abs(U)))
+
+
+def test_preview_is_given_the_future(default_problem_module) -> None:
     prob = default_problem_module
-    ds = load_dataset("sine_2hz")
-    res = {}
-    for pred in ("hold", "decay", "preview"):
-        algo = MPCQpsolvers(prob, prediction=pred, horizon=30)
-        assert algo.needs_preview == (pred == "preview")
-        df = simulate(prob, algo, ds)
-        assert df.attrs["command_violation_count"] == 0
-        res[pred] = sensed_nrmse(df["sensed_error"], df["sensed_vehicle"])
-    assert res["preview"] < min(res["hold"], res["decay"])  # the offline upper bound
+    ds = load_dataset("thesis_step")
+    hold = simulate(prob, MPCQpsolvers(prob, prediction="hold", horizon=30), ds)
+    algo = MPCQpsolvers(prob, prediction="preview", horizon=30)
+    assert algo.needs_preview
+    prev = simulate(prob, algo, ds)
+    t = prev["t_s"].to_numpy()
+    before = (t > 0.9) & (t < 1.0)
+    # only the preview moves before the step arrives (it sees it coming)
+    assert hold["theta_cmd_rad"][before].max() == 0.0
+    assert prev["theta_cmd_rad"][before].max() > 1e-4
+    assert prev.attrs["command_violation_count"] == 0
 
 
 def test_injected_failures_are_safe_and_counted(tmp_path) -> None:
