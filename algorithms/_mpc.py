@@ -1,22 +1,33 @@
 """Shared part of the linear MPC cueing algorithms (SPEC section 5).
 
-The prediction model is the exact ZOH discretisation of the shared design model at
-``dt_s``; the stage cost is the sampled ``x' (C_z' Q_z C_z) x + R u^2``; the terminal cost
-is the DARE solution of the ``decay`` model. Hard constraints: ``0 <= theta <= theta_max``,
-``|theta_dot| <= rate_max``, ``|u| <= accel_max`` (when the preset has one) and, with an
-acceleration limit, a terminal braking constraint ``0 <= theta_N + c theta_dot_N <=
-theta_max`` (``c = rate_max/accel_max + dt``) that keeps the plan recursively feasible.
+Prediction model: the shared design model, discretised at ``dt_s`` in one of two ways
+(parameter ``model``):
 
-Numerics (the weights span 5.5e6 .. 1e-4, SPEC section 5): states are scaled by their
-peak response to a unit demand step, the input is pre-stabilised with the terminal LQR gain
-(``u = -K x + v``), which makes the condensed Hessian in ``v`` diagonal for the ``decay``
-model, and both variables and constraint rows are scaled to unit magnitude. Two QP forms
-are built once in setup:
+- ``zoh``: SPEC section 5 literally: the exact ZOH discretisation with the flap
+  acceleration ``u = theta_ddot`` held over each period, states ``[x_p, theta,
+  theta_dot, x_n]``, stage cost ``x' C_z' Q_z C_z x + R u^2``. Between knots the model's
+  flap follows a parabola, while the servo (SPEC section 3) moves it linearly: the
+  cushion damping then sees a velocity ramp in the model that the flap never makes.
+- ``segment`` (default): the exact discretisation for the motion the servo really makes:
+  the input is the segment velocity ``v`` of the linearly moving flap, states ``[x_p,
+  theta, v_prev, x_n]``, the seat force inside a period is affine and the perception
+  block is discretised with a first-order hold; stage cost ``Q e^2 + r1 theta^2 + r2 v^2
+  + R ((v - v_prev) / dt)^2`` (the flap acceleration as SPEC section 3 defines it). At
+  100 Hz this matches the continuous LQR where ``zoh`` loses a factor of about 2.5
+  (``benchmarks/mpc_step.py`` and the tests measure both).
 
-- ``condensed``: variables ``v`` (N), dense constraint matrix (theta, theta_dot, u rows);
-- ``sparse``: variables ``[x_1..x_N, v_0..v_{N-1}]`` with the dynamics as equalities.
+Terminal cost: the DARE solution of the ``decay`` model (``control.dlqr``). Hard
+constraints on what the plant limits: the angle at the knots, the segment velocity, the
+change of segment velocity per period (when the preset has an acceleration limit) and a
+terminal braking constraint ``0 <= theta_N + c v_N <= theta_max`` (``c = rate/accel +
+dt``) that keeps the plan recursively feasible.
 
-Per step only the vectors change: ``q = q_x x0 (+ q_d d)``, ``l/u = b - C_x x0 (- C_d d)``.
+Numerics (weights 5.5e6 .. 1e-4, SPEC section 5): the input is pre-stabilised with the
+terminal LQR gain (``u = -K x + v``), which makes the condensed Hessian diagonal for the
+``decay`` model; variables, states and constraint rows are scaled to unit magnitude.
+QP forms, built once: ``condensed`` (variables ``v``, dense rows) and ``sparse``
+(``[x_1..x_N, u_0..u_{N-1}]`` with the dynamics as equality rows). Per step only the
+vectors change: ``q = q_x x0 + q_d d``, ``l, u = l0/u0 - b_x x0 - b_d d - b_v v_prev``.
 """
 
 from __future__ import annotations
@@ -36,11 +47,14 @@ from numpy.typing import NDArray
 
 from benchmark import CueingAlgorithm
 from benchmark.errors import ConfigError
+from benchmark.exact import foh_blocks
 
-__all__ = ["LinearMPC", "MPCMatrices", "build_mpc", "quiet_c_stdout"]
+__all__ = ["FlapModel", "LinearMPC", "MPCMatrices", "build_mpc", "flap_model",
+           "quiet_c_stdout"]
 
 Array = NDArray[np.float64]
 _PREDICTIONS = ("hold", "decay", "preview")
+_MODELS = ("segment", "zoh")
 #: Largest accepted bound violation of an answer, in scaled units (fractions of a limit).
 FEAS_TOL = 1e-4
 
@@ -64,14 +78,110 @@ def quiet_c_stdout() -> Iterator[None]:
         os.close(saved)
 
 
+@dataclass(frozen=True)
+class FlapModel:
+    """A discrete prediction model of flap + perception + demand and its stage cost.
+
+    ``x_{j+1} = A x_j + B u_j``; segment velocity ``v_j = v_x @ x_j + v_u u_j``; flap angle
+    ``tau`` into period ``j``: ``theta = x[i_theta] + (lead_x @ x_j + lead_u u_j) tau
+    (+ lead_q u_j tau^2)``; stage cost ``x'Qx x + 2 x'N u + R u^2``.
+    """
+
+    kind: str
+    A_decay: Array
+    A_hold: Array
+    B: Array  # (n,)
+    Qx: Array
+    N: Array  # (n,)
+    R: float
+    v_x: Array
+    v_u: float
+    vel_x: Array  # theta rate at the start of a period (for the lead)
+    vel_u: float
+    quad_u: float  # coefficient of u tau^2 in theta(tau)
+    i_theta: int
+    i_demand: int
+    i_vprev: int | None  # state holding the previous segment velocity (segment model)
+    state_labels: tuple[str, ...]
+
+
+def flap_model(problem: Any, kind: str, Q: float, r1: float, r2: float, R: float,
+               gamma: float | None, pade_order: int | None) -> FlapModel:
+    """Discretise the shared design model at ``dt_s`` as ``segment`` or ``zoh``."""
+    dm = problem.design_model(gamma_radps=gamma, pade_order=pade_order)
+    dt = problem.dt_s
+    A = dm.A
+    npc, i_th, i_thd, i_n = dm.n_perception, dm.i_theta, dm.i_theta_dot, dm.i_demand
+    n = A.shape[0]
+    Cz = dm.C_z
+    if kind == "zoh":
+        Qx = Cz.T @ np.diag([Q, r1, r2]) @ Cz
+        Qx = 0.5 * (Qx + Qx.T)
+        mats = []
+        for hold in (False, True):
+            Ac = A.copy()
+            if hold:
+                Ac[i_n, :] = 0.0  # the demand is held over the period
+            d = ct.sample_system(ct.ss(Ac, dm.B_u, np.eye(n), 0.0), dt, method="zoh")
+            mats.append((np.asarray(d.A), np.asarray(d.B)[:, 0]))
+        (A_dec, B), (A_hold, _) = mats
+        v_x = np.zeros(n)
+        v_x[i_thd] = 1.0
+        return FlapModel("zoh", A_dec, A_hold, B, Qx, np.zeros(n), R, v_x, 0.5 * dt,
+                         v_x.copy(), 0.0, 0.5, i_th, i_n, None,
+                         tuple(dm.continuous.state_labels))
+    if kind != "segment":
+        raise ConfigError(f"mpc: parameter model must be one of {', '.join(_MODELS)}, "
+                          f"got {kind!r}")
+    c = problem.plant.cushion
+    rk = c.lever_m_per_rad * c.stiffness_Npm
+    rc = c.lever_m_per_rad * c.damping_Nspm
+    idx = [*range(npc), i_n]  # perception and demand states, driven by the seat force
+    Bf = np.zeros((npc + 1, 1))
+    Bf[:npc, 0] = A[:npc, i_th] / rk  # B_p: the force enters through r k theta
+    mats = []
+    for hold in (False, True):
+        Az = A[np.ix_(idx, idx)].copy()
+        if hold:
+            Az[-1, :] = 0.0
+        Ad, G0, G1 = foh_blocks(Az, Bf, dt)
+        # force over the period: rk theta_k + rc v + rk v tau  (affine in tau)
+        Ad_full = np.zeros((n, n))
+        Bv = np.zeros(n)
+        for a, ia in enumerate(idx):
+            for b, ib in enumerate(idx):
+                Ad_full[ia, ib] = Ad[a, b]
+            Ad_full[ia, i_th] = G0[a] * rk
+            Bv[ia] = G0[a] * rc + G1[a] * rk * dt
+        Ad_full[i_th, i_th] = 1.0  # theta' = theta + v dt
+        Bv[i_th] = dt
+        Bv[i_thd] = 1.0  # v_prev' = v  (the theta_dot slot holds the last segment velocity)
+        mats.append((Ad_full, Bv))
+    (A_dec, B), (A_hold, _) = mats
+    Ce = np.zeros(n)
+    Ce[:npc] = Cz[0, :npc]
+    acc = R / dt**2
+    Qx = Q * np.outer(Ce, Ce)
+    Qx[i_th, i_th] += r1
+    Qx[i_thd, i_thd] += acc
+    Nx = np.zeros(n)
+    Nx[i_thd] = -acc
+    labels = list(dm.continuous.state_labels)
+    labels[i_thd] = "v_prev"
+    return FlapModel("segment", A_dec, A_hold, B, 0.5 * (Qx + Qx.T), Nx, r2 + acc,
+                     np.zeros(n), 1.0, np.zeros(n), 1.0, 0.0, i_th, i_n, i_thd, tuple(labels))
+
+
 @dataclass
 class MPCMatrices:
     """Everything the online part needs, in scaled coordinates.
 
     The QP is ``min 1/2 z' P z + q' z  s.t.  l <= A z <= u`` with ``z`` the scaled
-    decision vector; ``q = q_x @ x0 + q_d @ d`` and ``l, u = l0/u0 - b_x @ x0 - b_d @ d``.
+    decision vector; ``q = q_x x0 + q_d d`` and ``l, u = l0/u0 - b_x x0 - b_d d - b_v v``
+    (``v`` the previous segment velocity, for the ``zoh`` model).
     """
 
+    model: FlapModel
     n: int
     horizon: int
     form: str
@@ -84,205 +194,177 @@ class MPCMatrices:
     b_x: Array
     b_d: Array
     b_v: Array
-    # flap angle at the lead time: theta = lead_x @ x0 + lead_z @ z + lead_d @ d
     lead_x: Array
     lead_z: Array
     lead_d: Array
-    # plan of inputs for fallback: U = plan_x @ x0 + plan_z @ z + plan_d @ d (N,)
     plan_x: Array
     plan_z: Array
     plan_d: Array
-    # state propagation of the internal model (hold model, unscaled coordinates)
-    A_step: Array
-    B_step: Array
     K: Array
     P_terminal: Array
-    Qx: Array
-    R: float
-    A_decay: Array
-    B_d: Array
     cost_scale: float
     var_scale: Array
     state_scale: Array
-    i_theta: int
-    i_theta_dot: int
-    i_demand: int
     n_rows: dict[str, int]
 
 
-def _discrete(problem: Any, gamma: float, pade_order: int | None, hold: bool
-              ) -> tuple[Array, Array, Any]:
-    model = problem.design_model(gamma_radps=gamma, pade_order=pade_order)
-    A = model.A.copy()
-    if hold:
-        A[model.i_demand, :] = 0.0  # x_n' = 0: the demand is held
-    sys = ct.ss(A, model.B_u, model.C_z, np.zeros((3, 1)))
-    d = ct.sample_system(sys, problem.dt_s, method="zoh")
-    return np.asarray(d.A), np.asarray(d.B), model
+def _prediction(fm: FlapModel, K: Array, N: int, preview: bool, A_pred: Array
+                ) -> tuple[Array, Array, int]:
+    """Stacked maps of ``z_raw = [x0; v; d]`` to the states ``x_0..x_N`` and inputs."""
+    n = A_pred.shape[0]
+    n_d = N if preview else 0
+    nz = n + N + n_d
+    X = np.zeros((N + 1, n, nz))
+    U = np.zeros((N, nz))
+    X[0, :, :n] = np.eye(n)
+    for j in range(N):
+        U[j] = -K[0] @ X[j]
+        U[j, n + j] += 1.0
+        X[j + 1] = A_pred @ X[j] + np.outer(fm.B, U[j])
+        if n_d:  # the demand state follows the preview: x_n(j+1) = d_(j+1)
+            X[j + 1, fm.i_demand, :] = 0.0
+            X[j + 1, fm.i_demand, n + N + min(j + 1, N - 1)] = 1.0
+    if n_d:  # x0's demand entry is d_0: route it through d
+        X[:, :, n + N] += X[:, :, fm.i_demand]
+        X[:, :, fm.i_demand] = 0.0
+        U[:, n + N] += U[:, fm.i_demand]
+        U[:, fm.i_demand] = 0.0
+    return X, U, nz
 
 
-def build_mpc(problem: Any, *, horizon: int, prediction: str, form: str, Q: float, r1: float,
-              r2: float, R: float, gamma: float | None, pade_order: int | None) -> MPCMatrices:
+def build_mpc(problem: Any, *, horizon: int, prediction: str, form: str, model: str,
+              Q: float, r1: float, r2: float, R: float, gamma: float | None,
+              pade_order: int | None) -> MPCMatrices:
     """Build the scaled QP of the cueing MPC once (see the module docstring)."""
-    gamma_v = problem.gamma_radps if gamma is None else gamma
-    A_dec, B_d, model = _discrete(problem, gamma_v, pade_order, hold=False)
-    A_hold, _, _ = _discrete(problem, gamma_v, pade_order, hold=True)
-    n = A_dec.shape[0]
-    i_th, i_thd, i_n = model.i_theta, model.i_theta_dot, model.i_demand
-    Cz = model.C_z
-    Qx = Cz.T @ np.diag([Q, r1, r2]) @ Cz
-    Qx = 0.5 * (Qx + Qx.T)
-    Rm = np.array([[R]])
-    K, P_term, _ = ct.dlqr(A_dec, B_d, Qx, Rm)
+    fm = flap_model(problem, model, Q, r1, r2, R, gamma, pade_order)
+    n = fm.A_decay.shape[0]
+    K, P_term, _ = ct.dlqr(fm.A_decay, fm.B[:, None], fm.Qx, np.array([[fm.R]]),
+                           fm.N[:, None])
     K = np.asarray(K)
     P_term = 0.5 * (np.asarray(P_term) + np.asarray(P_term).T)
-    A_pred = A_dec if prediction == "decay" else A_hold
+    A_pred = fm.A_decay if prediction == "decay" else fm.A_hold
     N = horizon
     dt = problem.dt_s
     lim = problem.plant.limits
     a_max = lim.accel_max_radps2
+    u_scale = lim.rate_max_radps if fm.kind == "segment" else (a_max or 100.0)
 
-    # ---- state scaling: peak of each state over the LQR response to a unit demand step
-    Acl = A_hold - B_d @ K
+    # state scaling: peak of each state over the LQR response to a unit demand step
+    Acl = fm.A_hold - np.outer(fm.B, K[0])
     x = np.zeros(n)
     peak = np.zeros(n)
     for _ in range(int(5.0 / dt)):
-        x[i_n] = 1.0
+        x[fm.i_demand] = 1.0
         x = Acl @ x
         peak = np.maximum(peak, np.abs(x))
-    peak[i_n] = 1.0
+    peak[fm.i_demand] = 1.0
     state_scale = np.where(peak > 0, peak, 1.0)
 
-    # ---- stacked prediction with u_j = -K x_j + v_j (all in unscaled coordinates)
-    # z_raw = [x0 (n); v (N); d (N)] where d_j is the demand at step j (preview only)
-    n_d = N if prediction == "preview" else 0
-    nz = n + N + n_d
-    Xmap = np.zeros((N + 1, n, nz))  # x_j = Xmap[j] @ z_raw
-    Umap = np.zeros((N, nz))
-    Xmap[0, :, :n] = np.eye(n)
-    e_n = np.zeros(n)
-    e_n[i_n] = 1.0
-    for j in range(N):
-        Umap[j] = -K[0] @ Xmap[j]
-        Umap[j, n + j] += 1.0
-        Xmap[j + 1] = A_pred @ Xmap[j] + np.outer(B_d[:, 0], Umap[j])
-        if n_d:
-            # the demand state follows the preview: x_n(j+1) = d_(j+1)
-            Xmap[j + 1, i_n, :] = 0.0
-            if j + 1 < N:
-                Xmap[j + 1, i_n, n + N + j + 1] = 1.0
-            else:
-                Xmap[j + 1, i_n, n + N + N - 1] = 1.0
-    if n_d:
-        # x0's demand entry is d_0 (the measured demand): route it through d
-        for j in range(N + 1):
-            Xmap[j, :, n + N] += Xmap[j, :, i_n]
-            Xmap[j, :, i_n] = 0.0
-        Umap[:, n + N] += Umap[:, i_n]
-        Umap[:, i_n] = 0.0
-
-    # ---- cost z_raw' M z_raw
-    M = np.zeros((nz, nz))
-    for j in range(N):
-        M += Xmap[j].T @ Qx @ Xmap[j] + R * np.outer(Umap[j], Umap[j])
-    M += Xmap[N].T @ P_term @ Xmap[N]
-    M = 0.5 * (M + M.T)
-    iv = slice(n, n + N)
-    ix = slice(0, n)
-    idd = slice(n + N, nz)
-
-    u_scale = a_max if a_max is not None else 100.0
-    # ---- constraint rows on z_raw: value = row @ z_raw, bounds lo..hi
-    rows: list[Array] = []
-    lo: list[float] = []
-    hi: list[float] = []
-    names: dict[str, int] = {}
-    def add(block: Array, low: float, high: float, scale: float, label: str) -> None:
-        names[label] = names.get(label, 0) + block.shape[0]
-        rows.append(block / scale)
-        lo.extend([low / scale] * block.shape[0])
-        hi.extend([high / scale] * block.shape[0])
-    # The plant moves the flap linearly between command knots, so its rate is the segment
-    # velocity v_j = theta_dot_j + u_j dt / 2 and its acceleration (SPEC section 3) is
-    # (v_j - v_(j-1)) / dt: constrain exactly those, plus the angle at the knots.
-    th_rows = np.stack([Xmap[j, i_th] for j in range(1, N + 1)])
-    v_rows = np.stack([Xmap[j, i_thd] + 0.5 * dt * Umap[j] for j in range(N)])
-    add(th_rows, 0.0, lim.theta_max_rad, lim.theta_max_rad, "theta")
-    add(v_rows, -lim.rate_max_radps, lim.rate_max_radps, lim.rate_max_radps, "segment_rate")
-    v_prev_col: list[float] = []
-    if a_max is not None:
-        dv = np.vstack([v_rows[:1], v_rows[1:] - v_rows[:-1]])
-        add(dv, -a_max * dt, a_max * dt, a_max * dt, "segment_accel")
-        v_prev_col = [0.0] * (2 * N) + [-1.0 / (a_max * dt)] + [0.0] * (N - 1)
-        c = lim.rate_max_radps / a_max + dt
-        term = (Xmap[N, i_th] + c * Xmap[N, i_thd])[None, :]
-        add(term, 0.0, lim.theta_max_rad, lim.theta_max_rad, "braking")
-        v_prev_col.append(0.0)
-    Cfull = np.vstack(rows)
-    lo_a, hi_a = np.array(lo), np.array(hi)
-    # bounds also move with the previous segment velocity: l = l0 - b_x x0 - b_v v_prev
-    b_v = np.array(v_prev_col) if v_prev_col else np.zeros(Cfull.shape[0])
-
-    # ---- lead-time flap angle (SPEC section 3: the command is theta at t_k + lead)
     lead = problem.command_lead_s
     m = math.floor(lead / dt + 1e-9)
     tau = lead - m * dt
     if m > N - 1:
         raise ConfigError(f"mpc: horizon {N} is shorter than the command lead "
                           f"({lead} s = {m} control periods)")
-    lead_row = Xmap[m, i_th] + tau * Xmap[m, i_thd] + 0.5 * tau * tau * Umap[m]
-
     if form == "sparse":
-        return _sparse_form(problem, A_pred, B_d, K, P_term, Qx, R, N, model, state_scale,
-                            u_scale, m, tau, A_hold, A_dec)
+        if prediction == "preview":
+            raise ConfigError("mpc: prediction='preview' needs form='condensed'")
+        return _sparse_form(problem, fm, A_pred, K, P_term, N, state_scale, u_scale, m, tau)
     if form != "condensed":
         raise ConfigError(f"mpc: parameter form must be condensed or sparse, got {form!r}")
-    # J = z_raw' M z_raw with v = sv * z:  1/2 z' P z + q' z,  P = 2 Sv M_vv Sv / c
+
+    X, U, nz = _prediction(fm, K, N, prediction == "preview", A_pred)
+    ix, iv, idd = slice(0, n), slice(n, n + N), slice(n + N, nz)
+    M = np.zeros((nz, nz))
+    for j in range(N):
+        Nu = np.outer(X[j].T @ fm.N, U[j])
+        M += X[j].T @ fm.Qx @ X[j] + Nu + Nu.T + fm.R * np.outer(U[j], U[j])
+    M += X[N].T @ P_term @ X[N]
+    M = 0.5 * (M + M.T)
+
+    rows: list[Array] = []
+    lo: list[float] = []
+    hi: list[float] = []
+    bv: list[float] = []
+    names: dict[str, int] = {}
+
+    def add(block: Array, low: float, high: float, scale: float, label: str,
+            b_vprev: float = 0.0) -> None:
+        names[label] = names.get(label, 0) + block.shape[0]
+        rows.append(block / scale)
+        lo.extend([low / scale] * block.shape[0])
+        hi.extend([high / scale] * block.shape[0])
+        bv.extend([b_vprev / scale] + [0.0] * (block.shape[0] - 1))
+
+    v_rows = np.stack([fm.v_x @ X[j] + fm.v_u * U[j] for j in range(N)])
+    add(np.stack([X[j, fm.i_theta] for j in range(1, N + 1)]), 0.0, lim.theta_max_rad,
+        lim.theta_max_rad, "theta")
+    add(v_rows, -lim.rate_max_radps, lim.rate_max_radps, lim.rate_max_radps, "segment_rate")
+    if a_max is not None:
+        first = v_rows[:1].copy()
+        b_first = 0.0
+        if fm.i_vprev is not None:
+            first = first - X[0, fm.i_vprev][None, :]
+        else:
+            b_first = -1.0  # v_prev is an outside parameter for the zoh model
+        add(np.vstack([first, v_rows[1:] - v_rows[:-1]]), -a_max * dt, a_max * dt,
+            a_max * dt, "segment_accel", b_first)
+        c = lim.rate_max_radps / a_max + dt
+        vel_N = fm.v_x @ X[N] if fm.i_vprev is None else X[N, fm.i_vprev]
+        add((X[N, fm.i_theta] + c * vel_N)[None, :], 0.0, lim.theta_max_rad,
+            lim.theta_max_rad, "braking")
+    Cfull = np.vstack(rows)
+    lead_row = (X[m, fm.i_theta] + tau * (fm.vel_x @ X[m] + fm.vel_u * U[m])
+                + fm.quad_u * tau * tau * U[m])
+
     sv = np.full(N, u_scale)
     H = 2.0 * M[iv, iv] * np.outer(sv, sv)
     cost_scale = float(np.mean(np.diag(H)))
-    P = sp.csc_matrix(np.triu(H / cost_scale))
-    q_x = 2.0 * sv[:, None] * M[iv, ix] / cost_scale
-    q_d = 2.0 * sv[:, None] * M[iv, idd] / cost_scale
-    A_csc = sp.csc_matrix(Cfull[:, iv] * sv[None, :])
-    b_x = Cfull[:, ix].copy()
-    b_d = Cfull[:, idd].copy()
-    var_scale = sv
-    lead_z = lead_row[iv] * sv
-    plan_z = Umap[:, iv] * sv[None, :]
-    l0, u0 = lo_a, hi_a
     return MPCMatrices(
-        n=n, horizon=N, form=form, P=P, A=A_csc, q_x=q_x, q_d=q_d, l0=l0, u0=u0,
-        b_x=b_x, b_d=b_d, b_v=b_v, lead_x=lead_row[ix].copy(), lead_z=lead_z,
-        lead_d=lead_row[idd].copy(),
-        plan_x=Umap[:, ix].copy(), plan_z=plan_z, plan_d=Umap[:, idd].copy(),
-        A_step=A_hold, B_step=B_d[:, 0].copy(), K=K, P_terminal=P_term, Qx=Qx, R=R,
-        A_decay=A_dec, B_d=B_d, cost_scale=cost_scale, var_scale=var_scale,
-        state_scale=state_scale, i_theta=i_th, i_theta_dot=i_thd, i_demand=i_n,
-        n_rows=names)
+        model=fm, n=n, horizon=N, form="condensed",
+        P=sp.csc_matrix(np.triu(H / cost_scale)),
+        A=sp.csc_matrix(Cfull[:, iv] * sv[None, :]),
+        q_x=2.0 * sv[:, None] * M[iv, ix] / cost_scale,
+        q_d=2.0 * sv[:, None] * M[iv, idd] / cost_scale,
+        l0=np.array(lo), u0=np.array(hi), b_x=Cfull[:, ix].copy(), b_d=Cfull[:, idd].copy(),
+        b_v=np.array(bv), lead_x=lead_row[ix].copy(), lead_z=lead_row[iv] * sv,
+        lead_d=lead_row[idd].copy(), plan_x=U[:, ix].copy(), plan_z=U[:, iv] * sv[None, :],
+        plan_d=U[:, idd].copy(), K=K, P_terminal=P_term, cost_scale=cost_scale, var_scale=sv,
+        state_scale=state_scale, n_rows=names)
 
 
-def _sparse_form(problem: Any, A_pred: Array, B_d: Array, K: Array, P_term: Array,
-                 Qx: Array, R: float, N: int, model: Any, S: Array, u_scale: float, m: int,
-                 tau: float, A_hold: Array, A_dec: Array) -> MPCMatrices:
-    """Sparse (OSQP-example) form: variables ``w = [xs_1..xs_N, us_0..us_{N-1}]`` with
-    ``x_j = S xs_j`` and ``u_j = u_scale us_j``; the dynamics are equality rows, so every
-    row and block has O(1) entries and the cost per iteration grows linearly with N."""
+def _sparse_form(problem: Any, fm: FlapModel, A_pred: Array, K: Array, P_term: Array,
+                 N: int, S: Array, su: float, m: int, tau: float) -> MPCMatrices:
+    """Sparse (OSQP-example) form: ``w = [xs_1..xs_N, us_0..us_{N-1}]``, ``x_j = S xs_j``,
+    ``u_j = su us_j``; dynamics as equality rows, O(1) entries per row, cost per
+    iteration linear in N."""
     n = A_pred.shape[0]
-    i_th, i_thd = model.i_theta, model.i_theta_dot
     lim = problem.plant.limits
     a_max = lim.accel_max_radps2
     dt = problem.dt_s
     nx, nw = N * n, N * n + N
-    su = u_scale
-    Sinv = 1.0 / S
-    col_x = lambda j: j * n  # noqa: E731 - column of xs_(j+1)
-    col_u = lambda j: nx + j  # noqa: E731
-    # cost
-    blocks = [S[:, None] * Qx * S[None, :]] * (N - 1) + [S[:, None] * P_term * S[None, :]]
-    H = sp.block_diag([*blocks, sp.identity(N) * (R * su * su)], format="csc") * 2.0
+
+    def cx(j: int) -> int:  # first column of x_j (j >= 1)
+        return (j - 1) * n
+
+    def cu(j: int) -> int:
+        return nx + j
+
+    # cost: sum_j x_j'Qx x_j + 2 x_j'N u_j + R u_j^2 (j >= 1 for x), + x_N' P x_N
+    H = sp.lil_matrix((nw, nw))
+    q_x = np.zeros((nw, n))
+    for j in range(1, N + 1):
+        Qj = P_term if j == N else fm.Qx
+        H[cx(j):cx(j) + n, cx(j):cx(j) + n] = 2.0 * S[:, None] * Qj * S[None, :]
+        if j < N:
+            col = 2.0 * S * fm.N * su
+            H[cx(j):cx(j) + n, cu(j)] = col[:, None]
+            H[cu(j), cx(j):cx(j) + n] = col[None, :]
+    for j in range(N):
+        H[cu(j), cu(j)] = 2.0 * fm.R * su * su
+    q_x[cu(0), :] = 2.0 * fm.N * su  # x0 enters the u_0 cross term linearly
+    H = H.tocsc()
     cost_scale = float(np.mean(H.diagonal()))
-    P = sp.triu(H / cost_scale, format="csc")
     rows_i: list[int] = []
     rows_j: list[int] = []
     vals: list[float] = []
@@ -293,8 +375,8 @@ def _sparse_form(problem: Any, A_pred: Array, B_d: Array, K: Array, P_term: Arra
     names: dict[str, int] = {}
     r = 0
 
-    def row(entries: list[tuple[int, float]], low: float, high: float, bxr: Array | None,
-            bvr: float, label: str, scale: float) -> None:
+    def row(entries: list[tuple[int, float]], low: float, high: float, b0: Array | None,
+            b_vprev: float, label: str, scale: float) -> None:
         nonlocal r
         for col, val in entries:
             rows_i.append(r)
@@ -302,76 +384,81 @@ def _sparse_form(problem: Any, A_pred: Array, B_d: Array, K: Array, P_term: Arra
             vals.append(val / scale)
         lo.append(low / scale)
         hi.append(high / scale)
-        bx.append(np.zeros(n) if bxr is None else bxr / scale)
-        bv.append(bvr / scale)
+        bx.append(np.zeros(n) if b0 is None else b0 / scale)
+        bv.append(b_vprev / scale)
         names[label] = names.get(label, 0) + 1
         r += 1
 
-    Ascaled = Sinv[:, None] * A_pred * S[None, :]
-    Bscaled = Sinv * B_d[:, 0] * su
-    for j in range(N):  # xs_(j+1) - Ascaled xs_j - Bscaled us_j = [j == 0] S^-1 A x0
+    Sinv = 1.0 / S
+    As = Sinv[:, None] * A_pred * S[None, :]
+    Bs = Sinv * fm.B * su
+    for j in range(N):  # xs_(j+1) - As xs_j - Bs us_j = [j == 0] S^-1 A x0
         for i in range(n):
-            ent = [(col_x(j) + i, 1.0), (col_u(j), -Bscaled[i])]
+            ent = [(cx(j + 1) + i, 1.0), (cu(j), -Bs[i])]
             if j > 0:
-                ent += [(col_x(j - 1) + k, -Ascaled[i, k]) for k in range(n)
-                        if Ascaled[i, k] != 0.0]
-            b0 = -(Sinv[i] * A_pred[i]) if j == 0 else None
-            row(ent, 0.0, 0.0, b0, 0.0, "dynamics", 1.0)
+                ent += [(cx(j) + k, -As[i, k]) for k in range(n) if As[i, k] != 0.0]
+            row(ent, 0.0, 0.0, -(Sinv[i] * A_pred[i]) if j == 0 else None, 0.0, "dynamics",
+                1.0)
     for j in range(1, N + 1):
-        row([(col_x(j - 1) + i_th, S[i_th])], 0.0, lim.theta_max_rad, None, 0.0, "theta",
+        row([(cx(j) + fm.i_theta, S[fm.i_theta])], 0.0, lim.theta_max_rad, None, 0.0, "theta",
             lim.theta_max_rad)
 
-    def v_entries(j: int) -> tuple[list[tuple[int, float]], Array | None]:
-        """Segment velocity v_j = theta_dot_j + u_j dt / 2."""
-        ent = [(col_u(j), 0.5 * dt * su)]
+    def v_terms(j: int) -> tuple[list[tuple[int, float]], Array]:
+        """Segment velocity v_j = v_x x_j + v_u u_j as (entries, x0 coefficients)."""
+        ent = [(cu(j), fm.v_u * su)]
         if j == 0:
-            e = np.zeros(n)
-            e[i_thd] = 1.0
-            return ent, e
-        return [*ent, (col_x(j - 1) + i_thd, S[i_thd])], None
+            return ent, fm.v_x.copy()
+        return ent + [(cx(j) + int(i), float(fm.v_x[i] * S[i])) for i in np.flatnonzero(fm.v_x)
+                      ], np.zeros(n)
 
     for j in range(N):
-        ent, b0 = v_entries(j)
+        ent, b0 = v_terms(j)
         row(ent, -lim.rate_max_radps, lim.rate_max_radps, b0, 0.0, "segment_rate",
             lim.rate_max_radps)
     if a_max is not None:
         for j in range(N):
-            ent, b0 = v_entries(j)
-            bvr = 0.0
+            ent, b0 = v_terms(j)
+            b_vprev = 0.0
             if j == 0:
-                bvr = -1.0
+                if fm.i_vprev is not None:
+                    b0 = b0.copy()
+                    b0[fm.i_vprev] -= 1.0
+                else:
+                    b_vprev = -1.0
             else:
-                ent_prev, b_prev = v_entries(j - 1)
-                ent = ent + [(c, -v) for c, v in ent_prev]
-                if b_prev is not None:
-                    b0 = -b_prev
-            row(ent, -a_max * dt, a_max * dt, b0, bvr, "segment_accel", a_max * dt)
+                prev, b_prev = v_terms(j - 1)
+                ent = ent + [(col, -val) for col, val in prev]
+                b0 = b0 - b_prev
+            row(ent, -a_max * dt, a_max * dt, b0, b_vprev, "segment_accel", a_max * dt)
         c = lim.rate_max_radps / a_max + dt
-        row([(col_x(N - 1) + i_th, S[i_th]), (col_x(N - 1) + i_thd, c * S[i_thd])], 0.0,
+        i_vel = fm.i_vprev if fm.i_vprev is not None else int(np.flatnonzero(fm.v_x)[0])
+        row([(cx(N) + fm.i_theta, S[fm.i_theta]), (cx(N) + i_vel, c * S[i_vel])], 0.0,
             lim.theta_max_rad, None, 0.0, "braking", lim.theta_max_rad)
     A_csc = sp.csc_matrix((vals, (rows_i, rows_j)), shape=(r, nw))
     A_csc.sum_duplicates()
-    lead_x = np.zeros(n)
-    lead_z = np.zeros(nw)
     plan_z = np.zeros((N, nw))
     for j in range(N):
-        plan_z[j, col_u(j)] = su
-    for idx, coef in ((i_th, 1.0), (i_thd, tau)):
+        plan_z[j, cu(j)] = su
+    lead_x = np.zeros(n)
+    lead_z = np.zeros(nw)
+    for i in range(n):  # theta(tau) = theta_m + tau (vel_x x_m + vel_u u_m) + quad tau^2 u_m
+        coef = (1.0 if i == fm.i_theta else 0.0) + tau * fm.vel_x[i]
+        if coef == 0.0:
+            continue
         if m == 0:
-            lead_x[idx] += coef
+            lead_x[i] += coef
         else:
-            lead_z[col_x(m - 1) + idx] += coef * S[idx]
-    lead_z += 0.5 * tau * tau * plan_z[m]
+            lead_z[cx(m) + i] += coef * S[i]
+    lead_z += (tau * fm.vel_u + fm.quad_u * tau * tau) * plan_z[m]
     names.pop("dynamics")
     return MPCMatrices(
-        n=n, horizon=N, form="sparse", P=P, A=A_csc, q_x=np.zeros((nw, n)),
-        q_d=np.zeros((nw, 0)), l0=np.array(lo), u0=np.array(hi), b_x=np.vstack(bx),
-        b_d=np.zeros((r, 0)), b_v=np.array(bv), lead_x=lead_x, lead_z=lead_z,
-        lead_d=np.zeros(0), plan_x=np.zeros((N, n)), plan_z=plan_z, plan_d=np.zeros((N, 0)),
-        A_step=A_hold, B_step=B_d[:, 0].copy(), K=K, P_terminal=P_term, Qx=Qx, R=R,
-        A_decay=A_dec, B_d=B_d, cost_scale=cost_scale,
-        var_scale=np.concatenate([np.tile(S, N), np.full(N, su)]), state_scale=S,
-        i_theta=i_th, i_theta_dot=i_thd, i_demand=model.i_demand, n_rows=names)
+        model=fm, n=n, horizon=N, form="sparse", P=sp.triu(H / cost_scale, format="csc"),
+        A=A_csc, q_x=q_x / cost_scale, q_d=np.zeros((nw, 0)), l0=np.array(lo),
+        u0=np.array(hi), b_x=np.vstack(bx), b_d=np.zeros((r, 0)), b_v=np.array(bv),
+        lead_x=lead_x, lead_z=lead_z, lead_d=np.zeros(0), plan_x=np.zeros((N, n)),
+        plan_z=plan_z, plan_d=np.zeros((N, 0)), K=K, P_terminal=P_term,
+        cost_scale=cost_scale, var_scale=np.concatenate([np.tile(S, N), np.full(N, su)]),
+        state_scale=S, n_rows=names)
 
 
 class LinearMPC(CueingAlgorithm):
@@ -384,11 +471,14 @@ class LinearMPC(CueingAlgorithm):
     prediction : str
         Demand prediction: ``decay`` (shaping-filter model, default), ``hold`` (constant)
         or ``preview`` (the dataset's future demand: an offline upper bound).
+    model : str
+        ``segment`` (default: the flap moves linearly between knots, as the servo moves
+        it) or ``zoh`` (SPEC section 5's held flap acceleration), see the module docstring.
     form : str
         QP form: ``condensed`` (default) or ``sparse``.
     Q, r1, r2, R : float
-        Cost weights as for ``lqr`` (sensed error, theta [1/rad^2], theta_dot [s^2/rad^2],
-        flap acceleration [s^4/rad^2]).
+        Cost weights as for ``lqr`` (sensed error, theta [1/rad^2], flap rate
+        [s^2/rad^2], flap acceleration [s^4/rad^2]).
     gamma_radps : float or None
         Shaping-filter break frequency [rad/s]; None = the problem's.
     pade_order : int or None
@@ -398,6 +488,7 @@ class LinearMPC(CueingAlgorithm):
     defaults: ClassVar[dict[str, Any]] = {
         "horizon": 50,
         "prediction": "decay",
+        "model": "segment",
         "form": "condensed",
         "Q": 5.5e6,
         "r1": 1.25e4,
@@ -406,56 +497,55 @@ class LinearMPC(CueingAlgorithm):
         "gamma_radps": None,
         "pade_order": None,
     }
-    #: Forms a backend supports.
-    forms: ClassVar[tuple[str, ...]] = ("condensed", "sparse")
 
     def setup(self) -> None:
+        name = self.algorithm_name()
         N = self.params["horizon"]
         if not (isinstance(N, int) and N >= 2):
-            raise ConfigError(f"{self.algorithm_name()}: parameter horizon must be an integer "
-                              f">= 2, got {N!r}")
+            raise ConfigError(f"{name}: parameter horizon must be an integer >= 2, got {N!r}")
+        for key, allowed in (("prediction", _PREDICTIONS), ("model", _MODELS),
+                             ("form", ("condensed", "sparse"))):
+            if self.params[key] not in allowed:
+                raise ConfigError(f"{name}: parameter {key} must be one of "
+                                  f"{', '.join(allowed)}, got {self.params[key]!r}")
         pred = self.params["prediction"]
-        if pred not in _PREDICTIONS:
-            raise ConfigError(f"{self.algorithm_name()}: parameter prediction must be one of "
-                              f"{', '.join(_PREDICTIONS)}, got {pred!r}")
-        form = self.params["form"]
-        if form not in self.forms:
-            raise ConfigError(f"{self.algorithm_name()}: parameter form must be one of "
-                              f"{', '.join(self.forms)}, got {form!r}")
-        if pred == "preview" and form != "condensed":
-            raise ConfigError(f"{self.algorithm_name()}: prediction='preview' needs "
-                              "form='condensed'")
+        if pred == "preview" and self.params["form"] != "condensed":
+            raise ConfigError(f"{name}: prediction='preview' needs form='condensed'")
         order = self.params["pade_order"]
         if order is not None and not (isinstance(order, int) and order >= 1):
-            raise ConfigError(f"{self.algorithm_name()}: parameter pade_order must be a "
-                              f"positive integer or None, got {order!r}")
+            raise ConfigError(f"{name}: parameter pade_order must be a positive integer or "
+                              f"None, got {order!r}")
         self.mpc = build_mpc(
-            self.problem, horizon=N, prediction=pred, form=form,
-            Q=self._param_float("Q", minimum=0.0), r1=self._param_float("r1", minimum=0.0),
-            r2=self._param_float("r2", minimum=0.0),
+            self.problem, horizon=N, prediction=pred, form=self.params["form"],
+            model=self.params["model"], Q=self._param_float("Q", minimum=0.0),
+            r1=self._param_float("r1", minimum=0.0), r2=self._param_float("r2", minimum=0.0),
             R=self._param_float("R", strictly_positive=True),
             gamma=self._param_float_or_none("gamma_radps", strictly_positive=True),
             pade_order=order)
         mm = self.mpc
+        fm = mm.model
         self.needs_preview = pred == "preview"
+        self._preview = mm.q_d.shape[1] > 0
         self._x = np.zeros(mm.n)
         self._xn = np.zeros(mm.n)
         self._d = np.zeros(mm.q_d.shape[1])
+        m_rows = mm.A.shape[0]
         self._q = np.zeros(mm.q_x.shape[0])
-        self._l = np.zeros(mm.A.shape[0])
-        self._u = np.zeros(mm.A.shape[0])
-        self._tmp = np.zeros(mm.A.shape[0])
-        self._Az = np.zeros(mm.A.shape[0])
-        self._bv = np.zeros(mm.A.shape[0])
+        self._l = np.zeros(m_rows)
+        self._u = np.zeros(m_rows)
+        self._tmp = np.zeros(m_rows)
+        self._Az = np.zeros(m_rows)
+        self._bv = np.zeros(m_rows)
         self._plan = np.zeros(N)
-        self._plan_age = N  # no plan yet
-        self._v_prev = 0.0  # velocity of the last flap segment [rad/s]
+        self._plan_age = N
+        self._v_prev = 0.0
         self._theta_max = self.problem.plant.limits.theta_max_rad
         self._a_max = self.problem.plant.limits.accel_max_radps2
         self._dt = self.problem.dt_s
         self._lead_steps = math.floor(self.problem.command_lead_s / self._dt + 1e-9)
         self._lead_tau = self.problem.command_lead_s - self._lead_steps * self._dt
-        self.solve_iterations: list[int] = []
+        self._A_hold = fm.A_hold
+        self._B = fm.B
         self.setup_solver()
 
     # backend hooks ---------------------------------------------------------------
@@ -467,6 +557,9 @@ class LinearMPC(CueingAlgorithm):
         """Solve the QP for the current vectors; return ``z`` or None on failure."""
         raise NotImplementedError
 
+    def reset_solver(self) -> None:
+        """Forget warm-start information (backend-specific)."""
+
     # online part -----------------------------------------------------------------
     def reset(self) -> None:
         self._x.fill(0.0)
@@ -476,27 +569,22 @@ class LinearMPC(CueingAlgorithm):
         self.solver_failure_count = 0
         self.reset_solver()
 
-    def reset_solver(self) -> None:
-        """Forget warm-start information (backend-specific)."""
-
     def step(self, demand: float, future: Array | None = None) -> float:
         mm = self.mpc
+        fm = mm.model
         x = self._x
-        x[mm.i_demand] = demand
-        if mm.q_d.shape[1]:
+        x[fm.i_demand] = demand
+        if self._preview:
             self._d[0] = demand
-            if future is not None:
-                self._d[1:] = future[: mm.horizon - 1]
-            else:
-                self._d[1:] = demand
-            x[mm.i_demand] = 0.0
+            self._d[1:] = demand if future is None else future[: mm.horizon - 1]
+            x[fm.i_demand] = 0.0  # routed through d
         q = self._q
         np.dot(mm.q_x, x, out=q)
         np.dot(mm.b_x, x, out=self._tmp)
         if self._v_prev != 0.0:
             np.multiply(mm.b_v, self._v_prev, out=self._bv)
             self._tmp += self._bv
-        if mm.q_d.shape[1]:
+        if self._preview:
             q += mm.q_d @ self._d
             self._tmp += mm.b_d @ self._d
         np.subtract(mm.l0, self._tmp, out=self._l)
@@ -508,19 +596,20 @@ class LinearMPC(CueingAlgorithm):
             theta = float(mm.lead_x @ x + mm.lead_z @ z)
             np.dot(mm.plan_x, x, out=self._plan)
             self._plan += mm.plan_z @ z
-            if mm.q_d.shape[1]:
+            if self._preview:
                 theta += float(mm.lead_d @ self._d)
                 self._plan += mm.plan_d @ self._d
             u0 = float(self._plan[0])
             self._plan_age = 0
         else:
             self.solver_failure_count += 1
+            x[fm.i_demand] = demand
             u0, theta = self._fallback()
-        x[mm.i_demand] = demand
-        self._v_prev = float(x[mm.i_theta_dot]) + 0.5 * self._dt * u0
+        x[fm.i_demand] = demand
+        self._v_prev = float(fm.v_x @ x) + fm.v_u * u0
         # internal model: the hold model over this period with the applied input
-        np.dot(mm.A_step, x, out=self._xn)
-        self._xn += mm.B_step * u0
+        np.dot(self._A_hold, x, out=self._xn)
+        self._xn += self._B * u0
         x[:] = self._xn
         return min(max(theta, 0.0), self._theta_max)
 
@@ -532,39 +621,46 @@ class LinearMPC(CueingAlgorithm):
         Az[:] = self.mpc.A @ z
         return bool(np.all(Az >= self._l - FEAS_TOL) and np.all(Az <= self._u + FEAS_TOL))
 
+    def _braking_input(self, x: Array) -> float:
+        """An input that slows the flap toward rest within the acceleration limit."""
+        fm = self.mpc.model
+        a = self._a_max if self._a_max is not None else math.inf
+        if fm.kind == "segment":
+            v = float(x[fm.i_vprev]) if fm.i_vprev is not None else 0.0
+            return math.copysign(max(abs(v) - a * self._dt, 0.0), v)
+        thd = float(fm.v_x @ x)
+        return min(max(-thd / self._dt, -a), a)
+
     def _fallback(self) -> tuple[float, float]:
-        """Next move of the previous plan, else a braking hold; returns (u, theta_lead)."""
+        """Next move of the previous plan (it stays feasible: the constraints do not depend
+        on the demand), else a braking move; returns (input, theta at the lead time)."""
         mm = self.mpc
-        x = self._x
         self._plan_age += 1
-        th, thd = x[mm.i_theta], x[mm.i_theta_dot]
-        if self._plan_age < mm.horizon:
-            u0 = float(self._plan[self._plan_age])
-        else:
-            u0 = -thd / self._dt
-            if self._a_max is not None:
-                u0 = min(max(u0, -self._a_max), self._a_max)
-        # lead angle under this move (and the plan's next moves) from the model
-        dt = self._dt
-        theta, vel, u = th, thd, u0
-        for j in range(self._lead_steps):
-            theta += vel * dt + 0.5 * u * dt * dt
-            vel += u * dt
-            k = self._plan_age + j + 1
-            u = float(self._plan[k]) if k < mm.horizon else (
-                min(max(-vel / dt, -(self._a_max or math.inf)), self._a_max or math.inf))
+        x = self._x.copy()
+        moves = []
+        for j in range(self._lead_steps + 1):
+            k = self._plan_age + j
+            u = float(self._plan[k]) if k < mm.horizon else self._braking_input(x)
+            moves.append(u)
+            if j < self._lead_steps:
+                x = self._A_hold @ x + self._B * u
+        fm = mm.model
+        u_m = moves[-1]
         tau = self._lead_tau
-        theta += vel * tau + 0.5 * u * tau * tau
-        return u0, theta
+        theta = float(x[fm.i_theta] + tau * (fm.vel_x @ x + fm.vel_u * u_m)
+                      + fm.quad_u * tau * tau * u_m)
+        return moves[0], theta
 
     def design(self) -> dict[str, Any]:
         mm = self.mpc
+        pred = self.params["prediction"]
         return {
             "kind": "mpc",
+            "model": mm.model.kind,
+            "states": list(mm.model.state_labels),
             "horizon": mm.horizon,
-            "prediction": self.params["prediction"] + (
-                " (offline upper bound: sees the future demand)"
-                if self.params["prediction"] == "preview" else ""),
+            "prediction": pred + (" (offline upper bound: sees the future demand)"
+                                  if pred == "preview" else ""),
             "form": mm.form,
             "n_variables": int(mm.P.shape[0]),
             "n_constraints": int(mm.A.shape[0]),

@@ -18,6 +18,7 @@ import math
 from typing import Any, ClassVar
 
 import casadi
+import control as ct
 import numpy as np
 
 from algorithms._mpc import LinearMPC, quiet_c_stdout
@@ -110,15 +111,13 @@ class MPCCasadi(LinearMPC):
         c = prob.plant.cushion
         lim = prob.plant.limits
         cam = prob.plant.cam
-        i_th, _i_thd, i_n = mm.i_theta, mm.i_theta_dot, mm.i_demand
-        npc = i_th  # perception states come first
         model = prob.design_model(gamma_radps=self.params["gamma_radps"],
                                   pade_order=self.params["pade_order"])
+        i_n = model.i_demand
+        npc = model.n_perception
         Ap = model.A[:npc, :npc]
         Bp = -model.A[:npc, [i_n]] / c.mass_kg  # input: (F_s - m u_a)
         Cp = model.C_z[0, :npc]
-        import control as ct
-
         dsys = ct.sample_system(ct.ss(Ap, Bp, Cp[None, :], 0.0), dt, method="zoh")
         Apd, Bpd = np.asarray(dsys.A), np.asarray(dsys.B)[:, 0]
         a_max = lim.accel_max_radps2
@@ -199,8 +198,8 @@ class MPCCasadi(LinearMPC):
             par[npc + 2] = demand
             par[npc + 3:] = future[: N - 1]
         elif self.params["prediction"] == "decay":
-            gamma = self.mpc.A_decay[self.mpc.i_demand, self.mpc.i_demand]
-            par[npc + 2:] = demand * gamma ** np.arange(N)
+            decay = math.exp(-self.problem.gamma_radps * self.problem.dt_s)
+            par[npc + 2:] = demand * decay ** np.arange(N)
         else:
             par[npc + 2:] = demand
         res = self._nlp(x0=self._nl_w0, p=par, lbx=0.0, ubx=1.0, lbg=self._nl_lbg,

@@ -21,7 +21,8 @@ import scipy.linalg
 import scipy.signal
 from numpy.typing import NDArray
 
-__all__ = ["AffineSegments", "affine_response", "hold_segments", "linear_segments"]
+__all__ = ["AffineSegments", "affine_response", "foh_blocks", "hold_segments",
+           "linear_segments"]
 
 FloatArray = NDArray[np.float64]
 
@@ -60,7 +61,7 @@ def linear_segments(values: FloatArray, h_s: float) -> AffineSegments:
     return AffineSegments(v, end, h_s)
 
 
-def _foh_blocks(A: FloatArray, B: FloatArray, h_s: float) -> tuple[FloatArray, ...]:
+def foh_blocks(A: FloatArray, B: FloatArray, h_s: float) -> tuple[FloatArray, ...]:
     """Return ``(e^{Ah}, G0, G1)`` with ``G0 = int_0^h e^{A(h-s)} B ds`` and
     ``G1 = int_0^h e^{A(h-s)} B s/h ds`` (the response to a unit ramp over the period)."""
     n = A.shape[0]
@@ -83,7 +84,7 @@ def _segment_contribution(A: FloatArray, B: FloatArray, a: float, b: float, h_s:
     if a > 0.0:  # positive then zero: affine a -> 0 on [0, t_cross]
         span = min(t_cross, until_s)
         slope = (b - a) / h_s
-        _, G0, G1 = _foh_blocks(A, B, span)
+        _, G0, G1 = foh_blocks(A, B, span)
         x = G0 * a + G1 * slope * span
         if until_s > span:
             x = scipy.linalg.expm(A * (until_s - span)) @ x
@@ -93,7 +94,7 @@ def _segment_contribution(A: FloatArray, B: FloatArray, a: float, b: float, h_s:
         return np.zeros(n)
     span = until_s - t_cross
     slope = (b - a) / h_s
-    _, _, G1 = _foh_blocks(A, B, span)
+    _, _, G1 = foh_blocks(A, B, span)
     return G1 * slope * span
 
 
@@ -132,7 +133,7 @@ def affine_response(A: FloatArray, B: FloatArray, C: FloatArray, D: float,
         crossing = (a > 0.0) & (b < 0.0) | (a < 0.0) & (b > 0.0)
         a = np.maximum(a, 0.0)
         b = np.maximum(b, 0.0)
-    Ad, G0, G1 = _foh_blocks(A, B, h)
+    Ad, G0, G1 = foh_blocks(A, B, h)
     # Injection into x_{k+1}: w_k = G0 a_k + G1 (b_k - a_k), plus exact corrections
     # where the floored input crosses zero inside the period.
     W = np.outer(a, G0) + np.outer(b - a, G1)
@@ -155,7 +156,7 @@ def affine_response(A: FloatArray, B: FloatArray, C: FloatArray, D: float,
         return y + D * a
     if not 0.0 < offset_s < h:
         raise ValueError(f"offset_s must lie in [0, {h}) s, got {offset_s}")
-    As, G0s, G1s = _foh_blocks(A, B, offset_s)
+    As, G0s, G1s = foh_blocks(A, B, offset_s)
     slope_frac = offset_s / h  # the ramp over [0, offset_s] reaches (b - a) * offset_s / h
     Xs = X @ As.T + np.outer(a, G0s) + np.outer((b - a) * slope_frac, G1s)
     for k in np.flatnonzero(crossing):

@@ -115,3 +115,37 @@ def test_step_resampling_holds_and_trajectory_interpolates() -> None:
     assert list(r.heave_demand_mps2) == [0.0, 0.0, 1.0, 1.0, 1.0]
     traj = Dataset.from_heave_demand("s", t, [0.0, 1.0, 1.0])
     assert traj.resample(0.05).heave_demand_mps2 == pytest.approx([0, 0.5, 1, 1, 1])
+
+
+def test_jsbsim_trajectories_are_listed_with_provenance() -> None:
+    names = [d.name for d in builtin_datasets() if d.name.startswith("jsbsim_")]
+    assert {"jsbsim_c172_elevator_doublet", "jsbsim_ah1s_flight_test",
+            "jsbsim_737_cruise_steady_turn", "jsbsim_f16_pullup_pushover"} <= set(names)
+    for name in names:
+        ds = load_dataset(name)
+        assert ds.duration_s <= 200.0
+        for key in ("aircraft", "script", "jsbsim_version", "sample_time_s", "trim"):
+            assert ds.metadata.get(key), (name, key)
+        # level-ish flight reads about -1 g on z: the trimmed start is not a ground reaction
+        assert -3 * G0_MPS2 < ds.f_mps2[0, 2] < 0.0
+    f16 = load_dataset("jsbsim_f16_pullup_pushover")
+    assert f16.heave_demand_mps2.max() > 2 * G0_MPS2  # heave peaks above 2 g
+
+
+@pytest.mark.jsbsim
+def test_regenerating_jsbsim_reproduces_committed_files(tmp_path) -> None:
+    pytest.importorskip("jsbsim")
+    import importlib.util
+    import subprocess
+    import sys
+
+    from benchmark.datasets import datasets_dir
+
+    spec = importlib.util.find_spec("jsbsim")
+    assert spec is not None
+    subprocess.run([sys.executable, str(datasets_dir() / "generate_jsbsim.py"), "--out",
+                    str(tmp_path)], check=True, capture_output=True)
+    for made in sorted(tmp_path.glob("*.csv")):
+        committed = datasets_dir() / "trajectories" / made.name
+        assert made.read_bytes() == committed.read_bytes(), made.name
+    assert len(list(tmp_path.glob("*.csv"))) == 4
