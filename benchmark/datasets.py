@@ -52,9 +52,18 @@ _PLATFORM_COLUMNS = ("fx_platform", "fy_platform", "fz_platform")
 
 
 def datasets_dir() -> Path:
-    """The ``datasets/`` folder (next to the installed packages in a source checkout)."""
+    """The ``datasets/`` folder: ``$CUEBENCH_DATASETS``, else next to the package in a
+    source checkout (editable install), else ``<prefix>/share/cueing-bench/datasets``."""
+    import os
+    import sys
+
+    env = os.environ.get("CUEBENCH_DATASETS")
+    if env:
+        return Path(env)
     here = Path(__file__).resolve().parent.parent / "datasets"
-    return here
+    if (here / "manifest.toml").exists():
+        return here
+    return Path(sys.prefix) / "share" / "cueing-bench" / "datasets"
 
 
 @dataclass(frozen=True)

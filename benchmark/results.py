@@ -39,7 +39,7 @@ RESULT_COLUMNS: tuple[str, ...] = ID_COLUMNS + QUALITY_COLUMNS + TIMING_COLUMNS
 KEY = ("dataset", "algorithm", "preset")
 
 
-def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
+def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
     """Write ``path`` through ``write(tmp_path)`` and an atomic rename."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,97 @@
+"""Leaderboard: shifted geometric mean of ``sensed_nrmse`` and success rate per algorithm.
+
+qpbenchmark's idiom: each algorithm's score over the datasets is the shifted geometric mean
+``exp(mean(log(x + shift))) - shift`` (shift 0.01, SPEC section 9), normalised so the best
+algorithm scores 1.0. A row that is not ``ok`` (or has no defined ``sensed_nrmse``) counts
+with :data:`FAILURE_PENALTY` times the worst ``sensed_nrmse`` of its dataset, so failing
+cannot improve a score. The success rate counts rows that are ``ok``, have no command
+violation and whose p99 step time is under the control period (the deadline part is
+reported, never gated by ``cuebench compare``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from benchmark.metrics import QUALITY_COLUMNS
+
+__all__ = ["FAILURE_PENALTY", "SHIFT", "leaderboard", "shifted_geometric_mean"]
+
+#: Shift of the geometric mean (SPEC section 9).
+SHIFT = 0.01
+#: A failed row counts as this multiple of the worst sensed_nrmse of its dataset.
+FAILURE_PENALTY = 10.0
+
+
+def shifted_geometric_mean(values: Any, shift: float = SHIFT) -> float:
+    """``exp(mean(log(x + shift))) - shift`` of non-negative values."""
+    x = np.asarray(values, dtype=float)
+    if x.size == 0:
+        return math.nan
+    return float(np.exp(np.mean(np.log(x + shift))) - shift)
+
+
+def leaderboard(results: pd.DataFrame, dt_s_by_preset: dict[str, float]) -> dict[str, Any]:
+    """Leaderboard of a results table (JSON-ready).
+
+    Parameters
+    ----------
+    results : DataFrame
+        ``results.csv`` rows.
+    dt_s_by_preset : dict
+        Control period [s] of each preset in the table (the step-time deadline).
+
+    Returns
+    -------
+    dict
+        ``{"metric", "shift", "failure_penalty", "ranking": [...], "rows": [...]}`` with
+        ``ranking`` sorted best first (``score`` 1.0 for the best of each preset).
+    """
+    ranking: list[dict[str, Any]] = []
+    for preset, table in results.groupby("preset", sort=True):
+        dt_us = dt_s_by_preset.get(str(preset), math.nan) * 1e6
+        worst = {}
+        for ds, grp in table.groupby("dataset"):
+            ok = grp[(grp["status"] == "ok") & grp["sensed_nrmse"].notna()]
+            worst[ds] = float(ok["sensed_nrmse"].max()) if len(ok) else 1.0
+        entries: list[dict[str, Any]] = []
+        for algo, grp in table.groupby("algorithm", sort=True):
+            vals = []
+            for rec in grp.itertuples():
+                good = rec.status == "ok" and not pd.isna(rec.sensed_nrmse)
+                vals.append(rec.sensed_nrmse if good else FAILURE_PENALTY * worst[rec.dataset])
+            success = ((grp["status"] == "ok") & (grp["command_violation_count"].fillna(1) == 0)
+                       & (grp["step_time_p99_us"] <= dt_us))
+            quality_ok = ((grp["status"] == "ok") & (grp["command_violation_count"].fillna(1)
+                                                     == 0))
+            entries.append({
+                "preset": str(preset), "algorithm": str(algo),
+                "sgm_sensed_nrmse": shifted_geometric_mean(vals),
+                "rows": len(grp), "ok": int((grp["status"] == "ok").sum()),
+                "success_rate": float(success.mean()),
+                "success_rate_quality": float(quality_ok.mean()),
+                "step_time_median_us": float(grp["step_time_median_us"].median()),
+                "step_time_p99_us": float(grp["step_time_p99_us"].max()),
+            })
+        best = min(e["sgm_sensed_nrmse"] for e in entries)
+        for e in entries:
+            e["score"] = e["sgm_sensed_nrmse"] / best if best > 0 else math.nan
+        ranking.extend(sorted(entries, key=lambda e: e["score"]))
+    keep = ["dataset", "algorithm", "preset", "status", "params_hash", "dataset_hash",
+            "code_version", *QUALITY_COLUMNS, "step_time_median_us", "step_time_p99_us"]
+    rows = [{k: _clean(v) for k, v in rec.items()}
+            for rec in results[keep].to_dict("records")]
+    return {"metric": "sensed_nrmse", "shift": SHIFT, "failure_penalty": FAILURE_PENALTY,
+            "ranking": ranking, "rows": rows}
+
+
+def _clean(v: Any) -> Any:
+    if isinstance(v, float) and math.isnan(v):
+        return None
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
