@@ -114,3 +114,32 @@ def test_classical_onset_branch_and_limiter(thesis_problem) -> None:
     big = simulate(thesis_problem, ClassicalWashout(thesis_problem), make_step(20.0))
     assert big.attrs["command_violation_count"] == 0
     assert big["theta_cmd_rad"].max() == pytest.approx(thesis_problem.plant.limits.theta_max_rad)
+
+
+def test_thesis_figures_through_cuebench_run(tmp_path) -> None:
+    import pandas as pd
+
+    proc = subprocess.run([sys.executable, "-m", "benchmark", "run", "--preset", "thesis",
+                           "--algorithms", "lqr,classical", "--datasets", "thesis_step",
+                           "--out", str(tmp_path), "--no-report"], capture_output=True,
+                          text=True)
+    assert proc.returncode == 0, proc.stderr
+    res = pd.read_csv(tmp_path / "results.csv").set_index("algorithm")
+    assert res.loc["lqr", "sensed_rmse"] == pytest.approx(2.192e-4, rel=0.02)
+    assert res.loc["classical", "sensed_rmse"] == pytest.approx(3.651e-2, rel=0.02)
+    assert 0.2 <= res.loc["lqr", "rise_time_s"] <= 0.35
+    assert np.degrees(res.loc["lqr", "theta_peak_frac"] * 16.5 * np.pi / 180) == \
+        pytest.approx(3.964, rel=0.01)
+
+
+def test_design_json_of_the_cli() -> None:
+    import json
+
+    out = subprocess.run([sys.executable, "-m", "benchmark", "design", "lqr", "--preset",
+                          "thesis", "--json"], capture_output=True, text=True, check=True)
+    design = json.loads(out.stdout)
+    assert len(design["poles"]) == 5 and len(design["K"][0:6]) == 6
+    assert design["dc_gain"] == pytest.approx(0.031349, rel=1e-4)
+    got = [complex(re, im) for re, im in design["poles"]]
+    _match_poles(np.array(got), POLES["default"])
+    assert design["num"] and design["den"]

@@ -143,3 +143,14 @@ def test_run_file_and_dataset_file(tmp_path) -> None:
     assert (tmp_path / "o" / "timeseries" / "log__lqr.csv").exists()
     meta = json.loads((tmp_path / "o" / "results.meta.json").read_text())
     assert meta["algorithms"]["lqr"]["presets"]["thesis"]["params"]["Q"] == 1e6
+
+
+def test_console_script_help() -> None:
+    import shutil
+    from pathlib import Path
+
+    exe = shutil.which("cuebench") or str(Path(sys.executable).parent / "cuebench")
+    proc = subprocess.run([exe, "--help"], capture_output=True, text=True)
+    assert proc.returncode == 0 and "run" in proc.stdout and "compare" in proc.stdout
+    for sub in ("list", "run", "report", "design", "compare"):
+        assert subprocess.run([exe, sub, "--help"], capture_output=True).returncode == 0
