@@ -535,7 +535,9 @@ class LinearMPC(CueingAlgorithm):
         self._u = np.zeros(m_rows)
         self._tmp = np.zeros(m_rows)
         self._Az = np.zeros(m_rows)
+        self._viol = np.zeros(m_rows)
         self._bv = np.zeros(m_rows)
+        self._A_dense = mm.A.toarray()  # the answer check: a dense mat-vec is ~2 us
         self._plan = np.zeros(N)
         self._plan_age = N
         self._v_prev = 0.0
@@ -615,11 +617,13 @@ class LinearMPC(CueingAlgorithm):
 
     def _acceptable(self, z: Array) -> bool:
         """Check an answer: finite and within the (scaled) bounds to ``FEAS_TOL``."""
-        if not np.all(np.isfinite(z)):
+        Az, viol = self._Az, self._viol
+        np.dot(self._A_dense, z, out=Az)
+        np.subtract(self._l, Az, out=viol)
+        if not viol.max() <= FEAS_TOL:  # also False for NaN
             return False
-        Az = self._Az
-        Az[:] = self.mpc.A @ z
-        return bool(np.all(Az >= self._l - FEAS_TOL) and np.all(Az <= self._u + FEAS_TOL))
+        np.subtract(Az, self._u, out=viol)
+        return bool(viol.max() <= FEAS_TOL)
 
     def _braking_input(self, x: Array) -> float:
         """An input that slows the flap toward rest within the acceleration limit."""

@@ -25,7 +25,7 @@ import scipy.signal
 
 __all__ = ["draw_all", "timeseries_path"]
 
-_MAX_POINTS = 6000
+_MAX_POINTS = 3000
 plt.rcParams.update({"figure.dpi": 110, "axes.grid": True, "grid.alpha": 0.3,
                      "font.size": 9, "legend.fontsize": 8, "axes.titlesize": 10})
 
@@ -51,7 +51,7 @@ def _thin(df: pd.DataFrame) -> pd.DataFrame:
 
 def _save(fig: Any, path: Path) -> str:
     fig.tight_layout()
-    fig.savefig(path)
+    fig.savefig(path, pil_kwargs={"compress_level": 3})
     plt.close(fig)
     return path.name
 

@@ -12,6 +12,7 @@ transport delay and the servo's interpolation are timing, applied by the closed 
 
 from __future__ import annotations
 
+import bisect
 import csv
 import math
 from dataclasses import dataclass, field, replace
@@ -161,6 +162,10 @@ class CamMap:
                                   f"{int(bad[0]) + 2}; the cam map must be monotone")
         object.__setattr__(self, "disk_deg", d)
         object.__setattr__(self, "flap_deg", f)
+        # plain lists for scalar look-ups in the closed loop (np.interp on a scalar costs
+        # ~5 us; bisect on a list ~0.5 us)
+        object.__setattr__(self, "_d", d.tolist())
+        object.__setattr__(self, "_f", f.tolist())
 
     @classmethod
     def standin(cls, theta_max_rad: float = THETA_MAX_RAD,
@@ -209,12 +214,12 @@ class CamMap:
         return float(self.disk_deg[-1])
 
     def flap_to_disk_deg(self, flap_deg: float) -> float:
-        """Inverse map: flap angle [deg] -> disk angle [deg]."""
-        return float(np.interp(flap_deg, self.flap_deg, self.disk_deg))
+        """Inverse map: flap angle [deg] -> disk angle [deg] (clamped to the table)."""
+        return _interp(flap_deg, self._f, self._d)  # type: ignore[attr-defined]
 
     def disk_to_flap_deg(self, disk_deg: float) -> float:
-        """Forward map: disk angle [deg] -> flap angle [deg]."""
-        return float(np.interp(disk_deg, self.disk_deg, self.flap_deg))
+        """Forward map: disk angle [deg] -> flap angle [deg] (clamped to the table)."""
+        return _interp(disk_deg, self._d, self._f)  # type: ignore[attr-defined]
 
     def quantise_rad(self, theta_rad: float) -> float:
         """Flap -> disk -> rounded to 0.1 deg of disk (half away from zero) -> flap [rad]."""
@@ -228,6 +233,17 @@ class CamMap:
         """Hardware command: disk target in tenths of a degree (EtherCAT unit)."""
         disk = self.flap_to_disk_deg(theta_rad / DEG)
         return math.floor(abs(disk) / DISK_STEP_DEG + 0.5)
+
+
+def _interp(x: float, xs: list[float], ys: list[float]) -> float:
+    """Piecewise-linear interpolation of a scalar in increasing ``xs``, as np.interp."""
+    if x <= xs[0]:
+        return ys[0]
+    if x >= xs[-1]:
+        return ys[-1]
+    i = bisect.bisect_right(xs, x)
+    x0, x1 = xs[i - 1], xs[i]
+    return ys[i - 1] + (ys[i] - ys[i - 1]) * (x - x0) / (x1 - x0)
 
 
 @dataclass(frozen=True)
