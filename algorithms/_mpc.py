@@ -45,6 +45,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from algorithms.lqr import DESIGN_DEFAULTS, read_design_params
 from benchmark import CueingAlgorithm
 from benchmark.errors import ConfigError
 from benchmark.exact import foh_blocks
@@ -490,12 +491,7 @@ class LinearMPC(CueingAlgorithm):
         "prediction": "decay",
         "model": "segment",
         "form": "condensed",
-        "Q": 5.5e6,
-        "r1": 1.25e4,
-        "r2": 1.0e3,
-        "R": 1.0e-4,
-        "gamma_radps": None,
-        "pade_order": None,
+        **DESIGN_DEFAULTS,
     }
 
     def setup(self) -> None:
@@ -511,17 +507,8 @@ class LinearMPC(CueingAlgorithm):
         pred = self.params["prediction"]
         if pred == "preview" and self.params["form"] != "condensed":
             raise ConfigError(f"{name}: prediction='preview' needs form='condensed'")
-        order = self.params["pade_order"]
-        if order is not None and not (isinstance(order, int) and order >= 1):
-            raise ConfigError(f"{name}: parameter pade_order must be a positive integer or "
-                              f"None, got {order!r}")
-        self.mpc = build_mpc(
-            self.problem, horizon=N, prediction=pred, form=self.params["form"],
-            model=self.params["model"], Q=self._param_float("Q", minimum=0.0),
-            r1=self._param_float("r1", minimum=0.0), r2=self._param_float("r2", minimum=0.0),
-            R=self._param_float("R", strictly_positive=True),
-            gamma=self._param_float_or_none("gamma_radps", strictly_positive=True),
-            pade_order=order)
+        self.mpc = build_mpc(self.problem, horizon=N, prediction=pred, form=self.params["form"],
+                             model=self.params["model"], **read_design_params(self))
         mm = self.mpc
         fm = mm.model
         self.needs_preview = pred == "preview"

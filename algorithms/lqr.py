@@ -18,7 +18,41 @@ from benchmark import CueingAlgorithm
 from benchmark.errors import ConfigError
 from benchmark.filters import LeadFilter
 
-__all__ = ["LQRWashout", "design_lqr"]
+__all__ = ["DESIGN_DEFAULTS", "LQRWashout", "design_lqr", "read_design_params"]
+
+#: The thesis's weights and the design-model options, shared by every model-based
+#: algorithm (lqr and the MPCs): Q on the sensed error, r1 on theta [1/rad^2], r2 on the
+#: flap rate [s^2/rad^2], R on the flap acceleration [s^4/rad^2].
+DESIGN_DEFAULTS: dict[str, Any] = {
+    "Q": 5.5e6,
+    "r1": 1.25e4,
+    "r2": 1.0e3,
+    "R": 1.0e-4,
+    "gamma_radps": None,
+    "pade_order": None,
+}
+
+
+def read_design_params(algo: CueingAlgorithm) -> dict[str, Any]:
+    """Validated ``Q, r1, r2, R, gamma, pade_order`` of a model-based algorithm.
+
+    Raises
+    ------
+    ConfigError
+        A negative weight, ``R <= 0``, ``gamma_radps <= 0`` or a bad Pade order (named).
+    """
+    order = algo.params["pade_order"]
+    if order is not None and not (isinstance(order, int) and order >= 1):
+        raise ConfigError(f"{algo.algorithm_name()}: parameter pade_order must be a positive "
+                          f"integer or None, got {order!r}")
+    return {
+        "Q": algo._param_float("Q", minimum=0.0),
+        "r1": algo._param_float("r1", minimum=0.0),
+        "r2": algo._param_float("r2", minimum=0.0),
+        "R": algo._param_float("R", strictly_positive=True),
+        "gamma": algo._param_float_or_none("gamma_radps", strictly_positive=True),
+        "pade_order": order,
+    }
 
 
 def design_lqr(design_model: Any, Q: float, r1: float, r2: float, R: float
@@ -86,26 +120,12 @@ class LQRWashout(CueingAlgorithm):
         Pade order of the perception delay in the design model; None = the problem's (3).
     """
 
-    defaults: ClassVar[dict[str, Any]] = {
-        "Q": 5.5e6,
-        "r1": 1.25e4,
-        "r2": 1.0e3,
-        "R": 1.0e-4,
-        "gamma_radps": None,
-        "pade_order": None,
-    }
+    defaults: ClassVar[dict[str, Any]] = dict(DESIGN_DEFAULTS)
 
     def setup(self) -> None:
-        Q = self._param_float("Q", minimum=0.0)
-        r1 = self._param_float("r1", minimum=0.0)
-        r2 = self._param_float("r2", minimum=0.0)
-        R = self._param_float("R", strictly_positive=True)
-        gamma = self._param_float_or_none("gamma_radps", strictly_positive=True)
-        order = self.params["pade_order"]
-        if order is not None and not (isinstance(order, int) and order >= 1):
-            raise ConfigError(f"lqr: parameter pade_order must be a positive integer or None, "
-                              f"got {order!r}")
-        model = self.problem.design_model(gamma_radps=gamma, pade_order=order)
+        p = read_design_params(self)
+        Q, r1, r2, R = p["Q"], p["r1"], p["r2"], p["R"]
+        model = self.problem.design_model(gamma_radps=p["gamma"], pade_order=p["pade_order"])
         d = design_lqr(model, Q, r1, r2, R)  # type: ignore[arg-type]
         poles = np.asarray(d["filter"].poles())
         if np.max(poles.real) >= -1e-9 * max(1.0, float(np.max(np.abs(poles)))):

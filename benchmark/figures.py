@@ -130,8 +130,8 @@ def _heatmap(results: pd.DataFrame, fig_dir: Path) -> tuple[str, str]:
     ax.set_yticks(range(table.shape[0]), table.index)
     for i in range(table.shape[0]):
         for j in range(table.shape[1]):
-            v = table.iat[i, j]
-            ax.text(j, i, "-" if pd.isna(v) else f"{v:.3g}", ha="center", va="center",
+            v: Any = table.iat[i, j]
+            ax.text(j, i, "-" if pd.isna(v) else f"{float(v):.3g}", ha="center", va="center",
                     fontsize=7, color="w" if not pd.isna(v) and data[i, j] > np.nanmean(data)
                     else "k")
     fig.colorbar(im, ax=ax, label="log10 sensed_nrmse")
@@ -143,11 +143,11 @@ def _step_times(out: Path, results: pd.DataFrame, fig_dir: Path, dt_s: float
                 ) -> tuple[str, str] | None:
     per_algo: dict[str, list[np.ndarray]] = {}
     for rec in results.itertuples():
-        p = timeseries_path(out, rec.dataset, rec.algorithm)
+        p = timeseries_path(out, str(rec.dataset), str(rec.algorithm))
         if p is None:
             continue
         st = _read_ts(p)["step_time_us"].to_numpy()
-        per_algo.setdefault(rec.algorithm, []).append(st[np.isfinite(st)])
+        per_algo.setdefault(str(rec.algorithm), []).append(st[np.isfinite(st)])
     if not per_algo:
         return None
     names = sorted(per_algo)

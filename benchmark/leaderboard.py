@@ -54,16 +54,18 @@ def leaderboard(results: pd.DataFrame, dt_s_by_preset: dict[str, float]) -> dict
     ranking: list[dict[str, Any]] = []
     for preset, table in results.groupby("preset", sort=True):
         dt_us = dt_s_by_preset.get(str(preset), math.nan) * 1e6
-        worst = {}
+        worst: dict[str, float] = {}
         for ds, grp in table.groupby("dataset"):
             ok = grp[(grp["status"] == "ok") & grp["sensed_nrmse"].notna()]
-            worst[ds] = float(ok["sensed_nrmse"].max()) if len(ok) else 1.0
+            worst[str(ds)] = float(ok["sensed_nrmse"].max()) if len(ok) else 1.0
         entries: list[dict[str, Any]] = []
         for algo, grp in table.groupby("algorithm", sort=True):
             vals = []
-            for rec in grp.itertuples():
-                good = rec.status == "ok" and not pd.isna(rec.sensed_nrmse)
-                vals.append(rec.sensed_nrmse if good else FAILURE_PENALTY * worst[rec.dataset])
+            for rec in grp.to_dict("records"):
+                nrmse: Any = rec["sensed_nrmse"]
+                good = rec["status"] == "ok" and not pd.isna(nrmse)
+                vals.append(float(nrmse) if good
+                            else FAILURE_PENALTY * worst[str(rec["dataset"])])
             success = ((grp["status"] == "ok") & (grp["command_violation_count"].fillna(1) == 0)
                        & (grp["step_time_p99_us"] <= dt_us))
             quality_ok = ((grp["status"] == "ok") & (grp["command_violation_count"].fillna(1)

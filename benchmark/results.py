@@ -124,10 +124,11 @@ class ResultsTable:
             except ResultsError:
                 old = None  # a corrupt table is rebuilt from scratch
             if old is not None:
-                for rec in old.to_dict("records"):
-                    rec = {k: (None if isinstance(v, float) and math.isnan(v) else v)
-                           for k, v in rec.items()}
-                    self.rows[(rec["dataset"], rec["algorithm"], rec["preset"])] = rec
+                for raw in old.to_dict("records"):
+                    rec = {str(k): (None if isinstance(v, float) and math.isnan(v) else v)
+                           for k, v in raw.items()}
+                    key = (str(rec["dataset"]), str(rec["algorithm"]), str(rec["preset"]))
+                    self.rows[key] = rec
 
     def find(self, dataset: str, algorithm: str, preset: str) -> dict[str, Any] | None:
         """The stored row for a key, if any."""
