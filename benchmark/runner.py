@@ -136,8 +136,10 @@ class RunSummary:
 
 
 # ---------------------------------------------------------------------- validation
-def _validate(cfg: RunConfig) -> tuple[list[str], list[tuple[str, str]], dict[str, Any]]:
-    """Resolve algorithms and datasets and check every option; write nothing."""
+def _validate(cfg: RunConfig) -> tuple[list[str], list[tuple[str, str, Dataset]],
+                                       dict[str, Any]]:
+    """Resolve algorithms and datasets (loaded once, here) and check every option; write
+    nothing. Returns the algorithm names, ``(name, source, dataset)`` and the problem."""
     if cfg.preset not in PRESETS:
         raise ConfigError(f"--preset {cfg.preset!r} unknown; allowed: {', '.join(PRESETS)}")
     if cfg.timeseries not in ("parquet", "csv", "none"):
@@ -150,15 +152,14 @@ def _validate(cfg: RunConfig) -> tuple[list[str], list[tuple[str, str]], dict[st
         ds_names = [] if cfg.dataset_files else [d.name for d in builtin_datasets()]
     else:
         ds_names = list(dict.fromkeys(cfg.datasets))
-    datasets: list[tuple[str, str]] = []
+    datasets: list[tuple[str, str, Dataset]] = []
     for d in ds_names:
-        load_dataset(d)  # raises DatasetError naming it
-        datasets.append((d, d))
+        datasets.append((d, d, load_dataset(d)))  # raises DatasetError naming it
     for f in cfg.dataset_files:
         ds = load_dataset(f)
-        datasets.append((ds.name, str(f)))
+        datasets.append((ds.name, str(f), ds))
     seen: set[str] = set()
-    for name, _ in datasets:
+    for name, _, _ in datasets:
         if name in seen:
             raise ConfigError(f"dataset name {name!r} appears twice in the run")
         seen.add(name)
@@ -222,7 +223,7 @@ def run_row(task: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
                dataset_hash=task["dataset_hash"], status="ok", message="")
     design: dict[str, Any] = {}
     problem = CueingProblem.from_preset(task["preset"], **task["problem"])
-    dataset = load_dataset(task["dataset_source"])
+    dataset: Dataset = task["dataset_obj"]
     if dataset.name != task["dataset"]:
         dataset = Dataset(task["dataset"], dataset.t_s, dataset.f_mps2, dataset.platform_mps2,
                           dataset.kind, dataset.step_time_s, dataset.metadata,
@@ -306,14 +307,15 @@ def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
     version = code_version()
 
     tasks: list[dict[str, Any]] = []
-    for ds_name, ds_source in datasets:
-        ds_hash = load_dataset(ds_source).content_hash()
+    for ds_name, ds_source, ds in datasets:
+        ds_hash = ds.content_hash()
         for algo in algorithms:
             cls = get_algorithm(algo)
             params = dict(cls.defaults)
             params.update(cfg.params.get(algo, {}))
             tasks.append({
-                "dataset": ds_name, "dataset_source": ds_source, "dataset_hash": ds_hash,
+                "dataset": ds_name, "dataset_source": ds_source, "dataset_obj": ds,
+                "dataset_hash": ds_hash,
                 "algorithm": algo, "params": cfg.params.get(algo, {}),
                 "params_hash": params_hash(algo, {"params": params, "problem": problem_desc}),
                 "preset": cfg.preset, "problem": cfg.problem, "code_version": version,
@@ -348,8 +350,7 @@ def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
             skipped += 1
         else:
             todo.append(task)
-    for ds_name, ds_source in datasets:
-        ds = load_dataset(ds_source)
+    for ds_name, _, ds in datasets:
         meta["datasets"][ds_name] = {
             "source": ds.source, "kind": ds.kind, "duration_s": ds.duration_s,
             "sample_rate_hz": ds.sample_rate_hz, "hash": ds.content_hash(),
