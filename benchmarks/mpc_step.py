@@ -52,18 +52,43 @@ def _common(problem: CueingProblem, horizon: int) -> dict[str, Any]:
             "S": mm.state_scale}
 
 
-class CvxpyMPC(CueingAlgorithm):
-    """Peer: the same MPC in cvxpy (DPP parameters, OSQP), written the cvxpy way."""
+class _Peer(CueingAlgorithm):
+    """A peer's closed loop: the same internal model and command as ours; subclasses solve
+    the MPC for the first segment velocity in ``first_move``."""
 
     defaults = {"horizon": 50}
 
     def setup(self) -> None:
+        self.c = _common(self.problem, self.params["horizon"])
+        self.fm = self.c["fm"]
+        self.build()
+
+    def build(self) -> None:
+        raise NotImplementedError
+
+    def first_move(self, x: np.ndarray) -> float:
+        raise NotImplementedError
+
+    def reset(self) -> None:
+        self.x_state = np.zeros(self.fm.A_hold.shape[0])
+
+    def step(self, demand: float, future: np.ndarray | None = None) -> float:
+        fm = self.fm
+        self.x_state[fm.i_demand] = demand
+        v = self.first_move(self.x_state)
+        self.x_state = fm.A_hold @ self.x_state + fm.B * v
+        return float(self.x_state[fm.i_theta])
+
+
+class CvxpyMPC(_Peer):
+    """Peer: the same MPC in cvxpy (DPP parameters, OSQP), written the cvxpy way."""
+
+    def build(self) -> None:
         import cvxpy as cp
 
-        c = _common(self.problem, self.params["horizon"])
-        fm, lim, dt, N = c["fm"], c["lim"], c["dt"], self.params["horizon"]
+        c, fm = self.c, self.fm
+        lim, dt, N = c["lim"], c["dt"], self.params["horizon"]
         n = fm.A_decay.shape[0]
-        self.fm = fm
         # the same state scaling as ours (x = S xs): without it OSQP hits its iteration cap
         # on this problem and returns inaccurate answers (measured: 4000 iterations, 180 ms)
         S = c["S"]
@@ -101,41 +126,29 @@ class CvxpyMPC(CueingAlgorithm):
         self.prob = cp.Problem(cp.Minimize(cost), cons)
         assert self.prob.is_dpp()
         self.u = u
-        self.x_state = np.zeros(n)
-        self.failures = 0
 
-    def reset(self) -> None:
-        self.x_state = np.zeros(self.fm.A_hold.shape[0])
-
-    def step(self, demand: float, future: np.ndarray | None = None) -> float:
+    def first_move(self, x: np.ndarray) -> float:
         import cvxpy as cp
 
-        fm = self.fm
-        self.x_state[fm.i_demand] = demand
-        self.x0.value = self.x_state / self.S
+        self.x0.value = x / self.S
         try:
             self.prob.solve(solver=cp.OSQP, warm_start=True, eps_abs=1e-6, eps_rel=1e-6,
                             max_iter=4000)
-            v = float(self.u.value[0])
+            return float(self.u.value[0])
         except Exception:
             self.solver_failure_count += 1
-            v = float(self.x_state[fm.i_vprev])
-        self.x_state = fm.A_hold @ self.x_state + fm.B * v
-        return float(self.x_state[fm.i_theta])
+            return float(x[self.fm.i_vprev])
 
 
-class DoMpcMPC(CueingAlgorithm):
+class DoMpcMPC(_Peer):
     """Peer: the same MPC in do-mpc (discrete model, IPOPT)."""
 
-    defaults = {"horizon": 50}
-
-    def setup(self) -> None:
+    def build(self) -> None:
         import do_mpc
 
-        c = _common(self.problem, self.params["horizon"])
-        fm, lim, dt, N = c["fm"], c["lim"], c["dt"], self.params["horizon"]
+        c, fm = self.c, self.fm
+        lim, dt, N = c["lim"], c["dt"], self.params["horizon"]
         n = fm.A_decay.shape[0]
-        self.fm = fm
         model = do_mpc.model.Model("discrete")
         x = model.set_variable("_x", "x", shape=(n, 1))
         u = model.set_variable("_u", "v", shape=(1, 1))
@@ -165,21 +178,17 @@ class DoMpcMPC(CueingAlgorithm):
             warnings.simplefilter("ignore")
             mpc.setup()
         self.mpc = mpc
-        self.x_state = np.zeros(n)
 
     def reset(self) -> None:
-        self.x_state = np.zeros(self.fm.A_hold.shape[0])
+        super().reset()
         self.mpc.x0 = self.x_state.reshape(-1, 1)
         self.mpc.set_initial_guess()
 
-    def step(self, demand: float, future: np.ndarray | None = None) -> float:
-        fm = self.fm
-        self.x_state[fm.i_demand] = demand
-        v = float(np.asarray(self.mpc.make_step(self.x_state.reshape(-1, 1))).ravel()[0])
+    def first_move(self, x: np.ndarray) -> float:
+        v = float(np.asarray(self.mpc.make_step(x.reshape(-1, 1))).ravel()[0])
         if not self.mpc.solver_stats["success"]:
             self.solver_failure_count += 1
-        self.x_state = fm.A_hold @ self.x_state + fm.B * v
-        return float(self.x_state[fm.i_theta])
+        return v
 
 
 def _measure(problem: CueingProblem, algo: CueingAlgorithm, dataset: Any
