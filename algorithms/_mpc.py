@@ -11,8 +11,11 @@ Prediction model: the shared design model, discretised at ``dt_s`` in one of two
 - ``segment`` (default): the exact discretisation for the motion the servo really makes:
   the input is the segment velocity ``v`` of the linearly moving flap, states ``[x_p,
   theta, v_prev, x_n]``, the seat force inside a period is affine and the perception
-  block is discretised with a first-order hold; stage cost ``Q e^2 + r1 theta^2 + r2 v^2
-  + R ((v - v_prev) / dt)^2`` (the flap acceleration as SPEC section 3 defines it). At
+  block is discretised with a first-order hold; the demand is held within a period, as
+  the controller samples it, and the ``decay`` prediction lets it decay by
+  ``exp(-gamma dt)`` from period to period (the sampled shaping filter); stage cost
+  ``Q e^2 + r1 theta^2 + r2 v^2 + R ((v - v_prev) / dt)^2`` (the flap acceleration as
+  SPEC section 3 defines it). At
   100 Hz this matches the continuous LQR where ``zoh`` loses a factor of about 2.5
   (``benchmarks/mpc_step.py`` and the tests measure both).
 
@@ -140,25 +143,25 @@ def flap_model(problem: Any, kind: str, Q: float, r1: float, r2: float, R: float
     idx = [*range(npc), i_n]  # perception and demand states, driven by the seat force
     Bf = np.zeros((npc + 1, 1))
     Bf[:npc, 0] = A[:npc, i_th] / rk  # B_p: the force enters through r k theta
-    mats = []
-    for hold in (False, True):
-        Az = A[np.ix_(idx, idx)].copy()
-        if hold:
-            Az[-1, :] = 0.0
-        Ad, G0, G1 = foh_blocks(Az, Bf, dt)
-        # force over the period: rk theta_k + rc v + rk v tau  (affine in tau)
-        Ad_full = np.zeros((n, n))
-        Bv = np.zeros(n)
-        for a, ia in enumerate(idx):
-            for b, ib in enumerate(idx):
-                Ad_full[ia, ib] = Ad[a, b]
-            Ad_full[ia, i_th] = G0[a] * rk
-            Bv[ia] = G0[a] * rc + G1[a] * rk * dt
-        Ad_full[i_th, i_th] = 1.0  # theta' = theta + v dt
-        Bv[i_th] = dt
-        Bv[i_thd] = 1.0  # v_prev' = v  (the theta_dot slot holds the last segment velocity)
-        mats.append((Ad_full, Bv))
-    (A_dec, B), (A_hold, _) = mats
+    # The controller samples the demand and holds it over each period (as the evaluation
+    # does, SPEC section 6): within a period x_n is constant; the decay model lets it decay
+    # by exp(-gamma dt) from one period to the next (the sampled shaping filter).
+    Az = A[np.ix_(idx, idx)].copy()
+    Az[-1, :] = 0.0
+    Ad, G0, G1 = foh_blocks(Az, Bf, dt)
+    # force over the period: rk theta_k + rc v + rk v tau  (affine in tau)
+    A_hold = np.zeros((n, n))
+    B = np.zeros(n)
+    for a, ia in enumerate(idx):
+        for b, ib in enumerate(idx):
+            A_hold[ia, ib] = Ad[a, b]
+        A_hold[ia, i_th] = G0[a] * rk
+        B[ia] = G0[a] * rc + G1[a] * rk * dt
+    A_hold[i_th, i_th] = 1.0  # theta' = theta + v dt
+    B[i_th] = dt
+    B[i_thd] = 1.0  # v_prev' = v  (the theta_dot slot holds the last segment velocity)
+    A_dec = A_hold.copy()
+    A_dec[i_n, i_n] = math.exp(A[i_n, i_n] * dt)  # A[i_n, i_n] = -gamma
     Ce = np.zeros(n)
     Ce[:npc] = Cz[0, :npc]
     acc = R / dt**2

@@ -63,10 +63,9 @@ KNOWN_LIMITATIONS = [
     "Linear MPC with prediction='preview' minimises the design cost (which also weighs "
     "flap angle and rate), not sensed_nrmse: it is an upper bound on that cost, not always "
     "on sensed_nrmse.",
-    "On small-signal or sustained-cue trajectories where no limit binds, the discrete-time "
-    "MPC (exact discrete LQR of its model) can score worse than the continuous-time LQR "
-    "filter: the two designs wash out the sustained cue at different rates (measured in "
-    "tests/test_mpc.py, KNOWN_GAPS).",
+    "On the small-signal AH-1S trajectory the MPC scores worse than the LQR; both are worse "
+    "than no cue under the 0.1 deg disk quantisation, and the LQR's edge comes from its "
+    "negative commands being clipped to 0 (tests/test_mpc.py, KNOWN_GAPS).",
 ]
 
 Block = tuple[str, Any]

@@ -138,15 +138,13 @@ def test_segment_model_is_the_exact_discretisation() -> None:
     assert err < 1e-5, err
 
 
-#: Measured gaps (default preset, ``cuebench run --algorithms lqr,mpc_osqp``): on these
-#: two small-signal trajectories no limit binds and the MPC is the exact discrete LQR of
-#: its model, whose slow washout mode (closed-loop pole z = 0.9989) differs from the
-#: continuous-time LQR's: mpc_osqp / lqr sensed_nrmse = 1.31 (ah1s, where both are worse
-#: than doing nothing, > 1, under the 0.1 deg disk quantisation) and 1.18 (737). Strict
-#: xfail: the test starts failing the day they pass, so this list stays true.
+#: Measured gap (default preset, ``cuebench run --algorithms lqr,mpc_osqp``): on this
+#: small-signal trajectory (+-0.3 m/s^2) no limit binds; the LQR commands negative angles
+#: on 77 % of the samples, the plant clips them to 0, and both algorithms score worse than
+#: no cue at all (sensed_nrmse > 1) under the 0.1 deg disk quantisation: mpc_osqp / lqr =
+#: 1.30. Strict xfail: the test starts failing the day it passes, so this stays true.
 KNOWN_GAPS = {
-    "jsbsim_ah1s_flight_test": "small-signal: discrete vs continuous LQR washout (ratio 1.31)",
-    "jsbsim_737_cruise_steady_turn": "sustained cue: discrete vs continuous washout (1.18)",
+    "jsbsim_ah1s_flight_test": "small signal, both worse than no cue; ratio 1.30",
 }
 
 
