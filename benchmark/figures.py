@@ -23,6 +23,8 @@ import numpy as np
 import pandas as pd
 import scipy.signal
 
+from benchmark.results import timeseries_file
+
 __all__ = ["draw_all", "timeseries_path"]
 
 _MAX_POINTS = 3000
@@ -32,9 +34,8 @@ plt.rcParams.update({"figure.dpi": 110, "axes.grid": True, "grid.alpha": 0.3,
 
 def timeseries_path(out: Path, dataset: str, algorithm: str) -> Path | None:
     """The time-series file of a row, if it was written."""
-    safe = algorithm
     for ext in ("parquet", "csv"):
-        p = Path(out) / "timeseries" / f"{dataset}__{safe}.{ext}"
+        p = timeseries_file(out, dataset, algorithm, ext)
         if p.exists():
             return p
     return None

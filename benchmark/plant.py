@@ -15,7 +15,7 @@ from __future__ import annotations
 import bisect
 import csv
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -346,12 +346,6 @@ class GSeatPlant:
         """Return to rest at ``theta = 0``."""
         self.theta_rad = 0.0
         self.velocity_radps = 0.0
-
-    def with_changes(self, **changes: object) -> GSeatPlant:
-        """Copy with some fields replaced (at rest)."""
-        plant = replace(self, **changes)  # type: ignore[arg-type]
-        plant.reset()
-        return plant
 
     def advance(self, command_rad: float, dt_s: float) -> tuple[float, float, int]:
         """Move the flap over one control segment of ``dt_s`` toward ``command_rad``.

@@ -79,7 +79,7 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
-def _blocks(out: Path, results: pd.DataFrame, meta: dict[str, Any], lb: dict[str, Any],
+def _blocks(results: pd.DataFrame, meta: dict[str, Any], lb: dict[str, Any],
             figs: dict[str, Any]) -> list[Block]:
     b: list[Block] = []
     git = meta.get("git", {})
@@ -246,7 +246,7 @@ def build_report(out: Path) -> Path:
     lb = leaderboard(results, dt_by_preset)
     write_json(out / "leaderboard.json", lb)
     figs = draw_all(out, results, meta)
-    blocks = _blocks(out, results, meta, lb, figs)
+    blocks = _blocks(results, meta, lb, figs)
     md = _render_md(blocks)
     page = _render_html(blocks, out / "figures")
     atomic_write(out / "report.md", lambda p: p.write_text(md))

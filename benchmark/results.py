@@ -28,6 +28,7 @@ __all__ = [
     "atomic_write",
     "read_meta",
     "read_results",
+    "timeseries_file",
     "write_json",
 ]
 
@@ -37,6 +38,11 @@ ID_COLUMNS: tuple[str, ...] = ("dataset", "algorithm", "preset", "params_hash", 
 #: Every column of ``results.csv``, in order.
 RESULT_COLUMNS: tuple[str, ...] = ID_COLUMNS + QUALITY_COLUMNS + TIMING_COLUMNS
 KEY = ("dataset", "algorithm", "preset")
+
+
+def timeseries_file(directory: Path, dataset: str, algorithm: str, ext: str) -> Path:
+    """``<directory>/timeseries/<dataset>__<algorithm>.<ext>`` (SPEC section 8)."""
+    return Path(directory) / "timeseries" / f"{dataset}__{algorithm}.{ext}"
 
 
 def atomic_write(path: Path, write: Callable[[Path], object]) -> None:

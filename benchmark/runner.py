@@ -30,7 +30,13 @@ from benchmark.metrics import QUALITY_COLUMNS, TIMING_COLUMNS, score
 from benchmark.problem import PRESETS, CueingProblem
 from benchmark.provenance import code_version, git_info, machine_info, package_versions
 from benchmark.registry import get_algorithm, loadable_algorithms
-from benchmark.results import ResultsTable, atomic_write, read_meta, write_json
+from benchmark.results import (
+    ResultsTable,
+    atomic_write,
+    read_meta,
+    timeseries_file,
+    write_json,
+)
 from benchmark.simulate import TIMESERIES_COLUMNS, simulate
 
 __all__ = ["RunConfig", "RunSummary", "parse_value", "run"]
@@ -264,7 +270,7 @@ def run_row(task: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
                            f"{frame.attrs['n_steps']} steps")
     if task["timeseries"] != "none":
         ext = "parquet" if task["timeseries"] == "parquet" else "csv"
-        path = Path(task["out"]) / "timeseries" / f"{task['dataset']}__{task['algorithm']}.{ext}"
+        path = timeseries_file(Path(task["out"]), task["dataset"], task["algorithm"], ext)
         _write_timeseries(frame, path, task["timeseries"])
     return row, design
 
