@@ -36,6 +36,7 @@ vectors change: ``q = q_x x0 + q_d d``, ``l, u = l0/u0 - b_x x0 - b_d d - b_v v_
 from __future__ import annotations
 
 import contextlib
+import copy
 import math
 import os
 import sys
@@ -52,6 +53,7 @@ from algorithms.lqr import DESIGN_DEFAULTS, read_design_params
 from benchmark import CueingAlgorithm
 from benchmark.errors import ConfigError
 from benchmark.exact import foh_blocks
+from benchmark.plant import GSeatPlant
 
 __all__ = ["FlapModel", "LinearMPC", "MPCMatrices", "build_mpc", "flap_model",
            "quiet_c_stdout"]
@@ -176,6 +178,13 @@ def flap_model(problem: Any, kind: str, Q: float, r1: float, r2: float, R: float
                      np.zeros(n), 1.0, np.zeros(n), 1.0, 0.0, i_th, i_n, i_thd, tuple(labels))
 
 
+def _lead_gain(fm: FlapModel, m: int, tau: float) -> float:
+    """d theta(t + lead) / d u_0 with the later inputs fixed (``lead = m dt + tau``,
+    ``m >= 1``): ``e_theta' A^(m-1) B + tau vel_x' A^(m-1) B``."""
+    s = np.linalg.matrix_power(fm.A_hold, m - 1) @ fm.B
+    return float(s[fm.i_theta] + tau * (fm.vel_x @ s))
+
+
 @dataclass
 class MPCMatrices:
     """Everything the online part needs, in scaled coordinates.
@@ -212,6 +221,22 @@ class MPCMatrices:
     n_rows: dict[str, int]
 
 
+def _contact_time_s(problem: Any) -> float:
+    """``c_s / k`` [s]: the seat force ``r (k theta + c_s w)`` is >= 0 iff
+    ``theta + (c_s / k) w >= 0``."""
+    c = problem.plant.cushion
+    return float(c.damping_Nspm / c.stiffness_Npm)
+
+
+def _theta_floor(fm: FlapModel, contact: bool, lim: Any) -> float:
+    """Lower bound of the knot-angle rows. With the contact rows of the ``segment``
+    model ``theta_(j+1) >= 0`` follows from them (by induction from ``theta_0 >= 0``:
+    ``v_j >= 0`` keeps theta from falling, ``v_j < 0`` gives ``theta_(j+1) >= -(c_s/k)
+    v_j > 0``), so the angle rows only bound from above: two rows active on the same
+    knot make the QP degenerate."""
+    return -lim.theta_max_rad if contact and fm.kind == "segment" else 0.0
+
+
 def _prediction(fm: FlapModel, K: Array, N: int, preview: bool, A_pred: Array
                 ) -> tuple[Array, Array, int]:
     """Stacked maps of ``z_raw = [x0; v; d]`` to the states ``x_0..x_N`` and inputs."""
@@ -238,8 +263,13 @@ def _prediction(fm: FlapModel, K: Array, N: int, preview: bool, A_pred: Array
 
 def build_mpc(problem: Any, *, horizon: int, prediction: str, form: str, model: str,
               Q: float, r1: float, r2: float, R: float, gamma: float | None,
-              pade_order: int | None) -> MPCMatrices:
-    """Build the scaled QP of the cueing MPC once (see the module docstring)."""
+              pade_order: int | None, contact: bool = False) -> MPCMatrices:
+    """Build the scaled QP of the cueing MPC once (see the module docstring).
+
+    ``contact=True`` adds the rows ``theta_(j+1) + (c_s / k) w_j >= 0`` (``w_j`` the flap
+    rate at the end of period ``j``): the planned seat force stays non-negative, i.e.
+    the plan stays where the linear model is exact.
+    """
     fm = flap_model(problem, model, Q, r1, r2, R, gamma, pade_order)
     n = fm.A_decay.shape[0]
     K, P_term, _ = ct.dlqr(fm.A_decay, fm.B[:, None], fm.Qx, np.array([[fm.R]]),
@@ -273,7 +303,8 @@ def build_mpc(problem: Any, *, horizon: int, prediction: str, form: str, model: 
     if form == "sparse":
         if prediction == "preview":
             raise ConfigError("mpc: prediction='preview' needs form='condensed'")
-        return _sparse_form(problem, fm, A_pred, K, P_term, N, state_scale, u_scale, m, tau)
+        return _sparse_form(problem, fm, A_pred, K, P_term, N, state_scale, u_scale, m, tau,
+                            contact)
     if form != "condensed":
         raise ConfigError(f"mpc: parameter form must be condensed or sparse, got {form!r}")
 
@@ -301,8 +332,15 @@ def build_mpc(problem: Any, *, horizon: int, prediction: str, form: str, model: 
         bv.extend([b_vprev / scale] + [0.0] * (block.shape[0] - 1))
 
     v_rows = np.stack([fm.v_x @ X[j] + fm.v_u * U[j] for j in range(N)])
-    add(np.stack([X[j, fm.i_theta] for j in range(1, N + 1)]), 0.0, lim.theta_max_rad,
-        lim.theta_max_rad, "theta")
+    theta_rows = np.stack([X[j, fm.i_theta] for j in range(1, N + 1)])
+    add(theta_rows, _theta_floor(fm, contact, lim), lim.theta_max_rad, lim.theta_max_rad,
+        "theta")
+    if contact:
+        tc = _contact_time_s(problem)
+        rate_end = v_rows if fm.kind == "segment" else np.stack(
+            [fm.v_x @ X[j] for j in range(1, N + 1)])
+        add(theta_rows + tc * rate_end, 0.0, lim.theta_max_rad + tc * lim.rate_max_radps,
+            lim.theta_max_rad, "contact")
     add(v_rows, -lim.rate_max_radps, lim.rate_max_radps, lim.rate_max_radps, "segment_rate")
     if a_max is not None:
         first = v_rows[:1].copy()
@@ -338,7 +376,8 @@ def build_mpc(problem: Any, *, horizon: int, prediction: str, form: str, model: 
 
 
 def _sparse_form(problem: Any, fm: FlapModel, A_pred: Array, K: Array, P_term: Array,
-                 N: int, S: Array, su: float, m: int, tau: float) -> MPCMatrices:
+                 N: int, S: Array, su: float, m: int, tau: float, contact: bool
+                 ) -> MPCMatrices:
     """Sparse (OSQP-example) form: ``w = [xs_1..xs_N, us_0..us_{N-1}]``, ``x_j = S xs_j``,
     ``u_j = su us_j``; dynamics as equality rows, O(1) entries per row, cost per
     iteration linear in N."""
@@ -403,9 +442,10 @@ def _sparse_form(problem: Any, fm: FlapModel, A_pred: Array, K: Array, P_term: A
                 ent += [(cx(j) + k, -As[i, k]) for k in range(n) if As[i, k] != 0.0]
             row(ent, 0.0, 0.0, -(Sinv[i] * A_pred[i]) if j == 0 else None, 0.0, "dynamics",
                 1.0)
+    th_floor = _theta_floor(fm, contact, lim)
     for j in range(1, N + 1):
-        row([(cx(j) + fm.i_theta, S[fm.i_theta])], 0.0, lim.theta_max_rad, None, 0.0, "theta",
-            lim.theta_max_rad)
+        row([(cx(j) + fm.i_theta, S[fm.i_theta])], th_floor, lim.theta_max_rad, None, 0.0,
+            "theta", lim.theta_max_rad)
 
     def v_terms(j: int) -> tuple[list[tuple[int, float]], Array]:
         """Segment velocity v_j = v_x x_j + v_u u_j as (entries, x0 coefficients)."""
@@ -419,6 +459,19 @@ def _sparse_form(problem: Any, fm: FlapModel, A_pred: Array, K: Array, P_term: A
         ent, b0 = v_terms(j)
         row(ent, -lim.rate_max_radps, lim.rate_max_radps, b0, 0.0, "segment_rate",
             lim.rate_max_radps)
+    if contact:
+        tc = _contact_time_s(problem)
+        i_w = int(np.flatnonzero(fm.v_x)[0]) if fm.kind == "zoh" else -1
+        for j in range(N):
+            th = [(cx(j + 1) + fm.i_theta, S[fm.i_theta])]
+            if fm.kind == "segment":
+                ent, b0 = v_terms(j)
+                ent = th + [(col, tc * val) for col, val in ent]
+                b0 = tc * b0
+            else:  # the rate state at knot j + 1
+                ent, b0 = [*th, (cx(j + 1) + i_w, tc * S[i_w])], None
+            row(ent, 0.0, lim.theta_max_rad + tc * lim.rate_max_radps, b0, 0.0, "contact",
+                lim.theta_max_rad)
     if a_max is not None:
         for j in range(N):
             ent, b0 = v_terms(j)
@@ -487,6 +540,29 @@ class LinearMPC(CueingAlgorithm):
         Shaping-filter break frequency [rad/s]; None = the problem's.
     pade_order : int or None
         Pade order of the perception delay; None = the problem's.
+    servo_feedback : bool
+        Close the loop on the flap motion the servo really makes (default True). The MPC
+        is a state-feedback controller, and the flap is part of its state; ``step()``
+        receives no measurement, so the MPC runs a private copy of the problem's servo
+        model (``problem.plant``: angle clamp, cam map, 0.1 deg disk quantisation, rate
+        and acceleration limits) on each command it issues and updates its internal
+        state with the motion that copy makes, as a drive's position feedback would
+        report it. The plan's first move is adjusted so that the predicted angle at the
+        command lead is the one reached (exact when the lead is one control period, as
+        in every preset with an interpolating servo; applied only when the lead is at
+        least one period). Without it the internal model assumes the plan's first move
+        was executed and drifts from the flap by up to half a disk step per command,
+        which costs up to 5x in ``sensed_nrmse`` where the cue is a few disk steps
+        (``benchmarks/mpc_step.py`` prints both). False gives SPEC section 5's loop (the
+        ``dlqr`` equality test).
+    contact : bool
+        Keep the planned seat force non-negative (default False): rows ``theta_(j+1) +
+        (c_s/k) w_j >= 0`` with ``w_j`` the flap rate at the end of period ``j``, so the
+        plan stays where the linear model is exact (the cushion in contact, SPEC section
+        3's floor) instead of counting on negative forces the seat cannot make. It
+        improves every unloading dataset, but OSQP needs up to its 4000-iteration cap on
+        such plans (DAQP through ``mpc_qp`` solves them exactly at the usual cost), so
+        it is off by default; see the README's MPC section for the figures.
     """
 
     defaults: ClassVar[dict[str, Any]] = {
@@ -494,6 +570,8 @@ class LinearMPC(CueingAlgorithm):
         "prediction": "decay",
         "model": "segment",
         "form": "condensed",
+        "servo_feedback": True,
+        "contact": False,
         **DESIGN_DEFAULTS,
     }
 
@@ -510,8 +588,10 @@ class LinearMPC(CueingAlgorithm):
         pred = self.params["prediction"]
         if pred == "preview" and self.params["form"] != "condensed":
             raise ConfigError(f"{name}: prediction='preview' needs form='condensed'")
+        servo = self._param_bool("servo_feedback")
         self.mpc = build_mpc(self.problem, horizon=N, prediction=pred, form=self.params["form"],
-                             model=self.params["model"], **read_design_params(self))
+                             model=self.params["model"], contact=self._param_bool("contact"),
+                             **read_design_params(self))
         mm = self.mpc
         fm = mm.model
         self.needs_preview = pred == "preview"
@@ -538,6 +618,11 @@ class LinearMPC(CueingAlgorithm):
         self._lead_tau = self.problem.command_lead_s - self._lead_steps * self._dt
         self._A_hold = fm.A_hold
         self._B = fm.B
+        self._servo: GSeatPlant | None = None
+        self._lead_gain = 0.0
+        if servo and self._lead_steps >= 1:
+            self._servo = copy.deepcopy(self.problem.plant)
+            self._lead_gain = _lead_gain(fm, self._lead_steps, self._lead_tau)
         self.setup_solver()
 
     # backend hooks ---------------------------------------------------------------
@@ -558,6 +643,8 @@ class LinearMPC(CueingAlgorithm):
         self._plan.fill(0.0)
         self._plan_age = self.mpc.horizon
         self._v_prev = 0.0
+        if self._servo is not None:
+            self._servo.reset()
         self.solver_failure_count = 0
         self.reset_solver()
 
@@ -598,12 +685,16 @@ class LinearMPC(CueingAlgorithm):
             x[fm.i_demand] = demand
             u0, theta = self._fallback()
         x[fm.i_demand] = demand
+        command = min(max(theta, 0.0), self._theta_max)
+        if self._servo is not None:  # move the model's flap where the servo takes it
+            theta_reached, _, _ = self._servo.advance(command, self._dt)
+            u0 += (theta_reached - theta) / self._lead_gain
         self._v_prev = float(fm.v_x @ x) + fm.v_u * u0
         # internal model: the hold model over this period with the applied input
         np.dot(self._A_hold, x, out=self._xn)
         self._xn += self._B * u0
         x[:] = self._xn
-        return min(max(theta, 0.0), self._theta_max)
+        return command
 
     def _acceptable(self, z: Array) -> bool:
         """Check an answer: finite and within the (scaled) bounds to ``FEAS_TOL``."""
@@ -659,5 +750,6 @@ class LinearMPC(CueingAlgorithm):
             "n_variables": int(mm.P.shape[0]),
             "n_constraints": int(mm.A.shape[0]),
             "constraint_rows": mm.n_rows,
+            "servo_feedback": self._servo is not None,
             "terminal_K": [float(v) for v in mm.K.ravel()],
         }

@@ -14,7 +14,6 @@ import control as ct
 import numpy as np
 
 from benchmark import CueingAlgorithm
-from benchmark.errors import ConfigError
 from benchmark.filters import LeadFilter
 
 __all__ = ["ClassicalWashout"]
@@ -56,9 +55,7 @@ class ClassicalWashout(CueingAlgorithm):
         w = self._param_float("omega_radps", strictly_positive=True)
         zeta = self._param_float("zeta", strictly_positive=True)
         for flag in ("onset", "limit"):
-            if not isinstance(self.params[flag], bool):
-                raise ConfigError(f"classical: parameter {flag} must be true or false, "
-                                  f"got {self.params[flag]!r}")
+            self._param_bool(flag)
         c = self.problem.plant.cushion
         static_rad_per_mps2 = c.mass_kg / (c.lever_m_per_rad * c.stiffness_Npm)
         tf = ct.tf([w * w], [1.0, 2.0 * zeta * w, w * w])

@@ -53,10 +53,7 @@ class MPCCasadi(LinearMPC):
     }
 
     def setup_solver(self) -> None:
-        if not isinstance(self.params["nonlinear"], bool):
-            raise ConfigError(f"{self.algorithm_name()}: parameter nonlinear must be true or "
-                              "false")
-        if self.params["nonlinear"]:
+        if self._param_bool("nonlinear"):
             self._setup_nonlinear()
             return
         name = self.params["qp_solver"]
@@ -221,14 +218,18 @@ class MPCCasadi(LinearMPC):
         self._nl_w0[-1] = s[-1]
         # IPOPT relaxes bounds by ~1e-8: the disk target is clipped to its travel
         theta_next = self._nl_flap(min(max(float(s[0]), 0.0), 1.0))
-        # internal model: perception states under the (smoothed) seat force
+        # internal model: perception states under the seat force of the flap's motion
+        # (the motion the servo makes of the command with servo_feedback)
         prob = self.problem
         cu = prob.plant.cushion
-        v = (theta_next - self._nl_theta) / prob.dt_s
+        theta_model = theta_next
+        if self._servo is not None:
+            theta_model, _, _ = self._servo.advance(theta_next, prob.dt_s)
+        v = (theta_model - self._nl_theta) / prob.dt_s
         raw = cu.lever_m_per_rad * (cu.stiffness_Npm * self._nl_theta + cu.damping_Nspm * v)
         force = max(raw, 0.0)
         self._nl_xp = self._nl_Apd @ self._nl_xp + self._nl_Bpd * (force - cu.mass_kg * demand)
-        self._nl_theta, self._nl_v = theta_next, v
+        self._nl_theta, self._nl_v = theta_model, v
         return theta_next
 
 

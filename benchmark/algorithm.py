@@ -145,6 +145,14 @@ class CueingAlgorithm:
         return {}
 
     # helpers for subclasses -----------------------------------------------------
+    def _param_bool(self, name: str) -> bool:
+        """Read a true/false parameter, raising ``ConfigError`` that names it otherwise."""
+        value = self.params[name]
+        if not isinstance(value, bool):
+            raise ConfigError(f"{self.algorithm_name()}: parameter {name} must be true or "
+                              f"false, got {value!r}")
+        return value
+
     def _param_float_or_none(self, name: str, **checks: Any) -> float | None:
         """Like :meth:`_param_float`, but ``None`` is allowed and returned as is."""
         if self.params[name] is None:

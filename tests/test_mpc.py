@@ -11,7 +11,7 @@ from algorithms.lqr import LQRWashout
 from algorithms.mpc_casadi import MPCCasadi
 from algorithms.mpc_osqp import MPCOsqp
 from algorithms.mpc_qp import MPCQpsolvers
-from benchmark import CueingAlgorithm, CueingProblem, load_dataset, simulate
+from benchmark import CueingAlgorithm, CueingProblem, Dataset, load_dataset, simulate
 from benchmark.datasets import builtin_datasets
 from benchmark.metrics import sensed_nrmse
 from benchmark.results import read_results
@@ -63,24 +63,30 @@ def _rel(cmd: np.ndarray, ref: np.ndarray) -> float:
 def test_mpc_osqp_decay_equals_dlqr(unconstrained) -> None:
     prob, ds, ref = unconstrained
     mpc = MPCOsqp(prob, prediction="decay", model="zoh", eps_abs=1e-9, eps_rel=1e-9,
-                  polish=True, max_iter=100000)
+                  polish=True, max_iter=100000, servo_feedback=False)
     cmd = simulate(prob, mpc, ds)["theta_cmd_rad"].to_numpy()
     assert mpc.solver_failure_count == 0
     assert _rel(cmd, ref) < 1e-6
 
 
-@pytest.mark.parametrize("make", [
-    lambda p, m: MPCCasadi(p, model=m),
-    lambda p, m: MPCQpsolvers(p, solver="daqp", model=m),
-    lambda p, m: MPCQpsolvers(p, solver="proxqp", model=m),
-    lambda p, m: MPCOsqp(p, form="sparse", eps_abs=1e-8, eps_rel=1e-8, max_iter=100000,
-                         model=m),
-], ids=["casadi-qpoases", "qpsolvers-daqp", "qpsolvers-proxqp", "osqp-sparse"])
+_BACKENDS = [
+    lambda p, **kw: MPCCasadi(p, **kw),
+    lambda p, **kw: MPCQpsolvers(p, solver="daqp", **kw),
+    lambda p, **kw: MPCQpsolvers(p, solver="proxqp", **kw),
+    lambda p, **kw: MPCOsqp(p, form="sparse", eps_abs=1e-8, eps_rel=1e-8, max_iter=100000,
+                            **kw),
+]
+_BACKEND_IDS = ["casadi-qpoases", "qpsolvers-daqp", "qpsolvers-proxqp", "osqp-sparse"]
+
+
+@pytest.mark.parametrize("make", _BACKENDS, ids=_BACKEND_IDS)
 @pytest.mark.parametrize("model", ["zoh", "segment"])
 def test_backends_match_mpc_osqp(unconstrained, make, model) -> None:
+    """SPEC section 5's case (the loop of the dlqr equality, no servo feedback)."""
     prob, ds, ref = unconstrained
-    osqp_cmd = simulate(prob, MPCOsqp(prob, model=model), ds)["theta_cmd_rad"].to_numpy()
-    algo = make(prob, model)
+    osqp_cmd = simulate(prob, MPCOsqp(prob, model=model, servo_feedback=False),
+                        ds)["theta_cmd_rad"].to_numpy()
+    algo = make(prob, model=model, servo_feedback=False)
     cmd = simulate(prob, algo, ds)["theta_cmd_rad"].to_numpy()
     assert algo.solver_failure_count == 0
     assert _rel(cmd, osqp_cmd) < 1e-4
@@ -91,7 +97,7 @@ def test_backends_match_mpc_osqp(unconstrained, make, model) -> None:
 def test_segment_model_equals_its_own_dlqr(unconstrained) -> None:
     """Unconstrained, the segment-model MPC is the dlqr of the segment model."""
     prob, ds, _ = unconstrained
-    mpc = MPCOsqp(prob, eps_abs=1e-9, eps_rel=1e-9, max_iter=100000)
+    mpc = MPCOsqp(prob, eps_abs=1e-9, eps_rel=1e-9, max_iter=100000, servo_feedback=False)
     fm = mpc.mpc.model
 
     class SegmentDlqr(CueingAlgorithm):
@@ -138,21 +144,91 @@ def test_segment_model_is_the_exact_discretisation() -> None:
     assert err < 1e-5, err
 
 
-#: Measured gap (default preset, ``cuebench run --algorithms lqr,mpc_osqp``): on this
-#: small-signal trajectory (+-0.3 m/s^2) no limit binds; the LQR commands negative angles
-#: on 77 % of the samples, the plant clips them to 0, and both algorithms score worse than
-#: no cue at all (sensed_nrmse > 1) under the 0.1 deg disk quantisation: mpc_osqp / lqr =
-#: 1.30. Strict xfail: the test starts failing the day it passes, so this stays true.
-KNOWN_GAPS = {
-    "jsbsim_ah1s_flight_test": "small signal, both worse than no cue; ratio 1.30",
-}
+def _sine(amplitude_mps2: float, frequency_hz: float, duration_s: float) -> Dataset:
+    """Heave sine built in the test (independent of the built-in generator)."""
+    t = np.arange(round(duration_s / 1e-3) + 1) * 1e-3
+    u = amplitude_mps2 * np.sin(2.0 * np.pi * frequency_hz * t)
+    return Dataset.from_heave_demand("test_sine", t, u)
 
 
-def _limit_datasets() -> list[object]:
+def _model_angle_vs_flap(prob, ds, **params):
+    """The MPC's internal flap angle after each step and the simulated flap at that time."""
+
+    class Recording(MPCOsqp):
+        def reset(self):
+            super().reset()
+            self.seen = []
+
+        def step(self, demand, future=None):
+            command = super().step(demand, future)
+            self.seen.append(float(self._x[self.mpc.model.i_theta]))
+            return command
+
+    algo = Recording(prob, **params)
+    df = simulate(prob, algo, ds)
+    r = prob.steps_per_control  # the default lead is one period: step k moves the flap
+    flap = df["theta_rad"].to_numpy()[r::r]  # over [t_k, t_k+1]
+    n = min(len(flap), len(algo.seen))
+    return np.array(algo.seen[:n]), flap[:n], df
+
+
+def test_servo_feedback_keeps_the_model_on_the_quantised_flap(default_problem_module) -> None:
+    prob = default_problem_module
+    ds = make_step(2.0)
+    model_fb, flap_fb, df_fb = _model_angle_vs_flap(prob, ds)
+    model_open, flap_open, df_open = _model_angle_vs_flap(prob, ds, servo_feedback=False)
+    disk_step_rad = np.radians(0.1 * 16.5 / 136.5)  # one disk step at the cam's mean slope
+    # with feedback the model's flap is the plant's flap; without it, it drifts by up to
+    # about half a disk step (the quantisation)
+    assert np.max(np.abs(model_fb - flap_fb)) < 1e-12
+    assert np.max(np.abs(model_open - flap_open)) > 0.1 * disk_step_rad
+    e_fb = sensed_nrmse(df_fb["sensed_error"], df_fb["sensed_vehicle"])
+    e_open = sensed_nrmse(df_open["sensed_error"], df_open["sensed_vehicle"])
+    assert e_fb < 0.5 * e_open  # measured 0.0088 vs 0.0478 on thesis_step
+    assert df_fb.attrs["command_violation_count"] == 0
+
+
+def _raw_seat_force_N(prob, df) -> np.ndarray:
+    c = prob.plant.cushion
+    return c.lever_m_per_rad * (c.stiffness_Npm * df["theta_rad"].to_numpy()
+                                + c.damping_Nspm * df["theta_dot_radps"].to_numpy())
+
+
+def test_contact_rows_keep_the_seat_force_non_negative() -> None:
+    prob = CueingProblem.from_preset("default", quantize=False)
+    ds = _sine(2.0, 1.0, 6.0)  # half of each cycle unloads the seat
+    free = simulate(prob, MPCQpsolvers(prob), ds)
+    kept = simulate(prob, MPCQpsolvers(prob, contact=True), ds)
+    assert _raw_seat_force_N(prob, free).min() < -10.0  # plans on forces the seat lacks
+    # the rows hold at the knots and the force is affine in between; tolerance: the
+    # answer check's 1e-4 of the angle limit, as a force
+    c = prob.plant.cushion
+    tol_N = 1e-4 * prob.plant.limits.theta_max_rad * c.lever_m_per_rad * c.stiffness_Npm
+    assert _raw_seat_force_N(prob, kept).min() > -tol_N
+    e_free = sensed_nrmse(free["sensed_error"], free["sensed_vehicle"])
+    e_kept = sensed_nrmse(kept["sensed_error"], kept["sensed_vehicle"])
+    assert e_kept < e_free
+    assert kept.attrs["command_violation_count"] == 0
+
+
+@pytest.mark.parametrize("model", ["segment", "zoh"])
+def test_contact_rows_agree_across_forms_and_backends(default_problem_module, model) -> None:
+    prob = default_problem_module
+    ds = _sine(2.0, 1.0, 3.0)
+    tight = {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 20000}
+    ref_algo = MPCQpsolvers(prob, contact=True, model=model)
+    ref = simulate(prob, ref_algo, ds)["theta_cmd_rad"].to_numpy()
+    assert ref_algo.mpc.n_rows["contact"] == ref_algo.params["horizon"]
+    for algo in (MPCOsqp(prob, contact=True, model=model, form="sparse", **tight),
+                 MPCOsqp(prob, contact=True, model=model, **tight)):
+        cmd = simulate(prob, algo, ds)["theta_cmd_rad"].to_numpy()
+        assert algo.solver_failure_count == 0
+        assert _rel(cmd, ref) < 1e-4, algo.params["form"]
+
+
+def _limit_datasets() -> list[str]:
     names = [d.name for d in builtin_datasets()]
-    jsb = [n for n in names if n.startswith("jsbsim_")]
-    return [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=KNOWN_GAPS[n]))
-            if n in KNOWN_GAPS else n for n in ["step_8mps2", "step_10mps2", *jsb]]
+    return ["step_8mps2", "step_10mps2", *(n for n in names if n.startswith("jsbsim_"))]
 
 
 @pytest.fixture(scope="module")
@@ -174,7 +250,7 @@ def test_mpc_respects_limits_and_beats_clipped_lqr(default_problem_module, name)
         assert e_mpc < e_lqr
 
 
-@pytest.mark.parametrize("name", [getattr(p, "values", (p,))[0] for p in _limit_datasets()])
+@pytest.mark.parametrize("name", _limit_datasets())
 def test_linear_mpc_variants_never_violate(default_problem_module, name) -> None:
     prob = default_problem_module
     ds = load_dataset(name)
