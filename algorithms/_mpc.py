@@ -25,6 +25,13 @@ change of segment velocity per period (when the preset has an acceleration limit
 terminal braking constraint ``0 <= theta_N + c v_N <= theta_max`` (``c = rate/accel +
 dt``) that keeps the plan recursively feasible.
 
+Closed loop: with ``servo_feedback`` (default) the internal state follows the motion the
+servo really makes of each command (a private copy of ``problem.plant``: clamp, cam map,
+0.1 deg disk quantisation, rate and acceleration limits), as a drive's position feedback
+would report it; without it the model assumes its plan was executed. Optional
+``contact`` rows keep the planned seat force non-negative (the linear model is exact only
+while the cushion is in contact). See :class:`LinearMPC` for both.
+
 Numerics (weights 5.5e6 .. 1e-4, SPEC section 5): the input is pre-stabilised with the
 terminal LQR gain (``u = -K x + v``), which makes the condensed Hessian diagonal for the
 ``decay`` model; variables, states and constraint rows are scaled to unit magnitude.
@@ -465,13 +472,12 @@ def _sparse_form(problem: Any, fm: FlapModel, A_pred: Array, K: Array, P_term: A
         for j in range(N):
             th = [(cx(j + 1) + fm.i_theta, S[fm.i_theta])]
             if fm.kind == "segment":
-                ent, b0 = v_terms(j)
-                ent = th + [(col, tc * val) for col, val in ent]
-                b0 = tc * b0
+                v_ent, v_b0 = v_terms(j)
+                c_ent, c_b0 = th + [(col, tc * val) for col, val in v_ent], tc * v_b0
             else:  # the rate state at knot j + 1
-                ent, b0 = [*th, (cx(j + 1) + i_w, tc * S[i_w])], None
-            row(ent, 0.0, lim.theta_max_rad + tc * lim.rate_max_radps, b0, 0.0, "contact",
-                lim.theta_max_rad)
+                c_ent, c_b0 = [*th, (cx(j + 1) + i_w, tc * S[i_w])], np.zeros(n)
+            row(c_ent, 0.0, lim.theta_max_rad + tc * lim.rate_max_radps, c_b0, 0.0,
+                "contact", lim.theta_max_rad)
     if a_max is not None:
         for j in range(N):
             ent, b0 = v_terms(j)
@@ -552,17 +558,21 @@ class LinearMPC(CueingAlgorithm):
         in every preset with an interpolating servo; applied only when the lead is at
         least one period). Without it the internal model assumes the plan's first move
         was executed and drifts from the flap by up to half a disk step per command,
-        which costs up to 5x in ``sensed_nrmse`` where the cue is a few disk steps
-        (``benchmarks/mpc_step.py`` prints both). False gives SPEC section 5's loop (the
+        which costs a factor 5.4 in ``sensed_nrmse`` on ``thesis_step`` and 7.7 on the
+        737 turn, where the sustained cue is a few disk steps
+        (``benchmarks/mpc_variants.py``). False gives SPEC section 5's loop (the
         ``dlqr`` equality test).
     contact : bool
         Keep the planned seat force non-negative (default False): rows ``theta_(j+1) +
         (c_s/k) w_j >= 0`` with ``w_j`` the flap rate at the end of period ``j``, so the
         plan stays where the linear model is exact (the cushion in contact, SPEC section
         3's floor) instead of counting on negative forces the seat cannot make. It
-        improves every unloading dataset, but OSQP needs up to its 4000-iteration cap on
-        such plans (DAQP through ``mpc_qp`` solves them exactly at the usual cost), so
-        it is off by default; see the README's MPC section for the figures.
+        improves the datasets that unload the seat (``sine_1hz`` 0.31 -> 0.18,
+        ``jsbsim_ah1s_flight_test`` 1.63 -> 1.02), but OSQP's iterations on such plans
+        reach its 4000 cap (17 failed steps over the built-in datasets, p99 60 ms),
+        while DAQP through ``mpc_qp`` solves them exactly in the usual time; so it is
+        off by default (``benchmarks/mpc_variants.py``). Linear QP only: the
+        nonlinear CasADi variant models the floor itself.
     """
 
     defaults: ClassVar[dict[str, Any]] = {

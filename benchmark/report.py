@@ -63,9 +63,9 @@ KNOWN_LIMITATIONS = [
     "Linear MPC with prediction='preview' minimises the design cost (which also weighs "
     "flap angle and rate), not sensed_nrmse: it is an upper bound on that cost, not always "
     "on sensed_nrmse.",
-    "On the small-signal AH-1S trajectory the MPC scores worse than the LQR; both are worse "
-    "than no cue under the 0.1 deg disk quantisation, and the LQR's edge comes from its "
-    "negative commands being clipped to 0 (tests/test_mpc.py, KNOWN_GAPS).",
+    "On small-signal trajectories (AH-1S, +-0.3 m/s^2) every algorithm scores worse than no "
+    "cue (sensed_nrmse > 1): one 0.1 deg disk step, made within a control period, is a "
+    "9 N damping-force pulse against 6 N RMS of vehicle force.",
 ]
 
 Block = tuple[str, Any]

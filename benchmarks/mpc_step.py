@@ -24,6 +24,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import copy
 import platform
 import time
 import warnings
@@ -53,14 +54,15 @@ def _common(problem: CueingProblem, horizon: int) -> dict[str, Any]:
 
 
 class _Peer(CueingAlgorithm):
-    """A peer's closed loop: the same internal model and command as ours; subclasses solve
-    the MPC for the first segment velocity in ``first_move``."""
+    """A peer's closed loop: the same internal model, servo feedback and command as ours;
+    subclasses solve the MPC for the first segment velocity in ``first_move``."""
 
     defaults = {"horizon": 50}
 
     def setup(self) -> None:
         self.c = _common(self.problem, self.params["horizon"])
         self.fm = self.c["fm"]
+        self.servo = copy.deepcopy(self.problem.plant)
         self.build()
 
     def build(self) -> None:
@@ -71,13 +73,18 @@ class _Peer(CueingAlgorithm):
 
     def reset(self) -> None:
         self.x_state = np.zeros(self.fm.A_hold.shape[0])
+        self.servo.reset()
 
     def step(self, demand: float, future: np.ndarray | None = None) -> float:
-        fm = self.fm
-        self.x_state[fm.i_demand] = demand
-        v = self.first_move(self.x_state)
-        self.x_state = fm.A_hold @ self.x_state + fm.B * v
-        return float(self.x_state[fm.i_theta])
+        fm, dt = self.fm, self.c["dt"]
+        x = self.x_state
+        x[fm.i_demand] = demand
+        v = self.first_move(x)
+        theta0 = float(x[fm.i_theta])
+        command = min(max(theta0 + v * dt, 0.0), self.c["lim"].theta_max_rad)
+        reached, _, _ = self.servo.advance(command, dt)  # the servo's real motion
+        self.x_state = fm.A_hold @ x + fm.B * ((reached - theta0) / dt)
+        return command
 
 
 class CvxpyMPC(_Peer):
