@@ -560,7 +560,9 @@ class LinearMPC(CueingAlgorithm):
         was executed and drifts from the flap by up to half a disk step per command,
         which costs a factor 5.4 in ``sensed_nrmse`` on ``thesis_step`` and 7.7 on the
         737 turn, where the sustained cue is a few disk steps
-        (``benchmarks/mpc_variants.py``). False gives SPEC section 5's loop (the
+        (``benchmarks/mpc_variants.py``). The flap then holds still while the plan's
+        next move is under half a disk step: washouts slower than about half a disk
+        step per period pause rather than step. False gives SPEC section 5's loop (the
         ``dlqr`` equality test).
     contact : bool
         Keep the planned seat force non-negative (default False): rows ``theta_(j+1) +
