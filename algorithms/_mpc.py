@@ -569,8 +569,9 @@ class LinearMPC(CueingAlgorithm):
         (c_s/k) w_j >= 0`` with ``w_j`` the flap rate at the end of period ``j``, so the
         plan stays where the linear model is exact (the cushion in contact, SPEC section
         3's floor) instead of counting on negative forces the seat cannot make. It
-        improves the datasets that unload the seat (``sine_1hz`` 0.31 -> 0.18,
-        ``jsbsim_ah1s_flight_test`` 1.63 -> 1.02), but OSQP's iterations on such plans
+        improves most datasets that unload the seat (``sine_1hz`` 0.31 -> 0.18,
+        ``jsbsim_ah1s_flight_test`` 1.63 -> 1.02; ``sine_0p1hz`` 0.46 -> 0.49 is the
+        exception), but OSQP's iterations on such plans
         reach its 4000 cap (17 failed steps over the built-in datasets, p99 60 ms),
         while DAQP through ``mpc_qp`` solves them exactly in the usual time; so it is
         off by default (``benchmarks/mpc_variants.py``). Linear QP only: the
