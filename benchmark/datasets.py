@@ -18,7 +18,6 @@ NaN or infinite cells, duplicate or decreasing time, a gap (a time step more tha
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,6 +28,7 @@ import pandas as pd
 from benchmark import generators
 from benchmark.dataset import Dataset
 from benchmark.errors import DatasetError
+from benchmark.tomlfile import read_toml
 from benchmark.units import G0_MPS2
 
 __all__ = [
@@ -78,13 +78,8 @@ class DatasetInfo:
 
 
 def _manifest() -> dict[str, DatasetInfo]:
-    path = datasets_dir() / "manifest.toml"
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: built-in dataset manifest not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise DatasetError(f"{path}: invalid TOML ({exc})") from None
+    data = read_toml(datasets_dir() / "manifest.toml", DatasetError,
+                     "built-in dataset manifest")
     out = {}
     for name, entry in data.get("datasets", {}).items():
         out[name] = DatasetInfo(name, entry.get("kind", "trajectory"),

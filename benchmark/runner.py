@@ -38,6 +38,7 @@ from benchmark.results import (
     write_json,
 )
 from benchmark.simulate import TIMESERIES_COLUMNS, simulate
+from benchmark.tomlfile import read_toml
 
 __all__ = ["RunConfig", "RunSummary", "parse_value", "run"]
 
@@ -106,12 +107,7 @@ class RunConfig:
     def from_toml(cls, path: str | Path) -> RunConfig:
         """Read a run file (keys as the attributes; ``[problem]`` and ``[params.ALGO]``)."""
         p = Path(path)
-        try:
-            data = tomllib.loads(p.read_text())
-        except FileNotFoundError:
-            raise ConfigError(f"{p}: run file not found") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{p}: invalid TOML ({exc})") from None
+        data = read_toml(p, ConfigError, "run file")
         allowed = {"preset", "problem", "algorithms", "datasets", "dataset_files", "params",
                    "out", "jobs", "rerun", "timeseries", "budget_s"}
         unknown = sorted(set(data) - allowed)
