@@ -25,10 +25,9 @@ change of segment velocity per period (when the preset has an acceleration limit
 terminal braking constraint ``0 <= theta_N + c v_N <= theta_max`` (``c = rate/accel +
 dt``) that keeps the plan recursively feasible.
 
-Closed loop: with ``servo_feedback`` (default) the internal state follows the motion the
-servo really makes of each command (a private copy of ``problem.plant``: clamp, cam map,
-0.1 deg disk quantisation, rate and acceleration limits), as a drive's position feedback
-would report it; without it the model assumes its plan was executed. Optional
+Closed loop: with ``feedback`` (default) the internal state takes the drive's position
+feedback (``observe()``, SPEC 11.1) as its flap state: the quantised, limited motion the
+flap really made; without it the model assumes its plan was executed. Optional
 ``contact`` rows keep the planned seat force non-negative (the linear model is exact only
 while the cushion is in contact). See :class:`LinearMPC` for both.
 
@@ -43,7 +42,6 @@ vectors change: ``q = q_x x0 + q_d d``, ``l, u = l0/u0 - b_x x0 - b_d d - b_v v_
 from __future__ import annotations
 
 import contextlib
-import copy
 import math
 import os
 import sys
@@ -60,7 +58,7 @@ from algorithms.lqr import DESIGN_DEFAULTS, read_design_params
 from benchmark import CueingAlgorithm
 from benchmark.errors import ConfigError
 from benchmark.exact import foh_blocks
-from benchmark.plant import GSeatPlant
+from benchmark.filters import HISTORY_PERIODS
 
 __all__ = ["FlapModel", "LinearMPC", "MPCMatrices", "build_mpc", "flap_model",
            "quiet_c_stdout"]
@@ -70,6 +68,8 @@ _PREDICTIONS = ("hold", "decay", "preview")
 _MODELS = ("segment", "zoh")
 #: Largest accepted bound violation of an answer, in scaled units (fractions of a limit).
 FEAS_TOL = 1e-4
+#: ``observe()`` not called since the last step (age < 0).
+_NO_SAMPLE = (0.0, 0.0, -1.0)
 
 
 @contextlib.contextmanager
@@ -183,13 +183,6 @@ def flap_model(problem: Any, kind: str, Q: float, r1: float, r2: float, R: float
     labels[i_thd] = "v_prev"
     return FlapModel("segment", A_dec, A_hold, B, 0.5 * (Qx + Qx.T), Nx, r2 + acc,
                      np.zeros(n), 1.0, np.zeros(n), 1.0, 0.0, i_th, i_n, i_thd, tuple(labels))
-
-
-def _lead_gain(fm: FlapModel, m: int, tau: float) -> float:
-    """d theta(t + lead) / d u_0 with the later inputs fixed (``lead = m dt + tau``,
-    ``m >= 1``): ``e_theta' A^(m-1) B + tau vel_x' A^(m-1) B``."""
-    s = np.linalg.matrix_power(fm.A_hold, m - 1) @ fm.B
-    return float(s[fm.i_theta] + tau * (fm.vel_x @ s))
 
 
 @dataclass
@@ -546,23 +539,16 @@ class LinearMPC(CueingAlgorithm):
         Shaping-filter break frequency [rad/s]; None = the problem's.
     pade_order : int or None
         Pade order of the perception delay; None = the problem's.
-    servo_feedback : bool
-        Close the loop on the flap motion the servo really makes (default True). The MPC
-        is a state-feedback controller, and the flap is part of its state; ``step()``
-        receives no measurement, so the MPC runs a private copy of the problem's servo
-        model (``problem.plant``: angle clamp, cam map, 0.1 deg disk quantisation, rate
-        and acceleration limits) on each command it issues and updates its internal
-        state with the motion that copy makes, as a drive's position feedback would
-        report it. The plan's first move is adjusted so that the predicted angle at the
-        command lead is the one reached (exact when the lead is one control period, as
-        in every preset with an interpolating servo; applied only when the lead is at
-        least one period). Without it the internal model assumes the plan's first move
-        was executed and drifts from the flap by up to half a disk step per command,
-        which costs a factor 5.4 in ``sensed_nrmse`` on ``thesis_step`` and 7.7 on the
-        737 turn, where the sustained cue is a few disk steps
-        (``benchmarks/mpc_variants.py``). The flap then holds still while the plan's
-        next move is under half a disk step: washouts slower than about half a disk
-        step per period pause rather than step. False gives SPEC section 5's loop (the
+    feedback : bool
+        Take the drive's position feedback as the initial flap state (default True,
+        SPEC 11.1). The sample ``observe()`` hands over is the end angle and velocity of
+        the last completed servo segment, i.e. the quantised, limited motion the flap
+        really made; the MPC corrects the input of that segment in its state history so
+        that the model's angle at the sample time is the measured one (for the
+        ``segment`` model the input is then the measured segment velocity), and brings
+        the state forward with the inputs it issued since. Without it the internal model
+        assumes each plan's first move was executed and drifts from the quantised flap by
+        up to half a disk step per command. False gives SPEC section 5's loop (the
         ``dlqr`` equality test).
     contact : bool
         Keep the planned seat force non-negative (default False): rows ``theta_(j+1) +
@@ -583,15 +569,17 @@ class LinearMPC(CueingAlgorithm):
         "prediction": "decay",
         "model": "segment",
         "form": "condensed",
-        "servo_feedback": True,
+        "feedback": True,
         "contact": False,
         **DESIGN_DEFAULTS,
     }
 
-    def setup(self) -> None:
+    def qp_options(self) -> dict[str, Any]:
+        """The validated structure of the QP: ``horizon``, ``prediction``, ``form``,
+        ``model`` and ``contact`` (from the parameters)."""
         name = self.algorithm_name()
         N = self.params["horizon"]
-        if not (isinstance(N, int) and N >= 2):
+        if isinstance(N, bool) or not (isinstance(N, int) and N >= 2):
             raise ConfigError(f"{name}: parameter horizon must be an integer >= 2, got {N!r}")
         for key, allowed in (("prediction", _PREDICTIONS), ("model", _MODELS),
                              ("form", ("condensed", "sparse"))):
@@ -601,10 +589,15 @@ class LinearMPC(CueingAlgorithm):
         pred = self.params["prediction"]
         if pred == "preview" and self.params["form"] != "condensed":
             raise ConfigError(f"{name}: prediction='preview' needs form='condensed'")
-        servo = self._param_bool("servo_feedback")
-        self.mpc = build_mpc(self.problem, horizon=N, prediction=pred, form=self.params["form"],
-                             model=self.params["model"], contact=self._param_bool("contact"),
-                             **read_design_params(self))
+        return {"horizon": N, "prediction": pred, "form": self.params["form"],
+                "model": self.params["model"], "contact": self._param_bool("contact")}
+
+    def setup(self) -> None:
+        opts = self.qp_options()
+        N = opts["horizon"]
+        pred = opts["prediction"]
+        self._feedback = self._param_bool("feedback")
+        self.mpc = build_mpc(self.problem, **opts, **read_design_params(self))
         mm = self.mpc
         fm = mm.model
         self.needs_preview = pred == "preview"
@@ -631,11 +624,14 @@ class LinearMPC(CueingAlgorithm):
         self._lead_tau = self.problem.command_lead_s - self._lead_steps * self._dt
         self._A_hold = fm.A_hold
         self._B = fm.B
-        self._servo: GSeatPlant | None = None
-        self._lead_gain = 0.0
-        if servo and self._lead_steps >= 1:
-            self._servo = copy.deepcopy(self.problem.plant)
-            self._lead_gain = _lead_gain(fm, self._lead_steps, self._lead_tau)
+        self._b_theta = float(fm.B[fm.i_theta])
+        self._a_theta = fm.A_hold[fm.i_theta].copy()
+        # state and input history (x_i at t_i, u_i over [t_i, t_i+1]) for the feedback
+        self._XH = np.zeros((HISTORY_PERIODS, mm.n))
+        self._UH = np.zeros(HISTORY_PERIODS)
+        self._DH = np.zeros(HISTORY_PERIODS)
+        self._step_index = 0
+        self._sample = _NO_SAMPLE
         self.setup_solver()
 
     # backend hooks ---------------------------------------------------------------
@@ -653,18 +649,58 @@ class LinearMPC(CueingAlgorithm):
     # online part -----------------------------------------------------------------
     def reset(self) -> None:
         self._x.fill(0.0)
+        self._XH.fill(0.0)
+        self._UH.fill(0.0)
+        self._DH.fill(0.0)
+        self._step_index = 0
+        self._sample = _NO_SAMPLE
         self._plan.fill(0.0)
         self._plan_age = self.mpc.horizon
         self._v_prev = 0.0
-        if self._servo is not None:
-            self._servo.reset()
         self.solver_failure_count = 0
         self.reset_solver()
+
+    def observe(self, theta_rad: float, velocity_radps: float, age_periods: float) -> None:
+        self._sample = (theta_rad, velocity_radps, age_periods)
+
+    def _apply_feedback(self) -> None:
+        """Correct the state history with the feedback sample and bring ``x_k`` forward.
+
+        The sample ends the segment of the input ``u_(s-1)``, ``s = k - age``: that input
+        is corrected so that the model's angle at ``t_s`` is the measured one, then
+        ``x_s .. x_k`` are recomputed with the inputs issued since (hold model)."""
+        theta_m, _, age = self._sample
+        self._sample = _NO_SAMPLE
+        k = self._step_index
+        s = k - round(age)
+        if age < 0.0 or s < 1 or s <= k - HISTORY_PERIODS:
+            return
+        H = HISTORY_PERIODS
+        XH, UH = self._XH, self._UH
+        i_th = self.mpc.model.i_theta
+        i_d = self.mpc.model.i_demand
+        x_prev = XH[(s - 1) % H]
+        u = UH[(s - 1) % H]
+        u += (theta_m - float(self._a_theta @ x_prev) - self._b_theta * u) / self._b_theta
+        UH[(s - 1) % H] = u
+        for j in range(s - 1, k):
+            nxt = XH[(j + 1) % H]
+            np.dot(self._A_hold, XH[j % H], out=nxt)
+            nxt += self._B * UH[j % H]
+            if j == s - 1:
+                nxt[i_th] = theta_m  # exact, whatever the round-off
+            if j + 1 < k:
+                nxt[i_d] = self._DH[(j + 1) % H]  # the demand that step saw
+        self._x[:] = XH[k % H]
+        fm = self.mpc.model
+        self._v_prev = float(fm.v_x @ XH[(k - 1) % H]) + fm.v_u * float(UH[(k - 1) % H])
 
     def step(self, demand: float, future: Array | None = None) -> float:
         mm = self.mpc
         fm = mm.model
         x = self._x
+        if self._feedback:
+            self._apply_feedback()
         x[fm.i_demand] = demand
         if self._preview:
             self._d[0] = demand
@@ -698,16 +734,25 @@ class LinearMPC(CueingAlgorithm):
             x[fm.i_demand] = demand
             u0, theta = self._fallback()
         x[fm.i_demand] = demand
-        command = min(max(theta, 0.0), self._theta_max)
-        if self._servo is not None:  # move the model's flap where the servo takes it
-            theta_reached, _, _ = self._servo.advance(command, self._dt)
-            u0 += (theta_reached - theta) / self._lead_gain
+        return self._advance_model(u0, theta)
+
+    def _advance_model(self, u0: float, theta: float) -> float:
+        """Record ``x_k`` and ``u_k``, predict ``x_(k+1)`` (hold model) and return the
+        clipped command."""
+        fm = self.mpc.model
+        x = self._x
+        H = HISTORY_PERIODS
+        k = self._step_index
+        self._XH[k % H] = x
+        self._UH[k % H] = u0
+        self._DH[k % H] = x[fm.i_demand]
         self._v_prev = float(fm.v_x @ x) + fm.v_u * u0
-        # internal model: the hold model over this period with the applied input
         np.dot(self._A_hold, x, out=self._xn)
         self._xn += self._B * u0
         x[:] = self._xn
-        return command
+        self._XH[(k + 1) % H] = x
+        self._step_index = k + 1
+        return min(max(theta, 0.0), self._theta_max)
 
     def _acceptable(self, z: Array) -> bool:
         """Check an answer: finite and within the (scaled) bounds to ``FEAS_TOL``."""
@@ -763,6 +808,6 @@ class LinearMPC(CueingAlgorithm):
             "n_variables": int(mm.P.shape[0]),
             "n_constraints": int(mm.A.shape[0]),
             "constraint_rows": mm.n_rows,
-            "servo_feedback": self._servo is not None,
+            "feedback": self._feedback,
             "terminal_K": [float(v) for v in mm.K.ravel()],
         }

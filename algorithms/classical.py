@@ -14,9 +14,12 @@ import control as ct
 import numpy as np
 
 from benchmark import CueingAlgorithm
-from benchmark.filters import LeadFilter
+from benchmark.filters import HISTORY_PERIODS, LeadFilter
 
 __all__ = ["ClassicalWashout"]
+
+#: ``observe()`` not called since the last step (age < 0).
+_NO_SAMPLE = (0.0, 0.0, -1.0)
 
 
 class ClassicalWashout(CueingAlgorithm):
@@ -38,6 +41,11 @@ class ClassicalWashout(CueingAlgorithm):
         Onset high-pass damping ratio ``zeta_h``, default 1.
     limit : bool
         Clip the command to the flap's angle limits, default True.
+    feedback : bool
+        Anti-windup on the drive's position feedback (default True, SPEC 11.1): when a
+        command was clipped, the filter state at the time that command's segment ended is
+        reset so that the filter's output and its rate equal the measured angle and
+        segment velocity, and brought forward with the demands since. Needs ``limit``.
     """
 
     defaults: ClassVar[dict[str, Any]] = {
@@ -48,13 +56,14 @@ class ClassicalWashout(CueingAlgorithm):
         "omega_onset_radps": 2.5,
         "zeta_onset": 1.0,
         "limit": True,
+        "feedback": True,
     }
 
     def setup(self) -> None:
         scale = self._param_float("scale")
         w = self._param_float("omega_radps", strictly_positive=True)
         zeta = self._param_float("zeta", strictly_positive=True)
-        for flag in ("onset", "limit"):
+        for flag in ("onset", "limit", "feedback"):
             self._param_bool(flag)
         c = self.problem.plant.cushion
         static_rad_per_mps2 = c.mass_kg / (c.lever_m_per_rad * c.stiffness_Npm)
@@ -64,18 +73,58 @@ class ClassicalWashout(CueingAlgorithm):
             zh = self._param_float("zeta_onset", strictly_positive=True)
             tf = tf + ct.tf([1.0, 0.0, 0.0], [1.0, 2.0 * zh * wh, wh * wh])
         self.transfer_function = tf * (scale * static_rad_per_mps2)
-        self._filter = LeadFilter(ct.ss(self.transfer_function), self.problem.dt_s,
-                                  self.problem.command_lead_s)
+        sys = ct.ss(self.transfer_function)
+        self._filter = LeadFilter(sys, self.problem.dt_s, self.problem.command_lead_s)
         self._theta_max = self.problem.plant.limits.theta_max_rad
         self._limit = bool(self.params["limit"])
+        self._feedback = bool(self.params["feedback"]) and self._limit
+        f = self._filter
+        # output and output rate at a sample time: [y, y'] = O x + o u (input held)
+        A = np.asarray(sys.A, dtype=float)
+        B = np.asarray(sys.B, dtype=float)[:, 0]
+        obs = np.vstack([f.C, f.C @ A])
+        self._o = np.array([f.D, float(f.C @ B)])
+        self._O = obs
+        self._O_pinv = np.linalg.pinv(obs)  # minimum-norm state correction
+        self._lead_periods = self.problem.command_lead_s / self.problem.dt_s
+        self._clipped = np.zeros(HISTORY_PERIODS, dtype=bool)
+        self._target = np.zeros(2)
+        self._dx = np.zeros(f.n)
+        self._ox = np.zeros(2)
+        self._sample = _NO_SAMPLE
 
     def reset(self) -> None:
         self._filter.reset()
+        self._clipped.fill(False)
+        self._sample = _NO_SAMPLE
+
+    def observe(self, theta_rad: float, velocity_radps: float, age_periods: float) -> None:
+        self._sample = (theta_rad, velocity_radps, age_periods)
 
     def step(self, demand: float, future: np.ndarray | None = None) -> float:
-        theta = self._filter.step(demand)
+        f = self._filter
+        k = f.k
+        theta_m, v_m, age = self._sample
+        if self._feedback and age >= 0.0:
+            j = k - round(age + self._lead_periods)  # the command whose segment it ends
+            if j >= 0 and self._clipped[j % HISTORY_PERIODS]:
+                s = k - round(age)
+                x = f.state_at(s)
+                u = f.input_at(j)
+                t = self._target
+                t[0] = theta_m - self._o[0] * u
+                t[1] = v_m - self._o[1] * u
+                np.dot(self._O, x, out=self._ox)
+                t -= self._ox
+                np.dot(self._O_pinv, t, out=self._dx)
+                x += self._dx
+                f.replay_from(s)
+            self._sample = _NO_SAMPLE
+        theta = f.step(demand)
         if self._limit:
-            theta = min(max(theta, 0.0), self._theta_max)
+            clipped = min(max(theta, 0.0), self._theta_max)
+            self._clipped[k % HISTORY_PERIODS] = clipped != theta
+            theta = clipped
         return theta
 
     def design(self) -> dict[str, Any]:
@@ -87,4 +136,5 @@ class ClassicalWashout(CueingAlgorithm):
             "input": "demand_mps2",
             "output": "theta_rad",
             "dc_gain": float(np.real(tf.dcgain())),
+            "feedback": self._feedback,
         }

@@ -16,9 +16,13 @@ import numpy as np
 
 from benchmark import CueingAlgorithm
 from benchmark.errors import ConfigError
+from benchmark.exact import foh_blocks
 from benchmark.filters import LeadFilter
 
 __all__ = ["DESIGN_DEFAULTS", "LQRWashout", "design_lqr", "read_design_params"]
+
+#: ``observe()`` not called since the last step (age < 0).
+_NO_SAMPLE = (0.0, 0.0, -1.0)
 
 #: The thesis's weights and the design-model options, shared by every model-based
 #: algorithm (lqr and the MPCs): Q on the sensed error, r1 on theta [1/rad^2], r2 on the
@@ -118,9 +122,17 @@ class LQRWashout(CueingAlgorithm):
         (1 rad/s).
     pade_order : int or None
         Pade order of the perception delay in the design model; None = the problem's (3).
+    feedback : bool
+        Close the loop on the drive's position feedback (default True, SPEC 11.1): at each
+        step the filter's flap states are set to the measured angle and segment velocity
+        (brought forward to ``t_k`` with the demands since), its perception states are
+        driven by the measured flap motion, and the command is clipped to the angle
+        limits. False is the thesis's open-loop filter (no clip: commands outside the
+        limits are clipped by the plant and counted as violations).
     """
 
-    defaults: ClassVar[dict[str, Any]] = dict(DESIGN_DEFAULTS)
+    defaults: ClassVar[dict[str, Any]] = {**DESIGN_DEFAULTS, "feedback": True}
+    variants: ClassVar[dict[str, dict[str, Any]]] = {"open_loop": {"feedback": False}}
 
     def setup(self) -> None:
         p = read_design_params(self)
@@ -139,12 +151,59 @@ class LQRWashout(CueingAlgorithm):
         self.poles = poles
         self.dc_gain = float(np.real(self.filter.dcgain()))
         self._filter = LeadFilter(self.filter, self.problem.dt_s, self.problem.command_lead_s)
+        self._feedback = self._param_bool("feedback")
+        # perception states under a measured (linear) flap segment: x_p' = A_p x_p + B_p F,
+        # F = r k theta + r c_s v - m u_a affine over the period (exact first-order hold)
+        npc = model.n_perception
+        c = self.problem.plant.cushion
+        self._rk = c.lever_m_per_rad * c.stiffness_Npm
+        self._rc = c.lever_m_per_rad * c.damping_Nspm
+        self._m = c.mass_kg
+        Ap = model.A[:npc, :npc]
+        Bp = model.A[:npc, [model.i_theta]] / self._rk
+        self._phi, self._g0, self._g1 = foh_blocks(Ap, Bp, self.problem.dt_s)
+        self._npc = npc
+        self._xp = np.zeros(npc)
+        self._xp_tmp = np.zeros(npc)
+        self._theta_max = self.problem.plant.limits.theta_max_rad
+        self._sample = _NO_SAMPLE
 
     def reset(self) -> None:
         self._filter.reset()
+        self._xp.fill(0.0)
+        self._sample_index = 0  # time index of the last sample used
+        self._theta_sample = 0.0
+        self._sample = _NO_SAMPLE
+
+    def observe(self, theta_rad: float, velocity_radps: float, age_periods: float) -> None:
+        self._sample = (theta_rad, velocity_radps, age_periods)
 
     def step(self, demand: float, future: np.ndarray | None = None) -> float:
-        return self._filter.step(demand)
+        filt = self._filter
+        if not self._feedback:
+            return filt.step(demand)
+        theta_m, v_m, age = self._sample
+        if age >= 0.0:
+            s = filt.k - round(age)  # time index of the sample
+            if s > self._sample_index:  # the measured segment [t_(s-1), t_s]
+                u = filt.input_at(s - 1)
+                f0 = self._rk * self._theta_sample + self._rc * v_m - self._m * u
+                xp, tmp = self._xp, self._xp_tmp
+                np.dot(self._phi, xp, out=tmp)
+                tmp += self._g0 * f0
+                tmp += self._g1 * (self._rk * (theta_m - self._theta_sample))
+                xp[:] = tmp
+            self._sample_index = s
+            self._theta_sample = theta_m
+            x = filt.state_at(s)
+            npc = self._npc
+            x[:npc] = self._xp
+            x[npc] = theta_m
+            x[npc + 1] = v_m
+            filt.replay_from(s)
+            self._sample = _NO_SAMPLE
+        theta = filt.step(demand)
+        return min(max(theta, 0.0), self._theta_max)
 
     def design(self) -> dict[str, Any]:
         tf = ct.ss2tf(self.filter)
@@ -157,6 +216,7 @@ class LQRWashout(CueingAlgorithm):
             "num": [float(v) for v in np.atleast_1d(tf.num[0][0])],
             "den": [float(v) for v in np.atleast_1d(tf.den[0][0])],
             "care_residual": self.care_residual,
+            "feedback": self._feedback,
             "input": "demand_mps2",
             "output": "theta_rad",
             "states": list(self.problem.design_model().continuous.state_labels),

@@ -181,10 +181,30 @@ class MPCCasadi(LinearMPC):
             self._nl_xp[:] = 0.0
             self._nl_theta = 0.0
             self._nl_v = 0.0
+            self._nl_last: tuple[float, float] | None = None  # (command, demand) of k - 1
+
+    def _nl_advance_model(self) -> None:
+        """Move the internal model over the last period: perception states under the seat
+        force of the flap's motion, the measured one with feedback (an interpolating
+        servo's sample, age 0, is the angle at t_k), else the commanded one."""
+        if self._nl_last is None:
+            return
+        command, demand = self._nl_last
+        theta_m, _, age = self._sample
+        theta_model = theta_m if (self._feedback and age == 0.0) else command
+        self._sample = (0.0, 0.0, -1.0)
+        dt = self.problem.dt_s
+        cu = self.problem.plant.cushion
+        v = (theta_model - self._nl_theta) / dt
+        raw = cu.lever_m_per_rad * (cu.stiffness_Npm * self._nl_theta + cu.damping_Nspm * v)
+        force = max(raw, 0.0)
+        self._nl_xp = self._nl_Apd @ self._nl_xp + self._nl_Bpd * (force - cu.mass_kg * demand)
+        self._nl_theta, self._nl_v = theta_model, v
 
     def step(self, demand: float, future: np.ndarray | None = None) -> float:
         if not self.params["nonlinear"]:
             return super().step(demand, future)
+        self._nl_advance_model()
         N = self.mpc.horizon
         npc = self._nl_npc
         par = self._nl_par
@@ -218,18 +238,7 @@ class MPCCasadi(LinearMPC):
         self._nl_w0[-1] = s[-1]
         # IPOPT relaxes bounds by ~1e-8: the disk target is clipped to its travel
         theta_next = self._nl_flap(min(max(float(s[0]), 0.0), 1.0))
-        # internal model: perception states under the seat force of the flap's motion
-        # (the motion the servo makes of the command with servo_feedback)
-        prob = self.problem
-        cu = prob.plant.cushion
-        theta_model = theta_next
-        if self._servo is not None:
-            theta_model, _, _ = self._servo.advance(theta_next, prob.dt_s)
-        v = (theta_model - self._nl_theta) / prob.dt_s
-        raw = cu.lever_m_per_rad * (cu.stiffness_Npm * self._nl_theta + cu.damping_Nspm * v)
-        force = max(raw, 0.0)
-        self._nl_xp = self._nl_Apd @ self._nl_xp + self._nl_Bpd * (force - cu.mass_kg * demand)
-        self._nl_theta, self._nl_v = theta_model, v
+        self._nl_last = (theta_next, demand)
         return theta_next
 
 

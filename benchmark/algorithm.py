@@ -88,6 +88,14 @@ class CueingAlgorithm:
     needs_preview: bool = False
     #: Registered name (set by the registry; the class name otherwise).
     name: ClassVar[str] = ""
+    #: Named parameter sets the default run adds beside the default one (SPEC 11.2), e.g.
+    #: ``{"open_loop": {"feedback": False}}``; rows are labelled ``name[variant]``.
+    variants: ClassVar[dict[str, dict[str, Any]]] = {}
+    #: False for algorithms too slow for the default run (they run when named).
+    in_default_run: ClassVar[bool] = True
+    #: True for a reference row (``none``): shown, but left out of the best = 1.0
+    #: normalisation and of rank tests (SPEC 11.2).
+    reference: ClassVar[bool] = False
 
     def __init__(self, problem: CueingProblem, **params: Any) -> None:
         if not isinstance(problem, CueingProblem):
@@ -121,6 +129,28 @@ class CueingAlgorithm:
 
     def reset(self) -> None:
         """Return to the neutral state (flap retracted, filters at rest)."""
+
+    def observe(self, theta_rad: float, velocity_radps: float, age_periods: float) -> None:
+        """Receive the drive's position feedback; called right before each :meth:`step`.
+
+        The sample is the last *completed* servo segment: its end angle and its constant
+        velocity, i.e. the quantised, limited motion the plant really made (SPEC 11.1).
+        The base class ignores it, so an algorithm that only defines :meth:`step` works
+        unchanged.
+
+        Parameters
+        ----------
+        theta_rad : float
+            Flap angle [rad] at the end of that segment.
+        velocity_radps : float
+            Flap velocity [rad/s] over that segment.
+        age_periods : float
+            How many control periods before ``t_k`` the segment ended: 0 with an
+            interpolating servo, 1 with the ideal servo of ``thesis``, plus the problem's
+            ``feedback_delay_periods``. An algorithm brings the sample forward with the
+            commands it issued since. At the first step the sample is
+            ``(neutral angle, 0, 0)``.
+        """
 
     def step(self, demand: float, future: NDArray[np.float64] | None = None) -> float:
         """Map one demand sample to one flap command.

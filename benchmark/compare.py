@@ -9,7 +9,6 @@ table of every change is printed on stdout.
 
 from __future__ import annotations
 
-import json
 import math
 import shutil
 from dataclasses import dataclass
@@ -18,7 +17,7 @@ from typing import Any
 
 import pandas as pd
 
-from benchmark.errors import ResultsError
+from benchmark.results import row_label
 
 __all__ = ["TOLERANCES", "Tolerance", "compare_dirs", "compare_rows", "update_baseline"]
 
@@ -52,23 +51,15 @@ TOLERANCES: dict[str, Tolerance] = {
 }
 #: Shown, never gated.
 TIMING = ("step_time_median_us", "step_time_p99_us")
-KEY = ("dataset", "algorithm", "preset")
+KEY = ("dataset", "algorithm", "variant", "preset", "problem_hash")
 
 
 def _load(directory: Path) -> pd.DataFrame:
-    d = Path(directory)
-    lb = d / "leaderboard.json"
-    if lb.exists():
-        try:
-            rows = json.loads(lb.read_text())["rows"]
-        except (json.JSONDecodeError, KeyError, TypeError) as exc:
-            raise ResultsError(f"{lb}: not a leaderboard file ({exc})") from None
-        return pd.DataFrame(rows)
-    if (d / "results.csv").exists():
-        from benchmark.results import read_results
+    """The rows of a results directory: ``results.csv`` is the source of record
+    (``leaderboard.json`` is derived and never read here)."""
+    from benchmark.results import read_results
 
-        return read_results(d)
-    raise ResultsError(f"{d}: neither leaderboard.json nor results.csv found")
+    return read_results(Path(directory))
 
 
 def _worse(metric: str, base: float | None, cur: float | None) -> tuple[bool, float]:
@@ -96,7 +87,8 @@ def compare_rows(baseline: pd.DataFrame, current: pd.DataFrame) -> tuple[list[di
     regression = False
     for key in sorted(set(base) | set(cur)):
         b, c = base.get(key), cur.get(key)
-        label = {"dataset": key[0], "algorithm": key[1], "preset": key[2]}
+        label = {"dataset": key[0], "algorithm": row_label(key[1], key[2]), "preset": key[3],
+                 "problem_hash": key[4]}
         if c is None:
             assert b is not None
             changes.append({**label, "metric": "row", "baseline": b["status"],
@@ -183,8 +175,7 @@ def update_baseline(source: Path, target: Path) -> None:
     """Copy ``leaderboard.json``, ``results.csv`` and ``results.meta.json`` of a results
     directory into the baseline directory (the explicit baseline update)."""
     src = Path(source)
-    if not (src / "leaderboard.json").exists():
-        raise ResultsError(f"{src}: no leaderboard.json (run cuebench run first)")
+    _load(src)  # refuses a missing or unreadable results table
     tgt = Path(target)
     tgt.mkdir(parents=True, exist_ok=True)
     for name in ("leaderboard.json", "results.csv", "results.meta.json"):

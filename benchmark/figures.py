@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 import scipy.signal
 
-from benchmark.results import timeseries_file
+from benchmark.results import safe_slug, timeseries_file
 
 __all__ = ["draw_all", "timeseries_path"]
 
@@ -32,10 +32,12 @@ plt.rcParams.update({"figure.dpi": 110, "axes.grid": True, "grid.alpha": 0.3,
                      "font.size": 9, "legend.fontsize": 8, "axes.titlesize": 10})
 
 
-def timeseries_path(out: Path, dataset: str, algorithm: str) -> Path | None:
+def timeseries_path(out: Path, dataset: str, algorithm: str, variant: str = "default",
+                    problem_hash: str = "") -> Path | None:
     """The time-series file of a row, if it was written."""
     for ext in ("parquet", "csv"):
-        p = timeseries_file(out, dataset, algorithm, ext)
+        p = timeseries_file(out, dataset, algorithm, ext, variant=variant,
+                            problem_hash=problem_hash)
         if p.exists():
             return p
     return None
@@ -57,16 +59,18 @@ def _save(fig: Any, path: Path) -> str:
     return path.name
 
 
-def _dataset_figures(out: Path, fig_dir: Path, dataset: str, algorithms: list[str],
-                     meta: dict[str, Any], preset: str) -> list[tuple[str, str]]:
+def _dataset_figures(out: Path, fig_dir: Path, dataset: str, rows: pd.DataFrame,
+                     meta: dict[str, Any], p_hash: str, suffix: str) -> list[tuple[str, str]]:
     series = {}
-    for algo in algorithms:
-        p = timeseries_path(out, dataset, algo)
+    for rec in rows.itertuples():
+        p = timeseries_path(out, dataset, str(rec.algorithm), str(rec.variant), p_hash)
         if p is not None:
-            series[algo] = _thin(_read_ts(p))
+            series[str(rec.label)] = _thin(_read_ts(p))
     if not series:
         return []
-    prob = meta.get("problems", {}).get(preset, meta.get("problem", {}))
+    algorithms = list(series)
+    dataset_file = safe_slug(dataset) + suffix
+    prob = meta.get("problems", {}).get(p_hash, {})
     theta_max = prob.get("theta_max_rad", 16.5 * math.pi / 180)
     rate_max = prob.get("rate_max_radps", math.nan)
     kind = meta.get("datasets", {}).get(dataset, {}).get("kind", "trajectory")
@@ -81,7 +85,7 @@ def _dataset_figures(out: Path, fig_dir: Path, dataset: str, algorithms: list[st
     ax.set(xlabel="time [s]", ylabel="sensed pressure [model units]",
            title=f"{dataset}: sensed pressure, vehicle vs seat")
     ax.legend(ncol=3, loc="best")
-    figs.append((_save(fig, fig_dir / f"sensed_{dataset}.png"),
+    figs.append((_save(fig, fig_dir / f"sensed_{dataset_file}.png"),
                  f"{dataset}: vehicle vs seat sensed pressure"))
 
     fig, ax = plt.subplots(figsize=(7.5, 3.0))
@@ -90,7 +94,7 @@ def _dataset_figures(out: Path, fig_dir: Path, dataset: str, algorithms: list[st
     ax.set(xlabel="time [s]", ylabel="sensed error e = y_s - y_a",
            title=f"{dataset}: sensed pressure error")
     ax.legend(ncol=3, loc="best")
-    figs.append((_save(fig, fig_dir / f"error_{dataset}.png"), f"{dataset}: sensed error"))
+    figs.append((_save(fig, fig_dir / f"error_{dataset_file}.png"), f"{dataset}: sensed error"))
 
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.5, 4.6), sharex=True)
     for algo, df in series.items():
@@ -105,7 +109,7 @@ def _dataset_figures(out: Path, fig_dir: Path, dataset: str, algorithms: list[st
         a2.axhspan(-rate_max * 1.2, -rate_max, color="red", alpha=0.12)
     a2.set(xlabel="time [s]", ylabel="flap rate [rad/s]")
     a1.legend(ncol=3, loc="best")
-    figs.append((_save(fig, fig_dir / f"flap_{dataset}.png"),
+    figs.append((_save(fig, fig_dir / f"flap_{dataset_file}.png"),
                  f"{dataset}: flap angle and rate (limits shaded)"))
 
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.5, 4.4), sharex=True)
@@ -116,13 +120,13 @@ def _dataset_figures(out: Path, fig_dir: Path, dataset: str, algorithms: list[st
         a2.plot(df["t_s"], np.degrees(df["theta_rad"]), color=colors[algo], lw=1.0, label=algo)
     a2.set(xlabel="time [s]", ylabel="flap angle [deg]")
     a2.legend(ncol=3, loc="best")
-    figs.append((_save(fig, fig_dir / f"response_{dataset}.png"),
+    figs.append((_save(fig, fig_dir / f"response_{dataset_file}.png"),
                  f"{dataset}: flap {'step' if kind == 'step' else 'trajectory'} response"))
     return figs
 
 
 def _heatmap(results: pd.DataFrame, fig_dir: Path) -> tuple[str, str]:
-    table = results.pivot_table(index="dataset", columns="algorithm", values="sensed_nrmse",
+    table = results.pivot_table(index="dataset", columns="label", values="sensed_nrmse",
                                 aggfunc="first")
     fig, ax = plt.subplots(figsize=(1.2 + 1.0 * table.shape[1], 1.0 + 0.32 * table.shape[0]))
     data = np.log10(table.to_numpy(dtype=float) + 1e-6)
@@ -144,11 +148,12 @@ def _step_times(out: Path, results: pd.DataFrame, fig_dir: Path, dt_s: float
                 ) -> tuple[str, str] | None:
     per_algo: dict[str, list[np.ndarray]] = {}
     for rec in results.itertuples():
-        p = timeseries_path(out, str(rec.dataset), str(rec.algorithm))
+        p = timeseries_path(out, str(rec.dataset), str(rec.algorithm), str(rec.variant),
+                            str(rec.problem_hash))
         if p is None:
             continue
         st = _read_ts(p)["step_time_us"].to_numpy()
-        per_algo.setdefault(str(rec.algorithm), []).append(st[np.isfinite(st)])
+        per_algo.setdefault(str(rec.label), []).append(st[np.isfinite(st)])
     if not per_algo:
         return None
     names = sorted(per_algo)
@@ -165,8 +170,8 @@ def _step_times(out: Path, results: pd.DataFrame, fig_dir: Path, dt_s: float
 
 
 def _bode(meta: dict[str, Any], fig_dir: Path) -> tuple[str, str] | None:
-    entry = meta.get("algorithms", {}).get("lqr", {}).get("presets", {})
-    designs = [(p, v["design"]) for p, v in entry.items() if v.get("design", {}).get("num")]
+    entry = meta.get("algorithms", {}).get("lqr", {}).get("problems", {})
+    designs = [(p[:8], v["design"]) for p, v in entry.items() if v.get("design", {}).get("num")]
     if not designs:
         return None
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.5, 4.6), sharex=True)
@@ -197,20 +202,22 @@ def draw_all(out: Path, results: pd.DataFrame, meta: dict[str, Any]) -> dict[str
         bode = _bode(meta, fig_dir)
         return {"run": run_figs + ([bode] if bode else []), "datasets": {},
                 "timeseries": False}
-    preset = str(results["preset"].iloc[0])
-    prob = meta.get("problems", {}).get(preset, meta.get("problem", {}))
-    st = _step_times(out, results, fig_dir, float(prob.get("dt_s", 0.01)))
+    problems = sorted(results["problem_hash"].unique())
+    dt_s = float(meta.get("problems", {}).get(problems[0], {}).get("dt_s", 0.01))
+    st = _step_times(out, results, fig_dir, dt_s)
     if st:
         run_figs.append(st)
     bode = _bode(meta, fig_dir)
     if bode:
         run_figs.append(bode)
-    per_ds = {}
-    algorithms = sorted(results["algorithm"].unique())
-    for ds in sorted(results["dataset"].unique()):
-        algos = [a for a in algorithms
-                 if ((results["dataset"] == ds) & (results["algorithm"] == a)).any()]
-        figs = _dataset_figures(out, fig_dir, ds, algos, meta, preset)
-        if figs:
-            per_ds[ds] = figs
+    per_ds: dict[str, list[tuple[str, str]]] = {}
+    for p_hash in problems:
+        in_problem = results[results["problem_hash"] == p_hash]
+        suffix = f"__{p_hash[:8]}" if len(problems) > 1 else ""
+        for ds in sorted(in_problem["dataset"].unique()):
+            rows = in_problem[in_problem["dataset"] == ds].sort_values("label")
+            figs = _dataset_figures(out, fig_dir, ds, rows, meta, p_hash, suffix)
+            if figs:
+                title = ds if len(problems) == 1 else f"{ds} (problem {p_hash[:8]})"
+                per_ds[title] = figs
     return {"run": run_figs, "datasets": per_ds, "timeseries": True}

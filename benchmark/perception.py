@@ -73,6 +73,8 @@ class PerceptionModel:
             raise ConfigError(f"perception {self.name!r}: the delay-free part must be "
                               "strictly proper (numerator degree < denominator degree)")
         A, B, C, D = scipy.signal.tf2ss(num, den)  # controllable companion form
+        for m in (A, B, C, D):
+            m.setflags(write=False)
         object.__setattr__(self, "_ss", (A, B, C, D))
 
     @property

@@ -3,9 +3,10 @@
 One equivalent heave flap by default (the two seat-pan flaps acting together); the
 thesis's four-flap seat is a :class:`SeatConfig` of the same classes. SPEC section 3.
 
-Order of operations for each control command (:meth:`GSeatPlant.advance`): non-finite
+Order of operations for each control command (:meth:`FlapSimulator.advance`): non-finite
 command -> :class:`~benchmark.errors.AlgorithmError`; position clamp; inverse cam map;
-rounding to 0.1 deg of disk (half away from zero); forward cam map; rate limit;
+rounding to the position quantum (0.1 deg of disk by default, half away from zero);
+forward cam map; rate limit;
 acceleration limit (with braking so the flap never passes a position limit). The
 transport delay and the servo's interpolation are timing, applied by the closed loop.
 """
@@ -32,6 +33,7 @@ __all__ = [
     "CushionParams",
     "Flap",
     "FlapLimits",
+    "FlapSimulator",
     "GSeatPlant",
     "SeatConfig",
 ]
@@ -128,7 +130,7 @@ class FlapLimits:
             raise ConfigError(f"theta_ddot_max must be > 0 rad/s^2 or None, got {a}")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class CamMap:
     """Monotone map between cam-disk angle and flap angle, from a table of points.
 
@@ -148,8 +150,8 @@ class CamMap:
     source: str = "stand-in"
 
     def __post_init__(self) -> None:
-        d = np.asarray(self.disk_deg, dtype=float)
-        f = np.asarray(self.flap_deg, dtype=float)
+        d = np.array(self.disk_deg, dtype=float)  # a private, read-only copy
+        f = np.array(self.flap_deg, dtype=float)
         where = self.source
         if d.ndim != 1 or d.shape != f.shape or d.size < 2:
             raise ConfigError(f"{where}: cam table needs >= 2 rows of disk_deg, flap_deg")
@@ -160,6 +162,8 @@ class CamMap:
             if bad.size:
                 raise ConfigError(f"{where}: column {col} is not strictly increasing at row "
                                   f"{int(bad[0]) + 2}; the cam map must be monotone")
+        d.setflags(write=False)
+        f.setflags(write=False)
         object.__setattr__(self, "disk_deg", d)
         object.__setattr__(self, "flap_deg", f)
         # plain lists for scalar look-ups in the closed loop (np.interp on a scalar costs
@@ -208,6 +212,14 @@ class CamMap:
                 raise ConfigError(f"{p}: row {n} has a non-numeric disk_deg/flap_deg") from None
         return cls(np.array(disk), np.array(flap), str(p))
 
+    def content_hash(self) -> str:
+        """SHA-256 (16 hex digits) of the table (the cam's identity in problem hashes)."""
+        import hashlib
+
+        h = hashlib.sha256(self.disk_deg.tobytes())
+        h.update(self.flap_deg.tobytes())
+        return h.hexdigest()[:16]
+
     @property
     def disk_max_deg(self) -> float:
         """Full disk travel [deg]."""
@@ -221,11 +233,12 @@ class CamMap:
         """Forward map: disk angle [deg] -> flap angle [deg] (clamped to the table)."""
         return _interp(disk_deg, self._d, self._f)  # type: ignore[attr-defined]
 
-    def quantise_rad(self, theta_rad: float) -> float:
-        """Flap -> disk -> rounded to 0.1 deg of disk (half away from zero) -> flap [rad]."""
+    def quantise_rad(self, theta_rad: float, disk_quantum_deg: float = DISK_STEP_DEG) -> float:
+        """Flap -> disk -> rounded to ``disk_quantum_deg`` of disk (half away from zero)
+        -> flap [rad]."""
         disk = self.flap_to_disk_deg(theta_rad / DEG)
-        steps = math.floor(abs(disk) / DISK_STEP_DEG + 0.5)
-        disk_q = math.copysign(steps * DISK_STEP_DEG, disk)
+        steps = math.floor(abs(disk) / disk_quantum_deg + 0.5)
+        disk_q = math.copysign(steps * disk_quantum_deg, disk)
         disk_q = min(max(disk_q, 0.0), self.disk_max_deg)
         return self.disk_to_flap_deg(disk_q) * DEG
 
@@ -319,9 +332,19 @@ def _braking_velocity_radps(room_rad: float, dt_s: float, accel_max: float) -> f
     return (room_rad / dt_s + d * n * (n + 1) / 2.0) / (n + 1)
 
 
-@dataclass
+#: Motor-to-disk ratio: the motor turns 3675 deg while the disk turns 136.5 deg over the
+#: full flap travel (thesis section 1.3).
+MOTOR_PER_DISK = 3675.0 / DISK_MAX_DEG
+#: Where the position quantum applies (SPEC 11.3).
+QUANTUM_AT = ("disk", "motor", "off")
+
+
+@dataclass(frozen=True)
 class GSeatPlant:
-    """One flap channel: kinematics, limits, cam map and cushion.
+    """Parameters of one flap channel: cushion, limits, cam map and quantisation.
+
+    A description only (python-control's idiom: systems hold no run state); the closed
+    loop moves a :class:`FlapSimulator` built from it for each run.
 
     Parameters
     ----------
@@ -331,20 +354,80 @@ class GSeatPlant:
         Angle, rate and optional acceleration limits.
     cam : CamMap
         Disk/flap map (stand-in by default).
-    quantize : bool
-        Round each target to 0.1 deg of disk through the cam map.
+    quantum_deg : float
+        Position quantum [deg] of the drive's target (0.1 deg: the EtherCAT unit).
+    quantum_at : str
+        ``disk`` (the quantum is a cam-disk angle, default), ``motor`` (a motor-shaft
+        angle, :data:`MOTOR_PER_DISK` times finer at the disk) or ``off``.
     """
 
     cushion: CushionParams = field(default_factory=CushionParams)
     limits: FlapLimits = field(default_factory=FlapLimits)
     cam: CamMap = field(default_factory=CamMap.standin)
-    quantize: bool = True
-    theta_rad: float = field(default=0.0, init=False)
-    velocity_radps: float = field(default=0.0, init=False)
+    quantum_deg: float = DISK_STEP_DEG
+    quantum_at: str = "disk"
 
-    def reset(self) -> None:
-        """Return to rest at ``theta = 0``."""
+    def __post_init__(self) -> None:
+        if self.quantum_at not in QUANTUM_AT:
+            raise ConfigError(f"quantum_at must be one of {', '.join(QUANTUM_AT)}, "
+                              f"got {self.quantum_at!r}")
+        q = self.quantum_deg
+        if isinstance(q, bool) or not isinstance(q, (int, float)) or not (
+                math.isfinite(q) and 0 < q <= 10.0):
+            raise ConfigError(f"quantum_deg must be a number of degrees in (0, 10], got {q!r}")
+
+    @property
+    def quantize(self) -> bool:
+        """True when commands are rounded to the position quantum."""
+        return self.quantum_at != "off"
+
+    @property
+    def disk_quantum_deg(self) -> float | None:
+        """The quantum expressed as a cam-disk angle [deg], or None without quantisation."""
+        if self.quantum_at == "off":
+            return None
+        return self.quantum_deg if self.quantum_at == "disk" else (
+            self.quantum_deg / MOTOR_PER_DISK)
+
+    def quantise_rad(self, theta_rad: float) -> float:
+        """The flap angle [rad] the drive reaches for a target: flap -> disk -> rounded
+        to the quantum (half away from zero) -> flap; unchanged without quantisation."""
+        q = self.disk_quantum_deg
+        if q is None:
+            return theta_rad
+        return self.cam.quantise_rad(theta_rad, q)
+
+    def simulator(self) -> FlapSimulator:
+        """A fresh simulator of this flap, at rest at ``theta = 0``."""
+        return FlapSimulator(self)
+
+
+class FlapSimulator:
+    """The moving flap of one run: state plus :meth:`advance` (SPEC section 3).
+
+    Parameters
+    ----------
+    plant : GSeatPlant
+        The (true) plant parameters it simulates.
+    """
+
+    __slots__ = ("_a_max", "_q", "_quantise", "_rate", "_theta_max", "plant", "theta_rad",
+                 "velocity_radps")
+
+    def __init__(self, plant: GSeatPlant) -> None:
+        self.plant = plant
+        lim = plant.limits
+        self._theta_max = lim.theta_max_rad
+        self._rate = lim.rate_max_radps
+        self._a_max = lim.accel_max_radps2
+        self._q = plant.disk_quantum_deg
+        self._quantise = plant.cam.quantise_rad
         self.theta_rad = 0.0
+        self.velocity_radps = 0.0
+
+    def reset(self, theta_rad: float = 0.0) -> None:
+        """Return to rest at ``theta_rad`` (the neutral angle)."""
+        self.theta_rad = float(theta_rad)
         self.velocity_radps = 0.0
 
     def advance(self, command_rad: float, dt_s: float) -> tuple[float, float, int]:
@@ -366,31 +449,31 @@ class GSeatPlant:
         """
         if not math.isfinite(command_rad):
             raise AlgorithmError(f"non-finite flap command {command_rad!r} rad")
-        lim = self.limits
+        theta_max = self._theta_max
         flags = 0
-        target = min(max(command_rad, 0.0), lim.theta_max_rad)
+        target = min(max(command_rad, 0.0), theta_max)
         if target != command_rad:
             flags |= LIMIT_ANGLE
-        if self.quantize:
-            target = min(self.cam.quantise_rad(target), lim.theta_max_rad)
+        if self._q is not None:
+            target = min(self._quantise(target, self._q), theta_max)
         theta = self.theta_rad
         v = (target - theta) / dt_s
-        rate = lim.rate_max_radps
+        rate = self._rate
         if abs(v) > rate:
             v = math.copysign(rate, v)
             flags |= LIMIT_RATE
-        a_max = lim.accel_max_radps2
+        a_max = self._a_max
         if a_max is not None:
             dv = a_max * dt_s
             v_prev = self.velocity_radps
             hi = min(v_prev + dv, rate,
-                     _braking_velocity_radps(lim.theta_max_rad - theta, dt_s, a_max))
+                     _braking_velocity_radps(theta_max - theta, dt_s, a_max))
             lo = max(v_prev - dv, -rate, -_braking_velocity_radps(theta, dt_s, a_max))
             v_lim = max(lo, min(v, hi)) if lo <= hi else hi
             if v_lim != v:
                 flags |= LIMIT_ACCEL
             v = v_lim
-        theta_end = min(max(theta + v * dt_s, 0.0), lim.theta_max_rad)
+        theta_end = min(max(theta + v * dt_s, 0.0), theta_max)
         v = (theta_end - theta) / dt_s
         self.theta_rad = theta_end
         self.velocity_radps = v

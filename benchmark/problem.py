@@ -16,8 +16,12 @@ delay) in controllable companion form.
 
 from __future__ import annotations
 
+import copy
+import hashlib
+import json
 import math
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import control as ct
@@ -27,15 +31,153 @@ from numpy.typing import NDArray
 
 from benchmark.errors import ConfigError
 from benchmark.perception import PerceptionModel, get_perception
-from benchmark.plant import CamMap, CushionParams, FlapLimits, GSeatPlant
+from benchmark.plant import QUANTUM_AT, CamMap, CushionParams, FlapLimits, GSeatPlant
 
-__all__ = ["PRESETS", "CueingProblem", "DesignModel"]
+__all__ = ["OVERRIDES", "PRESETS", "CueingProblem", "DesignModel", "canonical_overrides",
+           "problem_hash"]
 
 #: Names of the presets (part of the contract).
 PRESETS: tuple[str, ...] = ("thesis", "default", "realtime")
 
-_OVERRIDES = ("perception", "cushion", "dt_s", "sim_dt_s", "theta_ddot_max", "delay_s",
-              "quantize", "pade_order", "cam_csv")
+#: Plant keys that ``design.<key>`` can set for the design view only (SPEC 11.3).
+DESIGN_KEYS: tuple[str, ...] = ("mass_kg", "stiffness_Npm", "damping_Nspm", "lever_m_per_rad",
+                                "cam_csv")
+#: Every accepted problem override (SPEC sections 4 and 11.3).
+OVERRIDES: tuple[str, ...] = (
+    "perception", "cushion", "dt_s", "sim_dt_s", "theta_ddot_max", "delay_s", "quantize",
+    "quantum_deg", "quantum_at", "pade_order", "cam_csv", "mass_kg", "stiffness_Npm",
+    "damping_Nspm", "lever_m_per_rad", "feedback_delay_periods",
+    *(f"design.{k}" for k in DESIGN_KEYS),
+)
+_CUSHION_DAMPING = {"default": CushionParams().damping_Nspm, "soft_cushion": 500.0}
+
+
+def _preset_base(name: str) -> dict[str, Any]:
+    """The preset's values of every override key (before aliases)."""
+    c = CushionParams()
+    common: dict[str, Any] = dict(
+        cushion="default", delay_s=0.0, pade_order=3, cam_csv=None, mass_kg=c.mass_kg,
+        stiffness_Npm=c.stiffness_Npm, damping_Nspm=c.damping_Nspm,
+        lever_m_per_rad=c.lever_m_per_rad, quantum_deg=0.1, feedback_delay_periods=0)
+    if name == "thesis":
+        return dict(common, perception="thesis_reduced", dt_s=0.001, sim_dt_s=0.001,
+                    theta_ddot_max=None, quantum_at="off", servo="ideal")
+    return dict(common, perception="modified_borah",
+                dt_s=0.01 if name == "default" else 0.001, sim_dt_s=0.001,
+                theta_ddot_max=100.0, quantum_at="disk", servo="interpolating")
+
+
+def _number(key: str, value: Any, lo: float, hi: float, *, lo_open: bool = False,
+            integer: bool = False) -> float:
+    """A validated number: int/float (never bool or text), finite, within [lo, hi]."""
+    kind = "an integer" if integer else "a number"
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or (
+            integer and not isinstance(value, int)):
+        raise ConfigError(f"problem override {key} must be {kind}, got {value!r}")
+    x = float(value)
+    if not math.isfinite(x) or x > hi or x < lo or (lo_open and x <= lo):
+        low = f"> {lo:g}" if lo_open else f">= {lo:g}"
+        raise ConfigError(f"problem override {key} must be {low} and <= {hi:g}, got {value!r}")
+    return x
+
+
+def _validate_override(key: str, value: Any) -> Any:
+    """Validate one override value (strict types: no silent coercion)."""
+    base = key.removeprefix("design.")
+    if base in ("perception", "cushion", "quantum_at"):
+        if not isinstance(value, str):
+            raise ConfigError(f"problem override {key} must be a name, got {value!r}")
+        if base == "cushion" and value not in _CUSHION_DAMPING:
+            raise ConfigError(f"unknown cushion {value!r}; allowed: default, soft_cushion")
+        if base == "quantum_at" and value not in QUANTUM_AT:
+            raise ConfigError(f"problem override quantum_at must be one of "
+                              f"{', '.join(QUANTUM_AT)}, got {value!r}")
+        if base == "perception":
+            get_perception(value)  # unknown names raise ConfigError listing the known ones
+        return value
+    if base == "quantize":
+        if not isinstance(value, bool):
+            raise ConfigError(f"problem override quantize must be true or false, got {value!r}")
+        return value
+    if base == "cam_csv":
+        if not isinstance(value, str) or not value:
+            raise ConfigError(f"problem override {key} must be a file path, got {value!r}")
+        return value
+    if base == "theta_ddot_max":
+        if value is None or (isinstance(value, str) and value.lower() == "none"):
+            return None
+        return _number(key, value, 0.0, 1e6, lo_open=True)
+    limits: dict[str, tuple[float, float, bool, bool]] = {
+        "dt_s": (0.0, 1.0, True, False), "sim_dt_s": (1e-5, 0.1, False, False),
+        "delay_s": (0.0, 1.0, False, False), "pade_order": (1, 10, False, True),
+        "quantum_deg": (0.0, 10.0, True, False), "mass_kg": (0.0, 500.0, True, False),
+        "stiffness_Npm": (0.0, 1e8, True, False), "damping_Nspm": (0.0, 1e7, False, False),
+        "lever_m_per_rad": (0.0, 10.0, True, False),
+        "feedback_delay_periods": (0, 100, False, True),
+    }
+    lo, hi, lo_open, integer = limits[base]
+    x = _number(key, value, lo, hi, lo_open=lo_open, integer=integer)
+    return int(x) if integer else x
+
+
+def canonical_overrides(preset: str, overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """Validated overrides in canonical form (SPEC 11.4): aliases resolved
+    (``quantize`` -> ``quantum_at``, ``cushion`` -> ``damping_Nspm``), a measured cam as
+    the hash of its table, and values equal to the preset's dropped.
+
+    Raises
+    ------
+    ConfigError
+        Unknown key, invalid value, or contradictory aliases.
+    """
+    if preset not in PRESETS:
+        raise ConfigError(f"unknown preset {preset!r}; allowed: {', '.join(PRESETS)}")
+    unknown = sorted(set(overrides) - set(OVERRIDES))
+    if unknown:
+        raise ConfigError(f"unknown problem override(s) {', '.join(unknown)}; allowed: "
+                          f"{', '.join(OVERRIDES)}")
+    given = {k: _validate_override(k, v) for k, v in overrides.items()}
+    base = _preset_base(preset)
+    out: dict[str, Any] = {}
+    for key, value in given.items():
+        if key == "quantize":
+            q_at = "disk" if value else "off"
+            if "quantum_at" in given and (given["quantum_at"] == "off") == value:
+                raise ConfigError(f"problem overrides quantize={str(value).lower()} and "
+                                  f"quantum_at={given['quantum_at']} contradict each other")
+            if "quantum_at" not in given:
+                out["quantum_at"] = q_at
+            continue
+        if key == "cushion":
+            damping = _CUSHION_DAMPING[value]
+            if "damping_Nspm" in given and given["damping_Nspm"] != damping:
+                raise ConfigError(f"problem overrides cushion={value} (damping {damping:g} "
+                                  f"N s/m) and damping_Nspm={given['damping_Nspm']:g} "
+                                  "contradict each other")
+            out["damping_Nspm"] = damping
+            continue
+        out[key] = value
+    if "cam_csv" in out:
+        out["cam_csv"] = "cam:" + CamMap.from_csv(out["cam_csv"]).content_hash()
+    if "design.cam_csv" in out:
+        out["design.cam_csv"] = "cam:" + CamMap.from_csv(out["design.cam_csv"]).content_hash()
+    canon = {}
+    for key, value in out.items():
+        if key.startswith("design."):  # compared with the true plant's value
+            plain = key.removeprefix("design.")
+            ref = out.get(plain, base.get(plain))
+        else:
+            ref = base.get(key)
+        if value != ref:
+            canon[key] = value
+    return dict(sorted(canon.items()))
+
+
+def problem_hash(preset: str, overrides: Mapping[str, Any]) -> str:
+    """Short stable hash (16 hex digits) of a preset and its canonical overrides."""
+    text = json.dumps({"preset": preset, "overrides": canonical_overrides(preset, overrides)},
+                      sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)
@@ -82,14 +224,18 @@ class DesignModel:
         return ct.sample_system(self.continuous, dt_s, method="zoh")
 
 
-@dataclass
+
+@dataclass(frozen=True)
 class CueingProblem:
     """Plant, perception model, control period and simulation period, shared by all.
+
+    Immutable (SPEC 11.1): algorithms read it, nobody changes it; the closed loop builds a
+    :class:`~benchmark.plant.FlapSimulator` from it for each run.
 
     Parameters
     ----------
     plant : GSeatPlant
-        The flap channel being cued (heave by default).
+        The design view of the flap channel: what algorithms see and design on.
     perception : PerceptionModel
         Force -> sensed pressure model used for design and evaluation.
     dt_s : float
@@ -107,8 +253,13 @@ class CueingProblem:
         Shaping-filter break frequency [rad/s] of the demand model.
     preset : str
         Name of the preset this problem came from (for reports).
-    overrides : dict
-        The overrides applied to the preset.
+    overrides : Mapping
+        The canonical overrides applied to the preset (read-only).
+    feedback_delay_periods : int
+        Extra age [control periods] of the position feedback sample (SPEC 11.1).
+    true_plant : GSeatPlant or None
+        The plant the harness simulates when it differs from the design view (``design.*``
+        overrides, SPEC 11.3); algorithms never read it. None: the design view is exact.
     """
 
     plant: GSeatPlant
@@ -120,12 +271,16 @@ class CueingProblem:
     pade_order: int = 3
     gamma_radps: float = 1.0
     preset: str = "custom"
-    overrides: dict[str, Any] = field(default_factory=dict)
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    feedback_delay_periods: int = 0
+    true_plant: GSeatPlant | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "overrides", FrozenDict(self.overrides))
         for name in ("dt_s", "sim_dt_s"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            if isinstance(value, bool) or not (isinstance(value, (int, float))
+                                               and math.isfinite(value) and value > 0):
                 raise ConfigError(f"problem {name} must be a positive number of seconds, "
                                   f"got {value!r}")
         ratio = self.dt_s / self.sim_dt_s
@@ -143,20 +298,30 @@ class CueingProblem:
                               f"got {self.pade_order!r}")
         if not (math.isfinite(self.gamma_radps) and self.gamma_radps > 0):
             raise ConfigError(f"gamma_radps must be > 0, got {self.gamma_radps}")
+        f = self.feedback_delay_periods
+        if isinstance(f, bool) or not isinstance(f, int) or f < 0:
+            raise ConfigError(f"problem feedback_delay_periods must be an integer >= 0, "
+                              f"got {f!r}")
 
     # ------------------------------------------------------------------ presets
     @classmethod
     def from_preset(cls, name: str = "default", **overrides: Any) -> CueingProblem:
-        """Build a problem from a named preset (SPEC section 4).
+        """Build a problem from a named preset (SPEC sections 4 and 11.3).
 
         Parameters
         ----------
         name : str
             ``thesis``, ``default`` or ``realtime``.
         **overrides
-            ``perception`` (name), ``cushion`` (``default`` | ``soft_cushion``), ``dt_s``,
-            ``sim_dt_s``, ``theta_ddot_max`` (rad/s^2 or None), ``delay_s``, ``quantize``,
-            ``pade_order``, ``cam_csv`` (path of a measured cam table).
+            Keys of :data:`OVERRIDES`: ``perception`` (name), ``cushion`` (``default`` |
+            ``soft_cushion``), ``dt_s``, ``sim_dt_s``, ``theta_ddot_max`` (rad/s^2 or
+            None), ``delay_s``, ``quantize``, ``quantum_deg``, ``quantum_at`` (``disk`` |
+            ``motor`` | ``off``), ``pade_order``, ``cam_csv`` (a measured cam table),
+            ``mass_kg``, ``stiffness_Npm``, ``damping_Nspm``, ``lever_m_per_rad``,
+            ``feedback_delay_periods``; ``design.<key>`` for the plant keys and
+            ``cam_csv`` changes only the design view (the plant the harness simulates
+            stays as the other keys say). Dotted keys are passed as
+            ``**{"design.stiffness_Npm": 2.4e4}``.
 
         Raises
         ------
@@ -169,43 +334,55 @@ class CueingProblem:
         >>> p.dt_s, p.command_lead_s
         (0.001, 0.0)
         """
-        if name not in PRESETS:
-            raise ConfigError(f"unknown preset {name!r}; allowed: {', '.join(PRESETS)}")
-        unknown = sorted(set(overrides) - set(_OVERRIDES))
-        if unknown:
-            raise ConfigError(f"unknown problem override(s) {', '.join(unknown)}; allowed: "
-                              f"{', '.join(_OVERRIDES)}")
-        if name == "thesis":
-            base: dict[str, Any] = dict(perception="thesis_reduced", cushion="default",
-                                        dt_s=0.001, sim_dt_s=0.001, theta_ddot_max=None,
-                                        delay_s=0.0, quantize=False, pade_order=3,
-                                        servo="ideal")
-        else:
-            base = dict(perception="modified_borah", cushion="default",
-                        dt_s=0.01 if name == "default" else 0.001, sim_dt_s=0.001,
-                        theta_ddot_max=100.0, delay_s=0.0, quantize=True, pade_order=3,
-                        servo="interpolating")
-        base.update(overrides)
-        try:
-            cam = CamMap.from_csv(base["cam_csv"]) if base.get("cam_csv") else CamMap.standin()
-            a_max = base["theta_ddot_max"]
-            if isinstance(a_max, str):
-                a_max = None if a_max.lower() in ("none", "") else float(a_max)
-            plant = GSeatPlant(
-                cushion=CushionParams.preset(str(base["cushion"])),
-                limits=FlapLimits(accel_max_radps2=None if a_max is None else float(a_max)),
-                cam=cam,
-                quantize=_as_bool(base["quantize"], "quantize"),
-            )
-            return cls(plant=plant, perception=get_perception(str(base["perception"])),
-                       dt_s=float(base["dt_s"]), sim_dt_s=float(base["sim_dt_s"]),
-                       servo=str(base["servo"]), delay_s=float(base["delay_s"]),
-                       pade_order=int(base["pade_order"]), preset=name,
-                       overrides=dict(overrides))
-        except (TypeError, ValueError) as exc:
-            if isinstance(exc, ConfigError):
-                raise
-            raise ConfigError(f"preset {name!r}: invalid override value ({exc})") from None
+        canon = canonical_overrides(name, overrides)
+        base = _preset_base(name)
+        raw = {k: _validate_override(k, v) for k, v in overrides.items()}
+        values = dict(base)
+        values.update({k: v for k, v in canon.items() if not k.startswith("design.")})
+        cam_path = raw.get("cam_csv")
+        cam = CamMap.from_csv(cam_path) if cam_path else CamMap.standin()
+        a_max = values["theta_ddot_max"]
+        limits = FlapLimits(accel_max_radps2=None if a_max is None else float(a_max))
+
+        def cushion(vals: Mapping[str, Any]) -> CushionParams:
+            return CushionParams(mass_kg=vals["mass_kg"], stiffness_Npm=vals["stiffness_Npm"],
+                                 damping_Nspm=vals["damping_Nspm"],
+                                 lever_m_per_rad=vals["lever_m_per_rad"])
+
+        true_plant = GSeatPlant(cushion=cushion(values), limits=limits, cam=cam,
+                                quantum_deg=values["quantum_deg"],
+                                quantum_at=values["quantum_at"])
+        design_keys = {k.removeprefix("design."): v for k, v in canon.items()
+                       if k.startswith("design.")}
+        plant = true_plant
+        if design_keys:
+            dvals = dict(values)
+            dvals.update({k: v for k, v in design_keys.items() if k != "cam_csv"})
+            design_cam = (CamMap.from_csv(raw["design.cam_csv"]) if "cam_csv" in design_keys
+                          else cam)
+            plant = replace(true_plant, cushion=cushion(dvals), cam=design_cam)
+        return cls(plant=plant, perception=get_perception(str(values["perception"])),
+                   dt_s=float(values["dt_s"]), sim_dt_s=float(values["sim_dt_s"]),
+                   servo=str(values["servo"]), delay_s=float(values["delay_s"]),
+                   pade_order=int(values["pade_order"]), preset=name, overrides=canon,
+                   feedback_delay_periods=int(values["feedback_delay_periods"]),
+                   true_plant=None if plant is true_plant else true_plant)
+
+    @property
+    def simulated_plant(self) -> GSeatPlant:
+        """The plant the harness simulates (the true plant; the design view when equal)."""
+        return self.true_plant if self.true_plant is not None else self.plant
+
+    def design_view(self) -> CueingProblem:
+        """A private copy for an algorithm: the design view only (SPEC 11.1, 11.3)."""
+        return copy.deepcopy(replace(self, true_plant=None))
+
+    @property
+    def problem_hash(self) -> str:
+        """Stable hash of the preset and the canonical overrides (SPEC 11.4)."""
+        text = json.dumps({"preset": self.preset, "overrides": dict(self.overrides)},
+                          sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     # ------------------------------------------------------------------ timing
     @property
@@ -219,31 +396,36 @@ class CueingProblem:
         servo_lag = self.dt_s if self.servo == "interpolating" else 0.0
         return servo_lag + self.delay_s
 
+    @property
+    def feedback_age_periods(self) -> float:
+        """Age [control periods] of the position feedback sample at each step (SPEC 11.1):
+        0 with an interpolating servo and no extra delay, 1 with the ideal servo, plus
+        ``feedback_delay_periods``. The sample is the last servo segment that ended at or
+        before ``t_k`` (segments end one command lead after their ``step()`` call)."""
+        lead = self.command_lead_s / self.dt_s
+        since = max(1, math.ceil(lead - 1e-9))  # periods since that segment's step() call
+        return round(self.feedback_delay_periods + since - lead, 9)
+
     def describe(self) -> dict[str, Any]:
         """JSON-ready summary of the problem (for provenance and reports)."""
-        lim = self.plant.limits
-        c = self.plant.cushion
-        return {
+        out = {
             "preset": self.preset,
-            "overrides": {k: v for k, v in self.overrides.items()},
+            "problem_hash": self.problem_hash,
+            "overrides": dict(self.overrides),
             "perception": self.perception.name,
             "dt_s": self.dt_s,
             "sim_dt_s": self.sim_dt_s,
             "servo": self.servo,
             "delay_s": self.delay_s,
             "command_lead_s": self.command_lead_s,
+            "feedback_delay_periods": self.feedback_delay_periods,
             "pade_order": self.pade_order,
             "gamma_radps": self.gamma_radps,
-            "quantize": self.plant.quantize,
-            "cam": self.plant.cam.source,
-            "mass_kg": c.mass_kg,
-            "stiffness_Npm": c.stiffness_Npm,
-            "damping_Nspm": c.damping_Nspm,
-            "lever_m_per_rad": c.lever_m_per_rad,
-            "theta_max_rad": lim.theta_max_rad,
-            "rate_max_radps": lim.rate_max_radps,
-            "accel_max_radps2": lim.accel_max_radps2,
+            **_plant_description(self.plant),
         }
+        if self.true_plant is not None:
+            out["true_plant"] = _plant_description(self.true_plant)
+        return out
 
     # ------------------------------------------------------------------ design model
     def design_model(self, *, gamma_radps: float | None = None,
@@ -292,13 +474,32 @@ class CueingProblem:
         return DesignModel(sys, npc, i_th, i_thd, i_n, gamma)
 
 
-def _as_bool(value: Any, name: str) -> bool:
-    if isinstance(value, bool):
-        return value
-    if isinstance(value, str) and value.lower() in ("true", "1", "yes", "on"):
-        return True
-    if isinstance(value, str) and value.lower() in ("false", "0", "no", "off"):
-        return False
-    if isinstance(value, int) and value in (0, 1):
-        return bool(value)
-    raise ConfigError(f"problem override {name} must be true or false, got {value!r}")
+class FrozenDict(dict[str, Any]):
+    """A read-only dict that pickles and deep-copies (unlike ``MappingProxyType``)."""
+
+    def _read_only(self, *args: Any, **kwargs: Any) -> Any:
+        raise TypeError("the problem's overrides are read-only")
+
+    __setitem__ = __delitem__ = _read_only
+    clear = pop = popitem = setdefault = update = __ior__ = _read_only  # type: ignore[assignment]
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (FrozenDict, (dict(self),))
+
+
+def _plant_description(plant: GSeatPlant) -> dict[str, Any]:
+    lim = plant.limits
+    c = plant.cushion
+    return {
+        "quantize": plant.quantize,
+        "quantum_deg": plant.quantum_deg,
+        "quantum_at": plant.quantum_at,
+        "cam": plant.cam.source,
+        "mass_kg": c.mass_kg,
+        "stiffness_Npm": c.stiffness_Npm,
+        "damping_Nspm": c.damping_Nspm,
+        "lever_m_per_rad": c.lever_m_per_rad,
+        "theta_max_rad": lim.theta_max_rad,
+        "rate_max_radps": lim.rate_max_radps,
+        "accel_max_radps2": lim.accel_max_radps2,
+    }

@@ -1,26 +1,88 @@
-"""Provenance of a run: suite version, git commit, package versions, machine, date."""
+"""Provenance of a run: suite version, source commit, code hashes, packages, machine, date.
+
+The suite's version comes from its installed metadata (``importlib.metadata``); a git
+commit is recorded only when the suite runs from a checkout of its own repository (an
+editable install or a source tree), never the commit of a user's repository that merely
+contains an installed copy. The code hash of a row covers what determines it
+(:func:`algorithm_code_hash`, :func:`harness_hash`, :func:`package_versions`), so a rerun
+recomputes a row whenever any of them changed.
+"""
 
 from __future__ import annotations
 
 import datetime as _dt
+import hashlib
+import importlib
+import inspect
+import json
+import os
 import platform
 import subprocess
+import sys
+import tomllib
+import types
 from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-__all__ = ["code_version", "git_info", "machine_info", "package_versions"]
+__all__ = [
+    "DISTRIBUTION",
+    "algorithm_code_hash",
+    "code_version",
+    "git_info",
+    "harness_hash",
+    "machine_info",
+    "package_versions",
+    "row_code_hash",
+    "suite_version",
+]
 
+#: The distribution name of the suite.
+DISTRIBUTION = "cueing-bench"
 _PACKAGES = ("numpy", "scipy", "pandas", "control", "osqp", "casadi", "qpsolvers", "daqp",
              "clarabel", "proxsuite", "matplotlib", "pyarrow")
+#: Marker of code that has no source to hash (rows made with it are always recomputed).
+UNHASHABLE = "unhashable"
+
+
+@lru_cache(maxsize=1)
+def suite_version() -> str:
+    """The installed version of cueing-bench (its metadata), else the package's own."""
+    try:
+        return metadata.version(DISTRIBUTION)
+    except metadata.PackageNotFoundError:
+        from benchmark import __version__
+
+        return __version__
+
+
+def _source_root() -> Path | None:
+    """The root of this project's source tree when the suite runs from one, else None."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        data = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
+        return None
+    return root if data.get("project", {}).get("name") == DISTRIBUTION else None
 
 
 @lru_cache(maxsize=1)
 def git_info() -> dict[str, Any]:
-    """``{"commit": sha or None, "dirty": bool or None}`` of the source checkout."""
-    root = Path(__file__).resolve().parent.parent
+    """``{"commit": sha or None, "dirty": bool or None}`` of this project's checkout.
+
+    None unless the suite's own source tree is the top of a git work tree (an installed
+    wheel inside somebody else's repository records no commit).
+    """
+    root = _source_root()
+    none: dict[str, Any] = {"commit": None, "dirty": None}
+    if root is None:
+        return none
     try:
+        top = subprocess.run(["git", "rev-parse", "--show-toplevel"], cwd=root,
+                             capture_output=True, text=True, timeout=10, check=True).stdout
+        if Path(top.strip()).resolve() != root:
+            return none
         sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
                              text=True, timeout=10, check=True).stdout.strip()
         status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
@@ -28,17 +90,100 @@ def git_info() -> dict[str, Any]:
                                 check=True).stdout
         return {"commit": sha, "dirty": bool(status.strip())}
     except (OSError, subprocess.SubprocessError):
-        return {"commit": None, "dirty": None}
+        return none
 
 
 def code_version() -> str:
-    """Suite version plus the short git commit, e.g. ``0.1.0+1a2b3c4``."""
-    from benchmark import __version__
+    """Suite version plus the short git commit of its own checkout, e.g. ``0.2.0+1a2b3c4``
+    (``+dirty`` when the checkout has uncommitted changes)."""
+    info = git_info()
+    sha = info["commit"]
+    if not sha:
+        return suite_version()
+    return f"{suite_version()}+{sha[:7]}" + (".dirty" if info["dirty"] else "")
 
-    sha = git_info()["commit"]
-    return f"{__version__}+{sha[:7]}" if sha else __version__
+
+def _module_source(module: types.ModuleType) -> bytes | None:
+    try:
+        path = inspect.getsourcefile(module)
+    except TypeError:
+        path = None
+    if not path or not os.path.isfile(path):
+        return None
+    return Path(path).read_bytes()
 
 
+def _closure(roots: list[str], exclude: tuple[str, ...]) -> list[str]:
+    """Modules reachable from ``roots`` through their globals (modules, and classes or
+    functions defined elsewhere) inside the roots' own top-level packages."""
+    tops = {r.split(".")[0] for r in roots}
+    seen: set[str] = set()
+    todo = list(roots)
+    while todo:
+        name = todo.pop()
+        if name in seen or name.startswith(exclude):
+            continue
+        seen.add(name)
+        mod = sys.modules.get(name)
+        if mod is None:
+            try:
+                mod = importlib.import_module(name)
+            except Exception:
+                continue
+        for value in list(vars(mod).values()):
+            target = value.__name__ if isinstance(value, types.ModuleType) else getattr(
+                value, "__module__", None)
+            if isinstance(target, str) and target.split(".")[0] in tops and target not in seen:
+                todo.append(target)
+    return sorted(seen)
+
+
+def _distribution_of(top: str) -> list[str]:
+    try:
+        dists = metadata.packages_distributions().get(top, [])
+    except Exception:
+        return []
+    out = []
+    for d in sorted(set(dists)):
+        try:
+            out.append(f"{d}=={metadata.version(d)}")
+        except metadata.PackageNotFoundError:
+            out.append(d)
+    return out
+
+
+def algorithm_code_hash(cls: type) -> str:
+    """SHA-256 (16 hex digits) of the source of an algorithm class's modules: the module
+    of every class in its MRO and the project modules they use (e.g. ``algorithms._mpc``),
+    plus, for an installed plugin, its distribution name and version. The harness
+    (``benchmark``) is hashed separately. :data:`UNHASHABLE` when a module has no source
+    file (the row is then always recomputed)."""
+    roots = [c.__module__ for c in cls.__mro__
+             if c.__module__ not in ("builtins",) and not c.__module__.startswith("benchmark")]
+    h = hashlib.sha256()
+    for name in _closure(roots, exclude=("benchmark",)):
+        mod = sys.modules.get(name)
+        src = _module_source(mod) if mod is not None else None
+        if src is None:
+            return UNHASHABLE
+        h.update(name.encode() + b"\0" + src + b"\0")
+    for top in sorted({r.split(".")[0] for r in roots}):
+        h.update("|".join(_distribution_of(top)).encode())
+    return h.hexdigest()[:16]
+
+
+@lru_cache(maxsize=1)
+def harness_hash() -> str:
+    """SHA-256 (16 hex digits) of the source of every module of the harness
+    (``benchmark/*.py``)."""
+    here = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for path in sorted(here.glob("*.py")):
+        h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
+
+
+@lru_cache(maxsize=1)
 def package_versions() -> dict[str, str | None]:
     """Installed versions of the numerical packages the results depend on."""
     out: dict[str, str | None] = {}
@@ -48,6 +193,17 @@ def package_versions() -> dict[str, str | None]:
         except metadata.PackageNotFoundError:
             out[name] = None
     return out
+
+
+def row_code_hash(algorithm_hash: str) -> str:
+    """The code part of a row's skip key: algorithm code, harness code and the numerical
+    libraries' versions (SPEC 11.4, issue: reruns ignore changed code)."""
+    if algorithm_hash == UNHASHABLE:
+        return UNHASHABLE
+    text = json.dumps({"algorithm": algorithm_hash, "harness": harness_hash(),
+                       "packages": package_versions(), "python": platform.python_version()},
+                      sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def _cpu_model() -> str:
@@ -62,8 +218,6 @@ def _cpu_model() -> str:
 
 def machine_info() -> dict[str, Any]:
     """CPU model, core count, OS, Python version and the current UTC date."""
-    import os
-
     return {
         "cpu": _cpu_model(),
         "cores": os.cpu_count(),

@@ -24,6 +24,7 @@ __all__ = [
     "available_algorithms",
     "get_algorithm",
     "register",
+    "split_label",
 ]
 
 ALGORITHM_GROUP = "cueing_bench.algorithms"
@@ -143,6 +144,25 @@ def get_algorithm(name: str) -> type[CueingAlgorithm]:
                                           "__doc__": cls.__doc__})
     _CLASSES[name] = cls
     return cls
+
+
+def split_label(label: str) -> tuple[str, str | None]:
+    """``"lqr[open_loop]"`` -> ``("lqr", "open_loop")``; ``"lqr"`` -> ``("lqr", None)``.
+
+    Raises
+    ------
+    ConfigError
+        A malformed label (unbalanced brackets, an empty name or variant).
+    """
+    text = label.strip()
+    if text.endswith("]") and "[" in text:
+        name, _, variant = text[:-1].partition("[")
+        if not name or not variant or "[" in variant or "]" in name:
+            raise ConfigError(f"algorithm {label!r}: expected NAME or NAME[VARIANT]")
+        return name, variant
+    if "[" in text or "]" in text or not text:
+        raise ConfigError(f"algorithm {label!r}: expected NAME or NAME[VARIANT]")
+    return text, None
 
 
 def loadable_algorithms() -> list[AlgorithmSpec]:

@@ -22,7 +22,7 @@ from benchmark.errors import ResultsError
 from benchmark.figures import draw_all
 from benchmark.leaderboard import FAILURE_PENALTY, SHIFT, leaderboard
 from benchmark.metrics import QUALITY_COLUMNS, TIMING_COLUMNS
-from benchmark.results import atomic_write, read_meta, read_results, write_json
+from benchmark.results import atomic_write, read_meta, read_results, row_label, write_json
 
 __all__ = ["METRIC_DOCS", "build_report"]
 
@@ -95,10 +95,14 @@ def _blocks(results: pd.DataFrame, meta: dict[str, Any], lb: dict[str, Any],
         ["packages", ", ".join(f"{k} {v}" for k, v in meta.get("packages", {}).items() if v)],
     ])))
     b.append(("h2", "Problem settings"))
-    for preset, prob in sorted(meta.get("problems", {}).items()):
-        if preset not in set(results["preset"]):
+    for p_hash, prob in sorted(meta.get("problems", {}).items()):
+        if p_hash not in set(results["problem_hash"]):
             continue
-        b.append(("p", f"Preset **{preset}**: control period dt = {prob.get('dt_s')} s, "
+        preset = prob.get("preset", "?")
+        overrides = ", ".join(f"{k}={v}" for k, v in prob.get("overrides", {}).items())
+        b.append(("p", f"Preset **{preset}** (problem {p_hash[:8]}"
+                       f"{'; ' + overrides if overrides else ''}): control period "
+                       f"dt = {prob.get('dt_s')} s, "
                        f"simulation period {prob.get('sim_dt_s')} s, servo "
                        f"{prob.get('servo')}, command lead {prob.get('command_lead_s')} s, "
                        f"perception {prob.get('perception')} (Pade "
@@ -108,13 +112,14 @@ def _blocks(results: pd.DataFrame, meta: dict[str, Any], lb: dict[str, Any],
         b.append(("table", (["parameter", "value"], [[k, _fmt(v)] for k, v in prob.items()])))
     b.append(("h2", "Algorithms and parameters"))
     rows = []
-    for algo, entry in sorted(meta.get("algorithms", {}).items()):
-        if algo not in set(results["algorithm"]):
+    labels = set(results["label"])
+    for label, entry in sorted(meta.get("algorithms", {}).items()):
+        if label not in labels:
             continue
-        for preset, pe in sorted(entry.get("presets", {}).items()):
+        for p_hash, pe in sorted(entry.get("problems", {}).items()):
             params = ", ".join(f"{k}={_fmt(v)}" for k, v in pe.get("params", {}).items())
-            rows.append([algo, preset, pe.get("params_hash", "-"), params or "(none)"])
-    b.append(("table", (["algorithm", "preset", "params hash", "parameters"], rows)))
+            rows.append([label, p_hash[:8], pe.get("params_hash", "-"), params or "(none)"])
+    b.append(("table", (["algorithm", "problem", "params hash", "parameters"], rows)))
 
     b.append(("h2", "Leaderboard"))
     b.append(("p", f"Ranked by the shifted geometric mean (shift {SHIFT}) of sensed_nrmse "
@@ -122,9 +127,10 @@ def _blocks(results: pd.DataFrame, meta: dict[str, Any], lb: dict[str, Any],
                    f"that failed counts as {FAILURE_PENALTY:g} x the worst sensed_nrmse of "
                    "its dataset. Success: status ok, no command violation and p99 step time "
                    "under the control period (the timing part is not gated in CI)."))
-    b.append(("table", (["rank", "algorithm", "preset", "score", "SGM sensed_nrmse",
+    b.append(("table", (["rank", "algorithm", "preset", "problem", "score", "SGM sensed_nrmse",
                          "success rate", "ok rows", "median step [us]", "worst p99 [us]"],
-                        [[str(i + 1), e["algorithm"], e["preset"], f"{e['score']:.3f}",
+                        [[str(i + 1), e["label"], e["preset"], e["problem_hash"][:8],
+                          f"{e['score']:.3f}",
                           f"{e['sgm_sensed_nrmse']:.4g}", f"{100 * e['success_rate']:.0f} %",
                           f"{e['ok']}/{e['rows']}", _fmt(e["step_time_median_us"]),
                           _fmt(e["step_time_p99_us"])]
@@ -133,14 +139,14 @@ def _blocks(results: pd.DataFrame, meta: dict[str, Any], lb: dict[str, Any],
     if len(failed):
         b.append(("h3", "Rows that are not ok"))
         b.append(("table", (["dataset", "algorithm", "status", "message"],
-                            [[r.dataset, r.algorithm, r.status, str(r.message)]
+                            [[r.dataset, r.label, r.status, str(r.message)]
                              for r in failed.itertuples()])))
     b.append(("img", figs["run"][0]))
 
     b.append(("h2", "Metrics"))
     b.append(("list", [f"**{k}**: {v}" for k, v in METRIC_DOCS.items()]))
     for metric in QUALITY_COLUMNS + TIMING_COLUMNS:
-        table = results.pivot_table(index="dataset", columns="algorithm", values=metric,
+        table = results.pivot_table(index="dataset", columns="label", values=metric,
                                     aggfunc="first", dropna=False)
         if table.isna().all().all():
             continue
@@ -237,13 +243,16 @@ def build_report(out: Path) -> Path:
         The directory has no (valid) results.
     """
     out = Path(out)
-    results = read_results(out)
+    meta = read_meta(out)
+    results = read_results(out, meta)
     if results.empty:
         raise ResultsError(f"{out}: the results table is empty")
-    meta = read_meta(out)
-    dt_by_preset = {p: float(v.get("dt_s", math.nan))
-                    for p, v in meta.get("problems", {}).items()}
-    lb = leaderboard(results, dt_by_preset)
+    results = results.assign(label=[row_label(a, v) for a, v in
+                                    zip(results["algorithm"], results["variant"], strict=True)])
+    dt_by_problem = {p: float(v.get("dt_s", math.nan))
+                     for p, v in meta.get("problems", {}).items()}
+    refs = {lb for lb, e in meta.get("algorithms", {}).items() if e.get("reference")}
+    lb = leaderboard(results, dt_by_problem, refs)
     write_json(out / "leaderboard.json", lb)
     figs = draw_all(out, results, meta)
     blocks = _blocks(results, meta, lb, figs)

@@ -28,16 +28,26 @@ from benchmark.datasets import builtin_datasets, load_dataset
 from benchmark.errors import ConfigError, CueingBenchError, RowTimeoutError
 from benchmark.metrics import QUALITY_COLUMNS, TIMING_COLUMNS, score
 from benchmark.problem import PRESETS, CueingProblem
-from benchmark.provenance import code_version, git_info, machine_info, package_versions
-from benchmark.registry import get_algorithm, loadable_algorithms
+from benchmark.provenance import (
+    UNHASHABLE,
+    algorithm_code_hash,
+    code_version,
+    git_info,
+    machine_info,
+    package_versions,
+    row_code_hash,
+)
+from benchmark.registry import get_algorithm, loadable_algorithms, split_label
 from benchmark.results import (
+    DEFAULT_VARIANT,
     ResultsTable,
     atomic_write,
     read_meta,
+    row_label,
     timeseries_file,
     write_json,
 )
-from benchmark.simulate import TIMESERIES_COLUMNS, simulate
+from benchmark.simulate import TIMESERIES_COLUMNS, run_closed_loop
 from benchmark.tomlfile import read_toml
 
 __all__ = ["RunConfig", "RunSummary", "parse_value", "run"]
@@ -95,6 +105,7 @@ class RunConfig:
     datasets: list[str] | None = None
     dataset_files: list[str] = field(default_factory=list)
     params: dict[str, dict[str, Any]] = field(default_factory=dict)
+    variants: list[dict[str, Any]] = field(default_factory=list)
     out: Path = Path("reports/latest")
     jobs: int = 1
     rerun: bool = False
@@ -109,7 +120,7 @@ class RunConfig:
         p = Path(path)
         data = read_toml(p, ConfigError, "run file")
         allowed = {"preset", "problem", "algorithms", "datasets", "dataset_files", "params",
-                   "out", "jobs", "rerun", "timeseries", "budget_s"}
+                   "variants", "out", "jobs", "rerun", "timeseries", "budget_s"}
         unknown = sorted(set(data) - allowed)
         if unknown:
             raise ConfigError(f"{p}: unknown key(s) {', '.join(unknown)}; allowed: "
@@ -138,8 +149,40 @@ class RunSummary:
 
 
 # ---------------------------------------------------------------------- validation
-def _validate(cfg: RunConfig) -> tuple[list[str], list[tuple[str, str, Dataset]],
-                                       dict[str, Any]]:
+def _task_key(task: dict[str, Any]) -> tuple[str, str, str, str, str]:
+    return (task["dataset"], task["algorithm"], task["variant"], task["preset"],
+            task["problem_hash"])
+
+
+def _run_file_variants(cfg: RunConfig) -> dict[str, dict[str, Any]]:
+    """``{"algorithm[name]": params}`` of the run file's ``[[variants]]`` tables."""
+    out: dict[str, dict[str, Any]] = {}
+    for i, v in enumerate(cfg.variants):
+        where = f"variants[{i}]"
+        if not isinstance(v, dict):
+            raise ConfigError(f"{where}: expected a table with name, algorithm, params")
+        unknown = sorted(set(v) - {"name", "algorithm", "params"})
+        if unknown:
+            raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}; allowed: "
+                              "name, algorithm, params")
+        name, algo, params = v.get("name"), v.get("algorithm"), v.get("params", {})
+        if not isinstance(name, str) or not name or name == DEFAULT_VARIANT or any(
+                c in name for c in "[]/\\\n"):
+            raise ConfigError(f"{where}.name must be a non-empty name other than "
+                              f"{DEFAULT_VARIANT!r} without brackets or slashes, got {name!r}")
+        if not isinstance(algo, str) or not algo:
+            raise ConfigError(f"{where}.algorithm must be an algorithm name, got {algo!r}")
+        if not isinstance(params, dict):
+            raise ConfigError(f"{where}.params must be a table, got {params!r}")
+        label = f"{algo}[{name}]"
+        if label in out:
+            raise ConfigError(f"{where}: variant {label} is declared twice")
+        out[label] = params
+    return out
+
+
+def _validate(cfg: RunConfig) -> tuple[list[tuple[str, str, dict[str, Any]]],
+                                       list[tuple[str, str, Dataset]], dict[str, Any]]:
     """Resolve algorithms and datasets (loaded once, here) and check every option; write
     nothing. Returns the algorithm names, ``(name, source, dataset)`` and the problem."""
     if cfg.preset not in PRESETS:
@@ -171,31 +214,53 @@ def _validate(cfg: RunConfig) -> tuple[list[str], list[tuple[str, str, Dataset]]
     if cfg.algorithms is None:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            names = [s.name for s in loadable_algorithms()]
+            names = [s.name for s in loadable_algorithms()
+                     if get_algorithm(s.name).in_default_run]
         for w in caught:
             print(f"warning: {w.message}", file=sys.stderr)
+        labels = []
+        for n in names:  # the default run adds each algorithm's declared variants
+            labels.append(n)
+            labels.extend(f"{n}[{v}]" for v in get_algorithm(n).variants)
     else:
-        names = list(dict.fromkeys(cfg.algorithms))
-    if not names:
+        labels = list(dict.fromkeys(cfg.algorithms))
+    run_variants = _run_file_variants(cfg)
+    labels.extend(lb for lb in run_variants if lb not in labels)
+    if not labels:
         raise ConfigError("no algorithms selected")
-    for algo in cfg.params:
-        if algo not in names:
-            raise ConfigError(f"--param {algo}.*: algorithm {algo!r} is not in the run "
-                              f"(selected: {', '.join(names)})")
-    for name in names:
+    rows: list[tuple[str, str, dict[str, Any]]] = []
+    for label in labels:
+        name, variant = split_label(label)
         cls = get_algorithm(name)
-        params = cfg.params.get(name, {})
+        if variant is None:
+            rows.append((name, DEFAULT_VARIANT, dict(cfg.params.get(name, {}))))
+        elif label in run_variants:
+            rows.append((name, variant, dict(run_variants[label])))
+        elif variant in cls.variants:
+            rows.append((name, variant, dict(cls.variants[variant])))
+        else:
+            known = ", ".join(cls.variants) or "none"
+            raise ConfigError(f"algorithm {label!r}: {name} declares no variant {variant!r} "
+                              f"(declared: {known}; a run file can add [[variants]])")
+    default_names = {n for n, v, _ in rows if v == DEFAULT_VARIANT}
+    for algo in cfg.params:
+        if algo not in default_names:
+            raise ConfigError(f"--param {algo}.*: algorithm {algo!r} is not in the run "
+                              f"(selected: {', '.join(sorted(default_names)) or 'none'})")
+    for name, variant, params in rows:
+        cls = get_algorithm(name)
         unknown = sorted(set(params) - set(cls.defaults))
         if unknown:
-            raise ConfigError(f"--param {name}.{unknown[0]}: unknown parameter; allowed: "
+            where = f"--param {name}" if variant == DEFAULT_VARIANT else f"variant {variant}"
+            raise ConfigError(f"{where}.{unknown[0]}: unknown parameter; allowed: "
                               f"{', '.join(sorted(cls.defaults)) or 'none'}")
         try:  # values are checked by the algorithm itself; plugin crashes fail their rows
-            cls(problem, **params)
+            cls(problem.design_view(), **params)
         except ConfigError:
             raise
         except Exception:
             pass
-    return names, datasets, problem.describe()
+    return rows, datasets, problem.describe()
 
 
 # ---------------------------------------------------------------------- one row
@@ -221,8 +286,10 @@ def run_row(task: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
     Returns the results row and the algorithm's design (empty when it failed).
     """
     row = _row_base(task["dataset"], task["algorithm"], task["preset"])
-    row.update(params_hash=task["params_hash"], code_version=task["code_version"],
-               dataset_hash=task["dataset_hash"], status="ok", message="")
+    row.update(variant=task["variant"], problem_hash=task["problem_hash"],
+               params_hash=task["params_hash"], code_version=task["code_version"],
+               code_hash=task["code_hash"], dataset_hash=task["dataset_hash"], status="ok",
+               message="")
     design: dict[str, Any] = {}
     problem = CueingProblem.from_preset(task["preset"], **task["problem"])
     dataset: Dataset = task["dataset_obj"]
@@ -232,11 +299,13 @@ def run_row(task: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
                           dataset.heave_exact_mps2)
     try:
         cls = get_algorithm(task["algorithm"])
+        view = problem.design_view()  # the algorithm's own, immutable copy
         t0 = time.perf_counter()
-        algo: CueingAlgorithm = cls(problem, **task["params"])
+        algo: CueingAlgorithm = cls(view, **task["params"])
         setup_s = time.perf_counter() - t0
         design = algo.design()
-        frame = simulate(problem, algo, dataset, budget_s=task["budget_s"])
+        sim = run_closed_loop(problem, algo, dataset, budget_s=task["budget_s"])
+        frame = sim.frame
     except RowTimeoutError as exc:
         row.update(status="timeout", message=str(exc))
         return row, design
@@ -249,24 +318,24 @@ def run_row(task: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
                 msg += f" (at {Path(tb[-1].filename).name}:{tb[-1].lineno})"
         row.update(status="error", message=msg.replace("\n", " "))
         return row, design
-    lim = problem.plant.limits
+    lim = problem.simulated_plant.limits
     metrics = score(frame, dt_s=problem.dt_s, sim_dt_s=problem.sim_dt_s,
                     theta_max_rad=lim.theta_max_rad, rate_max_radps=lim.rate_max_radps,
                     accel_max_radps2=lim.accel_max_radps2, kind=dataset.kind,
-                    step_time_s=dataset.step_time_s,
-                    step_time_ns=frame.attrs["step_time_ns"])
+                    step_time_s=dataset.step_time_s, step_time_ns=sim.step_time_ns)
     row.update(metrics)
     row["setup_time_s"] = setup_s
-    row["command_violation_count"] = frame.attrs["command_violation_count"]
-    failures = frame.attrs["solver_failure_count"]
+    row["command_violation_count"] = sim.command_violation_count
+    failures = sim.solver_failure_count
     row["solver_failure_count"] = failures
-    if failures > SOLVER_FAILURE_FRAC * frame.attrs["n_steps"]:
+    if failures > SOLVER_FAILURE_FRAC * sim.n_steps:
         row.update(status="solver_failure",
                    message=f"solver failed or hit its limit on {failures} of "
-                           f"{frame.attrs['n_steps']} steps")
+                           f"{sim.n_steps} steps")
     if task["timeseries"] != "none":
         ext = "parquet" if task["timeseries"] == "parquet" else "csv"
-        path = timeseries_file(Path(task["out"]), task["dataset"], task["algorithm"], ext)
+        path = timeseries_file(Path(task["out"]), task["dataset"], task["algorithm"], ext,
+                               variant=task["variant"], problem_hash=task["problem_hash"])
         _write_timeseries(frame, path, task["timeseries"])
     return row, design
 
@@ -304,23 +373,26 @@ def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
             raise ConfigError(f"run(): unknown option {key!r}")
         setattr(cfg, key, Path(value) if key == "out" else value)
     start = time.perf_counter()
-    algorithms, datasets, problem_desc = _validate(cfg)
+    rows, datasets, problem_desc = _validate(cfg)
     out = Path(cfg.out)
     version = code_version()
 
+    prob = CueingProblem.from_preset(cfg.preset, **cfg.problem)
+    p_hash = prob.problem_hash
     tasks: list[dict[str, Any]] = []
     for ds_name, ds_source, ds in datasets:
         ds_hash = ds.content_hash()
-        for algo in algorithms:
+        for algo, variant, given in rows:
             cls = get_algorithm(algo)
             params = dict(cls.defaults)
-            params.update(cfg.params.get(algo, {}))
+            params.update(given)
             tasks.append({
                 "dataset": ds_name, "dataset_source": ds_source, "dataset_obj": ds,
-                "dataset_hash": ds_hash,
-                "algorithm": algo, "params": cfg.params.get(algo, {}),
+                "dataset_hash": ds_hash, "algorithm": algo, "variant": variant,
+                "params": given, "problem_hash": p_hash,
                 "params_hash": params_hash(algo, {"params": params, "problem": problem_desc}),
                 "preset": cfg.preset, "problem": cfg.problem, "code_version": version,
+                "code_hash": row_code_hash(algorithm_code_hash(cls)),
                 "timeseries": cfg.timeseries, "out": str(out), "budget_s": float(cfg.budget_s),
                 "full_params": params,
             })
@@ -339,15 +411,16 @@ def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
     })
     meta.setdefault("algorithms", {})
     meta.setdefault("datasets", {})
-    meta.setdefault("problems", {})[cfg.preset] = problem_desc
+    meta.setdefault("problems", {})[p_hash] = problem_desc
 
     todo = []
     skipped = 0
     for task in tasks:
-        old = table.find(task["dataset"], task["algorithm"], task["preset"])
+        old = table.find(_task_key(task))
         unchanged = (old is not None and old.get("params_hash") == task["params_hash"]
                      and old.get("dataset_hash") == task["dataset_hash"]
-                     and old.get("code_version") == task["code_version"])
+                     and old.get("code_hash") == task["code_hash"]
+                     and task["code_hash"] != UNHASHABLE)
         if unchanged and not cfg.rerun:
             skipped += 1
         else:
@@ -363,10 +436,15 @@ def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
     def record(task: dict[str, Any], row: dict[str, Any], design: dict[str, Any]) -> None:
         table.put(row)
         table.save()
-        entry = meta["algorithms"].setdefault(task["algorithm"], {})
-        entry.setdefault("presets", {})[task["preset"]] = {
+        label = row_label(task["algorithm"], task["variant"])
+        cls = get_algorithm(task["algorithm"])
+        entry = meta["algorithms"].setdefault(label, {})
+        entry.update(algorithm=task["algorithm"], variant=task["variant"],
+                     reference=bool(cls.reference))
+        old = entry.setdefault("problems", {}).get(task["problem_hash"], {})
+        entry["problems"][task["problem_hash"]] = {
             "params": task["full_params"], "params_hash": task["params_hash"],
-            "design": design or entry.get("presets", {}).get(task["preset"], {}).get("design", {}),
+            "code_hash": task["code_hash"], "design": design or old.get("design", {}),
         }
         write_json(out / "results.meta.json", meta)
 
@@ -377,7 +455,8 @@ def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
     def announce(task: dict[str, Any], row: dict[str, Any], secs: float) -> None:
         nonlocal n_done
         n_done += 1
-        line = (f"[{n_done}/{len(todo)}] {task['algorithm']} on {task['dataset']}: "
+        line = (f"[{n_done}/{len(todo)}] {row_label(task['algorithm'], task['variant'])} on "
+                f"{task['dataset']}: "
                 f"{row['status']}" + (f" ({row['message']})" if row["message"] else "")
                 + f" in {secs:.1f} s")
         if bar is not None:
@@ -412,7 +491,7 @@ def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
         if bar is not None:
             bar.close()
 
-    frame = table.frame()
+    frame = table.frame([_task_key(t) for t in tasks])  # the rows this run selected
     n_failed = int((frame["status"] != "ok").sum())
     if cfg.report:
         from benchmark.report import build_report

@@ -10,7 +10,10 @@ is applied exactly inside each sample period.
 
 from __future__ import annotations
 
+import gc
+import math
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -21,10 +24,11 @@ from benchmark.algorithm import CueingAlgorithm
 from benchmark.dataset import Dataset
 from benchmark.errors import AlgorithmError, RowTimeoutError
 from benchmark.exact import AffineSegments, hold_segments
-from benchmark.plant import LIMIT_ACCEL, LIMIT_ANGLE, LIMIT_RATE
+from benchmark.plant import LIMIT_ACCEL, LIMIT_ANGLE, LIMIT_RATE, CushionParams
 from benchmark.problem import CueingProblem
 
-__all__ = ["TIMESERIES_COLUMNS", "sensed_seat_from_theta", "simulate"]
+__all__ = ["TIMESERIES_COLUMNS", "SimResult", "run_closed_loop", "sensed_seat_from_theta",
+           "simulate"]
 
 #: Time-series columns of SPEC section 8 (in this order).
 TIMESERIES_COLUMNS: tuple[str, ...] = (
@@ -36,11 +40,10 @@ TIMESERIES_COLUMNS: tuple[str, ...] = (
 COMMAND_VIOLATION_TOL_RAD = 1e-9
 
 
-def _seat_force_segments(problem: CueingProblem, theta_rad: NDArray[np.float64]
+def _seat_force_segments(c: CushionParams, h: float, theta_rad: NDArray[np.float64]
                          ) -> tuple[AffineSegments, NDArray[np.float64]]:
-    """Affine seat-force segments (before the floor) and the flap rate per sample."""
-    h = problem.sim_dt_s
-    c = problem.plant.cushion
+    """Affine seat-force segments (before the floor) and the flap rate per sample of
+    period ``h`` [s]."""
     r, k, cs = c.lever_m_per_rad, c.stiffness_Npm, c.damping_Nspm
     theta_dot = np.empty_like(theta_rad)
     theta_dot[:-1] = np.diff(theta_rad) / h
@@ -57,18 +60,70 @@ def sensed_seat_from_theta(problem: CueingProblem, theta_rad: NDArray[np.float64
                            ) -> NDArray[np.float64]:
     """Exact sensed pressure of the seat force for a flap angle sampled at ``sim_dt_s``
     and moving linearly between samples (contact-loss floor included)."""
-    seg, _ = _seat_force_segments(problem, np.asarray(theta_rad, dtype=float))
+    seg, _ = _seat_force_segments(problem.simulated_plant.cushion, problem.sim_dt_s,
+                                  np.asarray(theta_rad, dtype=float))
     return problem.perception.sensed(seg, floor_zero=True)
 
 
-def simulate(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Dataset,
-             *, reset: bool = True, budget_s: float | None = None) -> pd.DataFrame:
-    """Run ``algorithm`` in closed loop with the plant on ``dataset``.
+@dataclass(frozen=True)
+class SimResult:
+    """Outcome of one closed-loop run: the time series and the counters that go with it.
+
+    Attributes
+    ----------
+    frame : pandas.DataFrame
+        One row per simulation sample (see :func:`simulate`).
+    step_time_ns : ndarray of int64
+        Wall time of each control step (``observe()`` + ``step()``) [ns].
+    n_steps : int
+        Control steps.
+    command_violation_count : int
+        Steps whose command left the angle limits by more than 1e-9 rad.
+    solver_failure_count : int
+        Steps whose solver failed (as the algorithm counted them).
+    problem : dict
+        ``problem.describe()``.
+    dataset, kind : str
+        Dataset name and kind.
+    step_time_s : float or None
+        Step time of a step dataset.
+    """
+
+    frame: pd.DataFrame
+    step_time_ns: NDArray[np.int64]
+    n_steps: int
+    command_violation_count: int
+    solver_failure_count: int
+    problem: dict[str, Any]
+    dataset: str
+    kind: str
+    step_time_s: float | None
+
+
+def _feedback_schedule(problem: CueingProblem, n_ctrl: int) -> tuple[NDArray[np.int64], float]:
+    """Index of the servo segment whose end is the feedback sample at each step (-1: none
+    yet, the flap rests at neutral) and the sample's age [control periods], SPEC 11.1."""
+    age = problem.feedback_age_periods
+    lead = problem.command_lead_s / problem.dt_s
+    # segment j ends at t_j + lead = t_k - age dt  =>  j = k - age - lead
+    back = round(age + lead)
+    return np.arange(n_ctrl, dtype=np.int64) - back, age
+
+
+def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Dataset,
+                    *, reset: bool = True, budget_s: float | None = None) -> SimResult:
+    """Run ``algorithm`` in closed loop with the (true) plant on ``dataset``.
+
+    Each control period the harness hands the algorithm the drive's position feedback
+    (``observe(theta_rad, velocity_radps, age_periods)``: the end angle and velocity of
+    the last completed servo segment, SPEC 11.1), then calls ``step(demand)``; both calls
+    together are the timed step (garbage collection is off while the loop runs).
 
     Parameters
     ----------
     problem : CueingProblem
-        Plant, perception and timing (the algorithm should have been built on it).
+        Plant, perception and timing; the simulated plant is ``problem.simulated_plant``
+        (the true plant, SPEC 11.3).
     algorithm : CueingAlgorithm
         The cueing algorithm; ``reset()`` is called first unless ``reset=False``.
     dataset : Dataset
@@ -78,16 +133,6 @@ def simulate(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Datase
     budget_s : float, optional
         Wall-time budget [s] of the closed loop; exceeding it raises
         :class:`~benchmark.errors.RowTimeoutError`.
-
-    Returns
-    -------
-    pandas.DataFrame
-        One row per simulation sample with :data:`TIMESERIES_COLUMNS` plus
-        ``theta_ddot_radps2`` (acceleration between control segments), the limit flags
-        ``limit_angle``, ``limit_rate``, ``limit_accel`` (bool) and ``step_time_us`` (wall
-        time of the ``step()`` call issued at that sample, NaN where none was). ``attrs``
-        holds ``step_time_ns`` (int array), ``command_violation_count``,
-        ``solver_failure_count``, ``n_steps`` and the problem description.
 
     Raises
     ------
@@ -107,14 +152,17 @@ def simulate(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Datase
     ctrl_idx = np.arange(n_ctrl) * r
     demand_ctrl = demand[ctrl_idx].copy()
     lead_samples = round(problem.command_lead_s / h)
-    theta_max = problem.plant.limits.theta_max_rad
+    plant = problem.simulated_plant
+    theta_max = plant.limits.theta_max_rad
+    neutral = 0.0
 
-    plant = problem.plant
-    plant.reset()
+    servo = plant.simulator()
+    servo.reset(neutral)
     if reset:
         algorithm.reset()
     preview_n = int(algorithm.params.get("horizon", 0)) if algorithm.needs_preview else 0
     padded = np.concatenate([demand_ctrl, np.full(preview_n, demand_ctrl[-1])])
+    sample_seg, sample_age = _feedback_schedule(problem, n_ctrl)
 
     commands = np.empty(n_ctrl)
     theta_end = np.empty(n_ctrl)
@@ -123,52 +171,67 @@ def simulate(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Datase
     step_ns = np.empty(n_ctrl, dtype=np.int64)
     clock = time.perf_counter_ns
     step = algorithm.step
-    advance = plant.advance
+    observe = algorithm.observe
+    advance = servo.advance
     violations = 0
+    name = algorithm.algorithm_name()
     deadline_ns = None if budget_s is None else clock() + int(budget_s * 1e9)
-    for k in range(n_ctrl):
-        if deadline_ns is not None and k % 64 == 0 and clock() > deadline_ns:
-            raise RowTimeoutError(f"{algorithm.algorithm_name()} exceeded the row budget of "
-                             f"{budget_s:g} s at t = {t[ctrl_idx[k]]:.3f} s")
-        d = float(demand_ctrl[k])
-        try:
-            if preview_n:
-                future = padded[k + 1:k + 1 + preview_n]
-                t0 = clock()
-                cmd = step(d, future)
-                t1 = clock()
-            else:
-                t0 = clock()
-                cmd = step(d)
-                t1 = clock()
-        except AlgorithmError:
-            raise
-        except Exception as exc:
-            raise AlgorithmError(f"{algorithm.algorithm_name()}.step() raised at t = "
-                                 f"{t[ctrl_idx[k]]:.4f} s: {type(exc).__name__}: {exc}") from exc
-        step_ns[k] = t1 - t0
-        try:
-            cmd = float(cmd)
-        except (TypeError, ValueError):
-            raise AlgorithmError(f"{algorithm.algorithm_name()}.step() returned "
-                                 f"{type(cmd).__name__}, not a number") from None
-        if not np.isfinite(cmd):
-            raise AlgorithmError(f"{algorithm.algorithm_name()}.step() returned a non-finite "
-                                 f"command ({cmd}) at t = {t[ctrl_idx[k]]:.4f} s")
-        if cmd < -COMMAND_VIOLATION_TOL_RAD or cmd > theta_max + COMMAND_VIOLATION_TOL_RAD:
-            violations += 1
-        commands[k] = cmd
-        theta_end[k], velocity[k], flags[k] = advance(cmd, dt)
+    gc_was_on = gc.isenabled()
+    gc.disable()
+    try:
+        for k in range(n_ctrl):
+            if deadline_ns is not None and k % 64 == 0 and clock() > deadline_ns:
+                raise RowTimeoutError(f"{name} exceeded the row budget of {budget_s:g} s at "
+                                      f"t = {t[ctrl_idx[k]]:.3f} s")
+            d = float(demand_ctrl[k])
+            j = int(sample_seg[k])
+            if j >= 0:
+                fb_theta, fb_v, fb_age = float(theta_end[j]), float(velocity[j]), sample_age
+            else:  # no segment has ended yet: the flap rests at neutral now
+                fb_theta, fb_v, fb_age = neutral, 0.0, 0.0
+            try:
+                if preview_n:
+                    future = padded[k + 1:k + 1 + preview_n]
+                    t0 = clock()
+                    observe(fb_theta, fb_v, fb_age)
+                    cmd = step(d, future)
+                    t1 = clock()
+                else:
+                    t0 = clock()
+                    observe(fb_theta, fb_v, fb_age)
+                    cmd = step(d)
+                    t1 = clock()
+            except AlgorithmError:
+                raise
+            except Exception as exc:
+                raise AlgorithmError(f"{name}.step() raised at t = {t[ctrl_idx[k]]:.4f} s: "
+                                     f"{type(exc).__name__}: {exc}") from exc
+            step_ns[k] = t1 - t0
+            try:
+                cmd = float(cmd)
+            except (TypeError, ValueError):
+                raise AlgorithmError(f"{name}.step() returned {type(cmd).__name__}, "
+                                     "not a number") from None
+            if not math.isfinite(cmd):
+                raise AlgorithmError(f"{name}.step() returned a non-finite command ({cmd}) "
+                                     f"at t = {t[ctrl_idx[k]]:.4f} s")
+            if cmd < -COMMAND_VIOLATION_TOL_RAD or cmd > theta_max + COMMAND_VIOLATION_TOL_RAD:
+                violations += 1
+            commands[k] = cmd
+            theta_end[k], velocity[k], flags[k] = advance(cmd, dt)
+    finally:
+        if gc_was_on:
+            gc.enable()
 
     # Flap trajectory on the simulation grid: segment k spans samples
-    # (s_k, s_k + r] with s_k = k r + lead - r; the flap rests at 0 before segment 0.
+    # (s_k, s_k + r] with s_k = k r + lead - r; the flap rests at neutral before segment 0.
     s0 = lead_samples - r
     idx = np.arange(n_sim) - s0
     seg = np.where(idx >= 1, (idx - 1) // r, -1)
     seg_c = np.clip(seg, 0, n_ctrl - 1)
-    theta_start = np.concatenate([[0.0], theta_end[:-1]])
+    theta_start = np.concatenate([[neutral], theta_end[:-1]])
     frac = np.clip(idx - seg_c * r, 0, r) * h
-    theta = np.where(seg < 0, 0.0, theta_start[seg_c] + velocity[seg_c] * frac)
+    theta = np.where(seg < 0, neutral, theta_start[seg_c] + velocity[seg_c] * frac)
     past_end = seg > n_ctrl - 1
     theta = np.where(past_end, theta_end[-1], theta)
     theta = np.clip(theta, 0.0, theta_max)  # exact already; guards round-off only
@@ -179,7 +242,7 @@ def simulate(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Datase
 
     theta_cmd = np.repeat(commands, r)[:n_sim]
     force_vehicle = plant.cushion.mass_kg * demand
-    seat_seg, theta_dot = _seat_force_segments(problem, theta)
+    seat_seg, theta_dot = _seat_force_segments(plant.cushion, h, theta)
     force_seat = np.maximum(seat_seg.start, 0.0)
     perception = problem.perception
     sensed_vehicle = perception.sensed(hold_segments(force_vehicle, h))
@@ -204,15 +267,37 @@ def simulate(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Datase
         "limit_accel": (seg_flags & LIMIT_ACCEL) != 0,
         "step_time_us": step_time_us,
     })
-    attrs: dict[str, Any] = {
-        "step_time_ns": step_ns,
-        "n_steps": n_ctrl,
-        "command_violation_count": violations,
-        "solver_failure_count": int(getattr(algorithm, "solver_failure_count", 0)),
-        "problem": problem.describe(),
-        "dataset": ds.name,
-        "kind": ds.kind,
-        "step_time_s": ds.step_time_s,
-    }
-    frame.attrs.update(attrs)
+    return SimResult(frame=frame, step_time_ns=step_ns, n_steps=n_ctrl,
+                     command_violation_count=violations,
+                     solver_failure_count=int(getattr(algorithm, "solver_failure_count", 0)),
+                     problem=problem.describe(), dataset=ds.name, kind=ds.kind,
+                     step_time_s=ds.step_time_s)
+
+
+def simulate(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Dataset,
+             *, reset: bool = True, budget_s: float | None = None) -> pd.DataFrame:
+    """Run ``algorithm`` in closed loop with the plant on ``dataset`` (SPEC section 10).
+
+    The frame of :func:`run_closed_loop`; see there for the parameters.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per simulation sample with :data:`TIMESERIES_COLUMNS` plus
+        ``theta_ddot_radps2`` (acceleration between control segments), the limit flags
+        ``limit_angle``, ``limit_rate``, ``limit_accel`` (bool) and ``step_time_us`` (wall
+        time of the step issued at that sample, NaN where none was). ``attrs`` holds
+        ``step_time_ns`` (int array), ``command_violation_count``,
+        ``solver_failure_count``, ``n_steps`` and the problem description (a
+        convenience: most pandas operations drop ``attrs``; :func:`run_closed_loop`
+        returns them in a :class:`SimResult`).
+    """
+    res = run_closed_loop(problem, algorithm, dataset, reset=reset, budget_s=budget_s)
+    frame = res.frame
+    frame.attrs.update({
+        "step_time_ns": res.step_time_ns, "n_steps": res.n_steps,
+        "command_violation_count": res.command_violation_count,
+        "solver_failure_count": res.solver_failure_count, "problem": res.problem,
+        "dataset": res.dataset, "kind": res.kind, "step_time_s": res.step_time_s,
+    })
     return frame

@@ -60,12 +60,14 @@ def test_thesis_step_figures(thesis_problem, thesis_step) -> None:
 
 def test_lqr_honours_the_command_lead() -> None:
     # at 100 Hz ignoring the lead costs the LQR a lot (SPEC section 3, Timing)
+    import dataclasses
+
     prob = CueingProblem.from_preset("default", theta_ddot_max=None, quantize=False)
     ds = make_step(0.2)
-    lead = simulate(prob, LQRWashout(prob), ds)
-    lagging = CueingProblem.from_preset("default", theta_ddot_max=None, quantize=False)
-    lagging.servo = "ideal"  # the filter then predicts nothing ahead ...
-    algo = LQRWashout(lagging)
+    lead = simulate(prob, LQRWashout(prob, feedback=False), ds)
+    # the filter then predicts nothing ahead ...
+    lagging = dataclasses.replace(prob, servo="ideal")
+    algo = LQRWashout(lagging, feedback=False)
     late = simulate(prob, algo, ds)  # ... but runs on the interpolating servo
     e_lead = np.sqrt(np.mean(lead["sensed_error"] ** 2))
     e_late = np.sqrt(np.mean(late["sensed_error"] ** 2))

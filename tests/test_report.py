@@ -82,11 +82,15 @@ def test_timeseries_none_skips_figures_and_says_so(tmp_path) -> None:
 
 
 def _variant(run_dir: Path, tmp_path: Path, name: str, edit) -> Path:
+    """A copy of the run's results.csv (the source of record) with rows edited; the
+    stale leaderboard.json is copied too and must be ignored."""
     d = tmp_path / name
     d.mkdir()
-    lb = json.loads((run_dir / "leaderboard.json").read_text())
-    edit(lb["rows"])
-    (d / "leaderboard.json").write_text(json.dumps(lb))
+    for f in ("results.meta.json", "leaderboard.json"):
+        shutil.copy(run_dir / f, d / f)
+    rows = pd.read_csv(run_dir / "results.csv").to_dict("records")
+    edit(rows)
+    pd.DataFrame(rows).to_csv(d / "results.csv", index=False)
     return d
 
 

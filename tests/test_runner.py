@@ -31,8 +31,11 @@ def test_results_agree_with_timeseries(tmp_path) -> None:
     res = read_results(tmp_path)
     assert list(res.columns) == list(RESULT_COLUMNS)
     prob = CueingProblem.from_preset("default")
+    assert set(res["problem_hash"]) == {prob.problem_hash}
+    assert set(res["variant"]) == {"default"} and set(res["schema_version"]) == {2}
     for rec in res.itertuples():
-        ts = pd.read_parquet(tmp_path / "timeseries" / f"{rec.dataset}__{rec.algorithm}.parquet")
+        ts = pd.read_parquet(tmp_path / "timeseries" /
+                             f"{rec.dataset}__{rec.algorithm}__{prob.problem_hash[:8]}.parquet")
         e = ts["sensed_error"].to_numpy()
         assert rec.sensed_rmse == pytest.approx(np.sqrt(np.mean(e**2)), rel=1e-12)
         # the seat's sensed pressure from the flap angle and the perception model alone
@@ -40,7 +43,7 @@ def test_results_agree_with_timeseries(tmp_path) -> None:
         assert np.allclose(again, ts["sensed_seat"], rtol=0,
                            atol=1e-12 * np.max(np.abs(again)))
     meta = json.loads((tmp_path / "results.meta.json").read_text())
-    lqr = meta["algorithms"]["lqr"]["presets"]["default"]
+    lqr = meta["algorithms"]["lqr"]["problems"][prob.problem_hash]
     assert len(lqr["design"]["poles"]) == 8 and lqr["params"]["Q"] == 5.5e6
     assert meta["jobs"] == 1 and "numpy" in meta["packages"] and meta["machine"]["cpu"]
 
@@ -140,9 +143,10 @@ def test_run_file_and_dataset_file(tmp_path) -> None:
     assert proc.returncode == 0, proc.stderr
     res = read_results(tmp_path / "o")
     assert list(res["dataset"]) == ["log"] and list(res["preset"]) == ["thesis"]
-    assert (tmp_path / "o" / "timeseries" / "log__lqr.csv").exists()
+    p_hash = CueingProblem.from_preset("thesis").problem_hash
+    assert (tmp_path / "o" / "timeseries" / f"log__lqr__{p_hash[:8]}.csv").exists()
     meta = json.loads((tmp_path / "o" / "results.meta.json").read_text())
-    assert meta["algorithms"]["lqr"]["presets"]["thesis"]["params"]["Q"] == 1e6
+    assert meta["algorithms"]["lqr"]["problems"][p_hash]["params"]["Q"] == 1e6
 
 
 def test_console_script_help() -> None:

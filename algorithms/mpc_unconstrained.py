@@ -1,0 +1,74 @@
+"""The MPC's unconstrained twin: its terminal LQR gain, the same feedback, a clip, no QP.
+
+SPEC 11.2: the DARE gain of the (unblocked) segment model at ``dt_s``, which is the
+terminal gain of ``mpc_osqp`` at its defaults, run on the same discretisation and the same
+state handling (:class:`algorithms._mpc.LinearMPC`) with the plan's pre-stabilised
+decision fixed at zero, i.e. ``v = -K x``. It is one row away from ``mpc_osqp``: the
+difference between the two is what the constraints buy.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+
+from algorithms._mpc import LinearMPC
+
+__all__ = ["MPCUnconstrained"]
+
+_QP_ONLY = ("horizon", "prediction", "form", "contact")
+
+
+class MPCUnconstrained(LinearMPC):
+    """Unconstrained twin of the linear MPC: ``v = -K x`` (DARE gain), feedback, clip.
+
+    Parameters
+    ----------
+    model : str
+        ``segment`` (default) or ``zoh``, as for the MPCs.
+    Q, r1, r2, R : float
+        Cost weights as for ``lqr`` (sensed error, theta [1/rad^2], flap rate
+        [s^2/rad^2], flap acceleration [s^4/rad^2]).
+    gamma_radps : float or None
+        Shaping-filter break frequency [rad/s]; None = the problem's.
+    pade_order : int or None
+        Pade order of the perception delay; None = the problem's.
+    feedback : bool
+        Take the drive's position feedback as the initial flap state (default True), as
+        the MPCs do.
+    """
+
+    defaults: ClassVar[dict[str, Any]] = {k: v for k, v in LinearMPC.defaults.items()
+                                          if k not in _QP_ONLY}
+
+    def qp_options(self) -> dict[str, Any]:
+        """A minimal horizon (the lead prediction only needs the first period or two) and
+        the ``decay`` prediction, whose DARE gives the gain."""
+        lead_periods = int(self.problem.command_lead_s / self.problem.dt_s + 1e-9)
+        return {"horizon": max(2, lead_periods + 2), "prediction": "decay",
+                "form": "condensed", "model": self.params["model"], "contact": False}
+
+    def setup_solver(self) -> None:
+        mm = self.mpc
+        self._lead_x = mm.lead_x.copy()
+        self._u_x = mm.plan_x[0].copy()
+
+    def step(self, demand: float, future: np.ndarray | None = None) -> float:
+        if self._feedback:
+            self._apply_feedback()
+        x = self._x
+        x[self.mpc.model.i_demand] = demand
+        theta = float(self._lead_x @ x)
+        u0 = float(self._u_x @ x)
+        return self._advance_model(u0, theta)
+
+    def design(self) -> dict[str, Any]:
+        mm = self.mpc
+        return {
+            "kind": "state_feedback",
+            "model": mm.model.kind,
+            "states": list(mm.model.state_labels),
+            "K": [float(v) for v in mm.K.ravel()],
+            "feedback": self._feedback,
+        }
