@@ -68,13 +68,34 @@ def datasets_dir() -> Path:
 
 @dataclass(frozen=True)
 class DatasetInfo:
-    """One entry of ``datasets/manifest.toml``."""
+    """One entry of ``datasets/manifest.toml``.
+
+    Attributes
+    ----------
+    name, kind, purpose, source : str
+        As in the manifest.
+    entry : dict
+        The whole manifest table.
+    group : str
+        ``synthetic`` (made by a generator) or ``flight`` (a recorded trajectory).
+    in_default_run : bool
+        Part of the frozen default run (manifest ``in_default_run``, default true); the
+        others run when named (``--datasets``) or in tuning/robustness studies.
+    """
 
     name: str
     kind: str
     purpose: str
     source: str
     entry: dict[str, Any]
+
+    @property
+    def group(self) -> str:
+        return "flight" if "file" in self.entry else "synthetic"
+
+    @property
+    def in_default_run(self) -> bool:
+        return bool(self.entry.get("in_default_run", True))
 
 
 def _manifest() -> dict[str, DatasetInfo]:
@@ -87,9 +108,11 @@ def _manifest() -> dict[str, DatasetInfo]:
     return out
 
 
-def builtin_datasets() -> list[DatasetInfo]:
-    """Every built-in dataset of the manifest, in manifest order."""
-    return list(_manifest().values())
+def builtin_datasets(*, default_run_only: bool = False) -> list[DatasetInfo]:
+    """Every built-in dataset of the manifest, in manifest order (only those of the
+    default run with ``default_run_only``)."""
+    infos = list(_manifest().values())
+    return [i for i in infos if i.in_default_run] if default_run_only else infos
 
 
 def load_dataset(name_or_path: str | Path) -> Dataset:
@@ -133,7 +156,7 @@ def _load_builtin(info: DatasetInfo) -> Dataset:
     gen = entry.pop("generator", None)
     if gen is None:
         raise DatasetError(f"manifest entry {info.name!r} has neither file nor generator")
-    for k in ("kind", "purpose", "source"):
+    for k in ("kind", "purpose", "source", "in_default_run"):
         entry.pop(k, None)
     t, demand = generators.generate(gen, **entry)
     meta["generator"] = gen

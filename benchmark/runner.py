@@ -194,7 +194,8 @@ def _validate(cfg: RunConfig) -> tuple[list[tuple[str, str, dict[str, Any]]],
     if not (isinstance(cfg.budget_s, (int, float)) and cfg.budget_s > 0):
         raise ConfigError(f"budget_s must be > 0 s, got {cfg.budget_s!r}")
     if cfg.datasets is None:
-        ds_names = [] if cfg.dataset_files else [d.name for d in builtin_datasets()]
+        ds_names = [] if cfg.dataset_files else [
+            d.name for d in builtin_datasets(default_run_only=True)]
     else:
         ds_names = list(dict.fromkeys(cfg.datasets))
     datasets: list[tuple[str, str, Dataset]] = []
