@@ -13,7 +13,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from benchmark.errors import ConfigError, CueingBenchError
+from benchmark.errors import ConfigError, CueingBenchError, RunInterrupted
 
 __all__ = ["main"]
 
@@ -26,9 +26,15 @@ def _kv(text: str, option: str) -> tuple[str, str]:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from benchmark.provenance import code_version
+
     p = argparse.ArgumentParser(
         prog="cuebench",
         description="Benchmark suite for G-seat force cueing algorithms.")
+    p.add_argument("--version", action="version", version=f"cuebench {code_version()}")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    p.add_argument("-v", "--verbose", action="store_true",
+                   help="one line per row (also on a terminal)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
     sub.add_parser("list", help="algorithms (with their package), datasets and presets")
@@ -54,6 +60,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="time-series format (default parquet)")
     r.add_argument("--budget-s", type=float, default=None, metavar="S",
                    help="wall-time budget per row in seconds (default 600)")
+    r.add_argument("--timing-repeats", type=int, default=None, metavar="K",
+                   help="repeat each row's closed loop K times for the step-time statistics "
+                        "(median of the K medians and p99s; default 1)")
+    _executor_options(r)
     r.add_argument("--no-report", action="store_true", help="skip figures and reports")
 
     rp = sub.add_parser("report", help="rebuild figures and reports from a results directory")
@@ -76,6 +86,15 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("source", metavar="DIR")
     b.add_argument("--to", default="reports/baseline", metavar="DIR")
     return p
+
+
+def _executor_options(r: argparse.ArgumentParser) -> None:
+    r.add_argument("--executor", default=None, choices=["local", "dask"],
+                   help="where rows run: local worker processes (default) or dask")
+    r.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="an existing dask.distributed scheduler (with --executor dask)")
+    r.add_argument("--dask-workers", type=int, default=None, metavar="N",
+                   help="start a dask LocalCluster of N workers (with --executor dask)")
 
 
 def _cmd_list() -> int:
@@ -136,6 +155,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise ConfigError(f"--param {item!r}: expected ALGO.KEY=VALUE")
         cfg.params.setdefault(algo, {})[name] = parse_value(value)
     if args.out is not None:
+        if not args.out.strip():
+            raise ConfigError("--out '': expected a directory path")
         cfg.out = Path(args.out)
     if args.jobs is not None:
         cfg.jobs = args.jobs
@@ -145,8 +166,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
         cfg.timeseries = args.timeseries
     if args.budget_s is not None:
         cfg.budget_s = args.budget_s
+    if args.timing_repeats is not None:
+        cfg.timing_repeats = args.timing_repeats
+    for key in ("executor", "scheduler", "dask_workers"):
+        if getattr(args, key) is not None:
+            setattr(cfg, key, getattr(args, key))
     if args.no_report:
         cfg.report = False
+    cfg.progress = not args.quiet
+    cfg.verbose = bool(args.verbose)
     summary = run(cfg)
     print(f"{summary.n_rows} rows in {summary.out} ({summary.n_run} run, {summary.n_skipped} "
           f"unchanged and skipped, {summary.n_failed} not ok) in {summary.elapsed_s:.1f} s")
@@ -178,6 +206,10 @@ def _cmd_design(args: argparse.Namespace) -> int:
         for key, value in design.items():
             print(f"{key}: {value}")
     return 0
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -213,13 +245,16 @@ def main(argv: list[str] | None = None) -> int:
             update_baseline(Path(args.source), Path(args.to))
             print(f"baseline updated in {args.to}")
             return 0
+    except RunInterrupted as exc:
+        print(f"cuebench {args.command}: {exc}", file=sys.stderr)
+        return 130
     except CueingBenchError as exc:
-        print(f"cuebench {args.command}: error: {exc}", file=sys.stderr)
+        print(f"cuebench {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # output piped into head & co.
         return 0
     except KeyboardInterrupt:
-        print(f"cuebench {args.command}: interrupted; finished rows are kept", file=sys.stderr)
+        print(f"cuebench {args.command}: interrupted", file=sys.stderr)
         return 130
     parser.print_help()
     return 2

@@ -18,7 +18,11 @@ from numpy.typing import ArrayLike, NDArray
 from benchmark.errors import DatasetError
 from benchmark.units import G0_MPS2
 
-__all__ = ["Dataset"]
+__all__ = ["MAX_RESAMPLED_SAMPLES", "Dataset"]
+
+#: Largest dataset on the simulation grid: 2e7 samples (5.5 h at 1 kHz; each time-series
+#: column then takes 160 MB). Larger ones are refused before anything is allocated.
+MAX_RESAMPLED_SAMPLES = 20_000_000
 
 FloatArray = NDArray[np.float64]
 
@@ -147,14 +151,31 @@ class Dataset:
         h.update(f"{self.kind}|{self.step_time_s!r}".encode())
         return h.hexdigest()[:16]
 
+    def resampled_size(self, dt_s: float) -> int:
+        """Samples of the dataset on a uniform grid of ``dt_s`` [s] (computed, nothing
+        allocated)."""
+        return int(np.floor((float(self.t_s[-1]) - float(self.t_s[0])) / dt_s + 1e-9)) + 1
+
+    def check_resample(self, dt_s: float) -> None:
+        """Raise :class:`~benchmark.errors.DatasetError` when the grid of ``dt_s`` would
+        exceed :data:`MAX_RESAMPLED_SAMPLES`."""
+        n = self.resampled_size(dt_s)
+        if n > MAX_RESAMPLED_SAMPLES:
+            where = self.metadata.get("path", self.name)
+            raise DatasetError(f"{where}: {self.duration_s:.6g} s at a simulation period of "
+                               f"{dt_s:g} s is {n:.3g} samples, above the limit of "
+                               f"{MAX_RESAMPLED_SAMPLES:.3g} (check the time column's unit "
+                               "or split the record)")
+
     def resample(self, dt_s: float) -> Dataset:
         """Return the dataset on a uniform grid ``t0 + j dt_s`` up to ``t[-1]``.
 
         Step datasets hold the previous sample (a step stays a step); trajectories are
         interpolated linearly. A grid already uniform at ``dt_s`` is returned unchanged.
         """
-        t0, t1 = float(self.t_s[0]), float(self.t_s[-1])
-        n = int(np.floor((t1 - t0) / dt_s + 1e-9)) + 1
+        self.check_resample(dt_s)
+        t0 = float(self.t_s[0])
+        n = self.resampled_size(dt_s)
         grid = t0 + dt_s * np.arange(n, dtype=np.float64)
         if self.t_s.size == n and np.allclose(self.t_s, grid, rtol=0, atol=1e-9 * dt_s + 1e-12):
             return self

@@ -51,19 +51,33 @@ _FORCE_COLUMNS = ("fx", "fy", "fz")
 _PLATFORM_COLUMNS = ("fx_platform", "fy_platform", "fz_platform")
 
 
+#: Package name under which the top-level ``datasets/`` folder is installed (package data;
+#: ``datasets/`` itself stays a data-only folder, never an importable ``datasets``).
+DATA_PACKAGE = "cueing_bench_datasets"
+#: Largest dataset file accepted [bytes].
+MAX_FILE_BYTES = 512 * 1024 * 1024
+_AXES = ("z-down", "z-up")
+#: A file whose median fz is above this [g] is taken as z-up (SPEC 11.6 sign check).
+Z_UP_MEDIAN_G = 0.5
+
+
 def datasets_dir() -> Path:
-    """The ``datasets/`` folder: ``$CUEBENCH_DATASETS``, else next to the package in a
-    source checkout (editable install), else ``<prefix>/share/cueing-bench/datasets``."""
+    """The folder of the built-in datasets: ``$CUEBENCH_DATASETS`` if set, else the
+    installed package data (``importlib.resources``, wheel and editable installs alike),
+    else the ``datasets/`` folder of a source checkout next to the package."""
+    import importlib.resources
     import os
-    import sys
 
     env = os.environ.get("CUEBENCH_DATASETS")
     if env:
         return Path(env)
-    here = Path(__file__).resolve().parent.parent / "datasets"
-    if (here / "manifest.toml").exists():
-        return here
-    return Path(sys.prefix) / "share" / "cueing-bench" / "datasets"
+    try:
+        res = importlib.resources.files(DATA_PACKAGE) / "manifest.toml"
+        if res.is_file():
+            return Path(str(res)).parent
+    except (ModuleNotFoundError, TypeError, OSError):
+        pass
+    return Path(__file__).resolve().parent.parent / "datasets"
 
 
 @dataclass(frozen=True)
@@ -148,15 +162,17 @@ def load_dataset(name_or_path: str | Path) -> Dataset:
 def _load_builtin(info: DatasetInfo) -> Dataset:
     entry = dict(info.entry)
     meta = {"source": info.source or "synthetic", "purpose": info.purpose}
+    meta["group"] = info.group
     if "file" in entry:
         ds = load_file(datasets_dir() / entry["file"], name=info.name)
         meta.update(ds.metadata)
+        meta["group"] = info.group
         return Dataset(info.name, ds.t_s, ds.f_mps2, ds.platform_mps2, info.kind,
                        entry.get("step_time_s"), meta)
     gen = entry.pop("generator", None)
     if gen is None:
         raise DatasetError(f"manifest entry {info.name!r} has neither file nor generator")
-    for k in ("kind", "purpose", "source", "in_default_run"):
+    for k in ("kind", "purpose", "source", "in_default_run", "split"):
         entry.pop(k, None)
     t, demand = generators.generate(gen, **entry)
     meta["generator"] = gen
@@ -166,9 +182,31 @@ def _load_builtin(info: DatasetInfo) -> Dataset:
 
 
 # ---------------------------------------------------------------------- files
+def _check_file(path: Path) -> None:
+    """Only regular files of a sane size are read (not devices, FIFOs or directories)."""
+    if not path.is_file():
+        raise DatasetError(f"{path}: not a regular file (a dataset must be a CSV or Parquet "
+                           "file)")
+    size = path.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise DatasetError(f"{path}: {size / 2**20:.0f} MiB is above the limit of "
+                           f"{MAX_FILE_BYTES // 2**20} MiB for a dataset file")
+
+
+def _check_name(name: str, path: Path) -> str:
+    """A dataset name becomes part of file names: no separators, control characters or
+    leading dots."""
+    if (not name or name.strip() != name or name.startswith(".") or any(
+            c in name for c in "/\\") or any(ord(c) < 32 or ord(c) == 127 for c in name)):
+        raise DatasetError(f"{path}: dataset name {name!r} is not allowed (no path "
+                           "separators, control characters, leading dots or surrounding "
+                           "spaces)")
+    return name
+
+
 def _read_csv(path: Path) -> tuple[pd.DataFrame, dict[str, str], int]:
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError:
         raise DatasetError(f"{path}: not a text CSV file") from None
     except OSError as exc:
@@ -226,6 +264,7 @@ def _numeric_column(path: Path, frame: pd.DataFrame, col: str, header_line: int
 def load_file(path: str | Path, name: str | None = None) -> Dataset:
     """Load and validate a dataset CSV or Parquet file (see the module docstring)."""
     p = Path(path)
+    _check_file(p)
     header_line = 1
     if p.suffix.lower() in (".parquet", ".pq"):
         try:
@@ -292,6 +331,19 @@ def load_file(path: str | Path, name: str | None = None) -> Dataset:
             raise DatasetError(f"{p}: column {cols[j]} row {i + 1} (line {header_line + i + 1}) "
                                f"is {arr[i, j] / scale:.6g} {units}, above {MAX_ABS_G:g} g; "
                                "check the units (# units: g or m/s^2)")
+    axes = meta.get("axes", "z-down").strip().lower()
+    if axes not in _AXES:
+        raise DatasetError(f"{p}: metadata axes {axes!r} unknown; allowed: z-down (aerospace "
+                           "body axes, level flight fz = -9.81 m/s^2) or z-up")
+    if axes == "z-up":  # right-handed z-up with x forward has y to the left: flip y and z
+        force[:, 1:] *= -1.0
+        if platform is not None:
+            platform[:, 1:] *= -1.0
+    med_fz_g = float(np.median(force[:, 2])) / G0_MPS2
+    if med_fz_g > Z_UP_MEDIAN_G:
+        raise DatasetError(f"{p}: column fz has a median of {med_fz_g:+.2f} g, but body "
+                           "axes are z down (level flight reads fz = -9.81 m/s^2 = -1 g); "
+                           "a z-up log must declare '# axes: z-up' to be flipped")
     kind = meta.get("kind", "trajectory")
     if kind not in ("step", "trajectory"):
         raise DatasetError(f"{p}: metadata kind {kind!r} unknown; allowed: step, trajectory")
@@ -303,5 +355,6 @@ def load_file(path: str | Path, name: str | None = None) -> Dataset:
     meta = dict(meta)
     meta["path"] = str(p)
     meta.setdefault("source", str(p))
-    return Dataset(name or meta.get("name", p.stem), t, force, platform, kind, step_time_s,
-                   meta)
+    meta.setdefault("group", "file")
+    ds_name = _check_name(name or meta.get("name", p.stem), p)
+    return Dataset(ds_name, t, force, platform, kind, step_time_s, meta)

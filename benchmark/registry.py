@@ -10,6 +10,8 @@ is rejected with :class:`~benchmark.errors.AlgorithmError`.
 from __future__ import annotations
 
 import importlib
+import os
+import sys
 import warnings
 from dataclasses import dataclass
 from importlib import metadata
@@ -23,6 +25,7 @@ __all__ = [
     "PluginWarning",
     "available_algorithms",
     "get_algorithm",
+    "import_path",
     "register",
     "split_label",
 ]
@@ -92,12 +95,30 @@ def available_algorithms() -> list[AlgorithmSpec]:
     return [_REGISTRY[k] for k in sorted(_REGISTRY)]
 
 
+def import_path() -> list[str]:
+    """The import path used for ``module:Class`` targets: ``sys.path`` with the current
+    directory first, as ``python -m`` has it (worker processes get the same path)."""
+    cwd = os.getcwd()
+    paths = [p for p in sys.path if p not in ("", cwd)]
+    return [cwd, *paths]
+
+
 def _import_target(target: str, label: str) -> type[CueingAlgorithm]:
     module_name, _, attr = target.partition(":")
     if not module_name or not attr:
         raise ConfigError(f"algorithm {label!r}: expected 'package.module:Class'")
+    cwd = os.getcwd()
+    if cwd not in sys.path and "" not in sys.path:
+        sys.path.insert(0, cwd)  # resolve against the current directory, as python -m does
     try:
         module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name is not None and module_name.startswith(exc.name):
+            raise AlgorithmError(f"algorithm {label!r}: cannot import module {module_name!r} "
+                                 f"(not found from {cwd}; add its folder to PYTHONPATH or "
+                                 "install its package)") from None
+        raise AlgorithmError(f"algorithm {label!r}: cannot import module {module_name!r} "
+                             f"({type(exc).__name__}: {exc})") from None
     except Exception as exc:
         raise AlgorithmError(f"algorithm {label!r}: cannot import module {module_name!r} "
                              f"({type(exc).__name__}: {exc})") from None

@@ -32,9 +32,11 @@ __all__ = [
     "ID_COLUMNS",
     "KEY",
     "RESULT_COLUMNS",
+    "RUN_COLUMNS",
     "SCHEMA_VERSION",
     "STATUSES",
     "ResultsTable",
+    "RowKey",
     "atomic_write",
     "file_hash",
     "read_meta",
@@ -53,8 +55,14 @@ DEFAULT_VARIANT = "default"
 ID_COLUMNS: tuple[str, ...] = (
     "schema_version", "dataset", "algorithm", "variant", "preset", "problem_hash",
     "params_hash", "status", "message", "code_version", "code_hash", "dataset_hash")
+#: Conditions of the timing measurement: closed-loop repetitions, spread (max - min) of
+#: the per-repetition median and p99 step times [us], 1-minute load average before and
+#: after the row, and ``loaded`` (1 when it exceeded 0.5 per core: timings suspect).
+RUN_COLUMNS: tuple[str, ...] = ("timing_repeats", "step_time_median_spread_us",
+                                "step_time_p99_spread_us", "load_avg_before",
+                                "load_avg_after", "loaded")
 #: Every column of ``results.csv``, in order.
-RESULT_COLUMNS: tuple[str, ...] = ID_COLUMNS + QUALITY_COLUMNS + TIMING_COLUMNS
+RESULT_COLUMNS: tuple[str, ...] = ID_COLUMNS + QUALITY_COLUMNS + TIMING_COLUMNS + RUN_COLUMNS
 #: The row key (SPEC 11.4).
 KEY: tuple[str, ...] = ("dataset", "algorithm", "variant", "preset", "problem_hash")
 #: Row statuses (SPEC section 6).
@@ -176,7 +184,7 @@ def _migrate(frame: pd.DataFrame, p: Path, meta: Mapping[str, Any] | None) -> pd
         frame["variant"] = DEFAULT_VARIANT
         frame["problem_hash"] = [_problem_hash_v1(str(pr), meta) for pr in frame["preset"]]
         frame["code_hash"] = ""  # unknown: the next run recomputes these rows
-        for col in QUALITY_COLUMNS + TIMING_COLUMNS:
+        for col in QUALITY_COLUMNS + TIMING_COLUMNS + RUN_COLUMNS:
             if col not in frame.columns:
                 frame[col] = math.nan
     versions = set(pd.to_numeric(frame["schema_version"], errors="coerce").tolist())
@@ -231,7 +239,7 @@ def read_results(path: Path, meta: Mapping[str, Any] | None = None) -> pd.DataFr
         i = int(np.flatnonzero(bad.to_numpy())[0])
         raise ResultsError(f"{p}: row {i + 2} has status {frame['status'].iloc[i]!r}; allowed: "
                            f"{', '.join(STATUSES)}")
-    for col in QUALITY_COLUMNS + TIMING_COLUMNS:
+    for col in QUALITY_COLUMNS + TIMING_COLUMNS + RUN_COLUMNS:
         values = pd.to_numeric(frame[col], errors="coerce")
         broken = values.isna() & frame[col].notna()
         if broken.any():
