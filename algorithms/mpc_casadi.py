@@ -82,8 +82,8 @@ class MPCCasadi(LinearMPC):
 
     def reset_solver(self) -> None:
         if hasattr(self, "_z_prev"):
-            self._z_prev = casadi.DM.zeros(self._z_prev.shape[0])
-            self._lam_prev = casadi.DM.zeros(self._lam_prev.shape[0])
+            # a fresh conic solver: qpOASES keeps its working set from earlier calls
+            self.setup_solver()
         if hasattr(self, "_nl_w0"):
             self._nl_w0[:] = 0.0
 

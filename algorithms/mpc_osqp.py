@@ -67,8 +67,9 @@ class MPCOsqp(LinearMPC):
         self.last_status = ""
 
     def reset_solver(self) -> None:
-        n = self.mpc.P.shape[0]
-        self._solver.warm_start(x=np.zeros(n), y=np.zeros(self.mpc.A.shape[0]))
+        # a fresh solver: OSQP's adaptive rho and factorisation carry the history of every
+        # earlier solve, so a warm-start reset alone is not a return to the initial state
+        self.setup_solver()
 
     def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray | None:
         core = self._core

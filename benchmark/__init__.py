@@ -2,27 +2,34 @@
 
 Public API (SPEC section 10): :func:`get_perception`, :class:`CueingProblem`,
 :class:`CueingAlgorithm`, :func:`get_algorithm`, :func:`load_dataset`, :func:`simulate`,
-:func:`run`.
+:func:`run`. The names are imported on first use, so ``import benchmark`` (and the
+command line's start) stays light.
 """
 
 from __future__ import annotations
 
-from typing import Any
+import importlib
+from importlib import metadata as _metadata
+from typing import TYPE_CHECKING, Any
 
-from benchmark.algorithm import CueingAlgorithm
-from benchmark.dataset import Dataset
-from benchmark.errors import (
-    AlgorithmError,
-    ConfigError,
-    CueingBenchError,
-    DatasetError,
-    ResultsError,
-)
-from benchmark.perception import PerceptionModel, get_perception
-from benchmark.problem import CueingProblem
-from benchmark.simulate import simulate
+if TYPE_CHECKING:  # pragma: no cover
+    from benchmark.algorithm import CueingAlgorithm
+    from benchmark.dataset import Dataset
+    from benchmark.errors import (
+        AlgorithmError,
+        ConfigError,
+        CueingBenchError,
+        DatasetError,
+        ResultsError,
+    )
+    from benchmark.perception import PerceptionModel, get_perception
+    from benchmark.problem import CueingProblem
+    from benchmark.simulate import simulate
 
-__version__ = "0.1.0"
+try:  # one version string: the installed distribution's (pyproject.toml)
+    __version__: str = _metadata.version("cueing-bench")
+except _metadata.PackageNotFoundError:  # pragma: no cover - a bare source tree
+    __version__ = "0+unknown"
 
 __all__ = [
     "AlgorithmError",
@@ -35,12 +42,40 @@ __all__ = [
     "PerceptionModel",
     "ResultsError",
     "__version__",
+    "check_algorithm",
     "get_algorithm",
     "get_perception",
     "load_dataset",
     "run",
     "simulate",
 ]
+
+_LAZY = {
+    "CueingAlgorithm": "benchmark.algorithm",
+    "Dataset": "benchmark.dataset",
+    "AlgorithmError": "benchmark.errors",
+    "ConfigError": "benchmark.errors",
+    "CueingBenchError": "benchmark.errors",
+    "DatasetError": "benchmark.errors",
+    "ResultsError": "benchmark.errors",
+    "PerceptionModel": "benchmark.perception",
+    "get_perception": "benchmark.perception",
+    "CueingProblem": "benchmark.problem",
+    "simulate": "benchmark.simulate",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'benchmark' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
 
 
 def get_algorithm(name: str) -> type[CueingAlgorithm]:
@@ -62,3 +97,11 @@ def run(*args: Any, **kwargs: Any) -> Any:
     from benchmark.runner import run as _run
 
     return _run(*args, **kwargs)
+
+
+def check_algorithm(cls: Any, **kwargs: Any) -> Any:
+    """Check an algorithm class against the interface contract (see
+    :func:`benchmark.checker.check_algorithm`)."""
+    from benchmark.checker import check_algorithm as _check
+
+    return _check(cls, **kwargs)

@@ -2,6 +2,6 @@
 
 import sys
 
-from benchmark.cli import main
+from benchmark._entry import main
 
 sys.exit(main())

@@ -41,6 +41,10 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser("datasets", help="built-in datasets: duration, rate, source, peak demand")
 
     r = sub.add_parser("run", help="run algorithms x datasets and write a results directory")
+    r.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                   help="no progress output")
+    r.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                   help="one line per row (also on a terminal)")
     r.add_argument("--preset", default=None, help="thesis | default | realtime (default: default)")
     r.add_argument("--problem", action="append", default=[], metavar="KEY=VALUE",
                    help="preset override, e.g. dt_s=0.005 or cushion=soft_cushion")
@@ -76,6 +80,10 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                    help="algorithm parameter (KEY=VALUE or ALGO.KEY=VALUE)")
     d.add_argument("--json", action="store_true", help="print JSON")
+
+    k = sub.add_parser("check", help="check an algorithm (name or module:Class) against the "
+                       "interface contract (exit 1 when a rule fails)")
+    k.add_argument("algorithm", metavar="ALGO")
 
     c = sub.add_parser("compare", help="regression gate: exit 1 when CURRENT is worse")
     c.add_argument("baseline", metavar="BASELINE")
@@ -235,6 +243,12 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.command == "design":
             return _cmd_design(args)
+        if args.command == "check":
+            from benchmark.checker import check_algorithm
+
+            report = check_algorithm(args.algorithm, raise_on_failure=False)
+            print(report.summary())
+            return 0 if report.ok else 1
         if args.command == "compare":
             from benchmark.compare import compare_dirs
 
@@ -254,8 +268,10 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into head & co.
         return 0
     except KeyboardInterrupt:
-        print(f"cuebench {args.command}: interrupted", file=sys.stderr)
-        return 130
+        from benchmark._entry import INTERRUPTED, INTERRUPTED_MESSAGE
+
+        print(f"cuebench {args.command}: {INTERRUPTED_MESSAGE}", file=sys.stderr)
+        return INTERRUPTED
     parser.print_help()
     return 2
 

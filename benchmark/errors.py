@@ -46,7 +46,7 @@ class RunInterrupted(CueingBenchError):  # noqa: N818 (an outcome, not a fault)
     """The run was interrupted (Ctrl-C); the finished rows are saved (exit code 130)."""
 
     def __init__(self, out: object, saved: int, selected: int) -> None:
-        super().__init__(f"interrupted: {saved} of the {selected} rows this run had to "
-                         f"compute were saved in {out}; the rows in progress were "
-                         "discarded (rerun to finish)")
+        super().__init__(f"interrupted: {saved} rows of this run were saved in {out} "
+                         f"({selected} selected); the rows in progress were discarded "
+                         "(rerun to finish)")
         self.out, self.saved, self.selected = out, saved, selected

@@ -114,7 +114,9 @@ def _select_rows(cfg: RunConfig, problem: CueingProblem) -> list[tuple[str, str,
                      else f"variant {row_label(name, variant)}")
             raise ConfigError(f"{where}.{unknown[0]}: unknown parameter; allowed: "
                               f"{', '.join(sorted(cls.defaults)) or 'none'}")
-        try:  # values are checked by the algorithm itself; plugin crashes fail their rows
+        if not cls.__module__.startswith("algorithms."):
+            continue  # a plugin's own setup runs only in its (isolated) rows
+        try:  # the built-ins check their values here, before anything runs
             cls(problem.design_view(), **params)
         except ConfigError:
             raise

@@ -52,14 +52,15 @@ def suite_version() -> str:
     try:
         return metadata.version(DISTRIBUTION)
     except metadata.PackageNotFoundError:
-        from benchmark import __version__
+        import benchmark
 
-        return __version__
+        return benchmark.__version__
 
 
-def _source_root() -> Path | None:
-    """The root of this project's source tree when the suite runs from one, else None."""
-    root = Path(__file__).resolve().parent.parent
+def _source_root(root: Path | None = None) -> Path | None:
+    """The root of this project's source tree when the suite runs from one (``root``:
+    where to look, default the folder above the package), else None."""
+    root = Path(__file__).resolve().parent.parent if root is None else Path(root).resolve()
     try:
         data = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))
     except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
@@ -74,7 +75,12 @@ def git_info() -> dict[str, Any]:
     None unless the suite's own source tree is the top of a git work tree (an installed
     wheel inside somebody else's repository records no commit).
     """
-    root = _source_root()
+    return git_info_at(None)
+
+
+def git_info_at(where: Path | None) -> dict[str, Any]:
+    """:func:`git_info` for the tree that holds the package, or for ``where``."""
+    root = _source_root(where)
     none: dict[str, Any] = {"commit": None, "dirty": None}
     if root is None:
         return none

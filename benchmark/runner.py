@@ -12,10 +12,10 @@ The guarantees (README, "What a run guarantees"):
   the numerical libraries (``code_hash``); ``--rerun`` forces it.
 - Rows run in worker processes (:mod:`benchmark.executor`): a row that hangs is killed at
   its budget (``timeout``), a worker that dies is retried once, then ``error``.
-- Each finished row is saved at once with atomic writes (time series, then the table, then
-  the metadata), so an interrupt or a crash keeps every finished row and nothing half
-  written; an interrupt discards the rows in flight (never stored as results) and the run
-  ends with exit code 130.
+- Each finished row is saved at once with atomic writes (time series, then the metadata,
+  then the table), so an interrupt or a crash keeps every finished row and nothing half
+  written (the table, the source of record, is written last); an interrupt discards the
+  rows in flight (never stored as results) and the run ends with exit code 130.
 - The exit code reflects the rows this invocation selected.
 """
 
@@ -96,7 +96,7 @@ def _is_current(old: dict[str, Any] | None, task: RowTask) -> bool:
 
 
 class _Recorder:
-    """Writes finished rows: time series, then the table, then the metadata (atomic)."""
+    """Writes finished rows: time series, then the metadata, then the table (atomic)."""
 
     def __init__(self, out: Path, table: ResultsTable, meta: dict[str, Any]) -> None:
         self.out, self.table, self.meta = out, table, meta
@@ -111,8 +111,6 @@ class _Recorder:
                                        variant=task.variant, problem_hash=task.problem_hash)
                 blob = outcome.timeseries
                 atomic_write(path, lambda p: p.write_bytes(blob))
-            self.table.put(outcome.row)
-            self.table.save()
             entry = self.meta["algorithms"].setdefault(task.label, {})
             entry.update(algorithm=task.algorithm, variant=task.variant,
                          reference=bool(get_algorithm(task.algorithm).reference))
@@ -122,6 +120,12 @@ class _Recorder:
                 "code_hash": task.code_hash, "design": outcome.design or old.get("design", {}),
             }
             write_json(self.out / "results.meta.json", self.meta)
+            self.table.put(outcome.row)  # last: a row is saved when the table holds it
+            try:
+                self.table.save()
+            except BaseException:
+                self.table.rows.pop(task.key, None)
+                raise
         except OSError as exc:
             why = "no space left on the device" if exc.errno == errno.ENOSPC else (
                 exc.strerror or str(exc))
@@ -137,6 +141,21 @@ def _progress_bar(total: int, cfg: RunConfig) -> Any:
     from tqdm import tqdm
 
     return tqdm(total=total, unit="row", file=sys.stderr, dynamic_ncols=True)
+
+
+def _announce(cfg: RunConfig, bar: Any, n_done: int, total: int, task: RowTask,
+              outcome: RowOutcome) -> None:
+    row = outcome.row
+    line = (f"[{n_done}/{total}] {task.label} on {task.dataset}: {row['status']}"
+            + (f" ({row['message']})" if row["message"] else "")
+            + f" in {outcome.elapsed_s:.1f} s")
+    if bar is not None:
+        bar.set_postfix_str(f"{task.dataset} / {task.label}")
+        bar.update(1)
+        if row["status"] != "ok":
+            bar.write(line)
+    elif cfg.progress:
+        print(line, file=sys.stderr, flush=True)
 
 
 def _meta(out: Path, cfg: RunConfig, plan: RunPlan, executor: Executor,
@@ -196,48 +215,44 @@ def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
     for key, value in kwargs.items():
         if not hasattr(cfg, key) or key.startswith("_"):
             raise ConfigError(f"run(): unknown option {key!r}")
+        if key == "out" and (not isinstance(value, (str, Path)) or not str(value).strip()):
+            raise ConfigError(f"run(): out must be a non-empty directory path, got {value!r}")
         setattr(cfg, key, Path(value) if key == "out" else value)
     start = time.perf_counter()
     plan = plan_run(cfg)
     out = Path(cfg.out)
     executor = _make_executor(cfg)
     _probe_writable(out)
-    with locked(out):
-        table_exists = (out / "results.csv").exists()
-        meta = _meta(out, cfg, plan, executor, table_exists)
-        table = ResultsTable(out, meta)  # refuses an unreadable table
-        todo = [t for t in plan.tasks if cfg.rerun or not _is_current(table.find(t.key), t)]
-        skipped = len(plan.tasks) - len(todo)
-        recorder = _Recorder(out, table, meta)
-        write_json(out / "results.meta.json", meta)
-        bar = _progress_bar(len(todo), cfg)
-        results = executor.run(todo)
-        try:
-            for n_done, (task, outcome) in enumerate(results, start=1):
-                recorder.record(task, outcome)
-                row = outcome.row
-                line = (f"[{n_done}/{len(todo)}] {task.label} on {task.dataset}: "
-                        f"{row['status']}" + (f" ({row['message']})" if row["message"] else "")
-                        + f" in {outcome.elapsed_s:.1f} s")
+    saved = 0
+    try:
+        with locked(out):
+            table_exists = (out / "results.csv").exists()
+            meta = _meta(out, cfg, plan, executor, table_exists)
+            table = ResultsTable(out, meta)  # refuses an unreadable table
+            todo = [t for t in plan.tasks
+                    if cfg.rerun or not _is_current(table.find(t.key), t)]
+            skipped = len(plan.tasks) - len(todo)
+            recorder = _Recorder(out, table, meta)
+            write_json(out / "results.meta.json", meta)
+            bar = _progress_bar(len(todo), cfg)
+            results = executor.run(todo)
+            try:
+                for n_done, (task, outcome) in enumerate(results, start=1):
+                    recorder.record(task, outcome)
+                    saved = recorder.saved
+                    _announce(cfg, bar, n_done, len(todo), task, outcome)
+            finally:
+                with contextlib.suppress(Exception):
+                    results.close()  # type: ignore[attr-defined]
                 if bar is not None:
-                    bar.set_postfix_str(f"{task.dataset} / {task.label}")
-                    bar.update(1)
-                    if row["status"] != "ok":
-                        bar.write(line)
-                elif cfg.progress:
-                    print(line, file=sys.stderr, flush=True)
-        except KeyboardInterrupt:
-            raise RunInterrupted(out, recorder.saved, len(todo)) from None
-        finally:
-            with contextlib.suppress(Exception):
-                results.close()  # type: ignore[attr-defined]
-            if bar is not None:
-                bar.close()
-        frame = table.frame([t.key for t in plan.tasks])  # the rows this run selected
-        n_failed = int((frame["status"] != "ok").sum())
-        if cfg.report:
-            from benchmark.report import build_report
+                    bar.close()
+            frame = table.frame([t.key for t in plan.tasks])  # the rows this run selected
+            n_failed = int((frame["status"] != "ok").sum())
+            if cfg.report:
+                from benchmark.report import build_report
 
-            build_report(out)
+                build_report(out)
+    except KeyboardInterrupt:
+        raise RunInterrupted(out, saved, len(plan.tasks)) from None
     return RunSummary(out, len(frame), len(todo), skipped, n_failed,
                       time.perf_counter() - start)
