@@ -1,21 +1,33 @@
 #!/usr/bin/env python3
 """Generate the JSBSim trajectories of cueing-bench (body-axis specific force at the pilot).
 
-Runs JSBSim scripts (three shipped with the ``jsbsim`` package, one of ours in
-``datasets/jsbsim/``) through the Python API in a temporary directory (shipped scripts may
-write output files into the current directory), records
-``accelerations/a-pilot-{x,y,z}-ft_sec2`` (specific force at the pilot in body axes; level
-flight reads z = -32.17 ft/s^2, i.e. SPEC section 1's ``f``) at every JSBSim step,
-converts to m/s^2 and writes ``datasets/trajectories/<name>.csv`` with a provenance header.
+Runs JSBSim scripts (shipped with the ``jsbsim`` package, or ours in ``datasets/jsbsim/``)
+through the Python API in a temporary directory (shipped scripts may write output files
+into the current directory), records ``accelerations/a-pilot-{x,y,z}-ft_sec2`` (specific
+force at the pilot in body axes; level flight reads z = -32.17 ft/s^2, i.e. SPEC section
+1's ``f``) at every JSBSim step, converts to m/s^2 and writes
+``datasets/trajectories/<name>.csv`` with a provenance header.
 
 Start-up transients are handled honestly: each case keeps only a stated window, which
 starts after the script's trim (and, for the helicopter, after lift-off: on the ground
 the pilot's specific force is the gear reaction); the window is written into the header.
+Ground cases (runway roll, take-offs) keep their ground segment on purpose: there the
+pilot's specific force includes the gear reaction, which is real for a ground roll, and
+their header says so in a ``ground`` line.
+
+Every run is deterministic (no script uses turbulence; the one that sets a random seed,
+c1723.xml, sets a fixed one), so regenerating reproduces the committed files byte for byte
+with the same JSBSim version (1.3.3, the project's dev extra). The committed files were
+made with exactly::
+
+    pip install jsbsim==1.3.3
+    python datasets/generate_jsbsim.py
 
 Usage::
 
     python datasets/generate_jsbsim.py            # regenerate all into datasets/trajectories
     python datasets/generate_jsbsim.py --out DIR  # elsewhere (the test compares with ours)
+    python datasets/generate_jsbsim.py --only jsbsim_t38_turn_entry,jsbsim_737_rudder_kick
 """
 
 from __future__ import annotations
@@ -43,6 +55,7 @@ class Case:
     t_end_s: float
     trim: str
     description: str
+    ground: str = ""  # set for cases with a ground segment: what the gear reaction does
 
 
 CASES = (
@@ -64,6 +77,94 @@ CASES = (
     Case("jsbsim_f16_pullup_pushover", "f16", "jsbsim/f16_pullup_pushover.xml", True, 1.0,
          45.0, "our script trims at t = 0.5 s; window 1-45 s drops the trim step",
          "F-16 5 g pull-up, push-over to -1.2 g, roll into a bank and a loaded turn (ours)"),
+    # ---- added in round 2 (issues 12, 13, 15, 16): ground rolls, take-offs, lateral and
+    # surge cues, and aircraft/scripts the MPC was not tuned on. Not in the default run.
+    Case("jsbsim_737_runway_roll", "737", "b737_runway_new.xml", False, 45.0, 85.0,
+         "the script trims on the ground at 0.25 s, tests the brakes at rest (5-20 s) and "
+         "starts the engines (20-48 s); window 45-85 s starts at rest with the engines "
+         "spooling up to full throttle",
+         "Boeing 737 runway roll (shipped b737_runway_new.xml): full-throttle acceleration "
+         "to 41 kt (surge +3.4 m/s^2), full braking against full thrust (-3.2 m/s^2), "
+         "release at 30 % throttle, braking to a stop (-6.4 m/s^2), at rest; the model's "
+         "brakes act as steps; heave demand near zero",
+         "the whole window is on the ground: fz includes the gear reaction (strut "
+         "oscillation when the brakes bite, up to 2.4 m/s^2 for under a second); "
+         "real for a ground roll"),
+    Case("jsbsim_t37_takeoff", "T37", "T37.xml", False, 20.0, 100.0,
+         "the script has no trim: the aircraft settles onto its gear in the first seconds "
+         "(fz swings up to -9 g there) and the engines spool up from 6 s; window 20-100 s "
+         "starts settled at rest, before the roll begins (at about 30 s of script time, 10 s "
+         "here)",
+         "Cessna T-37 take-off (shipped T37.xml): engine spool-up at rest, ground roll at "
+         "full throttle (surge up to 4.4 m/s^2, decaying as drag grows), lift-off without "
+         "a rotation input at about 45 s (65 s of script time) and climb-out; heave demand "
+         "within 1 m/s^2",
+         "ground roll 0-45 s of the window: fz includes the gear reaction; real for a "
+         "ground roll; airborne after lift-off"),
+    Case("jsbsim_c172_takeoff_climb", "c172x", "c1723.xml", False, 2.0, 200.0,
+         "the script starts on the runway with brakes on and no trim: the gear settles "
+         "from the initial drop in the first 2 s; window 2-200 s starts at rest, 1 s before "
+         "brake release (a residual 0.1 m/s^2 rocking of the gear is left)",
+         "Cessna 172 take-off and autopilot climb (shipped c1723.xml, fixed random seed): "
+         "brake release, ground roll in which the heading hold steers through a 90 deg "
+         "turn (lateral up to 3.2 m/s^2 on the ground), rotation at 51 kt, altitude-hold "
+         "climb with a slow pitch oscillation (about +-0.2 g) and a 30 deg banked heading "
+         "change",
+         "ground roll 0-22 s of the window: fx, fy and fz include the gear reaction (the "
+         "lateral cue of the ground turn is the nose-wheel and tyre side force); real for a "
+         "ground roll; airborne after lift-off"),
+    Case("jsbsim_c310_engine_failure", "c310", "c3105.xml", False, 215.0, 315.0,
+         "the script takes off at 0 s and flies an autopilot route; window 215-315 s starts "
+         "in the autopilot's steady 30 deg left turn at 1000 ft, after its roll-in at "
+         "208 s (an instantaneous aileron step of the autopilot that would show as a "
+         "1.7 m/s^2 lateral spike), so the 1.15 g of the turn is present from t = 0 and "
+         "reaches the seat as a step at the start",
+         "Cessna 310 engine failure in a turn (shipped c3105.xml): engine 2 fails at 250 s "
+         "(35 s here): the surge drops by up to 0.9 m/s^2 (0.45 sustained), the aircraft "
+         "rolls out of the turn to a 2 deg bank (heave demand back from 1.5 m/s^2 to 0) and "
+         "flies on with a sustained 0.35 m/s^2 sideslip force; small lateral and surge "
+         "cues"),
+    Case("jsbsim_737_rudder_kick", "737", "rudder_kick.xml", False, 0.1, 20.0,
+         "script trims at t = 0 and ramps rudder (0.92) and aileron (1.0) from 0.1 s over "
+         "3 s; window 0.1-20 s starts at the trimmed state, right before the inputs",
+         "Boeing 737 rudder kick (shipped rudder_kick.xml): a steady-heading sideslip of "
+         "13 deg held by opposite aileron, a sustained lateral force of -3.4 m/s^2 built up "
+         "over 3 s; surge and heave within 1.4 m/s^2"),
+    Case("jsbsim_x15_boost_climb", "X15", "x153.xml", False, 6.0, 33.0,
+         "the script has no trim: the aircraft is dropped at 40000 ft and its pitch "
+         "autopilot chatters while engaging (0-5 s, fz from -8 to +15 m/s^2 between "
+         "steps); window 6-33 s starts in smooth powered flight and ends before the pitch "
+         "hold at 45 deg starts a step-to-step limit cycle (34-52 s), both numerical "
+         "artefacts of the model's autopilot; the boost is under way at t = 0, so its 1 g "
+         "surge reaches the seat as a step at the start",
+         "X-15 rocket boost (shipped x153.xml): the altitude hold recovers from the drop at "
+         "70 % thrust (heave demand up to +1 g), then the climb command at 20 s (14 s here) "
+         "goes to full thrust, unloads to 0.6 g and pulls into a 45 deg climb at 2.65 g "
+         "(fz -26 m/s^2); surge 0.8-1.4 g throughout, the largest sustained surge cue of "
+         "the set"),
+    Case("jsbsim_c182_rudder_doublet", "c182", "jsbsim/c182_rudder_doublet.xml", True, 1.0,
+         16.0, "our script trims at t = 0.5 s; window 1-16 s drops the trim step",
+         "Cessna 182 rudder doublet (ours): rudder right 3.0-4.5 s and left 4.5-6.0 s "
+         "(2-5 s here), then stick-fixed Dutch roll and roll-off to a 15 deg bank; lateral "
+         "-1 to +2 m/s^2, heave demand transient up to 0.3 g"),
+    Case("jsbsim_t38_turn_entry", "T38", "jsbsim/t38_turn_entry.xml", True, 1.0, 35.0,
+         "our script trims at t = 0.5 s; window 1-35 s drops the trim step",
+         "Northrop T-38 turn entry (ours): roll into a 60 deg bank on aileron alone at 3 s "
+         "(2 s here; adverse-yaw sideslip, lateral -1.9 m/s^2), a pull that loads the "
+         "turn from 1.3 to 1.65 g over 15 s, and a roll-out without rudder at 20 s (lateral "
+         "transients up to 2.4 m/s^2)"),
+    Case("jsbsim_t38_afterburner", "T38", "jsbsim/t38_afterburner.xml", True, 1.0, 50.0,
+         "our script trims at t = 0.5 s; window 1-50 s drops the trim step",
+         "Northrop T-38 thrust changes (ours): full afterburner at 5 s, back to the trimmed "
+         "throttle at 15 s, idle at 25 s, trimmed again at 35 s (4, 14, 24, 34 s here); "
+         "surge steps of +2 and -1.4 m/s^2, and the stick-fixed phugoid they excite "
+         "(heave +-0.3 g)"),
+    Case("jsbsim_a320_thrust_change", "A320", "jsbsim/a320_thrust_change.xml", True, 1.0,
+         60.0, "our script trims at t = 0.5 s; window 1-60 s drops the trim step",
+         "Airbus A320 thrust changes (ours): full thrust at 5 s, trimmed throttle at 20 s, "
+         "idle at 30 s, trimmed again at 45 s (4, 19, 29, 44 s here; the engines spool up "
+         "from idle in about 5 s); small surge steps of +0.8 and -1.5 m/s^2 and a "
+         "stick-fixed phugoid (heave +-0.27 g)"),
 )
 
 
@@ -124,6 +225,7 @@ def run_case(case: Case) -> tuple[list[tuple[float, float, float, float]], dict[
         "sample_time_s": f"{dt:.10g}",
         "window_s": f"{case.t_start_s:g}-{case.t_end_s:g} of the script time, re-zeroed",
         "trim": case.trim,
+        **({"ground": case.ground} if case.ground else {}),
         "units": "m/s^2",
         "signals": "accelerations/a-pilot-{x,y,z}-ft_sec2 x 0.3048 (body axes, z down)",
         "description": case.description,

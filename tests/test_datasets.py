@@ -148,4 +148,133 @@ def test_regenerating_jsbsim_reproduces_committed_files(tmp_path) -> None:
     for made in sorted(tmp_path.glob("*.csv")):
         committed = datasets_dir() / "trajectories" / made.name
         assert made.read_bytes() == committed.read_bytes(), made.name
-    assert len(list(tmp_path.glob("*.csv"))) == 4
+    assert len(list(tmp_path.glob("*.csv"))) == len(_flight_infos())
+
+
+# ---------------------------------------------------------------- flight sets of the manifest
+_PROVENANCE_KEYS = ("name", "source", "aircraft", "script", "jsbsim_version", "sample_time_s",
+                    "window_s", "trim", "units", "signals", "description", "generator")
+_TURN_1_FLIGHTS = {"jsbsim_c172_elevator_doublet", "jsbsim_ah1s_flight_test",
+                   "jsbsim_737_cruise_steady_turn", "jsbsim_f16_pullup_pushover"}
+
+
+def _flight_infos():
+    return [d for d in builtin_datasets() if d.group == "flight"]
+
+
+def test_every_manifest_entry_loads_with_purpose_and_source() -> None:
+    infos = builtin_datasets()
+    assert len({d.name for d in infos}) == len(infos)
+    for info in infos:
+        ds = load_dataset(info.name)
+        assert ds.name == info.name
+        assert ds.t_s.size >= 2 and np.all(np.isfinite(ds.f_mps2)), info.name
+        assert info.purpose and info.source, info.name
+
+
+def test_default_run_stays_the_17_sets_of_turn_1() -> None:
+    default = builtin_datasets(default_run_only=True)
+    assert len(default) == 17
+    assert {d.name for d in default if d.group == "flight"} == _TURN_1_FLIGHTS
+    for info in builtin_datasets():
+        if info.name.startswith("jsbsim_") and info.name not in _TURN_1_FLIGHTS:
+            assert info.entry.get("in_default_run") is False, info.name
+
+
+@pytest.mark.parametrize("info", _flight_infos(), ids=lambda d: d.name)
+def test_flight_csv_provenance_and_honest_window(info) -> None:
+    from benchmark.datasets import datasets_dir
+
+    path = datasets_dir() / info.entry["file"]
+    header = {}
+    for line in path.read_text().splitlines():
+        if not line.startswith("#"):
+            break
+        key, _, value = line.lstrip("# ").partition(":")
+        header[key.strip()] = value.strip()
+    for key in _PROVENANCE_KEYS:
+        assert header.get(key), (info.name, key)
+    assert header["name"] == info.name and header["units"] == "m/s^2"
+    assert header["jsbsim_version"] in info.source and header["aircraft"] in info.source
+    if any(w in info.name for w in ("runway", "takeoff")):
+        assert "gear reaction" in header.get("ground", ""), info.name  # say it is on the ground
+    ds = load_dataset(info.name)
+    assert 0.0 < ds.duration_s <= 200.0
+    dt = np.diff(ds.t_s)
+    assert float(dt.min()) > 0.0 and float(dt.max()) < 1.01 * float(np.median(dt))  # no gaps
+    assert abs(float(np.median(dt)) - float(header["sample_time_s"])) < 1e-4
+
+
+@pytest.mark.parametrize("info", _flight_infos(), ids=lambda d: d.name)
+def test_flight_sets_follow_the_sign_convention(info) -> None:
+    """SPEC section 1: z down, level flight reads about -1 g, a pull-up reads more negative."""
+    ds = load_dataset(info.name)
+    fz = ds.f_mps2[:, 2]
+    assert np.all(np.isfinite(ds.f_mps2))
+    # the window starts trimmed (or at rest on the gear), not in free fall or a ground impact
+    assert -3 * G0_MPS2 < fz[0] < -0.5 * G0_MPS2, info.name
+    # plausible: mostly pressed into the seat (push-overs may read fz > 0), peaks below 8 g
+    assert np.median(fz) < -0.5 * G0_MPS2 and np.abs(ds.f_mps2).max() < 8 * G0_MPS2, info.name
+    assert ds.heave_demand_mps2 == pytest.approx(-(fz + G0_MPS2))
+    assert ds.surge_demand_mps2 == pytest.approx(ds.f_mps2[:, 0])
+
+
+def test_level_segments_read_minus_one_g_and_pull_ups_more() -> None:
+    # trimmed straight and level before the inputs: within 1 % of -g0 on z, sideways force ~0
+    for name, t_end in (("jsbsim_c172_elevator_doublet", 2.5), ("jsbsim_f16_pullup_pushover", 3.5),
+                        ("jsbsim_t38_turn_entry", 1.5), ("jsbsim_a320_thrust_change", 3.5),
+                        ("jsbsim_c182_rudder_doublet", 1.5)):
+        ds = load_dataset(name)
+        level = ds.f_mps2[ds.t_s < t_end]
+        assert np.all(np.abs(level[:, 2] + G0_MPS2) < 0.01 * G0_MPS2), name
+        assert np.all(np.abs(level[:, 1]) < 0.05), name
+    # at rest on the runway the gear carries 1 g
+    rest = load_dataset("jsbsim_737_runway_roll")
+    assert np.abs(rest.f_mps2[rest.t_s < 2.0, 2] + G0_MPS2).max() < 0.01 * G0_MPS2
+    # pulling into a turn or a climb presses the pilot into the seat: fz more negative than -g0
+    turn = load_dataset("jsbsim_t38_turn_entry")
+    assert turn.f_mps2[(turn.t_s > 8) & (turn.t_s < 18), 2].max() < -1.3 * G0_MPS2
+    x15 = load_dataset("jsbsim_x15_boost_climb")
+    assert x15.f_mps2[:, 2].min() < -2.5 * G0_MPS2 and x15.f_mps2[:, 0].min() > 0.8 * G0_MPS2
+
+
+def test_new_flight_sets_exercise_lateral_and_surge() -> None:
+    def peak(name, axis):
+        return float(np.abs(load_dataset(name).f_mps2[:, axis]).max())
+
+    lateral = ("jsbsim_737_rudder_kick", "jsbsim_c182_rudder_doublet", "jsbsim_t38_turn_entry",
+               "jsbsim_c172_takeoff_climb")
+    surge = ("jsbsim_737_runway_roll", "jsbsim_t37_takeoff", "jsbsim_t38_afterburner",
+             "jsbsim_a320_thrust_change", "jsbsim_x15_boost_climb")
+    assert all(peak(n, 1) > 1.5 for n in lateral)
+    assert all(peak(n, 0) > 1.5 for n in surge)
+    # runway roll and take-off: small heave demand (issue 12)
+    for name in ("jsbsim_737_runway_roll", "jsbsim_t37_takeoff"):
+        u = load_dataset(name).heave_demand_mps2
+        assert np.sqrt(np.mean(u**2)) < 0.5, name
+
+
+def test_tuning_split_marks_every_flight_set() -> None:
+    flights = _flight_infos()
+    splits = {d.name: d.entry.get("split") for d in flights}
+    assert set(splits.values()) <= {"train", "test"}, splits
+    assert None not in splits.values()
+    test = [n for n, s in splits.items() if s == "test"]
+    train = [n for n, s in splits.items() if s == "train"]
+    assert len(test) >= 4 and abs(len(test) - len(train)) <= 1
+    for info in builtin_datasets():
+        if info.group == "synthetic":
+            assert "split" not in info.entry, info.name  # synthetic sets always train
+
+    def aircraft(names):
+        return {load_dataset(n).metadata["aircraft"] for n in names}
+
+    # both halves mix aircraft and signal sizes (peak heave demand below and above 0.3 g)
+    assert len(aircraft(test)) >= 4 and len(aircraft(train)) >= 4
+
+    def peaks(names):
+        return [float(np.abs(load_dataset(n).heave_demand_mps2).max()) for n in names]
+
+    for half in (test, train):
+        p = peaks(half)
+        assert min(p) < 0.3 * G0_MPS2 < max(p), half
