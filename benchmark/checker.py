@@ -36,8 +36,6 @@ import math
 import pickle
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
-
 import numpy as np
 
 from benchmark.algorithm import CueingAlgorithm
@@ -210,10 +208,11 @@ def _feedback(ctx: _Context) -> list[str]:
         sig.bind(None, 0.0, 0.0, 0.0)
     except TypeError:
         return [f"observe{sig} does not take (theta_rad, velocity_radps, age_periods)"]
-    for preset, (prob, algo) in ctx.instances.items():
+    for preset, (_, algo) in ctx.instances.items():
         algo.reset()
         try:
-            if algo.observe(0.0, 0.0, 0.0) is not None:
+            returned: object = algo.observe(0.0, 0.0, 0.0)  # type: ignore[func-returns-value]
+            if returned is not None:
                 out.append(f"{preset}: observe() returned a value (it must return None)")
         except Exception as exc:
             out.append(f"{preset}: observe() raised {type(exc).__name__}: {exc}")

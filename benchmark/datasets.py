@@ -92,6 +92,8 @@ class DatasetInfo:
         The whole manifest table.
     group : str
         ``synthetic`` (made by a generator) or ``flight`` (a recorded trajectory).
+    split : str
+        ``train`` or ``test``: the held-out split of ``cuebench tune``.
     in_default_run : bool
         Part of the frozen default run (manifest ``in_default_run``, default true); the
         others run when named (``--datasets``) or in tuning/robustness studies.
@@ -110,6 +112,11 @@ class DatasetInfo:
     @property
     def in_default_run(self) -> bool:
         return bool(self.entry.get("in_default_run", True))
+
+    @property
+    def split(self) -> str:
+        """``train`` or ``test`` for tuning (manifest ``split``; synthetic sets train)."""
+        return str(self.entry.get("split", "train"))
 
 
 def _manifest() -> dict[str, DatasetInfo]:

@@ -227,7 +227,9 @@ def test_contact_rows_agree_across_forms_and_backends(default_problem_module, mo
 
 
 def _limit_datasets() -> list[str]:
-    names = [d.name for d in builtin_datasets()]
+    # the default run's sets; the MPC on the newer trajectories (in_default_run = false)
+    # is measured by benchmarks/mpc_step.py and the ablation
+    names = [d.name for d in builtin_datasets(default_run_only=True)]
     return ["step_8mps2", "step_10mps2", *(n for n in names if n.startswith("jsbsim_"))]
 
 
