@@ -36,6 +36,7 @@ import math
 import pickle
 from collections.abc import Callable
 from dataclasses import dataclass, field
+
 import numpy as np
 
 from benchmark.algorithm import CueingAlgorithm
