@@ -24,7 +24,7 @@ if TYPE_CHECKING:  # pragma: no cover
     )
     from benchmark.perception import PerceptionModel, get_perception
     from benchmark.problem import CueingProblem
-    from benchmark.simulate import simulate
+    from benchmark.closed_loop import simulate
 
 try:  # one version string: the installed distribution's (pyproject.toml)
     __version__: str = _metadata.version("cueing-bench")
@@ -61,7 +61,7 @@ _LAZY = {
     "PerceptionModel": "benchmark.perception",
     "get_perception": "benchmark.perception",
     "CueingProblem": "benchmark.problem",
-    "simulate": "benchmark.simulate",
+    "simulate": "benchmark.closed_loop",
 }
 
 

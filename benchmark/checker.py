@@ -43,7 +43,7 @@ from benchmark.algorithm import CueingAlgorithm
 from benchmark.dataset import Dataset
 from benchmark.errors import AlgorithmError, ConfigError
 from benchmark.problem import PRESETS, CueingProblem
-from benchmark.simulate import run_closed_loop
+from benchmark.closed_loop import run_closed_loop
 
 __all__ = ["RULES", "AlgorithmCheckError", "CheckReport", "check_algorithm"]
 

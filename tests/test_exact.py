@@ -7,7 +7,7 @@ import pytest
 
 from benchmark import CueingProblem
 from benchmark.exact import AffineSegments, affine_response, hold_segments
-from benchmark.simulate import sensed_seat_from_theta
+from benchmark.closed_loop import sensed_seat_from_theta
 
 
 def test_first_order_hold_step_is_analytic() -> None:

@@ -14,7 +14,7 @@ from benchmark import CueingProblem
 from benchmark.metrics import QUALITY_COLUMNS
 from benchmark.results import RESULT_COLUMNS, read_results
 from benchmark.runner import RunConfig, run
-from benchmark.simulate import sensed_seat_from_theta
+from benchmark.closed_loop import sensed_seat_from_theta
 
 FAST = dict(algorithms=["lqr", "classical"], datasets=["thesis_step", "sine_2hz"],
             report=False, progress=False)
