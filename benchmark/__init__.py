@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # pragma: no cover
     from benchmark.algorithm import CueingAlgorithm
+    from benchmark.closed_loop import simulate
     from benchmark.dataset import Dataset
     from benchmark.errors import (
         AlgorithmError,
@@ -24,7 +25,6 @@ if TYPE_CHECKING:  # pragma: no cover
     )
     from benchmark.perception import PerceptionModel, get_perception
     from benchmark.problem import CueingProblem
-    from benchmark.closed_loop import simulate
 
 try:  # one version string: the installed distribution's (pyproject.toml)
     __version__: str = _metadata.version("cueing-bench")

@@ -40,10 +40,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from benchmark.algorithm import CueingAlgorithm
+from benchmark.closed_loop import run_closed_loop
 from benchmark.dataset import Dataset
 from benchmark.errors import AlgorithmError, ConfigError
 from benchmark.problem import PRESETS, CueingProblem
-from benchmark.closed_loop import run_closed_loop
 
 __all__ = ["RULES", "AlgorithmCheckError", "CheckReport", "check_algorithm"]
 

@@ -57,6 +57,10 @@ class Executor(Protocol):
         """Compute the tasks; yield each with its outcome as it finishes."""
         ...
 
+    def close(self) -> None:
+        """Release the workers."""
+        ...
+
 
 def timeout_outcome(task: RowTask, elapsed_s: float) -> RowOutcome:
     """The row of a task whose worker was killed at its budget."""
@@ -129,6 +133,7 @@ class LocalExecutor:
 
     jobs: int = 1
     _ctx: Any = field(default=None, init=False, repr=False)
+    _workers: list[_Worker] = field(default_factory=list, init=False, repr=False)
 
     def describe(self) -> dict[str, Any]:
         return {"kind": "local", "workers": self.jobs,
@@ -164,11 +169,18 @@ class LocalExecutor:
         return _Worker(proc, parent)
 
     def run(self, tasks: Sequence[RowTask]) -> Iterator[tuple[RowTask, RowOutcome]]:
+        """Compute ``tasks``; yield ``(task, outcome)`` as each finishes.
+
+        Idle workers stay alive for the next call (worker reuse, e.g. the batches of a
+        tuning study) until :meth:`close`; if the caller stops early (an interrupt, an
+        error while saving) the busy workers are killed and their rows discarded.
+        """
         pending: deque[RowTask] = deque(tasks)
         attempts: dict[Any, int] = {}
-        workers: list[_Worker] = []
+        workers = self._workers
+        finished = False
         try:
-            for _ in range(min(self.jobs, len(pending))):
+            while len(workers) < min(self.jobs, len(pending)):
                 workers.append(self._start())
             while pending or any(w.task is not None for w in workers):
                 for w in workers:
@@ -220,21 +232,29 @@ class LocalExecutor:
                             pending.appendleft(task)  # retried once, in a fresh worker
                         else:
                             yield task, dead_worker_outcome(task, code, n)
+            finished = True
         finally:
-            self._close(workers)
+            if not finished:  # interrupted or abandoned: rows in flight are discarded
+                for w in workers:
+                    if w.task is not None:
+                        w.kill()
+                self._workers = [w for w in workers if w.task is None]
 
-    @staticmethod
-    def _close(workers: list[_Worker]) -> None:
-        """Let idle workers exit (they see the pipe close); kill busy or stuck ones."""
+    def close(self) -> None:
+        """Let idle workers exit (they see the pipe close); kill stuck ones."""
+        workers, self._workers = self._workers, []
         for w in workers:
-            if w.task is not None:
-                w.kill()
-            else:
-                with contextlib.suppress(Exception):
-                    w.conn.close()
+            with contextlib.suppress(Exception):
+                w.conn.close()
         deadline = time.perf_counter() + EXIT_WAIT_S
         for w in workers:
             with contextlib.suppress(Exception):
                 w.process.join(max(deadline - time.perf_counter(), 0.0))
             if w.process.is_alive():
                 w.kill()
+
+    def __enter__(self) -> LocalExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

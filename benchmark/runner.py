@@ -21,33 +21,18 @@ The guarantees (README, "What a run guarantees"):
 
 from __future__ import annotations
 
-import contextlib
-import errno
-import os
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from benchmark.errors import ConfigError, ResultsError, RunInterrupted
+from benchmark.errors import ConfigError, RunInterrupted
 from benchmark.executor import Executor, LocalExecutor
-from benchmark.lock import locked
-from benchmark.planning import RunPlan, plan_run
-from benchmark.provenance import (
-    UNHASHABLE,
-    code_version,
-    git_info,
-    harness_hash,
-    machine_info,
-    package_versions,
-    suite_version,
-)
-from benchmark.results import ResultsTable, atomic_write, read_meta, timeseries_file, write_json
+from benchmark.planning import plan_run
 from benchmark.runconfig import RunConfig, parse_value
-from benchmark.tasks import RowOutcome, RowTask
+from benchmark.store import ResultsDir, progress_printer
 
-__all__ = ["RunConfig", "RunInterrupted", "RunSummary", "parse_value", "run"]
+__all__ = ["RunConfig", "RunInterrupted", "RunSummary", "make_executor", "parse_value", "run"]
 
 
 @dataclass
@@ -67,126 +52,13 @@ class RunSummary:
         return 0 if self.n_failed == 0 else 1
 
 
-def _probe_writable(out: Path) -> None:
-    """Create ``out`` and write a probe file in it, or raise ConfigError saying why."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / f".cuebench-probe-{os.getpid()}"
-        probe.write_bytes(b"probe")
-        probe.unlink()
-    except OSError as exc:
-        why = {errno.EACCES: "permission denied", errno.EROFS: "read-only file system",
-               errno.ENOSPC: "no space left on the device"}.get(exc.errno or 0,
-                                                                 exc.strerror or str(exc))
-        raise ConfigError(f"--out {out}: cannot write there ({why})") from None
-
-
-def _make_executor(cfg: RunConfig) -> Executor:
+def make_executor(cfg: RunConfig) -> Executor:
+    """The executor a run configuration asks for (``local`` or ``dask``)."""
     if cfg.executor == "dask":
         from benchmark.dask_executor import DaskExecutor
 
         return DaskExecutor(scheduler=cfg.scheduler, n_workers=cfg.dask_workers)
     return LocalExecutor(jobs=cfg.jobs)
-
-
-def _is_current(old: dict[str, Any] | None, task: RowTask) -> bool:
-    return (old is not None and old.get("params_hash") == task.params_hash
-            and old.get("dataset_hash") == task.dataset_hash
-            and old.get("code_hash") == task.code_hash and task.code_hash != UNHASHABLE)
-
-
-class _Recorder:
-    """Writes finished rows: time series, then the metadata, then the table (atomic)."""
-
-    def __init__(self, out: Path, table: ResultsTable, meta: dict[str, Any]) -> None:
-        self.out, self.table, self.meta = out, table, meta
-        self.saved = 0
-
-    def record(self, task: RowTask, outcome: RowOutcome) -> None:
-        from benchmark.registry import get_algorithm
-
-        try:
-            if outcome.timeseries is not None:
-                path = timeseries_file(self.out, task.dataset, task.algorithm, task.timeseries,
-                                       variant=task.variant, problem_hash=task.problem_hash)
-                blob = outcome.timeseries
-                atomic_write(path, lambda p: p.write_bytes(blob))
-            entry = self.meta["algorithms"].setdefault(task.label, {})
-            entry.update(algorithm=task.algorithm, variant=task.variant,
-                         reference=bool(get_algorithm(task.algorithm).reference))
-            old = entry.setdefault("problems", {}).get(task.problem_hash, {})
-            entry["problems"][task.problem_hash] = {
-                "params": task.full_params, "params_hash": task.params_hash,
-                "code_hash": task.code_hash, "design": outcome.design or old.get("design", {}),
-            }
-            write_json(self.out / "results.meta.json", self.meta)
-            self.table.put(outcome.row)  # last: a row is saved when the table holds it
-            try:
-                self.table.save()
-            except BaseException:
-                self.table.rows.pop(task.key, None)
-                raise
-        except OSError as exc:
-            why = "no space left on the device" if exc.errno == errno.ENOSPC else (
-                exc.strerror or str(exc))
-            raise ResultsError(f"{self.out}: cannot save the row {task.label} on "
-                               f"{task.dataset} ({why}); {self.saved} rows of this run were "
-                               "saved before it and the results files are intact") from None
-        self.saved += 1
-
-
-def _progress_bar(total: int, cfg: RunConfig) -> Any:
-    if not cfg.progress or cfg.verbose or not sys.stderr.isatty():
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="row", file=sys.stderr, dynamic_ncols=True)
-
-
-def _announce(cfg: RunConfig, bar: Any, n_done: int, total: int, task: RowTask,
-              outcome: RowOutcome) -> None:
-    row = outcome.row
-    line = (f"[{n_done}/{total}] {task.label} on {task.dataset}: {row['status']}"
-            + (f" ({row['message']})" if row["message"] else "")
-            + f" in {outcome.elapsed_s:.1f} s")
-    if bar is not None:
-        bar.set_postfix_str(f"{task.dataset} / {task.label}")
-        bar.update(1)
-        if row["status"] != "ok":
-            bar.write(line)
-    elif cfg.progress:
-        print(line, file=sys.stderr, flush=True)
-
-
-def _meta(out: Path, cfg: RunConfig, plan: RunPlan, executor: Executor,
-          table_exists: bool) -> dict[str, Any]:
-    meta: dict[str, Any] = {}
-    if (out / "results.meta.json").exists():
-        meta = read_meta(out)  # a broken one is refused, never dropped silently
-    elif table_exists:
-        meta = {}
-    meta.update({
-        "suite": "cueing-bench", "suite_version": suite_version(),
-        "code_version": code_version(), "git": git_info(),
-        "code": {"harness_hash": harness_hash(), "algorithms": plan.code_hashes},
-        "packages": package_versions(), "machine": machine_info(),
-        "executor": executor.describe(), "jobs": cfg.jobs,
-        "timing_repeats": cfg.timing_repeats, "timeseries": cfg.timeseries,
-        "timing_note": "step times are comparable only with one row per core (jobs = 1 "
-                       "best) on an idle machine; rows flagged loaded were measured with a "
-                       "load average above 0.5 per core",
-    })
-    meta.setdefault("algorithms", {})
-    meta.setdefault("datasets", {})
-    meta.setdefault("problems", {})[plan.problem.problem_hash] = plan.problem_description
-    for ds_name, _, ds in plan.datasets:
-        meta["datasets"][ds_name] = {
-            "source": ds.source, "kind": ds.kind, "duration_s": ds.duration_s,
-            "sample_rate_hz": ds.sample_rate_hz, "hash": ds.content_hash(),
-            "step_time_s": ds.step_time_s, "group": ds.metadata.get("group", "file"),
-            "peak_demand_mps2": float(abs(ds.heave_demand_mps2).max()),
-        }
-    return meta
 
 
 def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
@@ -220,39 +92,40 @@ def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
         setattr(cfg, key, Path(value) if key == "out" else value)
     start = time.perf_counter()
     plan = plan_run(cfg)
-    out = Path(cfg.out)
-    executor = _make_executor(cfg)
-    _probe_writable(out)
-    saved = 0
+    executor = make_executor(cfg)
+    store = ResultsDir(Path(cfg.out))
     try:
-        with locked(out):
-            table_exists = (out / "results.csv").exists()
-            meta = _meta(out, cfg, plan, executor, table_exists)
-            table = ResultsTable(out, meta)  # refuses an unreadable table
-            todo = [t for t in plan.tasks
-                    if cfg.rerun or not _is_current(table.find(t.key), t)]
-            skipped = len(plan.tasks) - len(todo)
-            recorder = _Recorder(out, table, meta)
-            write_json(out / "results.meta.json", meta)
-            bar = _progress_bar(len(todo), cfg)
-            results = executor.run(todo)
+        with store, _Closing(executor):
+            store.describe_run(executor, jobs=cfg.jobs, timing_repeats=cfg.timing_repeats,
+                               timeseries=cfg.timeseries, problems=[plan.problem],
+                               datasets=plan.datasets, code_hashes=plan.code_hashes)
+            todo = store.pending(plan.tasks, cfg.rerun)
+            on_row, close_bar = progress_printer(len(todo), progress=cfg.progress,
+                                                 verbose=cfg.verbose)
             try:
-                for n_done, (task, outcome) in enumerate(results, start=1):
-                    recorder.record(task, outcome)
-                    saved = recorder.saved
-                    _announce(cfg, bar, n_done, len(todo), task, outcome)
+                store.compute(todo, executor, on_row=on_row)
             finally:
-                with contextlib.suppress(Exception):
-                    results.close()  # type: ignore[attr-defined]
-                if bar is not None:
-                    bar.close()
-            frame = table.frame([t.key for t in plan.tasks])  # the rows this run selected
-            n_failed = int((frame["status"] != "ok").sum())
+                close_bar()
+            frame = store.frame([t.key for t in plan.tasks])  # the rows this run selected
             if cfg.report:
                 from benchmark.report import build_report
 
-                build_report(out)
+                build_report(store.out)
     except KeyboardInterrupt:
-        raise RunInterrupted(out, saved, len(plan.tasks)) from None
-    return RunSummary(out, len(frame), len(todo), skipped, n_failed,
+        raise RunInterrupted(store.out, store.saved, len(plan.tasks)) from None
+    n_failed = int((frame["status"] != "ok").sum())
+    return RunSummary(store.out, len(frame), len(todo), len(plan.tasks) - len(todo), n_failed,
                       time.perf_counter() - start)
+
+
+class _Closing:
+    """Close an executor when the block ends."""
+
+    def __init__(self, executor: Executor) -> None:
+        self.executor = executor
+
+    def __enter__(self) -> Executor:
+        return self.executor
+
+    def __exit__(self, *exc: object) -> None:
+        self.executor.close()

@@ -21,12 +21,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from benchmark.closed_loop import TIMESERIES_COLUMNS, SimResult, run_closed_loop
 from benchmark.dataset import Dataset
 from benchmark.errors import CueingBenchError, RowTimeoutError
 from benchmark.metrics import QUALITY_COLUMNS, TIMING_COLUMNS, score
 from benchmark.problem import CueingProblem
 from benchmark.results import RUN_COLUMNS, RowKey, row_label
-from benchmark.closed_loop import TIMESERIES_COLUMNS, SimResult, run_closed_loop
 
 __all__ = ["SOLVER_FAILURE_FRAC", "RowOutcome", "RowTask", "compute_row", "load_average"]
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from benchmark import CueingProblem
-from benchmark.exact import AffineSegments, affine_response, hold_segments
 from benchmark.closed_loop import sensed_seat_from_theta
+from benchmark.exact import AffineSegments, affine_response, hold_segments
 
 
 def test_first_order_hold_step_is_analytic() -> None:

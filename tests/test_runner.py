@@ -11,10 +11,10 @@ import pandas as pd
 import pytest
 
 from benchmark import CueingProblem
+from benchmark.closed_loop import sensed_seat_from_theta
 from benchmark.metrics import QUALITY_COLUMNS
 from benchmark.results import RESULT_COLUMNS, read_results
 from benchmark.runner import RunConfig, run
-from benchmark.closed_loop import sensed_seat_from_theta
 
 FAST = dict(algorithms=["lqr", "classical"], datasets=["thesis_step", "sine_2hz"],
             report=False, progress=False)

@@ -487,9 +487,9 @@ def test_an_unwritable_out_is_refused_before_the_first_row(tmp_path) -> None:
 def test_a_full_disk_stops_the_run_saying_what_was_saved(tmp_path, monkeypatch) -> None:
     import errno
 
-    import benchmark.runner as runner
+    import benchmark.store as store
 
-    real = runner.write_json
+    real = store.write_json
     calls = {"n": 0}
 
     def flaky(path, data):
@@ -498,7 +498,7 @@ def test_a_full_disk_stops_the_run_saying_what_was_saved(tmp_path, monkeypatch) 
             raise OSError(errno.ENOSPC, "No space left on device")
         real(path, data)
 
-    monkeypatch.setattr(runner, "write_json", flaky)
+    monkeypatch.setattr(store, "write_json", flaky)
     with pytest.raises(Exception, match=r"no space left on the device\); 1 rows of this run") \
             as info:
         run(RunConfig(out=tmp_path, **FAST))
