@@ -57,6 +57,10 @@ class Executor(Protocol):
         """Compute the tasks; yield each with its outcome as it finishes."""
         ...
 
+    def prepare(self, tasks: Sequence[RowTask]) -> None:
+        """Check, before any row runs, that the workers can run ``tasks`` (ConfigError)."""
+        ...
+
     def close(self) -> None:
         """Release the workers."""
         ...
@@ -239,6 +243,9 @@ class LocalExecutor:
                     if w.task is not None:
                         w.kill()
                 self._workers = [w for w in workers if w.task is None]
+
+    def prepare(self, tasks: Sequence[RowTask]) -> None:
+        """Nothing to check: local workers share this process's files and import path."""
 
     def close(self) -> None:
         """Let idle workers exit (they see the pipe close); kill stuck ones."""

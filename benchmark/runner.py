@@ -95,22 +95,24 @@ def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
     executor = make_executor(cfg)
     store = ResultsDir(Path(cfg.out))
     try:
-        with store, _Closing(executor):
-            store.describe_run(executor, jobs=cfg.jobs, timing_repeats=cfg.timing_repeats,
-                               timeseries=cfg.timeseries, problems=[plan.problem],
-                               datasets=plan.datasets, code_hashes=plan.code_hashes)
-            todo = store.pending(plan.tasks, cfg.rerun)
-            on_row, close_bar = progress_printer(len(todo), progress=cfg.progress,
-                                                 verbose=cfg.verbose)
-            try:
-                store.compute(todo, executor, on_row=on_row)
-            finally:
-                close_bar()
-            frame = store.frame([t.key for t in plan.tasks])  # the rows this run selected
-            if cfg.report:
-                from benchmark.report import build_report
+        with _Closing(executor):
+            executor.prepare(plan.tasks)  # a cluster that cannot run them: exit 2, no files
+            with store:
+                store.describe_run(executor, jobs=cfg.jobs, timing_repeats=cfg.timing_repeats,
+                                   timeseries=cfg.timeseries, problems=[plan.problem],
+                                   datasets=plan.datasets, code_hashes=plan.code_hashes)
+                todo = store.pending(plan.tasks, cfg.rerun)
+                on_row, close_bar = progress_printer(len(todo), progress=cfg.progress,
+                                                     verbose=cfg.verbose)
+                try:
+                    store.compute(todo, executor, on_row=on_row)
+                finally:
+                    close_bar()
+                frame = store.frame([t.key for t in plan.tasks])  # this run's selection
+                if cfg.report:
+                    from benchmark.report import build_report
 
-                build_report(store.out)
+                    build_report(store.out)
     except KeyboardInterrupt:
         raise RunInterrupted(store.out, store.saved, len(plan.tasks)) from None
     n_failed = int((frame["status"] != "ok").sum())

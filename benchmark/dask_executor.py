@@ -1,0 +1,260 @@
+"""Rows on a ``dask.distributed`` cluster: an existing scheduler or a ``LocalCluster``.
+
+Same rules as :class:`benchmark.executor.LocalExecutor`: workers only compute (the row, the
+design and the encoded time series travel back to the parent, which alone writes the
+results directory, so a cluster needs no shared file system); one row at a time per
+worker thread (``threads_per_worker = 1``) and at most one row in flight per worker, so a
+row's wall time is its own; a row past its budget has its worker restarted (status
+``timeout``); a worker that dies mid-row has its row retried once elsewhere, then the row
+is recorded as ``error`` (``distributed.scheduler.allowed-failures = 1`` on the local
+cluster; an existing scheduler applies its own setting, which should be 1). Workers pin
+BLAS to one thread. Plugins reach the workers through the parent's import path (a shared
+file system) or, for a single-module ``module:Class`` plugin, an upload of its file; a
+plugin the workers cannot import stops the run (exit 2) before any row runs.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import importlib.util
+import sys
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from benchmark.errors import ConfigError
+from benchmark.executor import BLAS_ENV, GRACE_S, dead_worker_outcome, timeout_outcome
+from benchmark.tasks import RowOutcome, RowTask, _base_row, compute_row
+
+__all__ = ["CONNECT_TIMEOUT_S", "DaskExecutor"]
+
+#: How long [s] to wait for a scheduler to answer.
+CONNECT_TIMEOUT_S = 10.0
+
+
+def _dask() -> Any:
+    try:
+        import distributed
+    except ImportError:
+        raise ConfigError("--executor dask needs dask.distributed: pip install "
+                          "'cueing-bench[dask]'") from None
+    return distributed
+
+
+def _pin_blas() -> bool:
+    """Limit the BLAS/OpenMP pools of this worker process to one thread."""
+    import os
+
+    os.environ.update(BLAS_ENV)
+    try:
+        import threadpoolctl
+    except ImportError:
+        return False
+    global _LIMITS
+    _LIMITS = threadpoolctl.threadpool_limits(limits=1)
+    return True
+
+
+_LIMITS: Any = None
+
+
+def _importable(targets: list[str], sys_path: list[str]) -> dict[str, str]:
+    """Which ``module`` names fail to import on this worker (name -> error)."""
+    for p in sys_path:
+        if p not in sys.path:
+            sys.path.append(p)
+    bad = {}
+    for mod in targets:
+        try:
+            importlib.import_module(mod)
+        except Exception as exc:
+            bad[mod] = f"{type(exc).__name__}: {exc}"
+    return bad
+
+
+def _run_task(task: RowTask, data: Any) -> RowOutcome:
+    """The worker side: put the scattered dataset back and compute the row."""
+    return compute_row(replace(task, data=data))
+
+
+class DaskExecutor:
+    """Rows on a Dask cluster.
+
+    Parameters
+    ----------
+    scheduler : str, optional
+        Address of an existing ``dask.distributed`` scheduler (``tcp://host:8786``).
+    n_workers : int, optional
+        Workers of a ``LocalCluster`` started for the run (default: the machine's cores);
+        ignored with ``scheduler``.
+    """
+
+    def __init__(self, scheduler: str | None = None, n_workers: int | None = None) -> None:
+        self.scheduler = scheduler
+        self.n_workers = n_workers
+        self._client: Any = None
+        self._cluster: Any = None
+        self._uploaded: set[str] = set()
+
+    # ------------------------------------------------------------------ cluster
+    def _connect(self) -> Any:
+        if self._client is not None:
+            return self._client
+        distributed = _dask()
+        import dask
+
+        if self.scheduler is not None:
+            try:
+                client = distributed.Client(self.scheduler, timeout=f"{CONNECT_TIMEOUT_S}s",
+                                            set_as_default=True)
+            except (OSError, TimeoutError) as exc:
+                raise ConfigError(f"--scheduler {self.scheduler}: the scheduler does not "
+                                  f"answer within {CONNECT_TIMEOUT_S:g} s ({exc})") from None
+            except Exception as exc:  # malformed addresses raise ValueError & co.
+                raise ConfigError(f"--scheduler {self.scheduler}: cannot connect "
+                                  f"({type(exc).__name__}: {exc})") from None
+        else:
+            import os
+
+            n = self.n_workers or os.cpu_count() or 1
+            with dask.config.set({"distributed.scheduler.allowed-failures": 1,
+                                  "distributed.worker.daemon": False,
+                                  "distributed.logging.distributed": "error"}):
+                self._cluster = distributed.LocalCluster(
+                    n_workers=n, threads_per_worker=1, processes=True, env=dict(BLAS_ENV),
+                    dashboard_address=None, silence_logs=50)
+                client = distributed.Client(self._cluster, set_as_default=True)
+        client.run(_pin_blas)
+        self._client = client
+        return client
+
+    def _workers(self) -> list[str]:
+        return list(self._client.scheduler_info(n_workers=-1)["workers"])
+
+    def describe(self) -> dict[str, Any]:
+        n = self.n_workers
+        if self._client is not None:
+            with contextlib.suppress(Exception):
+                n = len(self._workers())
+        return {"kind": "dask", "scheduler": self.scheduler or "LocalCluster",
+                "workers": n, "threads_per_worker": 1, "blas_threads": 1,
+                "isolation": "one row at a time per dask worker process; a row past its "
+                             "budget restarts its worker; a dead worker's row is retried "
+                             "once elsewhere",
+                "timing_note": "step times are comparable only with one row per core; "
+                               "workers on other machines time on their own CPUs"}
+
+    def prepare(self, tasks: Sequence[RowTask]) -> None:
+        """Connect, make the plugins importable on every worker, or raise ConfigError
+        naming the one the workers cannot import (before any row runs)."""
+        client = self._connect()
+        modules = sorted({t.algorithm.partition(":")[0] for t in tasks if ":" in t.algorithm})
+        sys_path = list(tasks[0].sys_path) if tasks else []
+        for mod in modules:  # a single-module plugin: upload its file
+            spec = importlib.util.find_spec(mod)
+            origin = getattr(spec, "origin", None) if spec else None
+            if (origin and "." not in mod and Path(origin).suffix == ".py"
+                    and Path(origin).name != "__init__.py" and mod not in self._uploaded):
+                bad = client.run(_importable, [mod], sys_path)
+                if any(bad.values()):
+                    try:
+                        client.upload_file(origin)  # imports it on every worker
+                    except Exception as exc:
+                        raise ConfigError(
+                            f"plugin module {mod!r} cannot be imported on the dask workers "
+                            f"({type(exc).__name__}: {exc}); install it there or fix it"
+                        ) from None
+                    self._uploaded.add(mod)
+        if modules:
+            failures = {w: b for w, b in client.run(_importable, modules, sys_path).items()
+                        if b}
+            if failures:
+                worker, bad = next(iter(failures.items()))
+                mod, err = next(iter(bad.items()))
+                raise ConfigError(f"plugin module {mod!r} cannot be imported on dask worker "
+                                  f"{worker} ({err}); install it there or make it a single "
+                                  "module file the suite can upload")
+
+    # ------------------------------------------------------------------ rows
+    def run(self, tasks: Sequence[RowTask]) -> Iterator[tuple[RowTask, RowOutcome]]:
+        """Compute ``tasks`` with at most one row in flight per worker."""
+        if not tasks:
+            return
+        distributed = _dask()
+        self.prepare(tasks)
+        client = self._client
+        data: dict[str, Any] = {}
+        pending = list(tasks)
+        pending.reverse()
+        flight: dict[Any, tuple[RowTask, float]] = {}
+        finished = False
+        try:
+            while pending or flight:
+                capacity = max(len(self._workers()), 1)
+                while pending and len(flight) < capacity:
+                    task = pending.pop()
+                    if task.dataset_hash not in data:  # each dataset travels once
+                        data[task.dataset_hash] = client.scatter(task.data, broadcast=True,
+                                                                 hash=False)
+                    bare = replace(task, data=None)  # type: ignore[arg-type]
+                    fut = client.submit(_run_task, bare, data[task.dataset_hash], pure=False)
+                    flight[fut] = (task, time.perf_counter())
+                try:
+                    done = distributed.wait(list(flight), timeout=1.0,
+                                            return_when="FIRST_COMPLETED").done
+                except TimeoutError:  # nothing finished within the poll period
+                    done = set()
+                for fut in done:
+                    task, _ = flight.pop(fut)
+                    yield task, self._outcome(fut, task)
+                now = time.perf_counter()
+                for fut, (task, t0) in list(flight.items()):
+                    if now - t0 > task.budget_s + GRACE_S:
+                        flight.pop(fut)
+                        self._kill_row(fut)
+                        yield task, timeout_outcome(task, now - t0)
+            finished = True
+        finally:
+            if not finished:
+                for fut in flight:
+                    with contextlib.suppress(Exception):
+                        fut.cancel()
+
+    def _outcome(self, fut: Any, task: RowTask) -> RowOutcome:
+        distributed = _dask()
+        try:
+            out: RowOutcome = fut.result()
+            return out
+        except distributed.KilledWorker:
+            return dead_worker_outcome(task, None, 2)
+        except Exception as exc:
+            row = _base_row(task)
+            row.update(status="error", message=f"dask task failed: {type(exc).__name__}: "
+                                               f"{exc}".replace("\n", " "))
+            return RowOutcome(row, {}, None, 0.0)
+
+    def _kill_row(self, fut: Any) -> None:
+        """Restart the worker running ``fut`` (a hung row cannot be stopped otherwise)."""
+        client = self._client
+        key = fut.key
+        with contextlib.suppress(Exception):
+            fut.cancel()
+        try:
+            owners = [w for w, keys in client.processing().items() if key in keys]
+            if owners:
+                client.restart_workers(owners, timeout=30)
+        except Exception:
+            pass
+
+    def close(self) -> None:
+        """Close the client and the local cluster, if any."""
+        if self._client is not None:
+            with contextlib.suppress(Exception):
+                self._client.close()
+        if self._cluster is not None:
+            with contextlib.suppress(Exception):
+                self._cluster.close()
+        self._client = self._cluster = None
