@@ -14,6 +14,7 @@ import control as ct
 import numpy as np
 
 from benchmark import CueingAlgorithm
+from benchmark.algorithm import Tunable
 from benchmark.filters import HISTORY_PERIODS, LeadFilter
 
 __all__ = ["ClassicalWashout"]
@@ -57,6 +58,12 @@ class ClassicalWashout(CueingAlgorithm):
         "zeta_onset": 1.0,
         "limit": True,
         "feedback": True,
+    }
+    tunable: ClassVar[dict[str, Tunable]] = {
+        "omega_radps": Tunable(0.5, 200.0, log=True),
+        "zeta": Tunable(0.2, 20.0, log=True),
+        "scale": Tunable(0.2, 3.0),
+        "onset": Tunable(choices=(False, True)),
     }
 
     def setup(self) -> None:

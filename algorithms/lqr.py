@@ -15,11 +15,13 @@ import control as ct
 import numpy as np
 
 from benchmark import CueingAlgorithm
+from benchmark.algorithm import Tunable
 from benchmark.errors import ConfigError
 from benchmark.exact import foh_blocks
 from benchmark.filters import LeadFilter
 
-__all__ = ["DESIGN_DEFAULTS", "LQRWashout", "design_lqr", "read_design_params"]
+__all__ = ["DESIGN_DEFAULTS", "DESIGN_TUNABLE", "LQRWashout", "design_lqr",
+           "read_design_params"]
 
 #: ``observe()`` not called since the last step (age < 0).
 _NO_SAMPLE = (0.0, 0.0, -1.0)
@@ -34,6 +36,16 @@ DESIGN_DEFAULTS: dict[str, Any] = {
     "R": 1.0e-4,
     "gamma_radps": None,
     "pade_order": None,
+}
+
+
+#: Search ranges of the design weights for ``cuebench tune`` (lqr and the MPCs): four
+#: decades around the thesis's weights on a log scale (r1 > 0 keeps the LQR stable).
+DESIGN_TUNABLE: dict[str, Tunable] = {
+    "Q": Tunable(5.5e4, 5.5e8, log=True),
+    "r1": Tunable(1.25e2, 1.25e6, log=True),
+    "r2": Tunable(1e1, 1e5, log=True),
+    "R": Tunable(1e-6, 1e-2, log=True),
 }
 
 
@@ -133,6 +145,7 @@ class LQRWashout(CueingAlgorithm):
 
     defaults: ClassVar[dict[str, Any]] = {**DESIGN_DEFAULTS, "feedback": True}
     variants: ClassVar[dict[str, dict[str, Any]]] = {"open_loop": {"feedback": False}}
+    tunable: ClassVar[dict[str, Tunable]] = dict(DESIGN_TUNABLE)
 
     def setup(self) -> None:
         p = read_design_params(self)

@@ -27,6 +27,7 @@ import hashlib
 import json
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, ClassVar
 
@@ -36,7 +37,42 @@ from numpy.typing import NDArray
 from benchmark.errors import ConfigError
 from benchmark.problem import CueingProblem
 
-__all__ = ["CueingAlgorithm", "params_hash"]
+__all__ = ["CueingAlgorithm", "Tunable", "params_hash"]
+
+
+@dataclass(frozen=True)
+class Tunable:
+    """A tunable parameter's search range, declared next to ``defaults``.
+
+    Either a numeric range ``[low, high]`` (``log``: sampled on a log scale; ``integer``:
+    whole numbers) or a tuple of ``choices``.
+    """
+
+    low: float | None = None
+    high: float | None = None
+    log: bool = False
+    integer: bool = False
+    choices: tuple[Any, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.choices is not None:
+            if not self.choices or self.low is not None or self.high is not None:
+                raise ConfigError("Tunable: give a non-empty tuple of choices or a range, "
+                                  "not both")
+            return
+        lo, hi = self.low, self.high
+        if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)) or lo >= hi:
+            raise ConfigError(f"Tunable: needs finite low < high, got {lo!r}, {hi!r}")
+        if self.log and lo <= 0:
+            raise ConfigError(f"Tunable: a log range needs low > 0, got {lo!r}")
+
+    def contains(self, other: Tunable) -> bool:
+        """True when ``other`` lies within this range (or its choices are a subset)."""
+        if self.choices is not None:
+            return other.choices is not None and set(other.choices) <= set(self.choices)
+        return (other.choices is None and other.low is not None and other.high is not None
+                and self.low is not None and self.high is not None
+                and self.low <= other.low and other.high <= self.high)
 
 
 def _jsonable(value: Any) -> Any:
@@ -96,6 +132,9 @@ class CueingAlgorithm:
     #: True for a reference row (``none``): shown, but left out of the best = 1.0
     #: normalisation and of rank tests (SPEC 11.2).
     reference: ClassVar[bool] = False
+    #: Search ranges of the parameters ``cuebench tune`` may change (the others stay at
+    #: their defaults); every key must also be in ``defaults``.
+    tunable: ClassVar[dict[str, Tunable]] = {}
 
     def __init__(self, problem: CueingProblem, **params: Any) -> None:
         if not isinstance(problem, CueingProblem):

@@ -81,6 +81,26 @@ def _parser() -> argparse.ArgumentParser:
                    help="algorithm parameter (KEY=VALUE or ALGO.KEY=VALUE)")
     d.add_argument("--json", action="store_true", help="print JSON")
 
+    sw = sub.add_parser("sweep", help="run a parameter / problem-override grid (SWEEP.toml); "
+                        "resumes, then writes sweep tables and figures")
+    sw.add_argument("spec", metavar="SWEEP.toml")
+    sw.add_argument("--out", default=None, metavar="DIR", help="output directory (overrides "
+                    "the file's out)")
+    sw.add_argument("--jobs", type=int, default=None, metavar="N")
+    sw.add_argument("--rerun", action="store_true", help="recompute finished points")
+    _executor_options(sw)
+    sw.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS)
+    sw.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS)
+
+    tu = sub.add_parser("tune", help="equal-budget tuning (Optuna) on the training sets, "
+                        "then default vs tuned on held-out sets (TUNE.toml)")
+    tu.add_argument("spec", metavar="TUNE.toml")
+    tu.add_argument("--out", default=None, metavar="DIR")
+    tu.add_argument("--jobs", type=int, default=None, metavar="N")
+    _executor_options(tu)
+    tu.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS)
+    tu.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS)
+
     k = sub.add_parser("check", help="check an algorithm (name or module:Class) against the "
                        "interface contract (exit 1 when a rule fails)")
     k.add_argument("algorithm", metavar="ALGO")
@@ -189,6 +209,47 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return summary.exit_code
 
 
+def _apply_run_options(cfg: Any, args: argparse.Namespace) -> None:
+    """Command-line options shared by run, sweep and tune."""
+    if getattr(args, "out", None) is not None:
+        if not args.out.strip():
+            raise ConfigError("--out '': expected a directory path")
+        cfg.out = Path(args.out)
+    if getattr(args, "jobs", None) is not None:
+        cfg.jobs = args.jobs
+    for key in ("executor", "scheduler", "dask_workers"):
+        if getattr(args, key, None) is not None:
+            setattr(cfg, key, getattr(args, key))
+    cfg.check(where="command line")
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from benchmark.sweep import SweepSpec, run_sweep
+
+    spec = SweepSpec.from_toml(args.spec)
+    _apply_run_options(spec.run, args)
+    summary = run_sweep(spec, rerun=args.rerun, progress=not args.quiet,
+                        verbose=bool(args.verbose))
+    print(f"{summary.n_points} points, {summary.n_rows} rows in {summary.out} "
+          f"({summary.n_run} run, {summary.n_failed} not ok) in {summary.elapsed_s:.1f} s; "
+          f"see {summary.out / 'sweep.md'}")
+    return summary.exit_code
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from benchmark.tune import TuneSpec, run_tune
+
+    spec = TuneSpec.from_toml(args.spec)
+    _apply_run_options(spec.run, args)
+    summary = run_tune(spec, progress=not args.quiet, verbose=bool(args.verbose))
+    for algo, s in summary.held_out.items():
+        print(f"{algo}: held-out SGM sensed_nrmse {s['default_test']:.4g} (default) -> "
+              f"{s['tuned_test']:.4g} (tuned)")
+    print(f"{summary.n_rows} rows in {summary.out} in {summary.elapsed_s:.1f} s; see "
+          f"{summary.out / 'tune.md'} and {summary.out / 'tuned.toml'}")
+    return 0
+
+
 def _cmd_design(args: argparse.Namespace) -> int:
     from benchmark.problem import CueingProblem
     from benchmark.registry import get_algorithm
@@ -243,6 +304,10 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.command == "design":
             return _cmd_design(args)
+        if args.command == "sweep":
+            return _cmd_sweep(args)
+        if args.command == "tune":
+            return _cmd_tune(args)
         if args.command == "check":
             from benchmark.checker import check_algorithm
 

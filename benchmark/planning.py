@@ -125,6 +125,22 @@ def _select_rows(cfg: RunConfig, problem: CueingProblem) -> list[tuple[str, str,
     return rows
 
 
+_LOADED: dict[tuple[str, float, int], Dataset] = {}
+
+
+def _load_cached(name: str) -> Dataset:
+    """Load a dataset once per process (a tune plans many batches on the same sets);
+    files are keyed by path, modification time and size, so an edited file reloads."""
+    p = Path(name)
+    stamp = (p.stat().st_mtime, p.stat().st_size) if p.is_file() else (0.0, 0)
+    key = (name, *stamp)
+    if key not in _LOADED:
+        if len(_LOADED) > 64:
+            _LOADED.clear()
+        _LOADED[key] = load_dataset(name)
+    return _LOADED[key]
+
+
 def _select_datasets(cfg: RunConfig, sim_dt_s: float) -> list[tuple[str, str, Dataset]]:
     if cfg.datasets is None:
         ds_names = [] if cfg.dataset_files else [
@@ -133,9 +149,9 @@ def _select_datasets(cfg: RunConfig, sim_dt_s: float) -> list[tuple[str, str, Da
         ds_names = list(dict.fromkeys(d.strip() for d in cfg.datasets))
     datasets: list[tuple[str, str, Dataset]] = []
     for d in ds_names:
-        datasets.append((d, d, load_dataset(d)))  # raises DatasetError naming it
+        datasets.append((d, d, _load_cached(d)))  # raises DatasetError naming it
     for f in cfg.dataset_files:
-        ds = load_dataset(f)
+        ds = _load_cached(f)
         datasets.append((ds.name, str(f), ds))
     seen: set[str] = set()
     for name, source, ds in datasets:

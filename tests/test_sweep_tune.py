@@ -1,0 +1,229 @@
+"""cuebench sweep and cuebench tune: points as variants, resume, figures, equal budget,
+reproducible studies, held-out scores, and bad files as one-line exit-2 errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from benchmark import CueingProblem
+from benchmark.leaderboard import shifted_geometric_mean
+from benchmark.results import read_results
+
+
+def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "benchmark", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=900)
+
+
+def _error(proc: subprocess.CompletedProcess, pattern: str) -> None:
+    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and pattern in lines[0], proc.stderr
+
+
+SWEEP = """
+out = "{out}"
+datasets = ["thesis_step", "sine_2hz", "jsbsim_c172_elevator_doublet"]
+[[sweep]]
+algorithm = "lqr"
+grid = {{ Q = [1e5, 5.5e6], r1 = [1e3, 1.25e4] }}
+[[sweep]]
+algorithm = "classical"
+params = {{ zeta = 1.0 }}
+points = [{{ omega_radps = 2.0 }}, {{ omega_radps = 16.0 }}]
+problem_points = [{{}}, {{ quantize = false }}]
+"""
+
+
+@pytest.fixture(scope="module")
+def sweep_dir(tmp_path_factory) -> Path:
+    d = tmp_path_factory.mktemp("sweep")
+    spec = d / "sweep.toml"
+    spec.write_text(SWEEP.format(out=d / "out"))
+    proc = _cli("sweep", str(spec), "--jobs", "2", "-q")
+    assert proc.returncode == 0, proc.stderr
+    assert "8 points, 24 rows" in proc.stdout
+    return d
+
+
+def test_sweep_points_are_variants_and_problem_points_have_their_own_hash(sweep_dir) -> None:
+    res = read_results(sweep_dir / "out")
+    lqr = res[res["algorithm"] == "lqr"]
+    assert set(lqr["variant"]) == {"Q=100000,r1=1000", "Q=100000,r1=12500",
+                                   "Q=5.5e+06,r1=1000", "Q=5.5e+06,r1=12500"}
+    cla = res[res["algorithm"] == "classical"]
+    assert cla["problem_hash"].nunique() == 2
+    assert CueingProblem.from_preset("default", quantize=False).problem_hash in \
+        set(cla["problem_hash"])
+    meta = json.loads((sweep_dir / "out" / "results.meta.json").read_text())
+    params = meta["algorithms"]["lqr[Q=100000,r1=1000]"]["problems"]
+    (entry,) = params.values()
+    assert entry["params"]["Q"] == 1e5 and entry["params"]["r1"] == 1e3
+
+
+def test_sweep_table_scores_equal_an_independent_computation(sweep_dir) -> None:
+    table = pd.read_csv(sweep_dir / "out" / "sweep_points.csv")
+    res = read_results(sweep_dir / "out")
+    for rec in table.itertuples():
+        rows = res[(res["algorithm"] == rec.algorithm) & (res["variant"] == rec.variant)
+                   & (res["problem_hash"] == rec.problem_hash)]
+        assert len(rows) == 3
+        expected = shifted_geometric_mean(rows["sensed_nrmse"])
+        assert rec.sgm_sensed_nrmse_all == pytest.approx(expected, rel=1e-5)
+        flight = rows[rows["dataset"] == "jsbsim_c172_elevator_doublet"]["sensed_nrmse"]
+        assert rec.sgm_sensed_nrmse_flight == pytest.approx(float(flight.iloc[0]), rel=1e-5)
+        assert rec.rate_peak_frac_mean == pytest.approx(rows["rate_peak_frac"].mean(), rel=1e-5)
+
+
+def test_sweep_writes_figures_and_resumes(sweep_dir) -> None:
+    figs = {p.name for p in (sweep_dir / "out" / "figures").glob("*.png")}
+    assert {"sweep_lqr_Q.png", "sweep_lqr_r1.png", "pareto_lqr.png",
+            "sweep_classical_omega_radps.png", "pareto_classical.png"} <= figs
+    md = (sweep_dir / "out" / "sweep.md").read_text()
+    assert "Pareto" in md and "8 points" in md
+    again = _cli("sweep", str(sweep_dir / "sweep.toml"), "-q")
+    assert again.returncode == 0 and "(0 run," in again.stdout
+
+
+def test_pareto_front_is_the_non_dominated_set() -> None:
+    from benchmark.sweep_report import pareto_front
+
+    x = np.array([1.0, 2.0, 3.0, 1.5, 2.5])
+    y = np.array([5.0, 3.0, 1.0, 6.0, 3.5])
+    assert list(pareto_front(x, y)) == [0, 1, 2]
+
+
+@pytest.mark.parametrize("body, pattern", [
+    ('[[sweep]]\nalgorithm = "lqr"\ngrid = { Qx = [1.0] }\n', "no parameter 'Qx'"),
+    ('[[sweep]]\nalgorithm = "lqr"\ngrid = { Q = [] }\n', "non-empty list"),
+    ('[[sweep]]\nalgorithm = "lqr"\ngrid = { Q = [1e5] }\npoints = [{ Q = 1e6 }]\n',
+     "grid or points, not both"),
+    ('[[sweep]]\nalgorithm = "nope"\ngrid = { Q = [1e5] }\n', "unknown algorithm 'nope'"),
+    ('[[sweep]]\nalgorithm = "lqr"\nproblem_grid = { dt_s = [1e300] }\n', "dt_s must be"),
+    ('colour = 1\n[[sweep]]\nalgorithm = "lqr"\ngrid = { Q = [1e5] }\n', "unknown key"),
+    ('datasets = ["thesis_step"]\n', "at least one [[sweep]]"),
+    ('[[sweep]]\nalgorithm = "lqr"\n', "nothing to sweep"),
+])
+def test_bad_sweep_files_are_one_line_errors(tmp_path, body, pattern) -> None:
+    f = tmp_path / "bad.toml"
+    f.write_text(f'out = "{tmp_path / "out"}"\n' + body)
+    _error(_cli("sweep", str(f)), pattern)
+    assert not (tmp_path / "out").exists()
+
+
+def test_sweep_on_a_two_worker_local_cluster_equals_the_local_sweep(sweep_dir, tmp_path) -> None:
+    pytest.importorskip("distributed")
+    spec = tmp_path / "sweep.toml"
+    spec.write_text(SWEEP.format(out=tmp_path / "out"))
+    proc = _cli("sweep", str(spec), "--executor", "dask", "--dask-workers", "2", "-q")
+    assert proc.returncode == 0, proc.stderr
+    a = read_results(sweep_dir / "out").sort_values(["algorithm", "variant", "problem_hash",
+                                                     "dataset"]).reset_index(drop=True)
+    b = read_results(tmp_path / "out").sort_values(["algorithm", "variant", "problem_hash",
+                                                    "dataset"]).reset_index(drop=True)
+    for col in ("sensed_nrmse", "sensed_rmse", "rate_peak_frac", "limit_active_frac"):
+        assert a[col].equals(b[col]), col
+
+
+TUNE = """
+out = "{out}"
+algorithms = ["classical", "lqr"]
+trials = {trials}
+batch = 2
+seed = 7
+jobs = 2
+train = ["thesis_step", "sine_1hz", "jsbsim_c172_elevator_doublet"]
+test = ["jsbsim_737_rudder_kick", "step_8mps2"]
+[space.lqr]
+Q = {{ low = 1e5, high = 1e8 }}
+"""
+
+
+def _trial_params(out: Path) -> dict[str, list[dict]]:
+    import optuna
+
+    storage = f"sqlite:///{out / 'tune.db'}"
+    got = {}
+    for name in ("classical", "lqr"):
+        study = optuna.load_study(study_name=name, storage=storage)
+        got[name] = [t.params for t in study.trials]
+    return got
+
+
+@pytest.fixture(scope="module")
+def tune_dirs(tmp_path_factory) -> tuple[Path, Path, Path]:
+    pytest.importorskip("optuna")
+    d = tmp_path_factory.mktemp("tune")
+    a, b, c = d / "a", d / "b", d / "c"
+    for out, trials in ((a, 3), (b, 3), (c, 2)):
+        spec = d / f"{out.name}.toml"
+        spec.write_text(TUNE.format(out=out, trials=trials))
+        proc = _cli("tune", str(spec), "-q")
+        assert proc.returncode == 0, proc.stderr
+    # resume c from 2 to 3 trials
+    spec = d / "c.toml"
+    spec.write_text(TUNE.format(out=c, trials=3))
+    assert _cli("tune", str(spec), "-q").returncode == 0
+    return a, b, c
+
+
+def test_a_seed_reproduces_the_study_and_a_resume_continues_it(tune_dirs) -> None:
+    a, b, c = tune_dirs
+    pa, pb, pc = _trial_params(a), _trial_params(b), _trial_params(c)
+    assert pa == pb
+    assert pa == pc
+    assert all(len(v) == 3 for v in pa.values())  # the same budget for every algorithm
+    assert all(1e5 <= p["Q"] <= 1e8 for p in pa["lqr"])
+
+
+def test_tune_outputs_and_held_out_scores(tune_dirs) -> None:
+    a, _, _ = tune_dirs
+    summary = json.loads((a / "tune.json").read_text())
+    res = read_results(a)
+    for algo in ("classical", "lqr"):
+        tuned = res[(res["algorithm"] == algo) & (res["variant"] == "tuned")
+                    & res["dataset"].isin(["jsbsim_737_rudder_kick", "step_8mps2"])]
+        assert len(tuned) == 2
+        assert summary["summary"][algo]["tuned_test"] == pytest.approx(
+            shifted_geometric_mean(tuned["sensed_nrmse"]), rel=1e-9)
+        # the held-out sets were never used by a trial
+        trials = res[(res["algorithm"] == algo) & res["variant"].str.startswith("trial")]
+        assert not set(trials["dataset"]) & {"jsbsim_737_rudder_kick", "step_8mps2"}
+        assert trials["variant"].nunique() == 3
+    assert "default vs tuned" in (a / "tune.md").read_text()
+    run = _cli("run", "--config", str(a / "tuned.toml"), "--out", str(a / "again"),
+               "--no-report", "-q")
+    assert run.returncode == 0, run.stderr
+    again = read_results(a / "again")
+    lqr = again[(again["algorithm"] == "lqr") & (again["variant"] == "tuned")]
+    ref = res[(res["algorithm"] == "lqr") & (res["variant"] == "tuned")
+              & res["dataset"].isin(lqr["dataset"])]
+    assert np.allclose(np.sort(lqr["sensed_nrmse"]), np.sort(ref["sensed_nrmse"]), rtol=1e-12)
+
+
+@pytest.mark.parametrize("body, pattern", [
+    ('algorithms = ["lqr"]\n[space.lqr]\nQx = { low = 1, high = 2 }\n', "not a tunable"),
+    ('algorithms = ["lqr"]\n[space.lqr]\nQ = { low = 1, high = 1e12 }\n',
+     "outside the declared range"),
+    ('algorithms = ["lqr"]\ntrials = 0\n', "trials must be"),
+    ('algorithms = ["lqr"]\ntrain = []\n', "train must be a non-empty"),
+    ('algorithms = ["lqr"]\ntrain = ["thesis_step"]\ntest = ["thesis_step"]\n',
+     "in both train and test"),
+    ('algorithms = ["none"]\n', "declares no tunable"),
+    ('algorithms = ["lqr"]\nexecutor = "dask"\nscheduler = "tcp://127.0.0.1:9"\n'
+     'train = ["thesis_step"]\ntest = ["sine_2hz"]\ntrials = 1\n', "scheduler"),
+])
+def test_bad_tune_files_are_one_line_errors(tmp_path, body, pattern) -> None:
+    pytest.importorskip("optuna")
+    f = tmp_path / "bad.toml"
+    f.write_text(f'out = "{tmp_path / "out"}"\n' + body)
+    _error(_cli("tune", str(f)), pattern)
+    assert not (tmp_path / "out" / "results.csv").exists()
