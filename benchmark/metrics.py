@@ -1,13 +1,27 @@
-"""Scoring metrics (SPEC section 6): pure functions of arrays, no I/O, no globals.
+"""Scoring metrics (SPEC sections 6 and 11.5): pure functions of arrays, and one record each.
 
 ``y_a``, ``y_s`` are the sensed pressure of the vehicle and the seat force (perception
-model units), ``e = y_s - y_a``, all on the ``sim_dt_s`` grid. Column names of the results
-table are the function names (:data:`QUALITY_COLUMNS`, :data:`TIMING_COLUMNS`).
+model units), ``e = y_s - y_a``, all on the ``sim_dt_s`` grid.
+
+Every column of the results table that measures something is described by exactly one
+:class:`Metric` record in :data:`METRICS`: the function that computes it, its unit, which
+direction is better, its gate tolerance, its one-line documentation and the datasets it
+applies to. The results columns (:data:`QUALITY_COLUMNS`, :data:`TIMING_COLUMNS`), the
+report's definitions, the tolerances of ``cuebench compare``, the documentation site and
+the README's metrics table are all derived from these records.
+
+**Adding a metric** is one place: write its function here (numpydoc docstring with the
+formula and unit, an analytic test in ``tests/test_metrics.py``), add a :class:`Metric`
+to :data:`METRICS`, then run ``python -m benchmark.docgen`` to regenerate the README table
+and ``docs/metrics.md`` (a test fails until you do).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -15,40 +29,59 @@ import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "BETTER",
+    "G0_MPS2",
+    "LP_CUTOFF_HZ",
+    "METRICS",
     "QUALITY_COLUMNS",
     "TIMING_COLUMNS",
+    "GateTolerance",
+    "Metric",
+    "RunSignals",
+    "cue_step_response",
     "false_cue_frac",
+    "get_metric",
     "lag_s",
     "limit_active_frac",
+    "low_pass",
+    "metrics_markdown_table",
     "peak_frac",
+    "perceptible_force_error_frac",
+    "score",
     "sensed_corr",
     "sensed_nrmse",
     "sensed_peak_error",
     "sensed_rmse",
+    "spurious_cue_frac",
     "step_response",
     "step_timing",
+    "sustained_force_nrmse",
 ]
 
-#: Result columns that measure cueing quality (gated by ``cuebench compare``).
-QUALITY_COLUMNS: tuple[str, ...] = (
-    "sensed_rmse", "sensed_nrmse", "sensed_peak_error", "sensed_corr", "lag_s",
-    "false_cue_frac", "theta_peak_frac", "rate_peak_frac", "accel_peak_frac",
-    "limit_active_frac", "command_violation_count", "solver_failure_count",
-    "rise_time_s", "overshoot_frac", "settling_time_s",
-)
-#: Result columns that measure compute time (reported, not gated).
-TIMING_COLUMNS: tuple[str, ...] = (
-    "setup_time_s", "step_time_median_us", "step_time_p99_us", "step_time_max_us",
-    "deadline_miss_frac",
-)
+#: Standard gravity [m/s^2] (SPEC section 1).
+G0_MPS2 = 9.80665
+#: Cut-off [Hz] of the sustained-force low-pass LP (SPEC 11.5).
+LP_CUTOFF_HZ = 0.5
+#: Threshold of false and spurious cues: this fraction of ``max |y_a|`` (SPEC section 6).
+CUE_THRESHOLD_FRAC = 0.05
+#: Perceptible force difference: this fraction of the static seat load ``m g0`` (SPEC 11.5).
+WEBER_FRAC = 0.10
+#: Window [s] after the step time of the cue step metrics (SPEC 11.5).
+CUE_WINDOW_S = 5.0
+#: Built-in perception models and the one each is cross-scored with (``sensed_nrmse_alt``).
+ALT_PERCEPTION: dict[str, str] = {"modified_borah": "thesis_reduced",
+                                  "thesis_reduced": "modified_borah"}
+#: Allowed values of :attr:`Metric.better`.
+BETTER = ("lower", "higher", "abs_lower", "none")
 
 
 def _f(x: ArrayLike) -> NDArray[np.float64]:
     return np.asarray(x, dtype=float)
 
 
+# ---------------------------------------------------------------------- sensed pressure
 def sensed_rmse(e: ArrayLike) -> float:
-    """RMS of the sensed error, ``sqrt(mean(e^2))`` (model units)."""
+    """RMS of the sensed error, ``sqrt(mean(e^2))`` (perception model units)."""
     e = _f(e)
     return float(np.sqrt(np.mean(e * e)))
 
@@ -61,7 +94,7 @@ def sensed_nrmse(e: ArrayLike, y_a: ArrayLike) -> float:
 
 
 def sensed_peak_error(e: ArrayLike) -> float:
-    """``max |e|`` (model units)."""
+    """``max |e|`` (perception model units)."""
     return float(np.max(np.abs(_f(e))))
 
 
@@ -89,9 +122,10 @@ def lag_s(y_s: ArrayLike, y_a: ArrayLike, dt_s: float, *, min_lag_s: float = -0.
     return float(lags[sel][np.argmax(xc[sel])] * dt_s)
 
 
-def false_cue_frac(y_s: ArrayLike, y_a: ArrayLike, *, threshold_frac: float = 0.05) -> float:
+def false_cue_frac(y_s: ArrayLike, y_a: ArrayLike, *,
+                   threshold_frac: float = CUE_THRESHOLD_FRAC) -> float:
     """Fraction of all samples where ``y_s`` and ``y_a`` have opposite signs while both
-    exceed ``threshold_frac * max|y_a|`` in magnitude."""
+    exceed ``threshold_frac * max|y_a|`` in magnitude (dimensionless)."""
     ys, ya = _f(y_s), _f(y_a)
     thr = threshold_frac * float(np.max(np.abs(ya))) if ya.size else 0.0
     if thr == 0.0:
@@ -100,6 +134,132 @@ def false_cue_frac(y_s: ArrayLike, y_a: ArrayLike, *, threshold_frac: float = 0.
     return float(np.mean(bad))
 
 
+def spurious_cue_frac(y_s: ArrayLike, y_a: ArrayLike, *,
+                      threshold_frac: float = CUE_THRESHOLD_FRAC) -> float:
+    """Fraction of all samples where ``|y_s|`` exceeds ``threshold_frac * max|y_a|`` while
+    ``|y_a|`` does not: a cue the vehicle never made (SPEC 11.5; dimensionless).
+
+    NaN when ``max |y_a| = 0``.
+    """
+    ys, ya = _f(y_s), _f(y_a)
+    peak = float(np.max(np.abs(ya))) if ya.size else 0.0
+    if peak == 0.0:
+        return math.nan
+    thr = threshold_frac * peak
+    return float(np.mean((np.abs(ys) > thr) & (np.abs(ya) <= thr)))
+
+
+# ---------------------------------------------------------------------- sustained force
+def low_pass(x: ArrayLike, sim_dt_s: float, *, cutoff_hz: float = LP_CUTOFF_HZ
+             ) -> NDArray[np.float64]:
+    """LP of SPEC 11.5: ``scipy.signal.sosfiltfilt`` of a 2nd-order Butterworth low-pass at
+    ``cutoff_hz`` (zero phase, odd padding), sampled every ``sim_dt_s`` seconds.
+
+    Parameters
+    ----------
+    x : array_like
+        Signal (any unit; the result has the same unit).
+    sim_dt_s : float
+        Sample period [s].
+    cutoff_hz : float
+        Cut-off frequency [Hz] of each pass (the forward-backward magnitude is
+        ``1 / (1 + (f / cutoff_hz)^4)``).
+    """
+    xv = _f(x)
+    sos = scipy.signal.butter(2, cutoff_hz, btype="low", output="sos", fs=1.0 / sim_dt_s)
+    padlen = min(3 * (2 * len(sos) + 1), max(xv.size - 1, 0))
+    if xv.size < 2:
+        return xv.copy()
+    return np.asarray(scipy.signal.sosfiltfilt(sos, xv, padtype="odd", padlen=padlen))
+
+
+def _relative(x: ArrayLike) -> NDArray[np.float64]:
+    xv = _f(x)
+    return xv - xv[0] if xv.size else xv
+
+
+def sustained_force_nrmse(force_seat_N: ArrayLike, force_vehicle_N: ArrayLike,
+                          sim_dt_s: float) -> float:
+    """``RMS(LP(F_seat) - LP(F_vehicle)) / RMS(LP(F_vehicle))`` (dimensionless, SPEC 11.5).
+
+    Forces are taken relative to their value at t = 0; LP is :func:`low_pass`. How well the
+    seat reproduces the sustained force, independent of the perception model.
+
+    Returns
+    -------
+    float
+        NaN when ``RMS(F_vehicle) = 0`` or ``RMS(LP(F_vehicle)) < 0.1 RMS(F_vehicle)`` (a
+        signal without sustained content).
+    """
+    fs, fv = _relative(force_seat_N), _relative(force_vehicle_N)
+    rms_v = float(np.sqrt(np.mean(fv * fv))) if fv.size else 0.0
+    if rms_v == 0.0:
+        return math.nan
+    lp_v = low_pass(fv, sim_dt_s)
+    rms_lp_v = float(np.sqrt(np.mean(lp_v * lp_v)))
+    if rms_lp_v < 0.1 * rms_v:
+        return math.nan
+    d = low_pass(fs, sim_dt_s) - lp_v
+    return float(np.sqrt(np.mean(d * d)) / rms_lp_v)
+
+
+def perceptible_force_error_frac(force_seat_N: ArrayLike, force_vehicle_N: ArrayLike,
+                                 sim_dt_s: float, mass_kg: float, *,
+                                 weber_frac: float = WEBER_FRAC) -> float:
+    """Fraction of samples where ``|LP(F_seat) - LP(F_vehicle)|`` exceeds ``weber_frac``
+    of the static seat load ``m g0`` (dimensionless, SPEC 11.5).
+
+    The pressure difference threshold under the ischial tuberosities is a 10-14 % Weber
+    fraction (Goossens et al., Ergonomics 2005). Forces relative to t = 0.
+    """
+    d = low_pass(_relative(force_seat_N), sim_dt_s) - low_pass(_relative(force_vehicle_N),
+                                                                sim_dt_s)
+    if d.size == 0:
+        return math.nan
+    return float(np.mean(np.abs(d) > weber_frac * mass_kg * G0_MPS2))
+
+
+def cue_step_response(t_s: ArrayLike, force_seat_N: ArrayLike, force_vehicle_N: ArrayLike,
+                      sim_dt_s: float, step_time_s: float, *,
+                      window_s: float = CUE_WINDOW_S) -> dict[str, float]:
+    """Rise-time difference and overshoot of the low-passed force step (SPEC 11.5).
+
+    In the window ``[step_time_s, step_time_s + window_s]``, with ``dF = LP(F) - F_pre``
+    (``F_pre`` the force at the last sample before the step; forces relative to t = 0)
+    and ``s`` the sign of the vehicle's force step ``m du``:
+
+    - ``cue_rise_time_s`` [s]: the first time ``s dF_seat`` reaches 90 % of ``|m du|``
+      minus the first time ``s dF_vehicle`` does (0 for an ideal seat; NaN when the seat
+      never reaches it in the window);
+    - ``cue_overshoot_frac``: ``max(0, max(s dF_seat) / max(s dF_vehicle) - 1)``.
+
+    Both NaN without a step (``du = 0`` or no sample before or after ``step_time_s``).
+    """
+    nan = {"cue_rise_time_s": math.nan, "cue_overshoot_frac": math.nan}
+    t = _f(t_s)
+    fs, fv = _relative(force_seat_N), _relative(force_vehicle_N)
+    before = np.flatnonzero(t < step_time_s - 1e-12)
+    after = np.flatnonzero(t >= step_time_s - 1e-12)
+    if before.size == 0 or after.size == 0:
+        return nan
+    i_pre, i_step = int(before[-1]), int(after[0])
+    jump = float(fv[i_step] - fv[i_pre])  # m du: the vehicle force is m u exactly
+    if jump == 0.0:
+        return nan
+    sign = math.copysign(1.0, jump)
+    win = (t >= step_time_s - 1e-12) & (t <= step_time_s + window_s + 1e-12)
+    tw = t[win]
+    d_seat = sign * (low_pass(fs, sim_dt_s) - fs[i_pre])[win]
+    d_veh = sign * (low_pass(fv, sim_dt_s) - fv[i_pre])[win]
+    target = 0.9 * abs(jump)
+    hit_s, hit_v = np.flatnonzero(d_seat >= target), np.flatnonzero(d_veh >= target)
+    rise = (float(tw[hit_s[0]] - tw[hit_v[0]]) if hit_s.size and hit_v.size else math.nan)
+    peak_v = float(np.max(d_veh))
+    overshoot = max(0.0, float(np.max(d_seat)) / peak_v - 1.0) if peak_v > 0 else math.nan
+    return {"cue_rise_time_s": rise, "cue_overshoot_frac": overshoot}
+
+
+# ---------------------------------------------------------------------- actuator
 def peak_frac(x: ArrayLike, limit: float | None) -> float:
     """``max |x| / limit`` (dimensionless); NaN when there is no limit."""
     if limit is None or limit <= 0:
@@ -165,33 +325,353 @@ def step_timing(step_time_ns: ArrayLike, dt_s: float) -> dict[str, float]:
     }
 
 
-def score(frame: Any, *, dt_s: float, sim_dt_s: float, theta_max_rad: float,
-          rate_max_radps: float, accel_max_radps2: float | None, kind: str,
-          step_time_s: float | None, step_time_ns: ArrayLike) -> dict[str, float]:
-    """All metrics of one closed-loop run (columns of a ``simulate`` frame as arrays).
+# ---------------------------------------------------------------------- one run's signals
+@dataclass(frozen=True)
+class RunSignals:
+    """The arrays and constants of one closed-loop run that the metrics are computed from.
 
-    ``frame`` is any mapping of column name to array (a pandas DataFrame works).
+    Build it with :meth:`from_frame` from a time-series frame (``simulate`` output or a
+    stored ``timeseries/*`` file) and the problem description stored in
+    ``results.meta.json`` (``CueingProblem.describe()``), so any row can be re-scored from
+    its files.
     """
-    ys = _f(frame["sensed_seat"])
-    ya = _f(frame["sensed_vehicle"])
-    e = _f(frame["sensed_error"])
-    row: dict[str, float] = {
-        "sensed_rmse": sensed_rmse(e),
-        "sensed_nrmse": sensed_nrmse(e, ya),
-        "sensed_peak_error": sensed_peak_error(e),
-        "sensed_corr": sensed_corr(ys, ya),
-        "lag_s": lag_s(ys, ya, sim_dt_s),
-        "false_cue_frac": false_cue_frac(ys, ya),
-        "theta_peak_frac": peak_frac(frame["theta_rad"], theta_max_rad),
-        "rate_peak_frac": peak_frac(frame["theta_dot_radps"], rate_max_radps),
-        "accel_peak_frac": peak_frac(frame["theta_ddot_radps2"], accel_max_radps2),
-        "limit_active_frac": limit_active_frac(frame["limit_angle"], frame["limit_rate"],
-                                               frame["limit_accel"]),
-    }
-    if kind == "step" and step_time_s is not None:
-        row.update(step_response(frame["t_s"], frame["theta_rad"], step_time_s))
-    else:
-        row.update({"rise_time_s": math.nan, "overshoot_frac": math.nan,
-                    "settling_time_s": math.nan})
-    row.update(step_timing(step_time_ns, dt_s))
+
+    frame: Any
+    problem: Mapping[str, Any]
+    kind: str
+    step_time_s: float | None
+    step_time_ns: NDArray[np.float64]
+
+    @classmethod
+    def from_frame(cls, frame: Any, problem: Mapping[str, Any], *, kind: str,
+                   step_time_s: float | None, step_time_ns: ArrayLike) -> RunSignals:
+        """Bundle a frame (a DataFrame or a mapping of column name to array) with its
+        problem description."""
+        return cls(frame, problem, kind, step_time_s, _f(step_time_ns))
+
+    def col(self, name: str) -> NDArray[np.float64]:
+        """A frame column as a float array."""
+        return _f(self.frame[name])
+
+    @property
+    def plant(self) -> Mapping[str, Any]:
+        """Description of the simulated (true) plant: ``problem["true_plant"]`` when the
+        design view differs from it (SPEC 11.3), else the problem itself."""
+        true = self.problem.get("true_plant")
+        return true if isinstance(true, Mapping) else self.problem
+
+    @property
+    def sim_dt_s(self) -> float:
+        """Simulation period [s]."""
+        return float(self.problem["sim_dt_s"])
+
+    @property
+    def dt_s(self) -> float:
+        """Control period [s]."""
+        return float(self.problem["dt_s"])
+
+    @property
+    def is_step(self) -> bool:
+        """A step dataset with a step time (the step metrics apply)."""
+        return self.kind == "step" and self.step_time_s is not None
+
+    @cached_property
+    def theta_step(self) -> dict[str, float]:
+        """:func:`step_response` of the flap angle."""
+        assert self.step_time_s is not None
+        return step_response(self.col("t_s"), self.col("theta_rad"), self.step_time_s)
+
+    @cached_property
+    def cue_step(self) -> dict[str, float]:
+        """:func:`cue_step_response` of the forces."""
+        assert self.step_time_s is not None
+        return cue_step_response(self.col("t_s"), self.col("force_seat_N"),
+                                 self.col("force_vehicle_N"), self.sim_dt_s,
+                                 self.step_time_s)
+
+    @cached_property
+    def timing(self) -> dict[str, float]:
+        """:func:`step_timing` of the step wall times."""
+        return step_timing(self.step_time_ns, self.dt_s)
+
+    def sensed_alt(self) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        """``(y_s, y_a)`` under the other built-in perception model (None for a plugin one).
+
+        Exact, as in SPEC section 6: the vehicle force held over each sample, the seat
+        force ``r (k theta + c_s theta_dot)`` affine inside each sample (theta linear,
+        theta_dot the frame's finite difference), floored at zero exactly.
+        """
+        other = ALT_PERCEPTION.get(str(self.problem.get("perception")))
+        if other is None:
+            return None
+        from benchmark.exact import AffineSegments, hold_segments
+        from benchmark.perception import get_perception
+
+        model = get_perception(other)
+        h = self.sim_dt_s
+        p = self.plant
+        r, k, cs = (float(p["lever_m_per_rad"]), float(p["stiffness_Npm"]),
+                    float(p["damping_Nspm"]))
+        theta = self.col("theta_rad")
+        theta_dot = self.col("theta_dot_radps")
+        theta_next = np.concatenate([theta[1:], theta[-1:]])
+        seat = AffineSegments(r * (k * theta + cs * theta_dot),
+                              r * (k * theta_next + cs * theta_dot), h)
+        y_s = model.sensed(seat, floor_zero=True)
+        y_a = model.sensed(hold_segments(self.col("force_vehicle_N"), h))
+        return y_s, y_a
+
+
+def _sensed_nrmse_alt(s: RunSignals) -> float:
+    alt = s.sensed_alt()
+    if alt is None:
+        return math.nan
+    y_s, y_a = alt
+    return sensed_nrmse(y_s - y_a, y_a)
+
+
+def _limit(s: RunSignals, key: str) -> float | None:
+    v = s.plant.get(key)
+    return None if v is None else float(v)
+
+
+# ---------------------------------------------------------------------- the records
+@dataclass(frozen=True)
+class GateTolerance:
+    """How much a metric may get worse before ``cuebench compare`` calls it a regression:
+    more than ``max(rel * |baseline|, abs)`` in the metric's worse direction."""
+
+    rel: float
+    abs: float
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One results column: its definition, unit, direction, gate and documentation.
+
+    Attributes
+    ----------
+    name : str
+        Column name in ``results.csv`` (part of the contract, SPEC sections 6 and 11.5).
+    unit : str
+        Unit of the value (``1`` for dimensionless, ``count``, ``s``, ``us``, ...).
+    better : str
+        ``lower``, ``higher``, ``abs_lower`` (smaller magnitude is better) or ``none``.
+    doc : str
+        One line (report, README, documentation site).
+    compute : callable or None
+        ``compute(signals: RunSignals) -> float``; None for a column the harness fills in
+        itself (counts it keeps during the loop, the setup time).
+    tolerance : GateTolerance or None
+        Default gate tolerance of ``cuebench compare``; None: shown, not gated.
+    applies_to : str
+        ``all`` datasets or only ``step`` datasets (empty elsewhere).
+    kind : str
+        ``quality`` (what the cue is like) or ``timing`` (compute time; never gated).
+    """
+
+    name: str
+    unit: str
+    better: str
+    doc: str
+    compute: Callable[[RunSignals], float] | None
+    tolerance: GateTolerance | None = None
+    applies_to: str = "all"
+    kind: str = "quality"
+
+    def __post_init__(self) -> None:
+        if self.better not in BETTER:
+            raise ValueError(f"metric {self.name}: better must be one of {BETTER}")
+        if self.applies_to not in ("all", "step"):
+            raise ValueError(f"metric {self.name}: applies_to must be all or step")
+        if self.kind not in ("quality", "timing"):
+            raise ValueError(f"metric {self.name}: kind must be quality or timing")
+        if self.kind == "timing" and self.tolerance is not None:
+            raise ValueError(f"metric {self.name}: timing metrics are never gated")
+        if self.tolerance is not None and self.better == "none":
+            raise ValueError(f"metric {self.name}: a gated metric needs a better direction")
+
+    @property
+    def gated(self) -> bool:
+        """Whether ``cuebench compare`` gates it by default."""
+        return self.tolerance is not None
+
+    def describe_gate(self) -> str:
+        """``rel 1 %, abs 1e-09`` or ``not gated``."""
+        if self.tolerance is None:
+            return "not gated"
+        return f"rel {100 * self.tolerance.rel:g} %, abs {self.tolerance.abs:g}"
+
+
+def _t(rel: float, abs_: float) -> GateTolerance:
+    return GateTolerance(rel, abs_)
+
+
+#: Every metric column, in table order (the one place a metric is defined).
+METRICS: tuple[Metric, ...] = (
+    Metric("sensed_rmse", "perception units", "lower",
+           "RMS of the sensed error e = y_s - y_a",
+           lambda s: sensed_rmse(s.col("sensed_error")), _t(0.01, 1e-12)),
+    Metric("sensed_nrmse", "1", "lower",
+           "sensed_rmse / RMS(y_a): 0 is perfect, 1 is as bad as no cue at all",
+           lambda s: sensed_nrmse(s.col("sensed_error"), s.col("sensed_vehicle")),
+           _t(0.01, 1e-9)),
+    Metric("sensed_nrmse_alt", "1", "lower",
+           "sensed_nrmse scored with the other built-in perception model than the "
+           "problem's (design on one, score on the other; empty for a plugin model)",
+           _sensed_nrmse_alt, _t(0.01, 1e-9)),
+    Metric("sensed_peak_error", "perception units", "lower", "largest abs e",
+           lambda s: sensed_peak_error(s.col("sensed_error")), _t(0.02, 1e-12)),
+    Metric("sensed_corr", "1", "higher",
+           "Pearson correlation of seat and vehicle sensed pressure",
+           lambda s: sensed_corr(s.col("sensed_seat"), s.col("sensed_vehicle")),
+           _t(0.0, 0.005)),
+    Metric("lag_s", "s", "abs_lower",
+           "lag maximising the cross-correlation of y_s with y_a in [-0.5, 1.5] s "
+           "(positive: seat late)",
+           lambda s: lag_s(s.col("sensed_seat"), s.col("sensed_vehicle"), s.sim_dt_s),
+           _t(0.0, 0.005)),
+    Metric("false_cue_frac", "1", "lower",
+           "fraction of samples where seat and vehicle are sensed with opposite signs, "
+           "both above 5 % of max abs y_a",
+           lambda s: false_cue_frac(s.col("sensed_seat"), s.col("sensed_vehicle")),
+           _t(0.05, 0.002)),
+    Metric("spurious_cue_frac", "1", "lower",
+           "fraction of samples where abs y_s exceeds 5 % of max abs y_a while abs y_a "
+           "does not (a cue the vehicle never made)",
+           lambda s: spurious_cue_frac(s.col("sensed_seat"), s.col("sensed_vehicle")),
+           _t(0.05, 0.002)),
+    Metric("sustained_force_nrmse", "1", "lower",
+           "RMS(LP(F_seat) - LP(F_vehicle)) / RMS(LP(F_vehicle)), LP a zero-phase 0.5 Hz "
+           "Butterworth: the sustained force, independent of the perception model",
+           lambda s: sustained_force_nrmse(s.col("force_seat_N"), s.col("force_vehicle_N"),
+                                           s.sim_dt_s), _t(0.01, 1e-9)),
+    Metric("perceptible_force_error_frac", "1", "lower",
+           "fraction of samples where abs(LP(F_seat) - LP(F_vehicle)) exceeds 10 % of the "
+           "static seat load m g0 (Weber fraction of seat pressure)",
+           lambda s: perceptible_force_error_frac(
+               s.col("force_seat_N"), s.col("force_vehicle_N"), s.sim_dt_s,
+               float(s.plant["mass_kg"])), _t(0.05, 0.002)),
+    Metric("theta_peak_frac", "1", "none", "peak flap angle / angle limit",
+           lambda s: peak_frac(s.col("theta_rad"), _limit(s, "theta_max_rad"))),
+    Metric("rate_peak_frac", "1", "none", "peak flap rate / rate limit",
+           lambda s: peak_frac(s.col("theta_dot_radps"), _limit(s, "rate_max_radps"))),
+    Metric("accel_peak_frac", "1", "none",
+           "peak flap acceleration (between control segments) / its limit",
+           lambda s: peak_frac(s.col("theta_ddot_radps2"), _limit(s, "accel_max_radps2"))),
+    Metric("limit_active_frac", "1", "none",
+           "fraction of samples where the plant clipped a command (any limit)",
+           lambda s: limit_active_frac(s.frame["limit_angle"], s.frame["limit_rate"],
+                                       s.frame["limit_accel"])),
+    Metric("command_violation_count", "count", "lower",
+           "control steps whose command left the angle limits by more than 1e-9 rad before "
+           "the plant clipped it", None, _t(0.0, 0.0)),
+    Metric("solver_failure_count", "count", "lower",
+           "control steps whose solver failed or hit its limit (status solver_failure "
+           "above 1 % of steps)", None, _t(0.0, 0.0)),
+    Metric("rise_time_s", "s", "lower",
+           "10-90 % rise time of the flap angle after the step (of its final value)",
+           lambda s: s.theta_step["rise_time_s"], _t(0.05, 0.005), "step"),
+    Metric("overshoot_frac", "1", "lower",
+           "overshoot of the flap angle over its final value",
+           lambda s: s.theta_step["overshoot_frac"], _t(0.05, 0.005), "step"),
+    Metric("settling_time_s", "s", "lower",
+           "last entry of the flap angle into the 2 % band of its final value, after the "
+           "step", lambda s: s.theta_step["settling_time_s"], _t(0.05, 0.01), "step"),
+    Metric("cue_rise_time_s", "s", "abs_lower",
+           "time LP(dF_seat) first reaches 90 % of m du minus the time LP(dF_vehicle) does, "
+           "in the 5 s after the step (0 for an ideal seat; empty when never reached)",
+           lambda s: s.cue_step["cue_rise_time_s"], _t(0.05, 0.005), "step"),
+    Metric("cue_overshoot_frac", "1", "lower",
+           "max(0, max LP(dF_seat) / max LP(dF_vehicle) - 1) in the 5 s after the step",
+           lambda s: s.cue_step["cue_overshoot_frac"], _t(0.05, 0.005), "step"),
+    Metric("setup_time_s", "s", "lower", "offline construction time (design, QP set-up)",
+           None, kind="timing"),
+    Metric("step_time_median_us", "us", "lower", "median wall time of step()",
+           lambda s: s.timing["step_time_median_us"], kind="timing"),
+    Metric("step_time_p99_us", "us", "lower", "99th percentile wall time of step()",
+           lambda s: s.timing["step_time_p99_us"], kind="timing"),
+    Metric("step_time_max_us", "us", "lower", "largest wall time of step()",
+           lambda s: s.timing["step_time_max_us"], kind="timing"),
+    Metric("deadline_miss_frac", "1", "lower",
+           "fraction of steps slower than the control period",
+           lambda s: s.timing["deadline_miss_frac"], kind="timing"),
+)
+
+_BY_NAME: dict[str, Metric] = {m.name: m for m in METRICS}
+if len(_BY_NAME) != len(METRICS):  # pragma: no cover - a programming error
+    raise RuntimeError("duplicate metric name in METRICS")
+
+#: Result columns that measure cueing quality (the gated ones are gated by ``compare``).
+QUALITY_COLUMNS: tuple[str, ...] = tuple(m.name for m in METRICS if m.kind == "quality")
+#: Result columns that measure compute time (reported, never gated).
+TIMING_COLUMNS: tuple[str, ...] = tuple(m.name for m in METRICS if m.kind == "timing")
+
+
+def get_metric(name: str) -> Metric:
+    """The :class:`Metric` record of a column.
+
+    Raises
+    ------
+    KeyError
+        No such metric.
+    """
+    return _BY_NAME[name]
+
+
+def score(frame: Any, problem: Mapping[str, Any], *, kind: str,
+          step_time_s: float | None, step_time_ns: ArrayLike) -> dict[str, float]:
+    """Every computed metric of one closed-loop run.
+
+    Parameters
+    ----------
+    frame : DataFrame or mapping
+        Column name -> array: the columns of a ``simulate`` frame (a pandas DataFrame
+        works), including ``theta_ddot_radps2`` and the limit flags.
+    problem : mapping
+        The problem description, ``CueingProblem.describe()`` (as stored in
+        ``results.meta.json``): periods, perception model, the simulated plant's limits,
+        mass and cushion.
+    kind : str
+        Dataset kind (``step`` enables the step metrics).
+    step_time_s : float or None
+        Step time of a step dataset [s].
+    step_time_ns : array_like
+        Wall time of each control step [ns].
+
+    Returns
+    -------
+    dict
+        ``{column: value}`` for every :data:`METRICS` record with a ``compute`` function;
+        NaN where a metric does not apply (``applies_to = "step"`` on other datasets) or
+        is undefined.
+    """
+    sig = RunSignals.from_frame(frame, problem, kind=kind, step_time_s=step_time_s,
+                                step_time_ns=step_time_ns)
+    row: dict[str, float] = {}
+    for m in METRICS:
+        if m.compute is None:
+            continue
+        if m.applies_to == "step" and not sig.is_step:
+            row[m.name] = math.nan
+            continue
+        row[m.name] = float(m.compute(sig))
     return row
+
+
+# ---------------------------------------------------------------------- documentation
+def _better_text(m: Metric) -> str:
+    return {"lower": "lower", "higher": "higher", "abs_lower": "closer to 0",
+            "none": "-"}[m.better]
+
+
+def metrics_markdown_table() -> str:
+    """The Markdown table of every metric (README and documentation site), generated from
+    :data:`METRICS`."""
+    lines = ["| column | unit | better | gate (default) | datasets | meaning |",
+             "|---|---|---|---|---|---|"]
+    for m in METRICS:
+        gate = m.describe_gate() if m.kind == "quality" else "timing, not gated"
+        lines.append(f"| `{m.name}` | {m.unit} | {_better_text(m)} | {gate} | "
+                     f"{'step only' if m.applies_to == 'step' else 'all'} | {m.doc} |")
+    return "\n".join(lines) + "\n"

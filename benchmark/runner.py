@@ -319,10 +319,7 @@ def run_row(task: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
                 msg += f" (at {Path(tb[-1].filename).name}:{tb[-1].lineno})"
         row.update(status="error", message=msg.replace("\n", " "))
         return row, design
-    lim = problem.simulated_plant.limits
-    metrics = score(frame, dt_s=problem.dt_s, sim_dt_s=problem.sim_dt_s,
-                    theta_max_rad=lim.theta_max_rad, rate_max_radps=lim.rate_max_radps,
-                    accel_max_radps2=lim.accel_max_radps2, kind=dataset.kind,
+    metrics = score(frame, problem.describe(), kind=dataset.kind,
                     step_time_s=dataset.step_time_s, step_time_ns=sim.step_time_ns)
     row.update(metrics)
     row["setup_time_s"] = setup_s
@@ -426,12 +423,15 @@ def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
             skipped += 1
         else:
             todo.append(task)
-    for ds_name, _, ds in datasets:
+    groups = {info.name: info.group for info in builtin_datasets()}
+    for ds_name, ds_source, ds in datasets:
         meta["datasets"][ds_name] = {
             "source": ds.source, "kind": ds.kind, "duration_s": ds.duration_s,
             "sample_rate_hz": ds.sample_rate_hz, "hash": ds.content_hash(),
             "step_time_s": ds.step_time_s,
             "peak_demand_mps2": float(abs(ds.heave_demand_mps2).max()),
+            # a dataset file (source: its path) counts as a recorded flight log
+            "group": groups.get(ds_name, "flight") if ds_source == ds_name else "flight",
         }
 
     def record(task: dict[str, Any], row: dict[str, Any], design: dict[str, Any]) -> None:

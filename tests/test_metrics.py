@@ -95,3 +95,184 @@ def test_step_timing_percentiles_and_deadline() -> None:
     assert out["step_time_max_us"] == pytest.approx(20000.0)
     assert out["deadline_miss_frac"] == pytest.approx(0.01)
     assert out["step_time_p99_us"] == pytest.approx(np.percentile(ns / 1e3, 99))
+
+
+# ---------------------------------------------------------------------- SPEC 11.5
+FS_HZ = 1000.0
+DT = 1.0 / FS_HZ
+
+
+def _t(duration_s: float = 40.0) -> np.ndarray:
+    return np.arange(round(duration_s * FS_HZ) + 1) * DT
+
+
+def test_low_pass_is_the_zero_phase_butterworth_of_the_spec() -> None:
+    t = _t(60.0)
+    for f_hz in (0.1, 0.5, 2.0):
+        x = np.sin(2 * np.pi * f_hz * t)
+        y = m.low_pass(x, DT)
+        mid = slice(len(t) // 4, 3 * len(t) // 4)  # away from the edges
+        # forward-backward 2nd-order Butterworth: |H|^2 = 1 / (1 + (f / fc)^4), no phase
+        gain = 1.0 / (1.0 + (f_hz / 0.5) ** 4)
+        assert np.max(np.abs(y[mid] - gain * x[mid])) < 2e-3 * max(gain, 1e-3) + 1e-6
+
+
+def test_sustained_force_nrmse_of_a_half_cue_and_of_pure_noise() -> None:
+    t = _t()
+    fv = 70 * 2.0 * (1 - np.cos(2 * np.pi * 0.05 * t))  # slow, sustained, from 0 at t = 0
+    assert m.sustained_force_nrmse(0.5 * fv, fv, DT) == pytest.approx(0.5, rel=1e-12)
+    assert m.sustained_force_nrmse(fv, fv, DT) == 0.0
+    # a 5 Hz ripple on the seat (faded in and out, away from the filter's edges): LP keeps
+    # 1/(1 + 10^4) of it
+    fade = np.clip(np.minimum(t - 2.0, t[-1] - 2.0 - t) / 4.0, 0.0, 1.0)
+    ripple = 30.0 * np.sin(2 * np.pi * 5.0 * t) * np.sin(0.5 * np.pi * fade) ** 2
+    lp_v = m.low_pass(fv, DT)
+    expected = (math.sqrt(np.mean(ripple**2)) / (1 + 10.0**4)
+                / math.sqrt(np.mean(lp_v**2)))
+    assert m.sustained_force_nrmse(fv + ripple, fv, DT) == pytest.approx(expected, rel=0.05)
+    # the seat's preload (its force at t = 0) does not count
+    assert m.sustained_force_nrmse(fv + 500.0, fv, DT) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_sustained_force_nrmse_is_empty_without_sustained_content() -> None:
+    t = _t()
+    assert math.isnan(m.sustained_force_nrmse(np.ones_like(t), np.zeros_like(t), DT))
+    fast = 100.0 * np.sin(2 * np.pi * 5.0 * t)  # LP keeps 1e-4 of it: < 0.1 RMS
+    assert math.isnan(m.sustained_force_nrmse(np.zeros_like(t), fast, DT))
+
+
+def test_perceptible_force_error_fraction_of_a_long_pulse() -> None:
+    # a zero-phase filter's step response is one half at the step: a pulse of twice the
+    # threshold is above it for exactly its own duration
+    t = _t()
+    mass = 70.0
+    thr = 0.1 * mass * m.G0_MPS2
+    fv = np.zeros_like(t)
+    fs = np.where((t >= 10.0) & (t < 22.0), 2.0 * thr, 0.0)
+    frac = m.perceptible_force_error_frac(fs, fv, DT, mass)
+    assert frac == pytest.approx(12.0 / t[-1], abs=3 / t.size)
+    assert m.perceptible_force_error_frac(fs * 0.45, fv, DT, mass) == 0.0  # never above
+    # sign-blind: a seat that is short of the vehicle counts the same
+    assert m.perceptible_force_error_frac(fv, fs, DT, mass) == pytest.approx(frac)
+
+
+def test_spurious_cue_fraction_counts_cues_the_vehicle_never_made() -> None:
+    n = 1000
+    ya = np.zeros(n)
+    ya[:100] = 1.0                     # max |y_a| = 1, threshold 0.05
+    ys = np.full(n, 0.04)              # everywhere below the threshold
+    ys[500:600] = -0.3                 # 100 samples felt while the vehicle is silent
+    ys[:100] = 1.0                     # agreeing cue: not spurious
+    assert m.spurious_cue_frac(ys, ya) == pytest.approx(0.1)
+    assert m.false_cue_frac(ys, ya) == 0.0  # not opposite signs of two cues
+    assert math.isnan(m.spurious_cue_frac(ys, np.zeros(n)))
+
+
+def _step_forces(delay_s: float = 0.0, gain: float = 1.0, amplitude_N: float = 140.0,
+                 step_time_s: float = 2.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    t = _t(12.0)
+    fv = np.where(t >= step_time_s, amplitude_N, 0.0)
+    fs = gain * np.where(t >= step_time_s + delay_s, amplitude_N, 0.0)
+    return t, fs, fv
+
+
+def test_cue_rise_time_and_overshoot_of_ideal_late_and_strong_seats() -> None:
+    t, fs, fv = _step_forces()
+    ideal = m.cue_step_response(t, fs, fv, DT, 2.0)
+    assert ideal == {"cue_rise_time_s": 0.0, "cue_overshoot_frac": 0.0}
+    t, fs, fv = _step_forces(delay_s=0.25)
+    late = m.cue_step_response(t, fs, fv, DT, 2.0)  # LP is time-invariant
+    assert late["cue_rise_time_s"] == pytest.approx(0.25, abs=1.5 * DT)
+    assert late["cue_overshoot_frac"] == pytest.approx(0.0, abs=1e-9)
+    t, fs, fv = _step_forces(gain=1.2)
+    strong = m.cue_step_response(t, fs, fv, DT, 2.0)
+    assert strong["cue_overshoot_frac"] == pytest.approx(0.2, rel=1e-9)
+    assert strong["cue_rise_time_s"] < 0  # reaches 90 % of m du earlier
+    t, fs, fv = _step_forces(gain=0.5)
+    weak = m.cue_step_response(t, fs, fv, DT, 2.0)
+    assert math.isnan(weak["cue_rise_time_s"])  # never reaches 90 %
+    assert weak["cue_overshoot_frac"] == 0.0
+
+
+def test_cue_step_metrics_are_sign_aware() -> None:
+    t, fs, fv = _step_forces(gain=1.2, amplitude_N=-140.0)
+    neg = m.cue_step_response(t, fs, fv, DT, 2.0)
+    assert neg["cue_overshoot_frac"] == pytest.approx(0.2, rel=1e-9)
+    t, fs, fv = _step_forces(amplitude_N=-140.0)
+    assert m.cue_step_response(t, np.zeros_like(t), fv, DT, 2.0)["cue_overshoot_frac"] == 0.0
+    no_step = m.cue_step_response(t, fs, np.zeros_like(t), DT, 2.0)
+    assert all(math.isnan(v) for v in no_step.values())
+
+
+def test_sensed_nrmse_alt_scores_on_the_other_perception_model(default_problem) -> None:
+    from helpers import make_step
+
+    from benchmark import CueingProblem, get_algorithm
+    from benchmark.exact import hold_segments
+    from benchmark.simulate import run_closed_loop, sensed_seat_from_theta
+
+    ds = make_step()
+    res = run_closed_loop(default_problem, get_algorithm("lqr")(default_problem.design_view()),
+                          ds)
+    row = m.score(res.frame, default_problem.describe(), kind="step", step_time_s=1.0,
+                  step_time_ns=res.step_time_ns)
+    # independent path: the same flap motion through a thesis_reduced problem
+    alt = CueingProblem.from_preset("default", perception="thesis_reduced")
+    y_s = sensed_seat_from_theta(alt, res.frame["theta_rad"].to_numpy())
+    y_a = alt.perception.sensed(hold_segments(res.frame["force_vehicle_N"].to_numpy(),
+                                              alt.sim_dt_s))
+    assert row["sensed_nrmse_alt"] == pytest.approx(m.sensed_nrmse(y_s - y_a, y_a), rel=1e-9)
+    assert row["sensed_nrmse_alt"] != pytest.approx(row["sensed_nrmse"], rel=1e-3)
+    # no cue at all scores exactly 1 under either model
+    none = run_closed_loop(default_problem,
+                           get_algorithm("none")(default_problem.design_view()), ds)
+    row0 = m.score(none.frame, default_problem.describe(), kind="step", step_time_s=1.0,
+                   step_time_ns=none.step_time_ns)
+    assert row0["sensed_nrmse"] == pytest.approx(1.0, abs=1e-12)
+    assert row0["sensed_nrmse_alt"] == pytest.approx(1.0, abs=1e-12)
+    # a plugin perception model has no "other" built-in model
+    plugin = {**default_problem.describe(), "perception": "my_model"}
+    assert math.isnan(m.score(none.frame, plugin, kind="step", step_time_s=1.0,
+                              step_time_ns=none.step_time_ns)["sensed_nrmse_alt"])
+
+
+def test_score_fills_every_computed_metric_and_blanks_step_metrics_elsewhere(
+        default_problem) -> None:
+    from helpers import make_step
+
+    from benchmark import get_algorithm
+    from benchmark.simulate import run_closed_loop
+
+    res = run_closed_loop(default_problem, get_algorithm("classical")(
+        default_problem.design_view()), make_step())
+    computed = {x.name for x in m.METRICS if x.compute is not None}
+    step_row = m.score(res.frame, default_problem.describe(), kind="step", step_time_s=1.0,
+                       step_time_ns=res.step_time_ns)
+    assert set(step_row) == computed
+    traj_row = m.score(res.frame, default_problem.describe(), kind="trajectory",
+                       step_time_s=None, step_time_ns=res.step_time_ns)
+    for x in m.METRICS:
+        if x.compute is None:
+            continue
+        if x.applies_to == "step":
+            assert math.isnan(traj_row[x.name]), x.name
+            assert math.isfinite(step_row[x.name]), x.name
+        else:
+            assert traj_row[x.name] == step_row[x.name] or (
+                math.isnan(traj_row[x.name]) and math.isnan(step_row[x.name])), x.name
+
+
+def test_metric_records_define_columns_tolerances_and_docs() -> None:
+    from benchmark import compare
+
+    names = [x.name for x in m.METRICS]
+    assert tuple(names) == m.QUALITY_COLUMNS + m.TIMING_COLUMNS
+    for new in ("sustained_force_nrmse", "perceptible_force_error_frac", "spurious_cue_frac",
+                "sensed_nrmse_alt", "cue_rise_time_s", "cue_overshoot_frac"):
+        assert new in m.QUALITY_COLUMNS
+    gated = {x.name for x in m.METRICS if x.tolerance is not None}
+    assert set(compare.default_tolerances()) == gated
+    assert not gated & set(m.TIMING_COLUMNS)
+    for x in m.METRICS:
+        assert x.doc and x.unit and "\n" not in x.doc
+        assert x.name in m.metrics_markdown_table()
