@@ -1,56 +1,47 @@
-"""``report.md``, ``report.html`` and ``leaderboard.json`` of a results directory.
+"""``report.md``, ``report.html``, ``leaderboard.json``, ``figures/`` and ``tables/`` of a
+results directory.
 
-qpbenchmark's report layout: a header (date, suite version, git commit, CPU, package
-versions), the problem settings and algorithm parameters, a leaderboard ranked by the
-shifted geometric mean of ``sensed_nrmse`` (best = 1.0) with success rates, one titled
-table per metric, the figures, and known limitations. The report is built as a list of
-blocks rendered to both Markdown and one self-contained HTML file (figures embedded), from
-the results files alone, so ``cuebench report DIR`` rebuilds it.
+qpbenchmark's report layout: a written summary, a header (date, suite version, git commit,
+CPU, package versions), the problem settings and algorithm parameters, one leaderboard per
+problem configuration (shifted geometric mean of ``sensed_nrmse``, best = 1.0, with
+bootstrap intervals, group scores, mean ranks and success rates), the aggregation
+sensitivity and rank tests, one titled table per metric, the figures, and known
+limitations. The report is built as a list of blocks rendered to both Markdown and one
+self-contained HTML file (figures embedded), from the results files alone, so
+``cuebench report DIR`` rebuilds it.
+
+User-provided text (dataset and algorithm names, messages, parameters) is escaped for
+each output: HTML and Markdown in ``report.md``, HTML in ``report.html``, LaTeX in
+``tables/*.tex``.
 """
 
 from __future__ import annotations
 
 import base64
 import html
-import math
+import re
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
-from benchmark.errors import ResultsError
+from benchmark.escape import html_escape, md_escape
 from benchmark.figures import draw_all
-from benchmark.leaderboard import FAILURE_PENALTY, SHIFT, leaderboard
-from benchmark.metrics import QUALITY_COLUMNS, TIMING_COLUMNS
-from benchmark.results import atomic_write, read_meta, read_results, row_label, write_json
+from benchmark.leaderboard import FAILURE_PENALTY, SHIFT, build_leaderboard
+from benchmark.metrics import METRICS
+from benchmark.results import atomic_write, read_meta, read_results, row_label
+from benchmark.stats import BOOTSTRAP_RESAMPLES, TIE_RTOL
+from benchmark.tables import (
+    aggregation_frame,
+    fmt,
+    interval,
+    leaderboard_frame,
+    metric_frame,
+    write_latex_tables,
+)
 
-__all__ = ["METRIC_DOCS", "build_report"]
-
-#: One line per metric (also in the README).
-METRIC_DOCS: dict[str, str] = {
-    "sensed_rmse": "RMS of the sensed error e = y_s - y_a (perception model units)",
-    "sensed_nrmse": "sensed_rmse / RMS(y_a): 0 is perfect, 1 is as bad as no cue at all",
-    "sensed_peak_error": "largest |e|",
-    "sensed_corr": "Pearson correlation of seat and vehicle sensed pressure",
-    "lag_s": "lag maximising the cross-correlation of y_s with y_a in [-0.5, 1.5] s "
-             "(positive: seat late)",
-    "false_cue_frac": "fraction of samples where seat and vehicle are sensed with opposite "
-                      "signs, both above 5 % of max |y_a|",
-    "theta_peak_frac": "peak flap angle / angle limit",
-    "rate_peak_frac": "peak flap rate / rate limit",
-    "accel_peak_frac": "peak flap acceleration (between control segments) / its limit",
-    "limit_active_frac": "fraction of samples where the plant clipped a command (any limit)",
-    "command_violation_count": "control steps whose command left the angle limits",
-    "solver_failure_count": "control steps whose solver failed or hit its limit",
-    "rise_time_s": "step datasets: 10-90 % rise time of the flap angle",
-    "overshoot_frac": "step datasets: overshoot of the flap angle over its final value",
-    "settling_time_s": "step datasets: last entry into the 2 % band after the step",
-    "setup_time_s": "offline construction time (design, QP set-up)",
-    "step_time_median_us": "median wall time of step()",
-    "step_time_p99_us": "99th percentile wall time of step()",
-    "step_time_max_us": "largest wall time of step()",
-    "deadline_miss_frac": "fraction of steps slower than the control period",
-}
+__all__ = ["KNOWN_LIMITATIONS", "build_report", "md_escape", "metric_definitions"]
 
 KNOWN_LIMITATIONS = [
     "One equivalent heave channel is simulated (the two seat-pan flaps acting together); "
@@ -63,112 +54,277 @@ KNOWN_LIMITATIONS = [
     "Linear MPC with prediction='preview' minimises the design cost (which also weighs "
     "flap angle and rate), not sensed_nrmse: it is an upper bound on that cost, not always "
     "on sensed_nrmse.",
-    "On small-signal trajectories (AH-1S, +-0.3 m/s^2) every algorithm scores worse than no "
-    "cue (sensed_nrmse > 1): one 0.1 deg disk step, made within a control period, is a "
-    "9 N damping-force pulse against 6 N RMS of vehicle force.",
+    "The bootstrap intervals resample the datasets, which are a chosen set, not a random "
+    "sample of flights: read an interval as how much a score depends on which datasets "
+    "are in the set.",
 ]
 
+
+@dataclass(frozen=True)
+class Text:
+    """User-provided text inside a report paragraph: always escaped, never markup."""
+
+    value: str
+
+
+#: A paragraph: trusted markup strings (``**bold**`` only) and :class:`Text` parts.
+Inline = tuple[str | Text, ...]
 Block = tuple[str, Any]
 
-
-def _fmt(v: Any) -> str:
-    if v is None or (isinstance(v, float) and math.isnan(v)):
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    return str(v)
+def _md_inline(parts: Inline) -> str:
+    return "".join(md_escape(p.value) if isinstance(p, Text) else p for p in parts)
 
 
-def _blocks(results: pd.DataFrame, meta: dict[str, Any], lb: dict[str, Any],
-            figs: dict[str, Any]) -> list[Block]:
+def _html_inline(parts: Inline) -> str:
+    out = []
+    for p in parts:
+        if isinstance(p, Text):
+            out.append(html_escape(p.value))
+        else:
+            pieces = html.escape(p).split("**")
+            out.append("".join(f"<strong>{x}</strong>" if i % 2 else x
+                               for i, x in enumerate(pieces)))
+    return "".join(out)
+
+
+def _p(*parts: str | Text) -> Block:
+    return ("p", tuple(parts))
+
+
+def _table(frame: pd.DataFrame) -> Block:
+    return ("table", ([str(c) for c in frame.columns],
+                      [[str(v) for v in row] for row in frame.itertuples(index=False)]))
+
+
+def metric_definitions() -> list[Inline]:
+    """One paragraph per metric, from the :data:`~benchmark.metrics.METRICS` records."""
+    out: list[Inline] = []
+    for m in METRICS:
+        better = {"lower": "lower is better", "higher": "higher is better",
+                  "abs_lower": "closer to 0 is better", "none": "informative"}[m.better]
+        scope = "; step datasets only" if m.applies_to == "step" else ""
+        gate = m.describe_gate() if m.kind == "quality" else "timing, never gated"
+        out.append((f"**{m.name}** [{m.unit}; {better}; gate {gate}{scope}]: {m.doc}",))
+    return out
+
+
+def _ablation_sentence(out: Path) -> Inline | None:
+    """A pointer to the ablation study when ``reports/benchmarks/ablation.md`` sits beside
+    the results directory (``reports/<run>/../benchmarks/ablation.md``)."""
+    p = out.resolve().parent / "benchmarks" / "ablation.md"
+    if not p.is_file():
+        return None
+    try:
+        lines = p.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError):
+        return None
+    para = ""
+    for ln in lines:
+        s = ln.strip()
+        if not s:
+            if para:
+                break
+            continue
+        if s.startswith(("#", "|", "```", "<!--", "- ", "* ", "!")):
+            if para:
+                break
+            continue
+        para = f"{para} {s}".strip()
+    first = re.split(r"(?<=[.!?])\s", para, maxsplit=1)[0][:400] if para else ""
+    tail: tuple[str | Text, ...] = (": ", Text(first)) if first else (".",)
+    return ("The ablation study is in reports/benchmarks/ablation.md", *tail)
+
+
+def _best_sentence(entries: list[dict[str, Any]], group: str | None, n_datasets: int
+                   ) -> Inline | None:
+    """``Best on <group> N datasets: **label** with SGM x (95 % interval lo-hi)``; tied
+    leaders are all named."""
+    def part(e: dict[str, Any]) -> dict[str, Any]:
+        if group is None:
+            return {"rank": e.get("rank"), "sgm": e.get("sgm_sensed_nrmse"),
+                    "sgm_ci95": e.get("sgm_ci95")}
+        return e.get("groups", {}).get(group, {})
+
+    ranked = [e for e in entries if not e.get("reference") and part(e).get("rank") == 1]
+    if not ranked:
+        return None
+    first = part(ranked[0])
+    names: list[str | Text] = []
+    for i, e in enumerate(ranked):
+        if i:
+            names.append(" and " if i == len(ranked) - 1 else ", ")
+        names += ["**", Text(e["label"]), "**"]
+    tie = f" (tied within {100 * TIE_RTOL:g} %)" if len(ranked) > 1 else ""
+    extra = ""
+    if group is None:
+        corr = ", ".join(dict.fromkeys(fmt(e.get("median_sensed_corr"), 3) for e in ranked))
+        lag = ", ".join(dict.fromkeys(fmt(e.get("median_lag_s"), 3) for e in ranked))
+        extra = f"; median sensed_corr {corr}, median lag_s {lag} s"
+    where = "all" if group is None else group
+    return (f"Best on {where} {n_datasets} datasets: ", *names, tie,
+            f" with SGM sensed_nrmse {fmt(first.get('sgm'), 3)} (95 % bootstrap interval "
+            f"{interval(first.get('sgm_ci95'))}){extra}.")
+
+
+def _summary(lb: dict[str, Any], out: Path, multi: bool) -> list[Block]:
+    b: list[Block] = [("h2", "Summary")]
+    for info in lb.get("problems", []):
+        p_hash = info["problem_hash"]
+        entries = [e for e in lb["ranking"] if e["problem_hash"] == p_hash]
+        groups = info.get("datasets", {})
+        counts = ", ".join(f"{len(v)} {g}" for g, v in groups.items())
+        refs = info.get("references", [])
+        head: list[str | Text] = [f"Preset **{info['preset']}**"
+                                  + (f" (problem {p_hash[:8]})" if multi else "")
+                                  + f": {len(info.get('ranked', []))} algorithms ranked on "
+                                    f"{info['n_datasets']} datasets ({counts})"]
+        if refs:
+            head += ["; reference ", Text(", ".join(refs)), " shown, not ranked"]
+        head.append(".")
+        b.append(_p(*head))
+        lines: list[Inline] = []
+        for group in (None, *groups):
+            n = info["n_datasets"] if group is None else len(groups[group])
+            s = _best_sentence(entries, group, n)
+            if s:
+                lines.append(s)
+        fr = info.get("friedman") or {}
+        if fr.get("p_value") is not None:
+            verdict = "differ significantly" if fr["p_value"] < fr["alpha"] else (
+                "do not differ significantly")
+            lines.append((f"Friedman test over {fr['n_datasets']} datasets: chi2 = "
+                          f"{fmt(fr['statistic'], 3)}, p = {fmt(fr['p_value'], 2)}: the "
+                          f"algorithms' ranks {verdict} at alpha {fr['alpha']:g}; Nemenyi "
+                          f"critical difference {fmt(fr['critical_difference'], 3)} ranks.",))
+        elif info.get("ranked"):
+            lines.append(("No Friedman test: it needs at least 3 ranked algorithms on 2 "
+                          "datasets with some differences.",))
+        agg = info.get("aggregation") or []
+        if agg:
+            keys = ("rank_sgm", "rank_mean", "rank_median", "rank_mean_rank")
+            same = all(len({a[k] for k in keys}) == 1 for a in agg)
+            lines.append(("The ranking is the same under the geometric mean, the arithmetic "
+                          "mean, the median and the mean rank." if same else
+                          "The ranking depends on the average chosen: see the aggregation "
+                          "sensitivity table.",))
+        b.append(("list", lines))
+    abl = _ablation_sentence(out)
+    if abl:
+        b.append(("p", abl))
+    return b
+
+
+def _blocks(out: Path, results: pd.DataFrame, meta: dict[str, Any], lb: dict[str, Any],
+            figs: dict[str, Any], tex: list[str]) -> list[Block]:
     b: list[Block] = []
-    git = meta.get("git", {})
-    machine = meta.get("machine", {})
+    problems = sorted(results["problem_hash"].unique())
+    multi = len(problems) > 1
+    git = meta.get("git", {}) or {}
+    machine = meta.get("machine", {}) or {}
     b.append(("h1", "cueing-bench report"))
+    b += _summary(lb, out, multi)
+    b.append(("h2", "Run"))
     b.append(("table", (["item", "value"], [
-        ["date", machine.get("date", "-")],
-        ["suite version", meta.get("code_version", "-")],
+        ["date", str(machine.get("date", "-"))],
+        ["suite version", str(meta.get("code_version", "-"))],
         ["git commit", f"{git.get('commit') or '-'}" + (" (dirty)" if git.get("dirty") else "")],
         ["CPU", f"{machine.get('cpu', '-')} ({machine.get('cores', '-')} cores)"],
         ["OS / Python", f"{machine.get('os', '-')} / {machine.get('python', '-')}"],
         ["jobs", str(meta.get("jobs", "-")) + " (timings comparable only at 1)"],
-        ["packages", ", ".join(f"{k} {v}" for k, v in meta.get("packages", {}).items() if v)],
+        ["packages", ", ".join(f"{k} {v}" for k, v in
+                               (meta.get("packages", {}) or {}).items() if v)],
     ])))
     b.append(("h2", "Problem settings"))
-    for p_hash, prob in sorted(meta.get("problems", {}).items()):
-        if p_hash not in set(results["problem_hash"]):
+    for p_hash, prob in sorted((meta.get("problems", {}) or {}).items()):
+        if p_hash not in set(problems) or not isinstance(prob, dict):
             continue
-        preset = prob.get("preset", "?")
-        overrides = ", ".join(f"{k}={v}" for k, v in prob.get("overrides", {}).items())
-        b.append(("p", f"Preset **{preset}** (problem {p_hash[:8]}"
-                       f"{'; ' + overrides if overrides else ''}): control period "
-                       f"dt = {prob.get('dt_s')} s, "
-                       f"simulation period {prob.get('sim_dt_s')} s, servo "
-                       f"{prob.get('servo')}, command lead {prob.get('command_lead_s')} s, "
-                       f"perception {prob.get('perception')} (Pade "
-                       f"{prob.get('pade_order')} for design), quantisation "
-                       f"{prob.get('quantize')}, acceleration limit "
-                       f"{prob.get('accel_max_radps2')} rad/s^2."))
-        b.append(("table", (["parameter", "value"], [[k, _fmt(v)] for k, v in prob.items()])))
+        overrides = ", ".join(f"{k}={v}" for k, v in (prob.get("overrides", {}) or {}).items())
+        b.append(_p("Preset **", Text(str(prob.get("preset", "?"))), f"** (problem {p_hash[:8]}",
+                    *(("; ", Text(overrides)) if overrides else ()),
+                    "): control period dt = ", Text(str(prob.get("dt_s"))),
+                    " s, simulation period ", Text(str(prob.get("sim_dt_s"))), " s, servo ",
+                    Text(str(prob.get("servo"))), ", command lead ",
+                    Text(str(prob.get("command_lead_s"))), " s, perception ",
+                    Text(str(prob.get("perception"))), " (Pade ",
+                    Text(str(prob.get("pade_order"))), " for design), quantisation ",
+                    Text(str(prob.get("quantize"))), ", acceleration limit ",
+                    Text(str(prob.get("accel_max_radps2"))), " rad/s^2."))
+        b.append(("table", (["parameter", "value"], [[str(k), fmt(v)] for k, v in prob.items()])))
     b.append(("h2", "Algorithms and parameters"))
     rows = []
     labels = set(results["label"])
-    for label, entry in sorted(meta.get("algorithms", {}).items()):
-        if label not in labels:
+    for label, entry in sorted((meta.get("algorithms", {}) or {}).items()):
+        if label not in labels or not isinstance(entry, dict):
             continue
-        for p_hash, pe in sorted(entry.get("problems", {}).items()):
-            params = ", ".join(f"{k}={_fmt(v)}" for k, v in pe.get("params", {}).items())
-            rows.append([label, p_hash[:8], pe.get("params_hash", "-"), params or "(none)"])
+        for p_hash, pe in sorted((entry.get("problems", {}) or {}).items()):
+            params = ", ".join(f"{k}={fmt(v)}" for k, v in (pe.get("params", {}) or {}).items())
+            rows.append([label + (" (reference)" if entry.get("reference") else ""),
+                         p_hash[:8], str(pe.get("params_hash", "-")), params or "(none)"])
     b.append(("table", (["algorithm", "problem", "params hash", "parameters"], rows)))
 
     b.append(("h2", "Leaderboard"))
-    b.append(("p", f"Ranked by the shifted geometric mean (shift {SHIFT}) of sensed_nrmse "
-                   "over the datasets, normalised so the best algorithm scores 1.0; a row "
-                   f"that failed counts as {FAILURE_PENALTY:g} x the worst sensed_nrmse of "
-                   "its dataset. Success: status ok, no command violation and p99 step time "
-                   "under the control period (the timing part is not gated in CI)."))
-    b.append(("table", (["rank", "algorithm", "preset", "problem", "score", "SGM sensed_nrmse",
-                         "success rate", "ok rows", "median step [us]", "worst p99 [us]"],
-                        [[str(i + 1), e["label"], e["preset"], e["problem_hash"][:8],
-                          f"{e['score']:.3f}",
-                          f"{e['sgm_sensed_nrmse']:.4g}", f"{100 * e['success_rate']:.0f} %",
-                          f"{e['ok']}/{e['rows']}", _fmt(e["step_time_median_us"]),
-                          _fmt(e["step_time_p99_us"])]
-                         for i, e in enumerate(lb["ranking"])])))
+    b.append(_p(f"Ranked by the shifted geometric mean (SGM, shift {SHIFT}) of sensed_nrmse "
+                "over the datasets, normalised so the best algorithm scores 1.0; a row that "
+                f"failed counts as {FAILURE_PENALTY:g} x the worst sensed_nrmse of its "
+                f"dataset. Intervals: 95 % percentile bootstrap over datasets "
+                f"({BOOTSTRAP_RESAMPLES} resamples, fixed seed). Scores within "
+                f"{100 * TIE_RTOL:g} % of each other tie and share a rank. Reference rows "
+                "(ref.) are shown but not normalised or ranked. Mean rank: over the "
+                "datasets, ties averaged (Friedman). Success: status ok and p99 step time "
+                "under the control period (the timing part is not gated in CI)."))
+    for p_hash in problems:
+        info = next(p for p in lb["problems"] if p["problem_hash"] == p_hash)
+        b.append(("h3", f"Preset {info['preset']}, problem {p_hash[:8]}"))
+        b.append(_table(leaderboard_frame(lb, p_hash)))
+        agg = aggregation_frame(lb, p_hash)
+        if not agg.empty:
+            b.append(_p("**Aggregation sensitivity**: each algorithm's rank under four "
+                        "averages of its scored sensed_nrmse values."))
+            b.append(_table(agg))
+        for name, caption in figs["problems"].get(p_hash, []):
+            if name.startswith(("scores_", "critical_difference", "heatmap_")):
+                b.append(("img", (name, caption)))
     failed = results[results["status"] != "ok"]
     if len(failed):
         b.append(("h3", "Rows that are not ok"))
-        b.append(("table", (["dataset", "algorithm", "status", "message"],
-                            [[r.dataset, r.label, r.status, str(r.message)]
-                             for r in failed.itertuples()])))
-    b.append(("img", figs["run"][0]))
+        b.append(("table", (["dataset", "algorithm", "problem", "status", "message"],
+                            [[str(r.dataset), str(r.label), str(r.problem_hash)[:8],
+                              str(r.status), str(r.message)] for r in failed.itertuples()])))
 
     b.append(("h2", "Metrics"))
-    b.append(("list", [f"**{k}**: {v}" for k, v in METRIC_DOCS.items()]))
-    for metric in QUALITY_COLUMNS + TIMING_COLUMNS:
-        table = results.pivot_table(index="dataset", columns="label", values=metric,
-                                    aggfunc="first", dropna=False)
-        if table.isna().all().all():
-            continue
-        b.append(("h3", metric))
-        b.append(("table", (["dataset", *map(str, table.columns)],
-                            [[str(ds), *(_fmt(v) for v in table.loc[ds])]
-                             for ds in table.index])))
+    b.append(("list", metric_definitions()))
+    for p_hash in problems:
+        for m in METRICS:
+            frame = metric_frame(results, m.name, p_hash)
+            if frame.empty:
+                continue
+            b.append(("h3", m.name + (f" (problem {p_hash[:8]})" if multi else "")))
+            b.append(_table(frame))
 
     b.append(("h2", "Figures"))
     if not figs["timeseries"]:
-        b.append(("p", "This run was made with --timeseries none: the time-history figures "
-                       "(sensed pressure, error, flap angle/rate, responses, compute-time "
-                       "distribution) are skipped."))
-    for name, caption in figs["run"][1:]:
+        b.append(_p("This run was made with --timeseries none: the time-history figures "
+                    "(sensed pressure, error, flap angle/rate, responses, compute-time "
+                    "distribution) are skipped."))
+    for p_hash in problems:
+        for name, caption in figs["problems"].get(p_hash, []):
+            if name.startswith("step_time"):
+                b.append(("h3", caption))
+                b.append(("img", (name, caption)))
+    for name, caption in figs["run"]:
         b.append(("h3", caption))
         b.append(("img", (name, caption)))
-    for ds, items in figs["datasets"].items():
-        b.append(("h3", f"Dataset {ds}"))
+    for (p_hash, ds), items in figs["datasets"].items():
+        b.append(("h3", f"Dataset {ds}" + (f" (problem {p_hash[:8]})" if multi else "")))
         for name, caption in items:
             b.append(("img", (name, caption)))
+    if tex:
+        b.append(("h2", "LaTeX tables"))
+        b.append(_p("Booktabs tables (\\usepackage{booktabs}) of the leaderboard, the "
+                    "aggregation sensitivity and every metric are in tables/: ",
+                    Text(", ".join(tex)), "."))
     b.append(("h2", "Known limitations"))
-    b.append(("list", KNOWN_LIMITATIONS))
+    b.append(("list", [(x,) for x in KNOWN_LIMITATIONS]))
     return b
 
 
@@ -176,28 +332,22 @@ def _render_md(blocks: list[Block]) -> str:
     lines: list[str] = []
     for kind, val in blocks:
         if kind in ("h1", "h2", "h3"):
-            lines += ["#" * int(kind[1]) + " " + val, ""]
+            lines += ["#" * int(kind[1]) + " " + md_escape(val), ""]
         elif kind == "p":
-            lines += [val, ""]
+            lines += [_md_inline(val), ""]
         elif kind == "list":
-            lines += [f"- {item}" for item in val] + [""]
+            lines += [f"- {_md_inline(item)}" for item in val] + [""]
         elif kind == "table":
             head, rows = val
-            lines.append("| " + " | ".join(head) + " |")
+            lines.append("| " + " | ".join(md_escape(h) for h in head) + " |")
             lines.append("|" + "---|" * len(head))
             for r in rows:
-                lines.append("| " + " | ".join(str(c).replace("|", "/") for c in r) + " |")
+                lines.append("| " + " | ".join(md_escape(c) for c in r) + " |")
             lines.append("")
         elif kind == "img":
             name, caption = val
-            lines += [f"![{caption}](figures/{name})", ""]
+            lines += [f"![{md_escape(caption)}](figures/{name})", ""]
     return "\n".join(lines)
-
-
-def _html_inline(text: str) -> str:
-    esc = html.escape(text)
-    parts = esc.split("**")
-    return "".join(f"<strong>{p}</strong>" if i % 2 else p for i, p in enumerate(parts))
 
 
 def _render_html(blocks: list[Block], fig_dir: Path) -> str:
@@ -234,30 +384,40 @@ def _render_html(blocks: list[Block], fig_dir: Path) -> str:
             + "\n".join(body) + "<script>" + script + "</script></body></html>\n")
 
 
-def build_report(out: Path) -> Path:
-    """(Re)build figures, ``report.md``, ``report.html`` and ``leaderboard.json``.
+def build_report(out: Path, *, figure_formats: tuple[str, ...] = ("png",)) -> Path:
+    """(Re)build ``leaderboard.json``, figures, LaTeX tables, ``report.md`` and
+    ``report.html`` of a results directory.
+
+    Parameters
+    ----------
+    out : Path
+        The results directory.
+    figure_formats : tuple of str
+        Figure formats besides PNG (which is always written): ``svg``, ``pdf``.
+
+    Returns
+    -------
+    Path
+        ``out/report.md``.
 
     Raises
     ------
     ResultsError
         The directory has no (valid) results.
+    ConfigError
+        An unknown figure format.
     """
     out = Path(out)
     meta = read_meta(out)
+    lb = build_leaderboard(out)  # writes leaderboard.json with the hash of results.csv
     results = read_results(out, meta)
-    if results.empty:
-        raise ResultsError(f"{out}: the results table is empty")
     results = results.assign(label=[row_label(a, v) for a, v in
                                     zip(results["algorithm"], results["variant"], strict=True)])
-    dt_by_problem = {p: float(v.get("dt_s", math.nan))
-                     for p, v in meta.get("problems", {}).items()}
-    refs = {lb for lb, e in meta.get("algorithms", {}).items() if e.get("reference")}
-    lb = leaderboard(results, dt_by_problem, refs)
-    write_json(out / "leaderboard.json", lb)
-    figs = draw_all(out, results, meta)
-    blocks = _blocks(results, meta, lb, figs)
+    figs = draw_all(out, results, meta, lb, formats=tuple(figure_formats))
+    tex = write_latex_tables(out, results, lb)
+    blocks = _blocks(out, results, meta, lb, figs, tex)
     md = _render_md(blocks)
     page = _render_html(blocks, out / "figures")
-    atomic_write(out / "report.md", lambda p: p.write_text(md))
-    atomic_write(out / "report.html", lambda p: p.write_text(page))
+    atomic_write(out / "report.md", lambda p: p.write_text(md, encoding="utf-8"))
+    atomic_write(out / "report.html", lambda p: p.write_text(page, encoding="utf-8"))
     return out / "report.md"

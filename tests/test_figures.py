@@ -1,0 +1,208 @@
+"""Figures: every one rendered with no text off the canvas, the reviewer's defects fixed,
+no matplotlib global state changed, and only the suite's own files replaced."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import textwrap
+import warnings
+from pathlib import Path
+
+import matplotlib.text
+import numpy as np
+import pytest
+
+from benchmark.figures import iter_figures
+from benchmark.leaderboard import build_leaderboard
+from benchmark.report import build_report
+from benchmark.results import read_meta, read_results
+from benchmark.runner import RunConfig, run
+
+
+@pytest.fixture(scope="module")
+def fig_run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("figures")
+    # mpc_osqp and mpc_qp solve the same QP: their curves coincide; none is a reference
+    run(RunConfig(out=out, algorithms=["lqr", "classical", "mpc_osqp", "mpc_qp", "none"],
+                  datasets=["thesis_step", "step_8mps2", "sine_2hz",
+                            "jsbsim_c172_elevator_doublet"], progress=False, report=False))
+    return out
+
+
+def _small_copy(src: Path, dst: Path, keep: str | None = "thesis_step") -> Path:
+    """A copy of the run with the time series of one dataset only (or none): fewer
+    figures to draw where a test rebuilds the report."""
+    import shutil
+
+    shutil.copytree(src, dst)
+    for f in (dst / "timeseries").iterdir():
+        if keep is None or not f.name.startswith(keep + "__"):
+            f.unlink()
+    if keep is None:
+        (dst / "timeseries").rmdir()
+    return dst
+
+
+def _items(out: Path) -> list:
+    meta = read_meta(out)
+    return list(iter_figures(out, read_results(out, meta), meta,
+                             build_leaderboard(out, write=False)))
+
+
+def _drawn_texts(fig) -> list[matplotlib.text.Text]:
+    texts = list(fig.texts)
+    if getattr(fig, "_suptitle", None) is not None:
+        texts.append(fig._suptitle)
+    for ax in fig.axes:
+        texts += list(ax.texts)
+        texts += [ax.title, ax._left_title, ax._right_title, ax.xaxis.label, ax.yaxis.label]
+        for axis in (ax.xaxis, ax.yaxis):
+            if not (ax.get_visible() and axis.get_visible()):
+                continue
+            for tick in axis._update_ticks():  # the ticks actually drawn (in view)
+                texts += [tick.label1, tick.label2]
+        leg = ax.get_legend()
+        if leg is not None:
+            texts += list(leg.get_texts())
+    return [t for t in texts if t.get_visible() and t.get_text().strip()]
+
+
+def test_every_figure_renders_with_all_text_on_the_canvas(fig_run) -> None:
+    items = _items(fig_run)
+    names = {i.name for i in items}
+    for expected in ("heatmap_sensed_nrmse", "scores_sensed_nrmse", "critical_difference",
+                     "step_time", "bode_lqr", "sensed_thesis_step", "error_thesis_step",
+                     "flap_step_8mps2", "response_jsbsim_c172_elevator_doublet"):
+        assert expected in names, sorted(names)
+    for item in items:
+        fig = item.figure
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # e.g. "constrained layout not applied"
+            fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        width, height = fig.bbox.width, fig.bbox.height
+        texts = _drawn_texts(fig)
+        assert texts, item.name
+        for t in texts:
+            bb = t.get_window_extent(renderer)
+            assert bb.x0 >= -1 and bb.y0 >= -1 and bb.x1 <= width + 1 and \
+                bb.y1 <= height + 1, f"{item.name}: {t.get_text()!r} leaves the canvas ({bb})"
+        tight = fig.get_tightbbox(renderer)  # inches; everything that is drawn
+        w_in, h_in = fig.get_size_inches()
+        assert tight.x0 >= -0.02 and tight.y0 >= -0.02 and tight.x1 <= w_in + 0.02 and \
+            tight.y1 <= h_in + 0.02, f"{item.name}: drawn content leaves the canvas {tight}"
+        assert not any("model units" in t.get_text() for t in texts), item.name
+
+
+def test_identical_curves_are_drawn_once_and_the_target_stays_visible(fig_run) -> None:
+    item = next(i for i in _items(fig_run) if i.name == "sensed_thesis_step")
+    ax = item.figure.axes[0]
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    assert "mpc_osqp = mpc_qp" in lines, sorted(lines)
+    assert "mpc_osqp" not in lines and "mpc_qp" not in lines
+    target = lines["vehicle (target)"]
+    assert target.get_zorder() > max(ln.get_zorder() for lb, ln in lines.items()
+                                     if lb != "vehicle (target)")
+    assert target.get_linestyle() in ("--", "-.", ":")
+    # lqr and classical differ: drawn separately
+    assert "lqr" in lines and "classical" in lines
+
+
+def test_flap_rate_is_in_degrees_per_second_like_the_angle(fig_run) -> None:
+    import pandas as pd
+
+    from benchmark.figures import timeseries_path
+
+    item = next(i for i in _items(fig_run) if i.name == "flap_step_8mps2")
+    a1, a2 = item.figure.axes[:2]
+    assert "[deg]" in a1.get_ylabel() and "[deg/s]" in a2.get_ylabel()
+    path = timeseries_path(fig_run, "step_8mps2", "lqr", "default",
+                           read_results(fig_run)["problem_hash"].iloc[0])
+    frame = pd.read_parquet(path)
+    peak_degps = math.degrees(frame["theta_dot_radps"].abs().max())
+    line_peaks = [float(np.max(np.abs(ln.get_ydata()))) for ln in a2.get_lines()]
+    assert any(abs(p - peak_degps) < 0.02 * peak_degps for p in line_peaks), \
+        (line_peaks, peak_degps)
+
+
+def test_heatmap_colour_bar_label_is_inside(fig_run) -> None:
+    item = next(i for i in _items(fig_run) if i.name == "heatmap_sensed_nrmse")
+    fig = item.figure
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    cbar_ax = fig.axes[-1]
+    bb = cbar_ax.yaxis.label.get_window_extent(renderer)
+    assert cbar_ax.yaxis.label.get_text() == "log10 sensed_nrmse"
+    assert bb.x1 <= fig.bbox.width + 1
+
+
+def test_importing_and_drawing_changes_no_matplotlib_state(fig_run, tmp_path) -> None:
+    # issue 11.19: a user's backend and rcParams survive importing and using the report
+    code = textwrap.dedent("""
+        import sys
+        from pathlib import Path
+        import matplotlib
+        matplotlib.use("svg")
+        matplotlib.rcParams["axes.grid"] = False
+        before = dict(matplotlib.rcParams)
+        import benchmark.figures, benchmark.report
+        assert matplotlib.get_backend() == "svg", matplotlib.get_backend()
+        assert dict(matplotlib.rcParams) == before, "rcParams changed by the import"
+        benchmark.report.build_report(Path(sys.argv[1]))
+        assert matplotlib.get_backend() == "svg", matplotlib.get_backend()
+        changed = {k for k in before if matplotlib.rcParams[k] != before[k]}
+        assert not changed, sorted(changed)
+        print("unchanged")
+    """)
+    copy = _small_copy(fig_run, tmp_path / "copy")
+    env = {k: v for k, v in __import__("os").environ.items() if k != "MPLBACKEND"}
+    proc = subprocess.run([sys.executable, "-c", code, str(copy)], capture_output=True,
+                          text=True, env=env)
+    assert proc.returncode == 0 and "unchanged" in proc.stdout, proc.stderr[-3000:]
+
+
+def test_report_deletes_only_the_files_the_suite_wrote(fig_run, tmp_path) -> None:
+    # issue 11.7: a user's own files in figures/ (and tables/) survive a rebuild
+    out = _small_copy(fig_run, tmp_path / "run")
+    build_report(out)
+    (out / "figures" / "my_notes.png").write_bytes(b"\x89PNG mine")
+    (out / "figures" / "sensed_by_hand.png").write_bytes(b"\x89PNG mine too")
+    (out / "tables" / "my_table.tex").write_text("% mine\n")
+    manifest = json.loads((out / "figures" / ".cuebench-manifest.json").read_text())
+    assert "sensed_thesis_step.png" in manifest["files"]
+    assert "my_notes.png" not in manifest["files"]
+    # a stale suite figure (dataset no longer in the table) is removed on rebuild
+    stale = out / "figures" / "sensed_gone.png"
+    stale.write_bytes(b"old")
+    manifest["files"].append("sensed_gone.png")
+    manifest["files"].append("../results.csv")  # a tampered entry is never followed
+    (out / "figures" / ".cuebench-manifest.json").write_text(json.dumps(manifest))
+    build_report(out)
+    assert (out / "figures" / "my_notes.png").read_bytes() == b"\x89PNG mine"
+    assert (out / "figures" / "sensed_by_hand.png").exists()
+    assert (out / "tables" / "my_table.tex").read_text() == "% mine\n"
+    assert not stale.exists()
+    assert (out / "results.csv").exists()
+    assert (out / "figures" / "sensed_thesis_step.png").exists()
+
+
+def test_figure_formats_svg_and_pdf(fig_run, tmp_path) -> None:
+    out = _small_copy(fig_run, tmp_path / "run", keep=None)
+    proc = subprocess.run([sys.executable, "-m", "benchmark", "report", str(out),
+                           "--figure-format", "png,svg,pdf"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    for stem in ("heatmap_sensed_nrmse", "bode_lqr", "critical_difference"):
+        assert (out / "figures" / f"{stem}.png").read_bytes()[:4] == b"\x89PNG"
+        assert (out / "figures" / f"{stem}.pdf").read_bytes()[:5] == b"%PDF-"
+        assert b"<svg" in (out / "figures" / f"{stem}.svg").read_bytes()[:2000]
+    svg1 = (out / "figures" / "heatmap_sensed_nrmse.svg").read_bytes()
+    assert subprocess.run([sys.executable, "-m", "benchmark", "report", str(out),
+                           "--figure-format", "svg"], capture_output=True).returncode == 0
+    assert (out / "figures" / "heatmap_sensed_nrmse.svg").read_bytes() == svg1  # no dates
+    assert not (out / "figures" / "heatmap_sensed_nrmse.pdf").exists()  # not asked again
+    bad = subprocess.run([sys.executable, "-m", "benchmark", "report", str(out),
+                          "--figure-format", "gif"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "gif" in bad.stderr and "Traceback" not in bad.stderr
