@@ -7,6 +7,7 @@ Public API (SPEC section 10): :func:`get_perception`, :class:`CueingProblem`,
 
 from __future__ import annotations
 
+from importlib import metadata as _metadata
 from typing import Any
 
 from benchmark.algorithm import CueingAlgorithm
@@ -22,7 +23,10 @@ from benchmark.perception import PerceptionModel, get_perception
 from benchmark.problem import CueingProblem
 from benchmark.simulate import simulate
 
-__version__ = "0.1.0"
+try:  # the one version string is the distribution's (pyproject.toml)
+    __version__ = _metadata.version("cueing-bench")
+except _metadata.PackageNotFoundError:  # a source tree that was never installed
+    __version__ = "0+unknown"
 
 __all__ = [
     "AlgorithmError",

@@ -58,6 +58,9 @@ def _parser() -> argparse.ArgumentParser:
 
     rp = sub.add_parser("report", help="rebuild figures and reports from a results directory")
     rp.add_argument("dir", metavar="DIR")
+    rp.add_argument("--figure-format", default="png", metavar="FMT[,FMT]",
+                    help="figure formats besides PNG, which is always written: svg, pdf "
+                         "(comma-separated, e.g. png,svg,pdf)")
 
     d = sub.add_parser("design", help="offline design of a model-based algorithm")
     d.add_argument("algorithm", metavar="ALGO")
@@ -70,11 +73,20 @@ def _parser() -> argparse.ArgumentParser:
     c = sub.add_parser("compare", help="regression gate: exit 1 when CURRENT is worse")
     c.add_argument("baseline", metavar="BASELINE")
     c.add_argument("current", metavar="CURRENT")
+    c.add_argument("--format", default="md", choices=["md", "json"], dest="output",
+                   help="output: Markdown table (default, for a CI job summary) or JSON")
+    c.add_argument("--tolerances", default=None, metavar="FILE",
+                   help="TOML file overriding the metrics' default gate tolerances "
+                        "([tolerances.METRIC] rel, abs, better, gated)")
 
-    b = sub.add_parser("baseline", help="copy a results directory's leaderboard and results "
-                       "into the committed CI baseline")
+    b = sub.add_parser("baseline", help="make a results directory's table the CI baseline "
+                       "(atomic; the previous baseline is kept as DIR.prev)")
     b.add_argument("source", metavar="DIR")
     b.add_argument("--to", default="reports/baseline", metavar="DIR")
+    b.add_argument("--keep", action=argparse.BooleanOptionalAction, default=True,
+                   help="keep the previous baseline as <target>.prev (default: keep)")
+
+    sub.add_parser("cite", help="print the BibTeX entry to cite cueing-bench")
     return p
 
 
@@ -180,6 +192,39 @@ def _cmd_design(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from benchmark.report import build_report
+
+    formats = tuple(f.strip().lower() for f in args.figure_format.split(",") if f.strip())
+    out = build_report(Path(args.dir), figure_formats=formats)
+    print(f"report written to {out}")
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from benchmark.compare import compare_dirs, read_tolerances
+
+    tolerances = read_tolerances(Path(args.tolerances)) if args.tolerances else None
+    return compare_dirs(Path(args.baseline), Path(args.current), output=args.output,
+                        tolerances=tolerances)
+
+
+def _cmd_baseline(args: argparse.Namespace) -> int:
+    from benchmark.compare import update_baseline
+
+    prev = update_baseline(Path(args.source), Path(args.to), keep=args.keep)
+    print(f"baseline updated in {args.to}"
+          + (f" (previous baseline kept in {prev})" if prev else ""))
+    return 0
+
+
+def _cmd_cite() -> int:
+    from benchmark.citation import bibtex
+
+    print(bibtex())
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``cuebench``; returns the exit code."""
     parser = _parser()
@@ -196,23 +241,15 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "run":
             return _cmd_run(args)
         if args.command == "report":
-            from benchmark.report import build_report
-
-            out = build_report(Path(args.dir))
-            print(f"report written to {out}")
-            return 0
+            return _cmd_report(args)
         if args.command == "design":
             return _cmd_design(args)
         if args.command == "compare":
-            from benchmark.compare import compare_dirs
-
-            return compare_dirs(Path(args.baseline), Path(args.current))
+            return _cmd_compare(args)
         if args.command == "baseline":
-            from benchmark.compare import update_baseline
-
-            update_baseline(Path(args.source), Path(args.to))
-            print(f"baseline updated in {args.to}")
-            return 0
+            return _cmd_baseline(args)
+        if args.command == "cite":
+            return _cmd_cite()
     except CueingBenchError as exc:
         print(f"cuebench {args.command}: error: {exc}", file=sys.stderr)
         return 2
