@@ -217,7 +217,8 @@ def leaderboard(results: pd.DataFrame, meta: dict[str, Any], *,
                 by_group[g] = _scores(matrix[cols], ranked)
         tests = friedman_nemenyi(matrix.loc[ranked]) if ranked else None
         agg = aggregation_table(matrix.loc[ranked], shift=SHIFT) if ranked else None
-        dt = dt_by_problem.get(str(p_hash))
+        # a version-1 meta keyed its problems by preset name
+        dt = dt_by_problem.get(str(p_hash), dt_by_problem.get(str(preset)))
         dt_us = (dt if dt is not None else math.nan) * 1e6
         entries: list[dict[str, Any]] = []
         for label, grp in table.groupby("label", sort=True):

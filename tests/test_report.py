@@ -169,3 +169,209 @@ def test_report_html_renders_in_headless_chromium(run_dir, tmp_path) -> None:
     pixels = np.asarray(Image.open(shot).convert("L"), dtype=float)
     assert pixels.std() > 10.0  # not a blank page
     assert (pixels < 128).mean() > 0.01  # there is text and figure ink
+
+
+# ---------------------------------------------------------------------- round 2
+def test_report_opens_with_a_summary_and_writes_booktabs_tables(run_dir) -> None:
+    md = (run_dir / "report.md").read_text()
+    headings = [ln for ln in md.splitlines() if ln.startswith("## ")]
+    assert headings[0] == "## Summary"
+    summary = md.split("## Summary", 1)[1].split("\n## ", 1)[0]
+    lb = json.loads((run_dir / "leaderboard.json").read_text())
+    best = next(e for e in lb["ranking"] if e["rank"] == 1)
+    assert f"Best on all 2 datasets: **{best['label']}**" in summary
+    lo, hi = best["sgm_ci95"]
+    assert f"{lo:.3g}-{hi:.3g}" in summary  # the interval of the best
+    assert "median sensed_corr" in summary and "median lag_s" in summary
+    assert "Best on synthetic 2 datasets" in summary
+    assert "## Leaderboard" in md and "Aggregation sensitivity" in md
+    tex = (run_dir / "tables" / "leaderboard.tex").read_text()
+    for rule in ("\\toprule", "\\midrule", "\\bottomrule"):
+        assert rule in tex
+    assert best["label"].replace("_", "\\_") in tex
+    metric_tex = (run_dir / "tables" / "sensed_nrmse.tex").read_text()
+    assert "thesis\\_step" in metric_tex and "sine\\_2hz" in metric_tex
+    assert (run_dir / "tables" / "aggregation.tex").exists()
+    assert "tables/" in md
+
+
+def _tampered(run_dir: Path, tmp_path: Path) -> tuple[Path, str, str]:
+    """A copy whose dataset name and message hold HTML and Markdown."""
+    d = tmp_path / "evil"
+    shutil.copytree(run_dir, d)
+    name = '<img src=x onerror=alert(1)>**bold**|cell[link](javascript:x)'
+    message = "<script>alert(2)</script> _em_ `code` | pipe"
+    rows = pd.read_csv(d / "results.csv", dtype=str, keep_default_na=False)
+    rows.loc[rows["dataset"] == "sine_2hz", "dataset"] = name
+    first = rows.index[rows["dataset"] == name][0]
+    rows.loc[first, "status"] = "error"
+    rows.loc[first, "message"] = message
+    rows.to_csv(d / "results.csv", index=False)
+    meta = json.loads((d / "results.meta.json").read_text())
+    meta["datasets"][name] = meta["datasets"].pop("sine_2hz")
+    (d / "results.meta.json").write_text(json.dumps(meta))
+    return d, name, message
+
+
+def test_report_escapes_user_text_in_markdown_and_html(run_dir, tmp_path) -> None:
+    # issue 11.15: dataset names, messages and parameters are user text
+    d, name, message = _tampered(run_dir, tmp_path)
+    proc = _cli("report", str(d))
+    assert proc.returncode == 0, proc.stderr
+    md = (d / "report.md").read_text()
+    page = (d / "report.html").read_text()
+    for raw in ("<img src=x", "<script>", "**bold**"):
+        assert raw not in md, raw
+    import re
+
+    assert not re.search(r"(?<!\\)\[link\]\(javascript", md)  # only escaped: \[link](
+    assert "\\[link](javascript" in md
+    assert "<img src=x" not in page and "<script>alert" not in page
+    assert "&lt;img src=x onerror=alert(1)&gt;" in md
+    assert "&lt;script&gt;alert(2)&lt;/script&gt;" in page
+    from benchmark.escape import html_escape, md_escape
+
+    assert md_escape(name) in md and md_escape(message) in md
+    assert html_escape(name) in page and html_escape(message) in page
+    # the escaped pipe keeps every table row at its column count
+    for block in md.split("\n\n"):
+        lines = [ln for ln in block.splitlines() if ln.startswith("|")]
+        if len(lines) < 2:
+            continue
+        cols = lines[1].count("|")
+        for ln in lines:
+            assert ln.replace("\\|", "").count("|") == cols, ln
+
+
+def test_compare_json_and_a_tolerances_file(run_dir, tmp_path) -> None:
+    def worse(rows):
+        rows[0]["sensed_nrmse"] *= 1.10
+
+    cur = _variant(run_dir, tmp_path, "w", worse)
+    proc = _cli("compare", str(run_dir), str(cur), "--format", "json")
+    assert proc.returncode == 1, proc.stderr
+    doc = json.loads(proc.stdout)
+    assert doc["regression"] is True and doc["n_regressions"] == 1
+    reg = [c for c in doc["changes"] if c["verdict"] == "REGRESSION"]
+    assert reg[0]["metric"] == "sensed_nrmse"
+    assert doc["tolerances"]["sensed_nrmse"] == {"better": "lower", "rel": 0.01, "abs": 1e-9}
+    loose = tmp_path / "loose.toml"
+    loose.write_text("[tolerances.sensed_nrmse]\nrel = 0.2\n")
+    ok = _cli("compare", str(run_dir), str(cur), "--tolerances", str(loose))
+    assert ok.returncode == 0, ok.stdout
+    assert "sensed_nrmse lower (rel 0.2, abs 1e-09)" in ok.stdout
+    off = tmp_path / "off.toml"
+    off.write_text("[tolerances.sensed_nrmse]\ngated = false\n")
+    assert _cli("compare", str(run_dir), str(cur), "--tolerances", str(off)).returncode == 0
+    strict = tmp_path / "strict.toml"  # gate a metric that is not gated by default
+    strict.write_text('[tolerances.theta_peak_frac]\nbetter = "lower"\nrel = 0\nabs = 0\n')
+
+    def taller(rows):
+        rows[1]["theta_peak_frac"] += 0.01
+
+    up = _variant(run_dir, tmp_path, "t", taller)
+    assert _cli("compare", str(run_dir), str(up)).returncode == 0
+    assert _cli("compare", str(run_dir), str(up), "--tolerances", str(strict)).returncode == 1
+    for text, word in (("[tolerances.sensed_nmrse]\nrel = 0.1\n", "did you mean sensed_nrmse"),
+                       ("[tolerances.step_time_p99_us]\nrel = 0.1\n", "never gated"),
+                       ("[tolerances.sensed_nrmse]\nrel = -1\n", "rel must be a number"),
+                       ("[tolerances.sensed_nrmse]\nfoo = 1\n", "unknown key"),
+                       ("[tolerances.theta_peak_frac]\nrel = 0.1\n", "better direction")):
+        bad = tmp_path / "bad.toml"
+        bad.write_text(text)
+        proc = _cli("compare", str(run_dir), str(cur), "--tolerances", str(bad))
+        assert proc.returncode == 2 and word in proc.stderr, (text, proc.stderr)
+        assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+
+
+def _digest(p: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(p.read_bytes()).hexdigest()
+
+
+def test_baseline_refuses_itself_and_invalid_sources_with_one_line(run_dir, tmp_path) -> None:
+    # issue 11.8
+    target = tmp_path / "baseline"
+    shutil.copytree(run_dir, target)
+    before = _digest(target / "results.csv")
+    same = _cli("baseline", str(target), "--to", str(target))
+    assert same.returncode == 2 and "same directory" in same.stderr
+    assert len(same.stderr.strip().splitlines()) == 1 and "Traceback" not in same.stderr
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "results.meta.json").write_text("{}")
+    (broken / "results.csv").write_text("not,a,results\ntable,,\n")
+    missing = tmp_path / "missing"
+    partial = tmp_path / "partial"  # rows whose problem the meta does not describe
+    shutil.copytree(run_dir, partial)
+    meta = json.loads((partial / "results.meta.json").read_text())
+    meta["problems"] = {}
+    (partial / "results.meta.json").write_text(json.dumps(meta))
+    for src in (broken, missing, partial):
+        proc = _cli("baseline", str(src), "--to", str(target))
+        assert proc.returncode == 2, (src, proc.stdout, proc.stderr)
+        assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+        assert _digest(target / "results.csv") == before
+    assert not (tmp_path / "baseline.prev").exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".baseline.")]
+
+
+def test_baseline_is_atomic_keeps_the_previous_one_and_rebuilds_the_leaderboard(
+        run_dir, tmp_path) -> None:
+    from benchmark.leaderboard import load_leaderboard
+
+    target = tmp_path / "baseline"
+    old = _variant(run_dir, tmp_path, "old", lambda rows: rows[0].update(sensed_nrmse=0.5))
+    assert _cli("baseline", str(old), "--to", str(target)).returncode == 0
+    (target / "README.md").write_text("our baseline notes\n")
+    old_digest = _digest(target / "results.csv")
+    proc = _cli("baseline", str(run_dir), "--to", str(target))
+    assert proc.returncode == 0, proc.stderr
+    assert _digest(target / "results.csv") == _digest(run_dir / "results.csv")
+    assert load_leaderboard(target)["results_hash"] == _digest(target / "results.csv")
+    assert (target / "README.md").read_text() == "our baseline notes\n"  # carried over
+    prev = tmp_path / "baseline.prev"
+    assert _digest(prev / "results.csv") == old_digest and "kept in" in proc.stdout
+    # --no-keep drops the previous one
+    assert _cli("baseline", str(old), "--to", str(target), "--no-keep").returncode == 0
+    assert not prev.exists()
+    assert _digest(target / "results.csv") == _digest(old / "results.csv")
+
+
+def test_baseline_failure_mid_way_leaves_the_target_untouched(run_dir, tmp_path,
+                                                              monkeypatch) -> None:
+    import benchmark.leaderboard
+    from benchmark.compare import update_baseline
+
+    target = tmp_path / "baseline"
+    update_baseline(run_dir, target)
+    files = {p.name: _digest(p) for p in target.iterdir()}
+
+    def boom(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(benchmark.leaderboard, "build_leaderboard", boom)
+    other = _variant(run_dir, tmp_path, "o", lambda rows: rows[0].update(sensed_nrmse=0.7))
+    with pytest.raises(OSError):
+        update_baseline(other, target)
+    assert {p.name: _digest(p) for p in target.iterdir()} == files
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".baseline.")]
+
+
+def test_report_regenerates_a_stale_leaderboard(run_dir, tmp_path) -> None:
+    # issue 11.1: after a run without report (or an edit of results.csv) the
+    # leaderboard.json on disk is stale; it is refused and rebuilt, never used
+    from benchmark.errors import ResultsError
+    from benchmark.leaderboard import load_leaderboard
+
+    d = _variant(run_dir, tmp_path, "stale", lambda rows: rows[0].update(sensed_nrmse=0.9))
+    with pytest.raises(ResultsError, match="stale"):
+        load_leaderboard(d)
+    assert _cli("report", str(d)).returncode == 0
+    lb = load_leaderboard(d)
+    assert lb["results_hash"] == _digest(d / "results.csv")
+    row = pd.read_csv(d / "results.csv").iloc[0]
+    stored = next(r for r in lb["rows"] if r["dataset"] == row["dataset"]
+                  and r["algorithm"] == row["algorithm"])
+    assert stored["sensed_nrmse"] == pytest.approx(0.9)

@@ -1,0 +1,158 @@
+"""Citation, licence, version, generated documentation and the CI workflow example."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _cli(*args: str, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "benchmark", *args], capture_output=True,
+                          text=True, **kw)
+
+
+def _pyproject() -> dict:
+    return tomllib.loads((ROOT / "pyproject.toml").read_text())
+
+
+def _cff() -> dict:
+    yaml = pytest.importorskip("yaml")
+    return yaml.safe_load((ROOT / "CITATION.cff").read_text())
+
+
+def test_one_version_string() -> None:
+    import benchmark
+    from benchmark.provenance import suite_version
+
+    version = _pyproject()["project"]["version"]
+    assert benchmark.__version__ == importlib.metadata.version("cueing-bench") == version
+    assert suite_version() == version
+    literal = re.compile(r"__version__\s*=\s*[\"']\d+\.\d+")
+    for path in (ROOT / "benchmark").glob("*.py"):
+        assert not literal.search(path.read_text()), f"{path}: a second version string"
+
+
+def test_cite_prints_bibtex_that_agrees_with_citation_cff() -> None:
+    proc = _cli("cite")
+    assert proc.returncode == 0, proc.stderr
+    text = proc.stdout
+    assert text.startswith("@software{cueing_bench,")
+    assert text.count("{") == text.count("}")  # balanced braces
+    cff = _cff()
+    version = _pyproject()["project"]["version"]
+    assert cff["version"] == version and f"version = {{{version}}}" in text
+    assert f"title   = {{{cff['title']}}}" in text
+    assert cff["repository-code"] in text
+    assert cff["license"] == "BSD-3-Clause" and "license = {BSD-3-Clause}" in text
+    assert cff["cff-version"] == "1.2.0" and cff["authors"]
+    assert "@thesis{nazzaro_gseat" in text
+    assert cff["references"][0]["authors"][0]["family-names"] == "Nazzaro"
+
+
+def test_license_classifiers_and_project_urls() -> None:
+    assert "BSD 3-Clause License" in (ROOT / "LICENSE").read_text()
+    project = _pyproject()["project"]
+    assert project["license"] == "BSD-3-Clause"
+    assert "LICENSE" in project["license-files"]
+    assert any(c.startswith("Programming Language :: Python :: 3.11")
+               for c in project["classifiers"])
+    assert {"Homepage", "Repository", "Documentation", "Issues"} <= set(project["urls"])
+    assert project["urls"]["Repository"] == _cff()["repository-code"]
+    from benchmark.citation import REPOSITORY_URL
+
+    assert project["urls"]["Repository"] == REPOSITORY_URL
+    meta = importlib.metadata.metadata("cueing-bench")
+    assert "Programming Language :: Python :: 3" in meta.get_all("Classifier")
+
+
+def test_readme_metrics_table_and_docs_page_are_generated_from_the_records() -> None:
+    from benchmark import metrics
+    from benchmark.docgen import README_END, README_START, main
+
+    assert main(["--check"]) == 0, "run python -m benchmark.docgen"
+    readme = (ROOT / "README.md").read_text()
+    table = readme.split(README_START, 1)[1].split(README_END, 1)[0]
+    names = re.findall(r"^\| `([a-z0-9_]+)` \|", table, flags=re.M)
+    assert names == [m.name for m in metrics.METRICS]
+    assert "To add a metric" in readme and "benchmark/metrics.py" in readme
+    page = (ROOT / "docs" / "metrics.md").read_text()
+    for m in metrics.METRICS:
+        assert f"### `{m.name}`" in page and m.doc in page
+
+
+def test_docgen_check_fails_on_a_stale_table(tmp_path, monkeypatch) -> None:
+    import benchmark.docgen as docgen
+
+    fake = tmp_path / "repo"
+    (fake / "docs").mkdir(parents=True)
+    (fake / "README.md").write_text(f"x\n{docgen.README_START}\n| old |\n{docgen.README_END}\n")
+    monkeypatch.setattr(docgen, "_root", lambda: fake)
+    assert docgen.main(["--check"]) == 1
+    assert docgen.main([]) == 0 and docgen.main(["--check"]) == 0
+    assert "`sustained_force_nrmse`" in (fake / "README.md").read_text()
+
+
+@pytest.mark.slow
+def test_documentation_builds_with_warnings_as_errors(tmp_path) -> None:
+    if shutil.which("mkdocs") is None and not _has("mkdocs"):
+        pytest.skip("mkdocs not installed (pip install -e '.[docs]')")
+    env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
+    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-d",
+                           str(tmp_path / "site")], cwd=ROOT, capture_output=True, text=True,
+                          env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    api = (tmp_path / "site" / "api" / "metrics" / "index.html").read_text()
+    assert "sustained_force_nrmse" in api and "bootstrap_sgm" in api
+    assert "GITHUB_STEP_SUMMARY" in (tmp_path / "site" / "ci" / "index.html").read_text()
+
+
+def _has(module: str) -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec(module) is not None
+
+
+def _workflow() -> dict:
+    yaml = pytest.importorskip("yaml")
+    return yaml.safe_load((ROOT / ".github" / "workflows" / "cuebench-gate.yml").read_text())
+
+
+def test_workflow_example_writes_the_summary_and_fails_on_regression(tmp_path) -> None:
+    import pandas as pd
+
+    from benchmark.runner import RunConfig, run
+
+    wf = _workflow()
+    steps = wf["jobs"]["gate"]["steps"]
+    script = next(s["run"] for s in steps if s.get("name") == "Compare with the baseline")
+    assert "--format md" in script and "GITHUB_STEP_SUMMARY" in script
+    work = tmp_path / "repo"
+    base = work / "reports" / "baseline"
+    run(RunConfig(out=base, algorithms=["classical"], datasets=["thesis_step"],
+                  timeseries="none", progress=False, report=False))
+    cur = work / "reports" / "ci"
+    shutil.copytree(base, cur)
+    env = {**os.environ, **wf["env"], "GITHUB_STEP_SUMMARY": str(tmp_path / "summary.md")}
+    ok = subprocess.run(["bash", "-e", "-c", script], cwd=work, env=env, capture_output=True,
+                        text=True)
+    assert ok.returncode == 0, ok.stderr
+    assert "OK: 0 regressions" in (tmp_path / "summary.md").read_text()
+    rows = pd.read_csv(cur / "results.csv")
+    rows["sensed_nrmse"] *= 1.5
+    rows.to_csv(cur / "results.csv", index=False)
+    bad = subprocess.run(["bash", "-e", "-c", script], cwd=work, env=env, capture_output=True,
+                         text=True)
+    assert bad.returncode == 1
+    summary = (tmp_path / "summary.md").read_text()
+    assert "REGRESSION" in summary and "| sensed_nrmse |" in summary
+    assert (work / "cuebench-compare.json").read_text().lstrip().startswith("{")

@@ -1,0 +1,107 @@
+"""Statistics of the leaderboard against independent computations and analytic cases."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+import scipy.stats
+
+from benchmark import stats
+
+
+def test_tied_ranks_share_places_within_the_tolerance() -> None:
+    v = [0.30, 0.1, 0.1 * (1 + 1e-6), 0.2, math.nan]
+    assert stats.tied_ranks(v, method="min").tolist()[:4] == [4.0, 1.0, 1.0, 3.0]
+    assert stats.tied_ranks(v, method="average").tolist()[:4] == [4.0, 1.5, 1.5, 3.0]
+    assert math.isnan(stats.tied_ranks(v)[4])
+    # a real difference (0.1 %) is not a tie
+    assert stats.tied_ranks([0.1, 0.1001], method="min").tolist() == [1.0, 2.0]
+    with pytest.raises(ValueError):
+        stats.tied_ranks([1.0], method="dense")
+
+
+def test_bootstrap_is_seeded_and_matches_a_direct_resample() -> None:
+    m = pd.DataFrame([[0.1, 0.2, 0.4, 0.8], [0.2, 0.2, 0.2, 0.2]], index=["a", "b"],
+                     columns=list("wxyz"))
+    b1 = stats.bootstrap_sgm(m, shift=0.01, n_resamples=500, seed=7)
+    b2 = stats.bootstrap_sgm(m, shift=0.01, n_resamples=500, seed=7)
+    pd.testing.assert_frame_equal(b1, b2)
+    # the constant row has a degenerate interval at its value
+    assert b1.loc["b", "sgm_lo"] == pytest.approx(0.2) and b1.loc["b", "sgm_hi"] == \
+        pytest.approx(0.2)
+    # independent computation of the same resamples
+    rng = np.random.default_rng(7)
+    idx = rng.integers(0, 4, size=(500, 4))
+    row = m.loc["a"].to_numpy()
+    sgms = np.exp(np.log(row[idx] + 0.01).mean(axis=1)) - 0.01
+    lo, hi = np.percentile(sgms, [2.5, 97.5])
+    assert b1.loc["a", "sgm_lo"] == pytest.approx(lo) and b1.loc["a", "sgm_hi"] == \
+        pytest.approx(hi)
+    assert b1.loc["a", "sgm"] == pytest.approx(stats.shifted_geometric_mean(row, 0.01))
+    assert lo <= b1.loc["a", "sgm"] <= hi
+    # paired score: in every resample the best of (a, b) scores 1
+    best = np.minimum(sgms, 0.2)
+    s_lo, s_hi = np.percentile(sgms / best, [2.5, 97.5])
+    assert b1.loc["a", "score_lo"] == pytest.approx(s_lo)
+    assert b1.loc["a", "score_hi"] == pytest.approx(s_hi)
+
+
+def test_nemenyi_critical_difference_of_demsar() -> None:
+    # Demsar (2006), Table 5(a): q_0.05 = 2.728 for k = 5; CD = q sqrt(k (k + 1) / (6 N))
+    assert stats.nemenyi_critical_difference(5, 1) / math.sqrt(5 * 6 / 6) == \
+        pytest.approx(2.728, abs=5e-4)
+    assert stats.nemenyi_critical_difference(3, 10) == pytest.approx(
+        2.343 * math.sqrt(3 * 4 / 60), abs=1e-3)
+
+
+def test_friedman_statistic_and_mean_ranks_of_a_hand_example() -> None:
+    # 3 algorithms on 4 datasets, "a" always best, "b" and "c" swap
+    m = pd.DataFrame([[0.1, 0.1, 0.1, 0.1], [0.2, 0.3, 0.2, 0.3], [0.3, 0.2, 0.3, 0.2]],
+                     index=["a", "b", "c"], columns=list("wxyz"))
+    out = stats.friedman_nemenyi(m)
+    assert out["mean_rank"] == {"a": 1.0, "b": 2.5, "c": 2.5}
+    # chi2_F = 12 N / (k (k + 1)) * (sum R_j^2 - k (k + 1)^2 / 4)
+    n, k = 4, 3
+    chi2 = 12 * n / (k * (k + 1)) * (1.0 + 2.5**2 + 2.5**2 - k * (k + 1) ** 2 / 4)
+    assert out["statistic"] == pytest.approx(chi2)
+    assert out["p_value"] == pytest.approx(scipy.stats.chi2.sf(chi2, k - 1))
+    p = np.array(out["nemenyi_p"])
+    assert p.shape == (3, 3) and p[1, 2] == pytest.approx(1.0)
+    assert p[0, 1] == p[1, 0]
+
+
+def test_friedman_sees_near_identical_values_as_ties() -> None:
+    m = pd.DataFrame([[0.1, 0.2, 0.3], [0.1 * (1 + 1e-7), 0.2 * (1 - 1e-7), 0.3],
+                      [0.5, 0.6, 0.7]], index=["osqp", "qp", "classical"],
+                     columns=["d1", "d2", "d3"])
+    out = stats.friedman_nemenyi(m)
+    assert out["mean_rank"]["osqp"] == out["mean_rank"]["qp"] == 1.5
+    assert out["mean_rank"]["classical"] == 3.0
+
+
+def test_friedman_is_undefined_for_two_algorithms_or_no_differences() -> None:
+    two = pd.DataFrame([[0.1, 0.2], [0.2, 0.1]], index=["a", "b"], columns=["x", "y"])
+    assert stats.friedman_nemenyi(two)["p_value"] is None
+    same = pd.DataFrame([[0.1, 0.2]] * 3, index=["a", "b", "c"], columns=["x", "y"])
+    assert stats.friedman_nemenyi(same)["p_value"] is None
+
+
+def test_aggregation_table_shows_a_ranking_that_depends_on_the_average() -> None:
+    # "a" is excellent on one dataset and poor on two; "b" is middling everywhere
+    m = pd.DataFrame([[0.001, 0.5, 0.5], [0.2, 0.2, 0.2], [0.9, 0.9, 0.9]],
+                     index=["a", "b", "c"], columns=["x", "y", "z"])
+    t = stats.aggregation_table(m, shift=0.01)
+    assert t.loc["a", "mean"] == pytest.approx((0.001 + 0.5 + 0.5) / 3)
+    assert t.loc["a", "median"] == pytest.approx(0.5)
+    assert t.loc["a", "sgm"] == pytest.approx(
+        math.exp(np.mean(np.log([0.011, 0.51, 0.51]))) - 0.01)
+    # the geometric mean rewards the one excellent dataset; the other averages do not
+    assert t.loc["a", "rank_sgm"] == 1 and t.loc["b", "rank_sgm"] == 2
+    assert t.loc["b", "rank_mean"] == 1 and t.loc["a", "rank_mean"] == 2
+    assert t.loc["b", "rank_median"] == 1
+    assert t.loc["a", "mean_rank"] == pytest.approx(5 / 3)  # ranks 1, 2, 2
+    assert t.loc["b", "mean_rank"] == pytest.approx(4 / 3)  # ranks 2, 1, 1
+    assert t.loc["b", "rank_mean_rank"] == 1 and t.loc["c", "rank_mean_rank"] == 3
