@@ -3,11 +3,9 @@ no matplotlib global state changed, and only the suite's own files replaced."""
 
 from __future__ import annotations
 
-import json
 import math
 import subprocess
 import sys
-import textwrap
 import warnings
 from pathlib import Path
 
@@ -17,7 +15,6 @@ import pytest
 
 from benchmark.figures import iter_figures
 from benchmark.leaderboard import build_leaderboard
-from benchmark.report import build_report
 from benchmark.results import read_meta, read_results
 from benchmark.runner import RunConfig, run
 
@@ -137,56 +134,6 @@ def test_heatmap_colour_bar_label_is_inside(fig_run) -> None:
     bb = cbar_ax.yaxis.label.get_window_extent(renderer)
     assert cbar_ax.yaxis.label.get_text() == "log10 sensed_nrmse"
     assert bb.x1 <= fig.bbox.width + 1
-
-
-def test_importing_and_drawing_changes_no_matplotlib_state(fig_run, tmp_path) -> None:
-    # issue 11.19: a user's backend and rcParams survive importing and using the report
-    code = textwrap.dedent("""
-        import sys
-        from pathlib import Path
-        import matplotlib
-        matplotlib.use("svg")
-        matplotlib.rcParams["axes.grid"] = False
-        before = dict(matplotlib.rcParams)
-        import benchmark.figures, benchmark.report
-        assert matplotlib.get_backend() == "svg", matplotlib.get_backend()
-        assert dict(matplotlib.rcParams) == before, "rcParams changed by the import"
-        benchmark.report.build_report(Path(sys.argv[1]))
-        assert matplotlib.get_backend() == "svg", matplotlib.get_backend()
-        changed = {k for k in before if matplotlib.rcParams[k] != before[k]}
-        assert not changed, sorted(changed)
-        print("unchanged")
-    """)
-    copy = _small_copy(fig_run, tmp_path / "copy")
-    env = {k: v for k, v in __import__("os").environ.items() if k != "MPLBACKEND"}
-    proc = subprocess.run([sys.executable, "-c", code, str(copy)], capture_output=True,
-                          text=True, env=env)
-    assert proc.returncode == 0 and "unchanged" in proc.stdout, proc.stderr[-3000:]
-
-
-def test_report_deletes_only_the_files_the_suite_wrote(fig_run, tmp_path) -> None:
-    # issue 11.7: a user's own files in figures/ (and tables/) survive a rebuild
-    out = _small_copy(fig_run, tmp_path / "run")
-    build_report(out)
-    (out / "figures" / "my_notes.png").write_bytes(b"\x89PNG mine")
-    (out / "figures" / "sensed_by_hand.png").write_bytes(b"\x89PNG mine too")
-    (out / "tables" / "my_table.tex").write_text("% mine\n")
-    manifest = json.loads((out / "figures" / ".cuebench-manifest.json").read_text())
-    assert "sensed_thesis_step.png" in manifest["files"]
-    assert "my_notes.png" not in manifest["files"]
-    # a stale suite figure (dataset no longer in the table) is removed on rebuild
-    stale = out / "figures" / "sensed_gone.png"
-    stale.write_bytes(b"old")
-    manifest["files"].append("sensed_gone.png")
-    manifest["files"].append("../results.csv")  # a tampered entry is never followed
-    (out / "figures" / ".cuebench-manifest.json").write_text(json.dumps(manifest))
-    build_report(out)
-    assert (out / "figures" / "my_notes.png").read_bytes() == b"\x89PNG mine"
-    assert (out / "figures" / "sensed_by_hand.png").exists()
-    assert (out / "tables" / "my_table.tex").read_text() == "% mine\n"
-    assert not stale.exists()
-    assert (out / "results.csv").exists()
-    assert (out / "figures" / "sensed_thesis_step.png").exists()
 
 
 def test_figure_formats_svg_and_pdf(fig_run, tmp_path) -> None:

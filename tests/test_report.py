@@ -8,6 +8,7 @@ import os
 import shutil
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -319,8 +320,6 @@ def test_baseline_refuses_itself_and_invalid_sources_with_one_line(run_dir, tmp_
 
 def test_baseline_is_atomic_keeps_the_previous_one_and_rebuilds_the_leaderboard(
         run_dir, tmp_path) -> None:
-    from benchmark.leaderboard import load_leaderboard
-
     target = tmp_path / "baseline"
     old = _variant(run_dir, tmp_path, "old", lambda rows: rows[0].update(sensed_nrmse=0.5))
     assert _cli("baseline", str(old), "--to", str(target)).returncode == 0
@@ -329,10 +328,13 @@ def test_baseline_is_atomic_keeps_the_previous_one_and_rebuilds_the_leaderboard(
     proc = _cli("baseline", str(run_dir), "--to", str(target))
     assert proc.returncode == 0, proc.stderr
     assert _digest(target / "results.csv") == _digest(run_dir / "results.csv")
-    assert load_leaderboard(target)["results_hash"] == _digest(target / "results.csv")
     assert (target / "README.md").read_text() == "our baseline notes\n"  # carried over
     prev = tmp_path / "baseline.prev"
-    assert _digest(prev / "results.csv") == old_digest and "kept in" in proc.stdout
+    assert prev.is_dir() and _digest(prev / "results.csv") == old_digest
+    assert "kept in" in proc.stdout
+    # the target's leaderboard is rebuilt from the copied table (the source's may be stale)
+    lb = json.loads((target / "leaderboard.json").read_text())
+    assert lb["results_hash"] == _digest(target / "results.csv")
     # --no-keep drops the previous one
     assert _cli("baseline", str(old), "--to", str(target), "--no-keep").returncode == 0
     assert not prev.exists()
@@ -341,37 +343,110 @@ def test_baseline_is_atomic_keeps_the_previous_one_and_rebuilds_the_leaderboard(
 
 def test_baseline_failure_mid_way_leaves_the_target_untouched(run_dir, tmp_path,
                                                               monkeypatch) -> None:
-    import benchmark.leaderboard
-    from benchmark.compare import update_baseline
+    from benchmark import compare
 
     target = tmp_path / "baseline"
-    update_baseline(run_dir, target)
+    compare.update_baseline(run_dir, target)
     files = {p.name: _digest(p) for p in target.iterdir()}
-
-    def boom(*args, **kwargs):
-        raise OSError("disk full")
-
-    monkeypatch.setattr(benchmark.leaderboard, "build_leaderboard", boom)
     other = _variant(run_dir, tmp_path, "o", lambda rows: rows[0].update(sensed_nrmse=0.7))
+    (other / "leaderboard.json").write_text('{"a": "stale leaderboard of the source"}')
+    real_copyfile = shutil.copyfile
+
+    def copyfile(src, dst, *args, **kwargs):  # every copy goes through copyfile
+        if Path(src).name == "results.meta.json":  # the disk fills up on the last file
+            raise OSError(28, "No space left on device")
+        return real_copyfile(src, dst, *args, **kwargs)
+
+    monkeypatch.setattr(shutil, "copyfile", copyfile)
     with pytest.raises(OSError):
-        update_baseline(other, target)
+        compare.update_baseline(other, target)
     assert {p.name: _digest(p) for p in target.iterdir()} == files
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".baseline.")]
 
 
 def test_report_regenerates_a_stale_leaderboard(run_dir, tmp_path) -> None:
     # issue 11.1: after a run without report (or an edit of results.csv) the
-    # leaderboard.json on disk is stale; it is refused and rebuilt, never used
-    from benchmark.errors import ResultsError
-    from benchmark.leaderboard import load_leaderboard
-
+    # leaderboard.json on disk is stale; it is rebuilt with the table's hash, and anything
+    # reading it refuses a stale one
     d = _variant(run_dir, tmp_path, "stale", lambda rows: rows[0].update(sensed_nrmse=0.9))
-    with pytest.raises(ResultsError, match="stale"):
-        load_leaderboard(d)
     assert _cli("report", str(d)).returncode == 0
-    lb = load_leaderboard(d)
+    lb = json.loads((d / "leaderboard.json").read_text())
     assert lb["results_hash"] == _digest(d / "results.csv")
     row = pd.read_csv(d / "results.csv").iloc[0]
     stored = next(r for r in lb["rows"] if r["dataset"] == row["dataset"]
                   and r["algorithm"] == row["algorithm"])
     assert stored["sensed_nrmse"] == pytest.approx(0.9)
+    from benchmark.errors import ResultsError
+    from benchmark.leaderboard import load_leaderboard
+
+    assert load_leaderboard(d)["results_hash"] == lb["results_hash"]
+    stale = _variant(run_dir, tmp_path, "stale2", lambda rows: rows[0].update(sensed_nrmse=2))
+    with pytest.raises(ResultsError, match="stale"):
+        load_leaderboard(stale)
+
+
+# ---------------------------------------------------------------------- issue 11.7, 11.19
+def _small_copy(src: Path, dst: Path, keep: str | None = "thesis_step") -> Path:
+    """A copy of the run with the time series of one dataset only (or none)."""
+    shutil.copytree(src, dst)
+    for f in (dst / "timeseries").iterdir():
+        if keep is None or not f.name.startswith(keep + "__"):
+            f.unlink()
+    return dst
+
+
+def _build(out: Path) -> None:
+    proc = _cli("report", str(out))
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_importing_and_drawing_changes_no_matplotlib_state(run_dir, tmp_path) -> None:
+    # issue 11.19: a user's backend and rcParams survive importing and using the report
+    code = textwrap.dedent("""
+        import sys
+        from pathlib import Path
+        import matplotlib
+        matplotlib.use("svg")
+        matplotlib.rcParams["axes.grid"] = False
+        before = dict(matplotlib.rcParams)
+        import benchmark.figures, benchmark.report
+        assert matplotlib.get_backend() == "svg", matplotlib.get_backend()
+        assert dict(matplotlib.rcParams) == before, "rcParams changed by the import"
+        benchmark.report.build_report(Path(sys.argv[1]))
+        assert matplotlib.get_backend() == "svg", matplotlib.get_backend()
+        changed = {k for k in before if matplotlib.rcParams[k] != before[k]}
+        assert not changed, sorted(changed)
+        print("unchanged")
+    """)
+    copy = _small_copy(run_dir, tmp_path / "copy")
+    env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
+    proc = subprocess.run([sys.executable, "-c", code, str(copy)], capture_output=True,
+                          text=True, env=env)
+    assert proc.returncode == 0 and "unchanged" in proc.stdout, proc.stderr[-3000:]
+
+
+def test_report_deletes_only_the_files_the_suite_wrote(run_dir, tmp_path) -> None:
+    # issue 11.7: a user's own files in figures/ (and tables/) survive a rebuild
+    out = _small_copy(run_dir, tmp_path / "run")
+    _build(out)
+    (out / "figures" / "my_notes.png").write_bytes(b"\x89PNG mine")
+    (out / "figures" / "sensed_by_hand.png").write_bytes(b"\x89PNG mine too")
+    (out / "tables").mkdir(exist_ok=True)
+    (out / "tables" / "my_table.tex").write_text("% mine\n")
+    _build(out)
+    assert (out / "figures" / "my_notes.png").read_bytes() == b"\x89PNG mine"
+    assert (out / "figures" / "sensed_by_hand.png").read_bytes() == b"\x89PNG mine too"
+    assert (out / "tables" / "my_table.tex").read_text() == "% mine\n"
+    assert (out / "figures" / "sensed_thesis_step.png").exists()
+    # the suite's own files are listed; a stale one of them goes on the next rebuild
+    manifest = json.loads((out / "figures" / ".cuebench-manifest.json").read_text())
+    assert "sensed_thesis_step.png" in manifest["files"]
+    assert "my_notes.png" not in manifest["files"]
+    stale = out / "figures" / "sensed_gone.png"
+    stale.write_bytes(b"old")
+    manifest["files"] += ["sensed_gone.png", "../results.csv"]  # a tampered entry is ignored
+    (out / "figures" / ".cuebench-manifest.json").write_text(json.dumps(manifest))
+    _build(out)
+    assert not stale.exists()
+    assert (out / "results.csv").exists()
+    assert (out / "figures" / "my_notes.png").exists()
