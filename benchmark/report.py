@@ -76,14 +76,21 @@ def _md_inline(parts: Inline) -> str:
 
 
 def _html_inline(parts: Inline) -> str:
-    out = []
+    """HTML of a paragraph: ``**`` in the trusted parts toggles bold across parts (so
+    ``"**", Text(name), "**"`` makes a user's name bold); user text is escaped."""
+    out: list[str] = []
+    bold = False
     for p in parts:
         if isinstance(p, Text):
             out.append(html_escape(p.value))
-        else:
-            pieces = html.escape(p).split("**")
-            out.append("".join(f"<strong>{x}</strong>" if i % 2 else x
-                               for i, x in enumerate(pieces)))
+            continue
+        for i, piece in enumerate(p.split("**")):
+            if i:
+                out.append("</strong>" if bold else "<strong>")
+                bold = not bold
+            out.append(html.escape(piece))
+    if bold:
+        out.append("</strong>")
     return "".join(out)
 
 
@@ -350,6 +357,12 @@ def _render_md(blocks: list[Block]) -> str:
     return "\n".join(lines)
 
 
+def _td(text: str) -> str:
+    # short cells (numbers, intervals such as 0.0961-0.354) never wrap
+    cls = ' class="nw"' if len(text) <= 24 else ""
+    return f"<td{cls}>{html.escape(text)}</td>"
+
+
 def _render_html(blocks: list[Block], fig_dir: Path) -> str:
     body: list[str] = []
     for kind, val in blocks:
@@ -362,8 +375,7 @@ def _render_html(blocks: list[Block], fig_dir: Path) -> str:
         elif kind == "table":
             head, rows = val
             th = "".join(f"<th>{html.escape(h)}</th>" for h in head)
-            trs = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in r)
-                          + "</tr>" for r in rows)
+            trs = "".join("<tr>" + "".join(_td(str(c)) for c in r) + "</tr>" for r in rows)
             body.append(f"<table><thead><tr>{th}</tr></thead><tbody>{trs}</tbody></table>")
         elif kind == "img":
             name, caption = val
@@ -372,10 +384,11 @@ def _render_html(blocks: list[Block], fig_dir: Path) -> str:
                         f'src="data:image/png;base64,{data}"><figcaption>'
                         f"{html.escape(caption)}</figcaption></figure>")
     style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;"
-             "color:#222}table{border-collapse:collapse;margin:0.6em 0;font-size:0.85em}"
+             "color:#222}table{border-collapse:collapse;margin:0.6em 0;font-size:0.85em;"
+             "display:block;overflow-x:auto;max-width:100%}"
              "td,th{border:1px solid #bbb;padding:2px 6px;text-align:left}"
              "th{background:#eee}img.figure{max-width:100%}figure{margin:1em 0}"
-             "figcaption{font-size:0.85em;color:#555}")
+             "figcaption{font-size:0.85em;color:#555}td.nw{white-space:nowrap}")
     script = ("window.addEventListener('load',function(){var im=document.images,ok=0;"
               "for(var i=0;i<im.length;i++){if(im[i].complete&&im[i].naturalWidth>0)ok++;}"
               "document.body.setAttribute('data-images-loaded',ok+'/'+im.length);});")

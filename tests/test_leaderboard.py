@@ -161,3 +161,39 @@ def test_a_leaderboard_without_a_hash_is_stale(tmp_path) -> None:
 def test_committed_baseline_leaderboard_is_built_from_its_results() -> None:
     root = Path(__file__).resolve().parent.parent
     load_leaderboard(root / "reports" / "baseline")  # raises when stale
+
+
+def test_report_of_two_problem_configurations_and_the_ablation_pointer(tmp_path) -> None:
+    from benchmark.report import build_report
+
+    reports = tmp_path / "reports"
+    d = reports / "run"
+    d.mkdir(parents=True)
+    rows = _rows("p1aaaaaaaaaaaaaa") + _rows("p2bbbbbbbbbbbbbb")
+    pd.DataFrame(rows, columns=list(RESULT_COLUMNS)).to_csv(d / "results.csv", index=False)
+    (d / "results.meta.json").write_text(json.dumps(_meta("p1aaaaaaaaaaaaaa",
+                                                          "p2bbbbbbbbbbbbbb")))
+    (reports / "benchmarks").mkdir()
+    (reports / "benchmarks" / "ablation.md").write_text(
+        "# Ablation\n\nFeedback explains most of the gap. The rest is constraints.\n")
+    build_report(d)
+    md = (d / "report.md").read_text()
+    summary = md.split("## Summary", 1)[1].split("\n## ", 1)[0]
+    assert summary.count("Preset **default** (problem p1aaaaaa)") == 1
+    assert summary.count("Preset **default** (problem p2bbbbbb)") == 1
+    assert "The ablation study is in reports/benchmarks/ablation.md: Feedback explains most " \
+           "of the gap." in summary
+    assert "Best on flight 2 datasets: **classical**" in summary
+    assert "**mpc_osqp** and **mpc_qp** (tied" in summary
+    assert "### Preset default, problem p1aaaaaa" in md
+    assert "### Preset default, problem p2bbbbbb" in md
+    assert "### sensed_nrmse (problem p2bbbbbb)" in md
+    for name in ("leaderboard__p1aaaaaa.tex", "leaderboard__p2bbbbbb.tex",
+                 "aggregation__p1aaaaaa.tex"):
+        assert (d / "tables" / name).exists(), name
+    for name in ("heatmap_sensed_nrmse__p1aaaaaa.png", "critical_difference__p2bbbbbb.png"):
+        assert (d / "figures" / name).exists(), name
+    # no ablation file: no sentence
+    (reports / "benchmarks" / "ablation.md").unlink()
+    build_report(d)
+    assert "ablation" not in (d / "report.md").read_text().split("## Run", 1)[0]

@@ -185,6 +185,9 @@ def test_report_opens_with_a_summary_and_writes_booktabs_tables(run_dir) -> None
     assert f"{lo:.3g}-{hi:.3g}" in summary  # the interval of the best
     assert "median sensed_corr" in summary and "median lag_s" in summary
     assert "Best on synthetic 2 datasets" in summary
+    page = (run_dir / "report.html").read_text()
+    assert f"Best on all 2 datasets: <strong>{best['label']}</strong>" in page
+    assert "<strong></strong>" not in page and "<strong> " not in page
     assert "## Leaderboard" in md and "Aggregation sensitivity" in md
     tex = (run_dir / "tables" / "leaderboard.tex").read_text()
     for rule in ("\\toprule", "\\midrule", "\\bottomrule"):
