@@ -204,12 +204,24 @@ def test_cue_step_metrics_are_sign_aware() -> None:
     assert all(math.isnan(v) for v in no_step.values())
 
 
+def _closed_loop():
+    """``run_closed_loop`` and ``sensed_seat_from_theta`` (``benchmark.closed_loop`` since
+    the module was renamed from ``benchmark.simulate``)."""
+    import importlib
+
+    try:
+        mod = importlib.import_module("benchmark.closed_loop")
+    except ImportError:
+        mod = importlib.import_module("benchmark.simulate")
+    return mod.run_closed_loop, mod.sensed_seat_from_theta
+
+
 def test_sensed_nrmse_alt_scores_on_the_other_perception_model(default_problem) -> None:
     from helpers import make_step
 
     from benchmark import CueingProblem, get_algorithm
     from benchmark.exact import hold_segments
-    from benchmark.simulate import run_closed_loop, sensed_seat_from_theta
+    run_closed_loop, sensed_seat_from_theta = _closed_loop()
 
     ds = make_step()
     res = run_closed_loop(default_problem, get_algorithm("lqr")(default_problem.design_view()),
@@ -241,7 +253,7 @@ def test_score_fills_every_computed_metric_and_blanks_step_metrics_elsewhere(
     from helpers import make_step
 
     from benchmark import get_algorithm
-    from benchmark.simulate import run_closed_loop
+    run_closed_loop, _ = _closed_loop()
 
     res = run_closed_loop(default_problem, get_algorithm("classical")(
         default_problem.design_view()), make_step())
