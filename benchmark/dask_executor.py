@@ -6,8 +6,9 @@ results directory, so a cluster needs no shared file system); one row at a time 
 worker thread (``threads_per_worker = 1``) and at most one row in flight per worker, so a
 row's wall time is its own; a row past its budget has its worker restarted (status
 ``timeout``); a worker that dies mid-row has its row retried once elsewhere, then the row
-is recorded as ``error`` (``distributed.scheduler.allowed-failures = 1`` on the local
-cluster; an existing scheduler applies its own setting, which should be 1). Workers pin
+is recorded as ``error`` (``distributed.scheduler.allowed-failures = 1`` and
+``worker-saturation = 1.0`` on the local cluster; an existing scheduler applies its own
+settings, which should be the same). Workers pin
 BLAS to one thread. Plugins reach the workers through the parent's import path (a shared
 file system) or, for a single-module ``module:Class`` plugin, an upload of its file; a
 plugin the workers cannot import stops the run (exit 2) before any row runs.
@@ -21,7 +22,6 @@ import importlib.util
 import sys
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -75,11 +75,6 @@ def _importable(targets: list[str], sys_path: list[str]) -> dict[str, str]:
     return bad
 
 
-def _run_task(task: RowTask, data: Any) -> RowOutcome:
-    """The worker side: put the scattered dataset back and compute the row."""
-    return compute_row(replace(task, data=data))
-
-
 class DaskExecutor:
     """Rows on a Dask cluster.
 
@@ -121,6 +116,9 @@ class DaskExecutor:
 
             n = self.n_workers or os.cpu_count() or 1
             with dask.config.set({"distributed.scheduler.allowed-failures": 1,
+                                  # one task per worker thread, the rest wait on the
+                                  # scheduler: a worker never holds two rows at once
+                                  "distributed.scheduler.worker-saturation": 1.0,
                                   "distributed.worker.daemon": False,
                                   "distributed.logging.distributed": "error"}):
                 self._cluster = distributed.LocalCluster(
@@ -186,30 +184,38 @@ class DaskExecutor:
         distributed = _dask()
         self.prepare(tasks)
         client = self._client
-        data: dict[str, Any] = {}
         pending = list(tasks)
         pending.reverse()
         flight: dict[Any, tuple[RowTask, float]] = {}
+        retried: dict[Any, int] = {}
         finished = False
         try:
             while pending or flight:
                 capacity = max(len(self._workers()), 1)
                 while pending and len(flight) < capacity:
                     task = pending.pop()
-                    if task.dataset_hash not in data:  # each dataset travels once
-                        data[task.dataset_hash] = client.scatter(task.data, broadcast=True,
-                                                                 hash=False)
-                    bare = replace(task, data=None)  # type: ignore[arg-type]
-                    fut = client.submit(_run_task, bare, data[task.dataset_hash], pure=False)
+                    # the dataset travels inside the task: scattered data would be lost
+                    # with a worker that dies, and a row must survive that
+                    fut = client.submit(compute_row, task, pure=False)
                     flight[fut] = (task, time.perf_counter())
                 try:
                     done = distributed.wait(list(flight), timeout=1.0,
                                             return_when="FIRST_COMPLETED").done
                 except TimeoutError:  # nothing finished within the poll period
                     done = set()
+                except Exception:  # wait() raises when a future was cancelled
+                    done = {f for f in flight if f.status in ("finished", "error",
+                                                              "cancelled", "lost")}
                 for fut in done:
                     task, _ = flight.pop(fut)
-                    yield task, self._outcome(fut, task)
+                    outcome = self._outcome(fut, task)
+                    if outcome is None:  # lost with a worker another row killed: once more
+                        retried[task.key] = retried.get(task.key, 0) + 1
+                        if retried[task.key] <= 1:
+                            pending.append(task)
+                            continue
+                        outcome = dead_worker_outcome(task, None, 2)
+                    yield task, outcome
                 now = time.perf_counter()
                 for fut, (task, t0) in list(flight.items()):
                     if now - t0 > task.budget_s + GRACE_S:
@@ -223,7 +229,9 @@ class DaskExecutor:
                     with contextlib.suppress(Exception):
                         fut.cancel()
 
-    def _outcome(self, fut: Any, task: RowTask) -> RowOutcome:
+    def _outcome(self, fut: Any, task: RowTask) -> RowOutcome | None:
+        """The row of a finished future; None when the scheduler cancelled it (its worker
+        went down with another row), so that it is submitted once more."""
         distributed = _dask()
         try:
             out: RowOutcome = fut.result()
@@ -231,6 +239,8 @@ class DaskExecutor:
         except distributed.KilledWorker:
             return dead_worker_outcome(task, None, 2)
         except Exception as exc:
+            if "Cancelled" in type(exc).__name__:
+                return None
             row = _base_row(task)
             row.update(status="error", message=f"dask task failed: {type(exc).__name__}: "
                                                f"{exc}".replace("\n", " "))

@@ -47,8 +47,16 @@ __all__ = [
     "write_json",
 ]
 
-#: Version of the ``results.csv`` layout (1: rows keyed by dataset, algorithm, preset).
-SCHEMA_VERSION = 2
+#: Version of the ``results.csv`` layout: 1 rows keyed by dataset, algorithm, preset; 2
+#: the key of SPEC 11.4 with variant and problem hash, code hash and timing conditions;
+#: 3 the metrics of SPEC 11.5.
+SCHEMA_VERSION = 3
+#: Columns each schema version added to the previous one (a migration fills them empty;
+#: a table of the current version must hold every column, else it is refused).
+ADDED_COLUMNS: dict[int, tuple[str, ...]] = {
+    3: ("sensed_nrmse_alt", "spurious_cue_frac", "sustained_force_nrmse",
+        "perceptible_force_error_frac", "cue_rise_time_s", "cue_overshoot_frac"),
+}
 #: The variant name of an algorithm's own parameters (``--param`` edits it).
 DEFAULT_VARIANT = "default"
 #: Columns identifying a row and its provenance.
@@ -188,9 +196,15 @@ def _migrate(frame: pd.DataFrame, p: Path, meta: Mapping[str, Any] | None) -> pd
             if col not in frame.columns:
                 frame[col] = math.nan
     versions = set(pd.to_numeric(frame["schema_version"], errors="coerce").tolist())
-    if not versions <= {1, 2}:
+    known = set(range(1, SCHEMA_VERSION + 1))
+    if not versions <= known:
         raise ResultsError(f"{p}: results schema_version {sorted(versions)!r} unknown (this "
-                           f"cueing-bench reads 1 and {SCHEMA_VERSION}); upgrade cueing-bench")
+                           f"cueing-bench reads 1 to {SCHEMA_VERSION}); upgrade cueing-bench")
+    oldest = int(min(versions)) if versions else SCHEMA_VERSION
+    for version in range(max(oldest, 2) + 1, SCHEMA_VERSION + 1):
+        for col in ADDED_COLUMNS.get(version, ()):
+            if col not in frame.columns:  # added since the table was written: empty
+                frame[col] = math.nan
     frame["schema_version"] = SCHEMA_VERSION
     return frame
 

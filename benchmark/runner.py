@@ -112,7 +112,8 @@ def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
                 if cfg.report:
                     from benchmark.report import build_report
 
-                    build_report(store.out)
+                    build_report(store.out, figure_formats=tuple(
+                        f.strip() for f in cfg.figure_format.split(",")))
     except KeyboardInterrupt:
         raise RunInterrupted(store.out, store.saved, len(plan.tasks)) from None
     n_failed = int((frame["status"] != "ok").sum())

@@ -208,10 +208,7 @@ def compute_row(task: RowTask) -> RowOutcome:
         row.update(status="error", message=_error_message(exc))
         return RowOutcome(row, design, None, time.perf_counter() - t_start)
     sim = runs[0]
-    lim = problem.simulated_plant.limits
-    metrics = score(sim.frame, dt_s=problem.dt_s, sim_dt_s=problem.sim_dt_s,
-                    theta_max_rad=lim.theta_max_rad, rate_max_radps=lim.rate_max_radps,
-                    accel_max_radps2=lim.accel_max_radps2, kind=dataset.kind,
+    metrics = score(sim.frame, problem.describe(), kind=dataset.kind,
                     step_time_s=dataset.step_time_s, step_time_ns=sim.step_time_ns)
     row.update(metrics)
     row.update(_timing(runs, problem.dt_s))

@@ -63,21 +63,21 @@ _KEYS = (*_RUN_KEYS, "algorithms", "trials", "seed", "batch", "train", "test", "
 TUNED = "tuned"
 
 
-def sgm_interval(values: Any, *, seed: int = 0, n_resamples: int = 2000,
-                 level: float = 0.95) -> tuple[float, float]:
-    """Seeded bootstrap interval (percentile) of the shifted geometric mean over datasets
-    (``scipy.stats.bootstrap`` of the mean of ``log(x + shift)``)."""
-    import scipy.stats
+def sgm_interval(values: Any, *, seed: int = 0, n_resamples: int = 2000
+                 ) -> tuple[float, float]:
+    """Seeded 95 % bootstrap interval of the shifted geometric mean over datasets (the
+    leaderboard's, :func:`benchmark.stats.bootstrap_sgm`)."""
+    import pandas as pd
+
+    from benchmark.stats import bootstrap_sgm
 
     x = np.asarray(values, dtype=float)
     if x.size < 2:
         return (math.nan, math.nan)
-    logs = np.log(x + SHIFT)
-    res = scipy.stats.bootstrap((logs,), np.mean, n_resamples=n_resamples,
-                                confidence_level=level, method="percentile",
-                                random_state=np.random.default_rng(seed))
-    lo, hi = res.confidence_interval
-    return float(np.exp(lo) - SHIFT), float(np.exp(hi) - SHIFT)
+    b = bootstrap_sgm(pd.DataFrame([x], index=["x"]), shift=SHIFT, n_resamples=n_resamples,
+                      seed=seed)
+    lo, hi = b[["sgm_lo", "sgm_hi"]].to_numpy(dtype=float)[0]
+    return float(lo), float(hi)
 
 
 def _space_of(cls: type[CueingAlgorithm], where: str, override: Any) -> dict[str, Tunable]:

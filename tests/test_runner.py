@@ -13,7 +13,7 @@ import pytest
 from benchmark import CueingProblem
 from benchmark.closed_loop import sensed_seat_from_theta
 from benchmark.metrics import QUALITY_COLUMNS
-from benchmark.results import RESULT_COLUMNS, read_results
+from benchmark.results import RESULT_COLUMNS, SCHEMA_VERSION, read_results
 from benchmark.runner import RunConfig, run
 
 FAST = dict(algorithms=["lqr", "classical"], datasets=["thesis_step", "sine_2hz"],
@@ -32,7 +32,7 @@ def test_results_agree_with_timeseries(tmp_path) -> None:
     assert list(res.columns) == list(RESULT_COLUMNS)
     prob = CueingProblem.from_preset("default")
     assert set(res["problem_hash"]) == {prob.problem_hash}
-    assert set(res["variant"]) == {"default"} and set(res["schema_version"]) == {2}
+    assert set(res["variant"]) == {"default"} and set(res["schema_version"]) == {SCHEMA_VERSION}
     for rec in res.itertuples():
         ts = pd.read_parquet(tmp_path / "timeseries" /
                              f"{rec.dataset}__{rec.algorithm}__{prob.problem_hash[:8]}.parquet")

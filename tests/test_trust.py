@@ -20,7 +20,7 @@ import pytest
 from benchmark import CueingProblem
 from benchmark.lock import locked
 from benchmark.metrics import QUALITY_COLUMNS
-from benchmark.results import read_results
+from benchmark.results import SCHEMA_VERSION, read_results
 from benchmark.runner import RunConfig, run
 
 FAST = dict(algorithms=["lqr", "classical"], datasets=["thesis_step", "sine_2hz"],
@@ -168,7 +168,7 @@ def test_a_version_1_table_is_migrated_without_losing_rows(tmp_path) -> None:
           "sine_2hz,lqr,thesis,cc,error,boom,0.1.0,dd,,\n")
     (tmp_path / "results.csv").write_text(v1)
     res = read_results(tmp_path)
-    assert len(res) == 2 and set(res["schema_version"]) == {2}
+    assert len(res) == 2 and set(res["schema_version"]) == {SCHEMA_VERSION}
     assert set(res["variant"]) == {"default"}
     assert res.set_index("dataset").loc["thesis_step", "problem_hash"] == \
         CueingProblem.from_preset("default").problem_hash
@@ -179,6 +179,18 @@ def test_a_version_1_table_is_migrated_without_losing_rows(tmp_path) -> None:
     assert len(res) == 2
     row = res.set_index("dataset").loc["thesis_step"]
     assert row["code_hash"] and row["sensed_nrmse"] != 0.05
+
+
+def test_a_version_2_table_gains_the_later_metrics_and_keeps_its_rows(tmp_path) -> None:
+    from benchmark.results import ADDED_COLUMNS
+
+    run(RunConfig(out=tmp_path, **FAST))
+    frame = pd.read_csv(tmp_path / "results.csv").drop(columns=list(ADDED_COLUMNS[3]))
+    frame["schema_version"] = 2
+    frame.to_csv(tmp_path / "results.csv", index=False)
+    res = read_results(tmp_path)
+    assert len(res) == 4 and set(res["schema_version"]) == {SCHEMA_VERSION}
+    assert res["sustained_force_nrmse"].isna().all() and res["sensed_rmse"].notna().all()
 
 
 def test_a_second_run_into_a_locked_directory_exits_2_naming_the_holder(tmp_path) -> None:
