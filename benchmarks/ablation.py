@@ -36,7 +36,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from benchmark.datasets import builtin_datasets  # noqa: E402
-from benchmark.leaderboard import SHIFT, shifted_geometric_mean  # noqa: E402
+from benchmark.leaderboard import SHIFT  # noqa: E402
 from benchmark.planning import plan_run  # noqa: E402
 from benchmark.plant import CamMap  # noqa: E402
 from benchmark.results import read_results, row_label  # noqa: E402
