@@ -89,22 +89,13 @@ def _parser() -> argparse.ArgumentParser:
     sw = sub.add_parser("sweep", help="run a parameter / problem-override grid (SWEEP.toml); "
                         "resumes, then writes sweep tables and figures")
     sw.add_argument("spec", metavar="SWEEP.toml")
-    sw.add_argument("--out", default=None, metavar="DIR", help="output directory (overrides "
-                    "the file's out)")
-    sw.add_argument("--jobs", type=int, default=None, metavar="N")
     sw.add_argument("--rerun", action="store_true", help="recompute finished points")
-    _executor_options(sw)
-    sw.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS)
-    sw.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS)
+    _spec_file_options(sw)
 
     tu = sub.add_parser("tune", help="equal-budget tuning (Optuna) on the training sets, "
                         "then default vs tuned on held-out sets (TUNE.toml)")
     tu.add_argument("spec", metavar="TUNE.toml")
-    tu.add_argument("--out", default=None, metavar="DIR")
-    tu.add_argument("--jobs", type=int, default=None, metavar="N")
-    _executor_options(tu)
-    tu.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS)
-    tu.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS)
+    _spec_file_options(tu)
 
     k = sub.add_parser("check", help="check an algorithm (name or module:Class) against the "
                        "interface contract (exit 1 when a rule fails)")
@@ -137,6 +128,19 @@ def _executor_options(r: argparse.ArgumentParser) -> None:
                    help="an existing dask.distributed scheduler (with --executor dask)")
     r.add_argument("--dask-workers", type=int, default=None, metavar="N",
                    help="start a dask LocalCluster of N workers (with --executor dask)")
+
+
+def _spec_file_options(p: argparse.ArgumentParser) -> None:
+    """Options of the commands that read a sweep or tune file."""
+    p.add_argument("--out", default=None, metavar="DIR", help="output directory (overrides "
+                   "the file's out)")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="local worker processes (overrides the file's jobs)")
+    _executor_options(p)
+    p.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                   help="no progress output")
+    p.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                   help="one line per row")
 
 
 def _cmd_list() -> int:

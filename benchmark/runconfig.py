@@ -139,6 +139,20 @@ class RunConfig:
             cfg.out = Path(data["out"])
         return cfg
 
+    @classmethod
+    def from_table(cls, data: dict[str, Any], keys: tuple[str, ...], where: str,
+                   **defaults: Any) -> RunConfig:
+        """A checked configuration from the run keys ``keys`` of a parsed file table
+        (sweep and tune files share the run options; ``defaults`` set other starting
+        values, e.g. ``timeseries="none"``)."""
+        cfg = cls(**defaults)
+        for key in keys:
+            if key in data:
+                setattr(cfg, key, data[key])
+        cfg.check(where=where)
+        cfg.out = Path(cfg.out)
+        return cfg
+
     def check(self, where: str = "run") -> None:
         """Validate every field's type and range (raises :class:`ConfigError`)."""
 

@@ -133,12 +133,8 @@ class SweepSpec:
         if unknown:
             raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}; allowed: "
                               f"{', '.join(sorted((*_RUN_KEYS, 'sweep')))}")
-        cfg = RunConfig(out=Path("reports/sweep"), timeseries="none", report=False)
-        for key in _RUN_KEYS:
-            if key in data:
-                setattr(cfg, key, data[key])
-        cfg.check(where=where)
-        cfg.out = Path(cfg.out)
+        cfg = RunConfig.from_table(data, _RUN_KEYS, where, out=Path("reports/sweep"),
+                                   timeseries="none", report=False)
         blocks = data.get("sweep")
         if not isinstance(blocks, list) or not blocks:
             raise ConfigError(f"{where}: needs at least one [[sweep]] block")

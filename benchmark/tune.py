@@ -150,12 +150,8 @@ class TuneSpec:
         if unknown:
             raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}; allowed: "
                               f"{', '.join(sorted(_KEYS))}")
-        cfg = RunConfig(out=Path("reports/tune"), timeseries="none", report=False)
-        for key in _RUN_KEYS:
-            if key in data:
-                setattr(cfg, key, data[key])
-        cfg.check(where=where)
-        cfg.out = Path(cfg.out)
+        cfg = RunConfig.from_table(data, _RUN_KEYS, where, out=Path("reports/tune"),
+                                   timeseries="none", report=False)
 
         def integer(key: str, default: int, lo: int, hi: int) -> int:
             v = data.get(key, default)
