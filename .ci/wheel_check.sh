@@ -7,9 +7,13 @@ cd "$(dirname "$0")/.."
 python3 -m pip install -q --upgrade build twine check-wheel-contents
 rm -rf dist
 python3 -m build -q --outdir dist . >/dev/null
-check-wheel-contents dist/*.whl
+# W009 (several top-level packages) is by design: the brief fixes benchmark/ and algorithms/
+# as top-level packages; the datasets ship as cueing_bench_datasets.
+check-wheel-contents --ignore W009 dist/*.whl
 twine check --strict dist/*
-tar -tzf dist/*.tar.gz | grep -q "/tests/test_trust.py" || { echo "the sdist lacks the tests"; exit 1; }
+# (the listing is read whole: `grep -q` closing the pipe early fails tar under pipefail)
+sdist_files=$(tar -tzf dist/*.tar.gz)
+grep -q "/tests/test_trust.py" <<<"$sdist_files" || { echo "the sdist lacks the tests"; exit 1; }
 scratch=$(mktemp -d)
 python3 -m venv "$scratch/venv"
 "$scratch/venv/bin/python" -m pip install -q dist/*.whl
