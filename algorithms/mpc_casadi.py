@@ -1,248 +1,134 @@
-"""MPC cueing through CasADi (SPEC section 5): the linear QP and a nonlinear variant.
+"""Linear MPC cueing through CasADi's QP interface ``casadi.conic`` (SPEC section 5).
 
-Linear (default): the QP of :mod:`algorithms._mpc` through ``casadi.conic`` (qpOASES by
-default, or CasADi's OSQP plugin), built once as a ``casadi.Function``; per step only the
-numeric vectors change and the previous solution warm-starts the next.
-
-Nonlinear (``nonlinear=True``): the prediction model keeps the contact-loss floor of the
-seat force (``F_s = max(0, r (k theta + c_s theta_dot))``, smoothed by a softplus of
-width ``contact_smoothing_N``) and the cam map (the decision is the cam-disk target; the
-flap angle is the stand-in cam map of it), integrated by an exact-discretised linear
-perception model with the nonlinear force as its input; solved by IPOPT from
-``casadi.nlpsol``, warm-started, built once.
+The QP of :mod:`algorithms._mpc_qp` is handed to ``casadi.conic`` once (its Hessian and
+row matrix are constants of the built solver); per step only the numeric vectors change
+and the previous primal and dual answer warm-start the next. The plugin is a parameter:
+``daqp`` (default: the dense active-set solver, fast enough for 1 kHz), ``qpoases``
+(CasADi's classic choice, about 10x slower on this QP), ``osqp``, ``hpipm``,
+``proxqp``, ``qrqp``. The nonlinear CasADi MPC is its own algorithm,
+:mod:`algorithms.mpc_casadi_nl`.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar
 
 import casadi
-import control as ct
 import numpy as np
+import scipy.sparse as sp
 
-from algorithms._mpc import LinearMPC, quiet_c_stdout
+from algorithms._mpc import LinearMPC
+from algorithms._mpc_backend import QPResult, quiet_c_stdout
+from algorithms._mpc_qp import MPCMatrices
 from benchmark.errors import ConfigError
 
-__all__ = ["MPCCasadi"]
+__all__ = ["PLUGINS", "CasadiConicBackend", "MPCCasadi"]
+
+#: conic plugins this backend configures (when CasADi has them)
+PLUGINS = ("daqp", "qpoases", "osqp", "hpipm", "proxqp", "qrqp")
+
+
+def _plugin_options(name: str, max_iter: int | None) -> dict[str, Any]:
+    opts: dict[str, Any] = {"error_on_fail": False}
+    if name == "qpoases":
+        opts.update({"printLevel": "none", "nWSR": int(max_iter or 1000), "sparse": False})
+    elif name == "osqp":
+        opts.update({"warm_start_primal": True, "warm_start_dual": True,
+                     "osqp": {"verbose": False, "eps_abs": 1e-6, "eps_rel": 1e-6,
+                              "max_iter": int(max_iter or 4000), "polish": False}})
+    elif name == "daqp":
+        opts.update({"daqp": {"iter_limit": int(max_iter or 1000)}})
+    elif name == "hpipm":
+        opts.update({"hpipm": {"iter_max": int(max_iter or 100)}})
+    elif name == "proxqp":
+        opts.update({"proxqp": {"max_iter": int(max_iter or 10000)}})
+    elif name == "qrqp":
+        opts.update({"max_iter": int(max_iter or 1000), "print_iter": False,
+                     "print_header": False})
+    return opts
+
+
+class CasadiConicBackend:
+    """``casadi.conic`` with a named plugin, built once, warm-started.
+
+    Parameters
+    ----------
+    plugin : str
+        One of :data:`PLUGINS` that CasADi has.
+    max_iter : int or None
+        Iteration cap of the plugin (None: its default above).
+    """
+
+    def __init__(self, plugin: str, max_iter: int | None = None) -> None:
+        if plugin not in PLUGINS or not casadi.has_conic(plugin):
+            have = [p for p in PLUGINS if casadi.has_conic(p)]
+            raise ConfigError(f"mpc_casadi: parameter qp_solver must be one of "
+                              f"{', '.join(have)}, got {plugin!r}")
+        self.name = f"casadi:{plugin}"
+        self._plugin = plugin
+        self._opts = _plugin_options(plugin, max_iter)
+        self.result = QPResult()
+
+    def setup(self, qp: MPCMatrices) -> None:
+        P = qp.P + sp.triu(qp.P, k=1).T
+        dense = self._plugin in ("daqp", "qpoases", "qrqp")
+        self._H = casadi.DM(P.toarray() if dense else P)
+        self._A = casadi.DM(qp.A.toarray() if dense else qp.A)
+        nz, m = qp.P.shape[0], qp.A.shape[0]
+        with quiet_c_stdout():  # qpOASES prints its licence banner when first used
+            self._conic = casadi.conic("cueing_mpc", self._plugin,
+                                       {"h": self._H.sparsity(), "a": self._A.sparsity()},
+                                       self._opts)
+        self._nz, self._m = nz, m
+        self.reset()
+        with quiet_c_stdout():
+            self._conic(h=self._H, g=casadi.DM.zeros(nz), a=self._A, lba=qp.l0, uba=qp.u0)
+
+    def reset(self) -> None:
+        self._x0 = casadi.DM.zeros(self._nz)
+        self._lam0 = casadi.DM.zeros(self._m)
+
+    def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
+        res = self._conic(h=self._H, g=q, a=self._A, lba=lower, uba=upper, x0=self._x0,
+                          lam_a0=self._lam0)
+        stats = self._conic.stats()
+        r = self.result
+        r.found = bool(stats["success"])
+        r.status = str(stats.get("return_status", ""))
+        r.iterations = int(stats.get("iter_count", stats.get("n_iter", 0)) or 0)
+        if r.found:
+            self._x0 = res["x"]
+            self._lam0 = res["lam_a"]
+            r.x = np.asarray(res["x"]).ravel()
+        else:
+            r.x = None
+        return r
 
 
 class MPCCasadi(LinearMPC):
-    """MPC on the shared design model through CasADi (linear QP or nonlinear NLP).
+    """Linear MPC on the shared design model through ``casadi.conic``.
 
     Parameters
     ----------
     qp_solver : str
-        ``qpoases`` (default) or ``osqp``: the CasADi conic plugin of the linear variant.
-    nonlinear : bool
-        Model contact loss and the cam map and solve with IPOPT (default False).
-    contact_smoothing_N : float
-        Width [N] of the softplus that smooths the contact-loss floor (default 5).
-    max_iter : int
-        Iteration cap of the solver (default 1000 for qpOASES working-set recalculations,
-        100 for IPOPT); hitting it is a solver failure.
+        The conic plugin (default ``daqp``), see :data:`PLUGINS`.
+    max_iter : int or None
+        Iteration cap of the plugin (None: 1000 active-set iterations for ``daqp``,
+        ``qpoases`` and ``qrqp``, 4000 for ``osqp``, 100 for ``hpipm``); hitting it is a
+        solver failure.
     (plus the common MPC parameters of :class:`algorithms._mpc.LinearMPC`)
     """
 
     defaults: ClassVar[dict[str, Any]] = {
         **LinearMPC.defaults,
-        "qp_solver": "qpoases",
-        "nonlinear": False,
-        "contact_smoothing_N": 5.0,
+        "qp_solver": "daqp",
         "max_iter": None,
     }
 
-    def setup_solver(self) -> None:
-        if self._param_bool("nonlinear"):
-            self._setup_nonlinear()
-            return
-        name = self.params["qp_solver"]
-        if name not in ("qpoases", "osqp"):
-            raise ConfigError(f"{self.algorithm_name()}: parameter qp_solver must be qpoases "
-                              f"or osqp, got {name!r}")
-        mm = self.mpc
-        H = mm.P + mm.P.T - _diag(mm.P)
-        self._H = casadi.DM(H)
-        self._A = casadi.DM(mm.A)
-        max_iter = self.params["max_iter"]
-        if name == "qpoases":
-            opts: dict[str, Any] = {"printLevel": "none", "error_on_fail": False,
-                                    "nWSR": int(max_iter or 1000), "sparse": False}
-        else:
-            opts = {"error_on_fail": False, "warm_start_primal": True, "warm_start_dual": True,
-                    "osqp": {"verbose": False, "eps_abs": 1e-6, "eps_rel": 1e-6,
-                             "max_iter": int(max_iter or 4000), "polish": False}}
-        self._z_prev = casadi.DM.zeros(mm.P.shape[0])
-        self._lam_prev = casadi.DM.zeros(mm.A.shape[0])
-        with quiet_c_stdout():  # qpOASES prints its licence banner when first used
-            self._conic = casadi.conic("cueing_mpc", name, {"h": self._H.sparsity(),
-                                                            "a": self._A.sparsity()}, opts)
-            self._conic(h=self._H, g=casadi.DM.zeros(mm.P.shape[0]), a=self._A, lba=mm.l0,
-                        uba=mm.u0)
-
-    def reset_solver(self) -> None:
-        if hasattr(self, "_z_prev"):
-            self._z_prev = casadi.DM.zeros(self._z_prev.shape[0])
-            self._lam_prev = casadi.DM.zeros(self._lam_prev.shape[0])
-        if hasattr(self, "_nl_w0"):
-            self._nl_w0[:] = 0.0
-
-    def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray | None:
-        if self.params["nonlinear"]:
-            raise AssertionError("nonlinear variant uses its own step")  # pragma: no cover
-        res = self._conic(h=self._H, g=q, a=self._A, lba=lower, uba=upper, x0=self._z_prev,
-                          lam_a0=self._lam_prev)
-        if not self._conic.stats()["success"]:
-            return None
-        self._z_prev = res["x"]
-        self._lam_prev = res["lam_a"]
-        return np.asarray(res["x"]).ravel()
-
-    # ------------------------------------------------------------------ nonlinear
-    def _setup_nonlinear(self) -> None:
-        """Build the nonlinear MPC once as an IPOPT ``nlpsol``."""
-        prob = self.problem
-        mm = self.mpc
-        N = mm.horizon
-        dt = prob.dt_s
-        c = prob.plant.cushion
-        lim = prob.plant.limits
-        cam = prob.plant.cam
-        model = prob.design_model(gamma_radps=self.params["gamma_radps"],
-                                  pade_order=self.params["pade_order"])
-        i_n = model.i_demand
-        npc = model.n_perception
-        Ap = model.A[:npc, :npc]
-        Bp = -model.A[:npc, [i_n]] / c.mass_kg  # input: (F_s - m u_a)
-        Cp = model.C_z[0, :npc]
-        dsys = ct.sample_system(ct.ss(Ap, Bp, Cp[None, :], 0.0), dt, method="zoh")
-        Apd, Bpd = np.asarray(dsys.A), np.asarray(dsys.B)[:, 0]
-        a_max = lim.accel_max_radps2
-        Q, r1, r2, R = (float(self.params[k]) for k in ("Q", "r1", "r2", "R"))
-        width = self._param_float("contact_smoothing_N", strictly_positive=True)
-        disk_max = cam.disk_max_deg
-
-        def flap_of_disk(disk_frac: Any) -> Any:  # stand-in cam map, flap [rad]
-            return lim.theta_max_rad * (disk_frac + 0.15 * casadi.sin(math.pi * disk_frac))
-
-        if cam.source != "stand-in":
-            raise ConfigError(f"{self.algorithm_name()}: nonlinear=True models the stand-in "
-                              "cam map only")
-        # decision variables per step j: disk fraction s_j in [0, 1] at knots 1..N
-        S = casadi.SX.sym("s", N)
-        par = casadi.SX.sym("p", npc + 2 + N)  # x_p, theta_0, v_prev, demand_0 .. demand_N-1
-        xp = par[:npc]
-        th_prev = par[npc]
-        v_prev = par[npc + 1]
-        dem = par[npc + 2:npc + 2 + N]
-        J = 0
-        g = []
-        lbg: list[float] = []
-        ubg: list[float] = []
-        for j in range(N):
-            th = flap_of_disk(S[j])
-            v = (th - th_prev) / dt  # segment velocity of the linearly moving flap
-            raw = c.lever_m_per_rad * (c.stiffness_Npm * th_prev + c.damping_Nspm * v)
-            force = width * casadi.log1p(casadi.exp(raw / width))  # smooth max(0, raw)
-            xp = casadi.mtimes(casadi.DM(Apd), xp) + casadi.DM(Bpd) * (force
-                                                                      - c.mass_kg * dem[j])
-            e = casadi.dot(casadi.DM(Cp), xp)
-            J += Q * e * e + r1 * th * th + r2 * v * v + R * ((v - v_prev) / dt) ** 2
-            g.append(v)
-            lbg.append(-lim.rate_max_radps)
-            ubg.append(lim.rate_max_radps)
-            if a_max is not None:
-                g.append(v - v_prev)
-                lbg.append(-a_max * dt)
-                ubg.append(a_max * dt)
-            th_prev, v_prev = th, v
-        scale = float(Q) * 1e-4 + 1.0
-        nlp = {"x": S, "p": par, "f": J / scale, "g": casadi.vertcat(*g)}
-        max_iter = int(self.params["max_iter"] or 100)
-        opts: dict[str, Any] = {"ipopt": {"print_level": 0, "max_iter": max_iter, "tol": 1e-8,
-                          "warm_start_init_point": "yes", "sb": "yes"},
-                "print_time": False, "error_on_fail": False}
-        self._nlp = casadi.nlpsol("cueing_nmpc", "ipopt", nlp, opts)
-        self._nl_lbg = np.array(lbg)
-        self._nl_ubg = np.array(ubg)
-        self._nl_w0 = np.zeros(N)
-        self._nl_par = np.zeros(npc + 2 + N)
-        self._nl_npc = npc
-        self._nl_xp = np.zeros(npc)
-        self._nl_theta = 0.0
-        self._nl_v = 0.0
-        self._nl_Apd, self._nl_Bpd = Apd, Bpd
-        self._nl_disk_max = disk_max
-        self._nl_flap = lambda s: lim.theta_max_rad * (s + 0.15 * math.sin(math.pi * s))
-
-    def reset(self) -> None:
-        super().reset()
-        if self.params["nonlinear"]:
-            self._nl_xp[:] = 0.0
-            self._nl_theta = 0.0
-            self._nl_v = 0.0
-            self._nl_last: tuple[float, float] | None = None  # (command, demand) of k - 1
-
-    def _nl_advance_model(self) -> None:
-        """Move the internal model over the last period: perception states under the seat
-        force of the flap's motion, the measured one with feedback (an interpolating
-        servo's sample, age 0, is the angle at t_k), else the commanded one."""
-        if self._nl_last is None:
-            return
-        command, demand = self._nl_last
-        theta_m, _, age = self._sample
-        theta_model = theta_m if (self._feedback and age == 0.0) else command
-        self._sample = (0.0, 0.0, -1.0)
-        dt = self.problem.dt_s
-        cu = self.problem.plant.cushion
-        v = (theta_model - self._nl_theta) / dt
-        raw = cu.lever_m_per_rad * (cu.stiffness_Npm * self._nl_theta + cu.damping_Nspm * v)
-        force = max(raw, 0.0)
-        self._nl_xp = self._nl_Apd @ self._nl_xp + self._nl_Bpd * (force - cu.mass_kg * demand)
-        self._nl_theta, self._nl_v = theta_model, v
-
-    def step(self, demand: float, future: np.ndarray | None = None) -> float:
-        if not self.params["nonlinear"]:
-            return super().step(demand, future)
-        self._nl_advance_model()
-        N = self.mpc.horizon
-        npc = self._nl_npc
-        par = self._nl_par
-        par[:npc] = self._nl_xp
-        par[npc] = self._nl_theta
-        par[npc + 1] = self._nl_v
-        if future is not None and self.params["prediction"] == "preview":
-            par[npc + 2] = demand
-            par[npc + 3:] = future[: N - 1]
-        elif self.params["prediction"] == "decay":
-            decay = math.exp(-self.problem.gamma_radps * self.problem.dt_s)
-            par[npc + 2:] = demand * decay ** np.arange(N)
-        else:
-            par[npc + 2:] = demand
-        res = self._nlp(x0=self._nl_w0, p=par, lbx=0.0, ubx=1.0, lbg=self._nl_lbg,
-                        ubg=self._nl_ubg)
-        ok = self._nlp.stats()["success"]
-        if ok:
-            s = np.asarray(res["x"]).ravel()
-            self._nl_plan = s
-            self._nl_age = 0
-        else:
-            self.solver_failure_count += 1
-            age = getattr(self, "_nl_age", N) + 1
-            self._nl_age = age
-            plan = getattr(self, "_nl_plan", None)
-            s = np.full(N, self._nl_w0[0]) if plan is None or age >= N else np.concatenate(
-                [plan[age:], np.full(age, plan[-1])])
-        # warm start: shift the plan
-        self._nl_w0[:-1] = s[1:]
-        self._nl_w0[-1] = s[-1]
-        # IPOPT relaxes bounds by ~1e-8: the disk target is clipped to its travel
-        theta_next = self._nl_flap(min(max(float(s[0]), 0.0), 1.0))
-        self._nl_last = (theta_next, demand)
-        return theta_next
-
-
-def _diag(M: Any) -> Any:
-    import scipy.sparse as sp
-
-    return sp.diags(M.diagonal())
+    def make_backend(self) -> CasadiConicBackend:
+        limit = self.params["max_iter"]
+        if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int)
+                                  or limit < 1):
+            raise ConfigError(f"{self.algorithm_name()}: parameter max_iter must be a "
+                              f"positive integer or None, got {limit!r}")
+        return CasadiConicBackend(str(self.params["qp_solver"]), limit)

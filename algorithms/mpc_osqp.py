@@ -1,9 +1,9 @@
 """Linear MPC cueing solved by OSQP directly (osqp-python 1.x), SPEC section 5.
 
-The QP (see :mod:`algorithms._mpc`) is built once; each step only calls
-``update(q=..., l=..., u=...)`` and ``solve()`` with warm start, and checks
-``info.status_val``: anything but *solved* counts as a solver failure and the step falls
-back to the previous plan's next move.
+The QP (see :mod:`algorithms._mpc_qp`) is built once; each step only calls
+``update(q=..., l=..., u=...)`` and ``solve()`` and checks ``info.status_val``: anything
+but *solved* counts as a solver failure and the step falls back to the previous plan's
+next move.
 """
 
 from __future__ import annotations
@@ -12,10 +12,106 @@ from typing import Any, ClassVar
 
 import numpy as np
 import osqp
+import scipy.sparse as sp
 
 from algorithms._mpc import LinearMPC
+from algorithms._mpc_backend import QPResult
+from algorithms._mpc_qp import MPCMatrices
+from benchmark.errors import ConfigError
 
-__all__ = ["MPCOsqp"]
+__all__ = ["MPCOsqp", "OsqpBackend"]
+
+
+class OsqpBackend:
+    """OSQP on either QP form, warm-started from the previous answer.
+
+    Parameters
+    ----------
+    settings : dict
+        OSQP settings (``eps_abs``, ``eps_rel``, ``max_iter``, ``rho``, ...).
+    warm_start : str
+        ``shifted`` (primal and dual from the previous plan moved one block ahead, the
+        receding horizon's own guess), ``previous`` (OSQP's default: the last answer as
+        it is) or ``none``.
+    row_scaling : bool
+        Divide each row ``a_r`` by its norm in the metric of the Hessian,
+        ``sqrt(a_r' P^-1 a_r)``, before OSQP's own (Ruiz) equilibration: ADMM's single
+        step size then suits every row alike. The solution is unchanged.
+    """
+
+    name = "osqp"
+
+    def __init__(self, settings: dict[str, Any], warm_start: str = "shifted",
+                 row_scaling: bool = True) -> None:
+        if warm_start not in ("shifted", "previous", "none"):
+            raise ConfigError(f"mpc_osqp: parameter warm_start must be shifted, previous or "
+                              f"none, got {warm_start!r}")
+        self._settings = dict(settings)
+        self._mode = warm_start
+        self._row_scaling = row_scaling
+        self.result = QPResult()
+
+    def setup(self, qp: MPCMatrices) -> None:
+        m = qp.A.shape[0]
+        if self._row_scaling:
+            Pd = qp.P.toarray()
+            H = Pd + np.triu(Pd, 1).T
+            Ad = qp.A.toarray()
+            norms = np.sqrt(np.einsum("ij,ij->i", Ad @ np.linalg.inv(H), Ad))
+            D = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 1.0)
+        else:
+            D = np.ones(m)
+        self._D = D
+        self._ls = np.zeros(m)
+        self._us = np.zeros(m)
+        A = sp.csc_matrix(sp.diags(D) @ qp.A)
+        self._solver = osqp.OSQP()
+        self._solver.setup(P=qp.P, q=np.zeros(qp.P.shape[0]), A=A, l=qp.l0 * D,
+                           u=qp.u0 * D, warm_starting=self._mode != "none",
+                           verbose=False, **self._settings)
+        # the low-level solver object: the Python wrapper's update()/solve() add ~40 us of
+        # argument checking per step (measured), the C calls below are the same solve
+        self._core = self._solver._solver
+        self._solved = int(osqp.SolverStatus.OSQP_SOLVED)
+        nz, m = qp.P.shape[0], qp.A.shape[0]
+        self._sz = qp.successor_z
+        self._sr = qp.successor_row
+        self._ratio = qp.z_ratio
+        self._has_z = self._sz >= 0
+        self._has_r = self._sr >= 0
+        self._xs = np.zeros(nz)
+        self._ys = np.zeros(m)
+        self._nz, self._m = nz, m
+
+    def reset(self) -> None:
+        self._core.warm_start(np.zeros(self._nz), np.zeros(self._m))
+
+    def _shift(self) -> None:
+        sol = self._core.solution
+        x, y = sol.x, sol.y
+        xs, ys = self._xs, self._ys
+        np.take(x, self._sz, out=xs)
+        xs *= self._ratio
+        np.take(y, self._sr, out=ys)
+        ys *= self._has_r
+        self._core.warm_start(xs, ys)
+
+    def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
+        core = self._core
+        if self._mode == "shifted":
+            self._shift()
+        ls, us = self._ls, self._us
+        np.multiply(lower, self._D, out=ls)
+        np.multiply(upper, self._D, out=us)
+        core.update_data_vec(q=q, l=ls, u=us)
+        core.solve()
+        info = core.info
+        r = self.result
+        r.iterations = info.iter
+        r.found = info.status_val == self._solved
+        r.x = core.solution.x if r.found else None
+        r.status = info.status
+        return r
 
 
 class MPCOsqp(LinearMPC):
@@ -28,15 +124,24 @@ class MPCOsqp(LinearMPC):
     max_iter : int
         Iteration cap per solve (default 4000); hitting it is a solver failure.
     polish : bool
-        OSQP solution polishing (default False: osqp 1.x prints a line per solve when
-        polishing finds no active set, and the default tolerances already give a first
-        move within 1e-6 of the exact optimum, see ``benchmarks/mpc_step.py``).
+        OSQP solution polishing (default False).
     rho : float
-        Initial ADMM step size (default 10; adaptive).
+        Initial ADMM step size (default 1; adaptive: measured 0.1 .. 10 give the same
+        iteration counts).
     check_termination : int
         Iterations between convergence checks and rho updates (default 5).
-    (plus the common MPC parameters of :class:`algorithms._mpc.LinearMPC`)
+    warm_start : str
+        ``shifted`` (default), ``previous`` or ``none``, see :class:`OsqpBackend`.
+    row_scaling : bool
+        Equilibrate the rows in the Hessian's metric (default True), see
+        :class:`OsqpBackend`.
+    (plus the common MPC parameters of :class:`algorithms._mpc.LinearMPC`; here
+    ``variables='auto'`` means ``contact`` when the contact rows are on: measured on
+    every built-in dataset, ADMM needs far fewer iterations with them, see
+    ``reports/benchmarks/mpc_step.md``)
     """
+
+    preferred_variables = "contact"
 
     defaults: ClassVar[dict[str, Any]] = {
         **LinearMPC.defaults,
@@ -44,39 +149,27 @@ class MPCOsqp(LinearMPC):
         "eps_rel": 1e-6,
         "max_iter": 4000,
         "polish": False,
-        "rho": 10.0,
+        "rho": 1.0,
         "check_termination": 5,
+        "warm_start": "shifted",
+        "row_scaling": True,
     }
 
-    def setup_solver(self) -> None:
-        mm = self.mpc
-        self._solver = osqp.OSQP()
-        self._solver.setup(
-            P=mm.P, q=np.zeros(mm.P.shape[0]), A=mm.A, l=mm.l0.copy(), u=mm.u0.copy(),
-            eps_abs=float(self.params["eps_abs"]), eps_rel=float(self.params["eps_rel"]),
-            max_iter=int(self.params["max_iter"]), polishing=bool(self.params["polish"]),
-            rho=float(self.params["rho"]),
-            check_termination=int(self.params["check_termination"]),
-            adaptive_rho_interval=int(self.params["check_termination"]),
-            warm_starting=True, verbose=False)
-        # the low-level solver object: the Python wrapper's update()/solve() add ~40 us of
-        # argument checking per step (measured), the C calls below are the same solve
-        self._core = self._solver._solver
-        self._solved = int(osqp.SolverStatus.OSQP_SOLVED)
-        self.iterations = 0
-        self.last_status = ""
+    @property
+    def _solver(self) -> osqp.OSQP:
+        """The ``osqp.OSQP`` object (for tests that change its settings)."""
+        return self.backend._solver  # type: ignore[attr-defined]
 
-    def reset_solver(self) -> None:
-        n = self.mpc.P.shape[0]
-        self._solver.warm_start(x=np.zeros(n), y=np.zeros(self.mpc.A.shape[0]))
-
-    def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray | None:
-        core = self._core
-        core.update_data_vec(q=q, l=lower, u=upper)
-        core.solve()
-        info = core.info
-        self.iterations = info.iter
-        if info.status_val != self._solved:
-            self.last_status = info.status
-            return None
-        return core.solution.x
+    def make_backend(self) -> OsqpBackend:
+        ct = int(self.params["check_termination"])
+        settings = {
+            "eps_abs": self._param_float("eps_abs", strictly_positive=True),
+            "eps_rel": self._param_float("eps_rel", minimum=0.0),
+            "max_iter": int(self.params["max_iter"]),
+            "polishing": self._param_bool("polish"),
+            "rho": self._param_float("rho", strictly_positive=True),
+            "check_termination": ct,
+            "adaptive_rho_interval": ct,
+        }
+        return OsqpBackend(settings, str(self.params["warm_start"]),
+                           self._param_bool("row_scaling"))

@@ -1,9 +1,11 @@
 """Linear MPC cueing through any QP solver that ``qpsolvers`` knows (SPEC section 5).
 
-The QP of :mod:`algorithms._mpc` is handed to ``qpsolvers.solve_problem`` with the backend
-named by ``solver`` (``daqp``, ``clarabel``, ``osqp``, ``proxqp``, ``highs``, ... whatever
-is installed). Dense solvers get dense matrices and sparse ones CSC, both built once;
-``Solution.found`` and the base class's feasibility check decide whether a step failed.
+The QP of :mod:`algorithms._mpc_qp` is handed to ``qpsolvers.solve_problem`` with the
+backend named by ``solver`` (``daqp``, ``clarabel``, ``osqp``, ``proxqp``, ``highs``, ...
+whatever is installed). Dense solvers get dense matrices and sparse ones CSC, both built
+once; ``Solution.found`` and the base class's feasibility check decide whether a step
+failed. qpsolvers sets the problem up anew on every call and states the two-sided rows
+as ``G = [A; -A]``: this is the any-solver path, not the fast one (``mpc_daqp``).
 """
 
 from __future__ import annotations
@@ -15,9 +17,64 @@ import qpsolvers
 import scipy.sparse as sp
 
 from algorithms._mpc import LinearMPC
+from algorithms._mpc_backend import QPResult
+from algorithms._mpc_qp import MPCMatrices
 from benchmark.errors import ConfigError
 
-__all__ = ["MPCQpsolvers"]
+__all__ = ["MPCQpsolvers", "QpsolversBackend"]
+
+
+class QpsolversBackend:
+    """``qpsolvers.solve_problem`` with a named backend.
+
+    Parameters
+    ----------
+    solver : str
+        An installed qpsolvers backend.
+    options : dict
+        Extra keyword arguments for the backend (tolerances, iteration caps).
+    """
+
+    def __init__(self, solver: str, options: dict[str, Any]) -> None:
+        self.name = f"qpsolvers:{solver}"
+        self._solver = solver
+        self._opts = dict(options)
+        self.result = QPResult()
+
+    def setup(self, qp: MPCMatrices) -> None:
+        P = qp.P + sp.triu(qp.P, k=1).T  # qpsolvers wants the full symmetric matrix
+        name = self._solver
+        dense = name in qpsolvers.dense_solvers and name not in qpsolvers.sparse_solvers
+        Pf = P.toarray() if dense else P.tocsc()
+        G = sp.vstack([qp.A, -qp.A]).tocsc()
+        self._h = np.zeros(2 * qp.A.shape[0])
+        self._m = qp.A.shape[0]
+        self._problem = qpsolvers.Problem(Pf, np.zeros(P.shape[0]),
+                                          G.toarray() if dense else G, self._h)
+
+    def reset(self) -> None:
+        """qpsolvers keeps no state between calls."""
+
+    def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
+        h = self._h
+        h[: self._m] = upper
+        np.negative(lower, out=h[self._m:])
+        prob = self._problem
+        prob.q = q
+        prob.h = h
+        r = self.result
+        try:
+            sol = qpsolvers.solve_problem(prob, solver=self._solver, **self._opts)
+        except Exception as exc:  # a backend error is a failed step, handled by the fallback
+            r.found, r.x, r.iterations, r.status = False, None, 0, type(exc).__name__
+            return r
+        r.found = bool(sol.found) and sol.x is not None
+        r.x = np.asarray(sol.x) if r.found else None
+        extras = sol.extras if isinstance(sol.extras, dict) else {}
+        iters = extras.get("iterations", extras.get("iter", 0))
+        r.iterations = int(iters) if isinstance(iters, (int, np.integer)) else 0
+        r.status = "found" if r.found else "not found"
+        return r
 
 
 class MPCQpsolvers(LinearMPC):
@@ -38,7 +95,7 @@ class MPCQpsolvers(LinearMPC):
         "solver_options": {},
     }
 
-    def setup_solver(self) -> None:
+    def make_backend(self) -> QpsolversBackend:
         name = self.params["solver"]
         if name not in qpsolvers.available_solvers:
             raise ConfigError(f"{self.algorithm_name()}: parameter solver {name!r} is not "
@@ -47,30 +104,4 @@ class MPCQpsolvers(LinearMPC):
         if not isinstance(opts, dict):
             raise ConfigError(f"{self.algorithm_name()}: parameter solver_options must be a "
                               "table of backend options")
-        mm = self.mpc
-        P = mm.P + sp.triu(mm.P, k=1).T  # qpsolvers wants the full symmetric matrix
-        dense = name in qpsolvers.dense_solvers and name not in qpsolvers.sparse_solvers
-        self._P = P.toarray() if dense else P.tocsc()
-        A = mm.A
-        G = sp.vstack([A, -A]).tocsc()
-        self._G = G.toarray() if dense else G
-        self._h = np.zeros(2 * A.shape[0])
-        self._m = A.shape[0]
-        self._opts = dict(opts)
-        self._name = name
-        self._problem = qpsolvers.Problem(self._P, np.zeros(P.shape[0]), self._G, self._h)
-
-    def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray | None:
-        h = self._h
-        h[: self._m] = upper
-        np.negative(lower, out=h[self._m:])
-        prob = self._problem
-        prob.q = q
-        prob.h = h
-        try:
-            sol = qpsolvers.solve_problem(prob, solver=self._name, **self._opts)
-        except Exception:  # a backend error is a failed step, handled by the fallback
-            return None
-        if not sol.found or sol.x is None:
-            return None
-        return np.asarray(sol.x)
+        return QpsolversBackend(name, opts)

@@ -1,10 +1,10 @@
 """The MPC's unconstrained twin: its terminal LQR gain, the same feedback, a clip, no QP.
 
 SPEC 11.2: the DARE gain of the (unblocked) segment model at ``dt_s``, which is the
-terminal gain of ``mpc_osqp`` at its defaults, run on the same discretisation and the same
-state handling (:class:`algorithms._mpc.LinearMPC`) with the plan's pre-stabilised
-decision fixed at zero, i.e. ``v = -K x``. It is one row away from ``mpc_osqp``: the
-difference between the two is what the constraints buy.
+terminal gain of the MPCs at their defaults, run on the same discretisation and the same
+state handling (:class:`algorithms._mpc.LinearMPC`: feedback, history, command lead) with
+the plan's pre-stabilised decision fixed at zero, i.e. ``v = -K x``. It is one row away
+from the MPCs: the difference between the two is what the constraints buy.
 """
 
 from __future__ import annotations
@@ -14,10 +14,28 @@ from typing import Any, ClassVar
 import numpy as np
 
 from algorithms._mpc import LinearMPC
+from algorithms._mpc_backend import QPResult
+from algorithms._mpc_qp import MPCMatrices
 
 __all__ = ["MPCUnconstrained"]
 
-_QP_ONLY = ("horizon", "prediction", "form", "contact")
+_QP_ONLY = ("horizon", "prediction", "form", "contact", "blocking", "blocked_horizon_s",
+            "variables")
+
+
+class _NoQP:
+    """The twin solves no QP."""
+
+    name = "none"
+
+    def setup(self, qp: MPCMatrices) -> None:
+        self.result = QPResult()
+
+    def reset(self) -> None:
+        """Nothing to forget."""
+
+    def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
+        raise AssertionError("the unconstrained twin solves no QP")  # pragma: no cover
 
 
 class MPCUnconstrained(LinearMPC):
@@ -47,21 +65,26 @@ class MPCUnconstrained(LinearMPC):
         the ``decay`` prediction, whose DARE gives the gain."""
         lead_periods = int(self.problem.command_lead_s / self.problem.dt_s + 1e-9)
         return {"horizon": max(2, lead_periods + 2), "prediction": "decay",
-                "form": "condensed", "model": self.params["model"], "contact": False}
+                "form": "condensed", "model": self.params["model"], "contact": False,
+                "blocking": "none", "blocked_horizon_s": 1.0, "variables": "lqr"}
 
-    def setup_solver(self) -> None:
+    def make_backend(self) -> _NoQP:
+        return _NoQP()
+
+    def setup(self) -> None:
+        super().setup()
         mm = self.mpc
-        self._lead_x = mm.lead_x.copy()
-        self._u_x = mm.plan_x[0].copy()
+        # [theta at the lead time; first acceleration] = G2 @ [x; a; 1]
+        z2 = np.zeros((2, 2))
+        self._G2 = np.ascontiguousarray(np.hstack([np.vstack([mm.lead_x, mm.plan_x[0]]),
+                                                   z2]))
+        self._o2 = np.zeros(2)
 
     def step(self, demand: float, future: np.ndarray | None = None) -> float:
-        if self._feedback:
-            self._apply_feedback()
-        x = self._x
-        x[self.mpc.model.i_demand] = demand
-        theta = float(self._lead_x @ x)
-        u0 = float(self._u_x @ x)
-        return self._advance_model(u0, theta)
+        row = self.current_state(demand)
+        o2 = self._o2
+        np.dot(self._G2, row, out=o2)
+        return self.finish_step(float(o2[1]), float(o2[0]))
 
     def design(self) -> dict[str, Any]:
         mm = self.mpc
