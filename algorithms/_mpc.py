@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from algorithms._mpc_backend import QPBackend, QPResult, quiet_c_stdout
+from algorithms._mpc_command import DriveTarget
 from algorithms._mpc_constraints import ConstraintFamily, constraint_families
 from algorithms._mpc_model import FlapModel, flap_model
 from algorithms._mpc_qp import FORMS, PREDICTIONS, MPCMatrices, build_mpc, contact_time_s
@@ -91,6 +92,13 @@ class LinearMPC(CueingAlgorithm):
         state forward with the inputs it issued since. Without it the internal model
         assumes each plan's first move was executed. False gives SPEC section 5's loop
         (the ``dlqr`` equality test).
+    drive_target : bool
+        Command the quantum level whose rate- and acceleration-limited motion ends
+        nearest to the planned angle (default True), rather than the planned angle,
+        which the drive rounds to the nearer level: from rest at 1 kHz every first move
+        under the acceleration limit is under half a quantum and would round to no motion
+        (:mod:`algorithms._mpc_command`). Acts with an interpolating servo and no extra
+        delay (``default``, ``realtime``); without quantisation it is the clip.
     variables : str
         Decision variables of the condensed QP (the same optimum either way): ``lqr``
         (the deviation of each block's acceleration from the finite-horizon LQR: a
@@ -116,6 +124,7 @@ class LinearMPC(CueingAlgorithm):
         "model": "segment",
         "form": "condensed",
         "feedback": True,
+        "drive_target": True,
         "contact": True,
         "variables": "auto",
         **DESIGN_DEFAULTS,
@@ -233,6 +242,8 @@ class LinearMPC(CueingAlgorithm):
         self._lead_steps = math.floor(self.problem.command_lead_s / self._dt + 1e-9)
         self._lead_tau = self.problem.command_lead_s - self._lead_steps * self._dt
         self._periods = int(sum(mm.lengths))
+        self._drive = DriveTarget(self.problem)
+        self._use_drive = self._param_bool("drive_target") and self._drive.active
         self.backend = self.make_backend()
         self.backend.setup(mm)
         # a subclass may wrap solve() (tests inject failures that way); else call the
@@ -307,6 +318,11 @@ class LinearMPC(CueingAlgorithm):
         row[self._n] = accel
         np.dot(self._Ahb, row, out=self._xrows[(k + 1) % H])
         self._k = k + 1
+        if self._use_drive:
+            i_th = self._i_theta
+            th_now = row.item(i_th)
+            v_prev = (th_now - self._rows[(k - 1) % H].item(i_th)) / self._dt if k else 0.0
+            return self._drive.target(theta, th_now, v_prev)
         return min(max(theta, 0.0), self._theta_max)
 
     def step(self, demand: float, future: Array | None = None) -> float:
@@ -427,6 +443,7 @@ class LinearMPC(CueingAlgorithm):
             "n_constraints": int(mm.A.shape[0]),
             "constraint_rows": mm.n_rows,
             "feedback": self._feedback,
+            "drive_target": self._use_drive,
             "contact": bool(self.params["contact"]),
             "terminal_K": [float(v) for v in mm.K.ravel()],
         }

@@ -1,0 +1,86 @@
+"""The command interface of the MPCs: which drive target realises the planned segment.
+
+The drive (SPEC section 3) does not move the flap to the commanded angle: it rounds the
+target to its position quantum (through the cam, in disk units) and then moves toward
+the rounded target within its rate and acceleration limits. A plan whose next angle lies
+between two quantum levels is therefore not reproduced by commanding that angle: the
+rounding goes to the nearer level, and from rest under the acceleration limit at 1 kHz
+(one segment moves at most ``a_max dt^2`` = 1e-4 rad, under half a quantum) every
+first move rounds to *no* motion, so a plan that respects the limits never starts.
+
+:class:`DriveTarget` inverts that path with the design view's limits, cam and quantum
+(information every algorithm has): of the two quantum levels around the planned angle
+it commands the one whose limited motion ends nearest to the plan. Where no limit acts
+that is the level the drive's own rounding picks; where one acts (an accelerating or
+braking flap), a level beyond the plan, which the limit then stops exactly at the
+planned angle.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+__all__ = ["DriveTarget"]
+
+_DEG = math.pi / 180.0
+
+
+class DriveTarget:
+    """Choose the drive target for a planned flap angle one control period ahead.
+
+    Parameters
+    ----------
+    problem : CueingProblem
+        The design view (limits, cam, quantum, timing).
+    """
+
+    def __init__(self, problem: Any) -> None:
+        plant = problem.plant
+        lim = plant.limits
+        self.theta_max = lim.theta_max_rad
+        self._rate = lim.rate_max_radps
+        self._a_max = lim.accel_max_radps2
+        self._dt = problem.dt_s
+        self._q = plant.disk_quantum_deg
+        self._cam = plant.cam
+        self._disk_max = plant.cam.disk_max_deg
+        # the plan's next angle is the angle at the end of the next servo segment only for
+        # an interpolating servo without extra delay (command lead = one period)
+        self.active = (self._q is not None
+                       and abs(problem.command_lead_s - problem.dt_s) < 1e-12)
+
+    def _level(self, k: int) -> float:
+        disk = min(max(k * self._q, 0.0), self._disk_max)  # type: ignore[operator]
+        return min(self._cam.disk_to_flap_deg(disk) * _DEG, self.theta_max)
+
+    def target(self, theta_plan: float, theta_now: float, v_prev: float) -> float:
+        """The command for a plan that wants the flap at ``theta_plan`` one period from
+        now, the flap being at ``theta_now`` having moved at ``v_prev`` over the last
+        segment (the clipped plan when inactive)."""
+        th = min(max(theta_plan, 0.0), self.theta_max)
+        if not self.active:
+            return th
+        q = self._q
+        disk = self._cam.flap_to_disk_deg(th / _DEG)
+        k_lo = math.floor(disk / q + 1e-9)  # type: ignore[operator]
+        lo, hi = self._level(k_lo), self._level(k_lo + 1)
+        if lo == th or hi == lo:
+            return th
+        dt = self._dt
+        v_lo, v_hi = -self._rate, self._rate
+        if self._a_max is not None:
+            v_lo = max(v_lo, v_prev - self._a_max * dt)
+            v_hi = min(v_hi, v_prev + self._a_max * dt)
+        r_lo, r_hi = theta_now + v_lo * dt, theta_now + v_hi * dt
+
+        def reached(level: float) -> float:
+            return min(max(level, r_lo), r_hi)
+
+        e_lo = abs(reached(lo) - th)
+        e_hi = abs(reached(hi) - th)
+        if e_lo < e_hi:
+            return lo
+        if e_hi < e_lo:
+            return hi
+        return lo if th - lo < hi - th else hi  # a tie: the drive's own rounding
