@@ -258,7 +258,7 @@ class LinearMPC(CueingAlgorithm):
     # ------------------------------------------------------------------ online
     def reset(self) -> None:
         self._XH[:, :-1] = 0.0
-        self._k = 0
+        self._step_index = 0
         self._fb_theta = 0.0
         self._fb_age = -1.0
         self._buf.fill(0.0)
@@ -302,7 +302,7 @@ class LinearMPC(CueingAlgorithm):
     def current_state(self, demand: float) -> Array:
         """Bring in the pending feedback sample and the demand; the history row
         ``[x_k; a; 1]`` of this step (a view)."""
-        k = self._k
+        k = self._step_index
         if self._fb_age >= 0.0:
             self._apply_feedback(k)
         row = self._rows[k % HISTORY_PERIODS]
@@ -312,12 +312,12 @@ class LinearMPC(CueingAlgorithm):
     def finish_step(self, accel: float, theta: float) -> float:
         """Record the input ``a_k``, predict ``x_(k+1)`` (hold model) and return the
         clipped command."""
-        k = self._k
+        k = self._step_index
         H = HISTORY_PERIODS
         row = self._rows[k % H]
         row[self._n] = accel
         np.dot(self._Ahb, row, out=self._xrows[(k + 1) % H])
-        self._k = k + 1
+        self._step_index = k + 1
         if self._use_drive:
             i_th = self._i_theta
             th_now = row.item(i_th)

@@ -277,10 +277,13 @@ def _condensed(fm: FlapModel, af: AccelForm, bm: BlockModel, fams: list[Constrai
     M += X[N].T @ bm.P_terminal @ X[N]
     M = 0.5 * (M + M.T)
     H = 2.0 * M[iv, iv]
-    # each deviation in units of the acceleration limit (so each constraint row is
-    # O(1) per unit of z; contact variables are already fractions of theta_max), the cost
-    # divided by the mean Hessian diagonal
-    sv = np.full(N, 1.0 if bm.input_scale is not None else _accel_scale(fams))
+    # The first block's variable in its natural unit (the acceleration limit; contact
+    # variables are fractions of theta_max already), every other one scaled to the same
+    # Hessian diagonal (long blocks weigh far more: without it the blocked Hessian's
+    # condition number is ~1e9); the cost divided by that diagonal: P has a unit diagonal
+    s0 = 1.0 if bm.input_scale is not None else _accel_scale(fams)
+    dH = np.diag(H)
+    sv = s0 * np.sqrt(dH[0] / dH)
     Hs = H * np.outer(sv, sv)
     cost_scale = float(np.mean(np.diag(Hs)))
     Hs /= cost_scale

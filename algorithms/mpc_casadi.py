@@ -3,9 +3,9 @@
 The QP of :mod:`algorithms._mpc_qp` is handed to ``casadi.conic`` once (its Hessian and
 row matrix are constants of the built solver); per step only the numeric vectors change
 and the previous primal and dual answer warm-start the next. The plugin is a parameter:
-``daqp`` (default: the dense active-set solver, fast enough for 1 kHz), ``qpoases``
-(CasADi's classic choice, about 10x slower on this QP), ``osqp``, ``hpipm``,
-``proxqp``, ``qrqp``. The nonlinear CasADi MPC is its own algorithm,
+``daqp`` (default: the dense active-set solver), ``qpoases`` (CasADi's classic choice),
+``osqp``, ``proxqp`` (``hpipm`` needs an optimal-control structure this dense QP does not
+have; ``qrqp`` hits its iteration cap on it). The nonlinear CasADi MPC is its own algorithm,
 :mod:`algorithms.mpc_casadi_nl`.
 """
 
@@ -25,7 +25,7 @@ from benchmark.errors import ConfigError
 __all__ = ["PLUGINS", "CasadiConicBackend", "MPCCasadi"]
 
 #: conic plugins this backend configures (when CasADi has them)
-PLUGINS = ("daqp", "qpoases", "osqp", "hpipm", "proxqp", "qrqp")
+PLUGINS = ("daqp", "qpoases", "osqp", "proxqp")
 
 
 def _plugin_options(name: str, max_iter: int | None) -> dict[str, Any]:
@@ -38,13 +38,8 @@ def _plugin_options(name: str, max_iter: int | None) -> dict[str, Any]:
                               "max_iter": int(max_iter or 4000), "polish": False}})
     elif name == "daqp":
         opts.update({"daqp": {"iter_limit": int(max_iter or 1000)}})
-    elif name == "hpipm":
-        opts.update({"hpipm": {"iter_max": int(max_iter or 100)}})
     elif name == "proxqp":
-        opts.update({"proxqp": {"max_iter": int(max_iter or 10000)}})
-    elif name == "qrqp":
-        opts.update({"max_iter": int(max_iter or 1000), "print_iter": False,
-                     "print_header": False})
+        opts.update({"proxqp": {"max_iter": int(max_iter or 10000), "eps_abs": 1e-9}})
     return opts
 
 
@@ -71,7 +66,7 @@ class CasadiConicBackend:
 
     def setup(self, qp: MPCMatrices) -> None:
         P = qp.P + sp.triu(qp.P, k=1).T
-        dense = self._plugin in ("daqp", "qpoases", "qrqp")
+        dense = self._plugin in ("daqp", "qpoases")
         self._H = casadi.DM(P.toarray() if dense else P)
         self._A = casadi.DM(qp.A.toarray() if dense else qp.A)
         nz, m = qp.P.shape[0], qp.A.shape[0]
@@ -113,9 +108,9 @@ class MPCCasadi(LinearMPC):
     qp_solver : str
         The conic plugin (default ``daqp``), see :data:`PLUGINS`.
     max_iter : int or None
-        Iteration cap of the plugin (None: 1000 active-set iterations for ``daqp``,
-        ``qpoases`` and ``qrqp``, 4000 for ``osqp``, 100 for ``hpipm``); hitting it is a
-        solver failure.
+        Iteration cap of the plugin (None: 1000 active-set iterations for ``daqp`` and
+        ``qpoases``, 4000 for ``osqp``, 10000 for ``proxqp``); hitting it is a solver
+        failure.
     (plus the common MPC parameters of :class:`algorithms._mpc.LinearMPC`)
     """
 

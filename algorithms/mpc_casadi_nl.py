@@ -3,8 +3,8 @@
 The prediction keeps what the linear MPC leaves out (SPEC section 5):
 
 - the contact-loss floor of the seat force, ``F = max(0, r (k theta + c_s v))``, smoothed
-  by a softplus of width ``contact_smoothing_N``, so the plan never counts on a force
-  the seat cannot make and may still retract faster than the cushion follows;
+  (see ``contact_smoothing_N``), so the plan never counts on a force the seat cannot
+  make and may still retract faster than the cushion follows;
 - the cam map: the decision of period ``j`` is the cam-disk target ``s_j`` (a fraction
   of the disk travel) and the flap angle is the design view's cam of it.
 
@@ -21,10 +21,10 @@ angle limits are the disk travel ``0 <= s <= 1``.
 Solvers (parameter ``solver``):
 
 - ``rti`` (default): real-time iteration. Each period takes one Gauss-Newton SQP step
-  from the previous plan shifted by one period: the residuals (whose squares are the
-  cost) and the constraints are linearised there by a CasADi function (generated C code
-  compiled at setup when a C compiler is found, CasADi's interpreter otherwise) and the
-  QP is solved by DAQP.
+  (``sqp_iterations``) from the previous plan shifted by one period: the residuals
+  (whose squares are the cost) and the constraints are linearised there by a CasADi
+  function (generated C code compiled at setup when a C compiler is found, CasADi's
+  interpreter otherwise) and the QP is solved by DAQP.
 - ``ipopt``: the same NLP solved to convergence by IPOPT each period (warm-started): the
   reference the real-time iteration is measured against, not real time.
 
@@ -35,6 +35,7 @@ replaces the one the model assumed, and the periods since are replayed.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
 import shutil
@@ -62,16 +63,20 @@ _SOLVERS = ("rti", "ipopt")
 _PREDICTIONS = ("decay", "hold", "preview")
 
 
+#: where compiled linearisations are kept between runs (keyed by their C source)
+CACHE_DIR = os.path.join(tempfile.gettempdir(), "cueing-bench-nmpc")
+_CFLAGS = ("-O2", "-fPIC", "-shared")
+
+
 def _compile(fn: casadi.Function) -> tuple[casadi.Function, bool]:
-    """Generate C code for ``fn``, compile it with the system C compiler and load it; the
+    """Generate C code for ``fn``, compile it with the system C compiler (once per
+    distinct source: the library is cached in :data:`CACHE_DIR`) and load it; the
     interpreted function when no compiler is found or compiling fails."""
     cc = shutil.which("gcc") or shutil.which("cc") or shutil.which("clang")
     if cc is None:
         return fn, False
+    name = fn.name()
     with tempfile.TemporaryDirectory(prefix="cuebench_nmpc_") as tmp:
-        name = fn.name()
-        c_file = os.path.join(tmp, f"{name}.c")
-        so_file = os.path.join(tmp, f"{name}.so")
         gen = casadi.CodeGenerator(f"{name}.c", {"with_header": False})
         gen.add(fn)
         cwd = os.getcwd()
@@ -80,12 +85,19 @@ def _compile(fn: casadi.Function) -> tuple[casadi.Function, bool]:
             gen.generate()
         finally:
             os.chdir(cwd)
-        res = subprocess.run([cc, "-O2", "-fPIC", "-shared", c_file, "-o", so_file],
-                             capture_output=True, text=True, check=False)
-        if res.returncode != 0:
-            return fn, False
-        # the loaded library stays mapped after its file is removed
-        return casadi.external(name, so_file), True
+        c_file = os.path.join(tmp, f"{name}.c")
+        with open(c_file, "rb") as fh:
+            digest = hashlib.sha256(fh.read() + " ".join(_CFLAGS).encode()).hexdigest()[:20]
+        os.makedirs(CACHE_DIR, exist_ok=True)
+        so_file = os.path.join(CACHE_DIR, f"{name}_{digest}.so")
+        if not os.path.exists(so_file):
+            part = f"{so_file}.{os.getpid()}.part"
+            res = subprocess.run([cc, *_CFLAGS, c_file, "-o", part], capture_output=True,
+                                 text=True, check=False)
+            if res.returncode != 0:
+                return fn, False
+            os.replace(part, so_file)  # atomic: parallel setups never load a partial file
+    return casadi.external(name, so_file), True
 
 
 class MPCCasadiNL(CueingAlgorithm):
@@ -101,11 +113,26 @@ class MPCCasadiNL(CueingAlgorithm):
     solver : str
         ``rti`` (default: one Gauss-Newton SQP step per period, QP by DAQP) or ``ipopt``
         (converged each period: the reference, not real time).
+    sqp_iterations : int
+        Most Gauss-Newton SQP steps per period of ``rti`` (default 1: the real-time
+        iteration); a further one follows only while a step moves the plan by more than
+        ``sqp_tol``.
+    sqp_tol : float
+        Largest change of the plan [fraction of the disk travel] after which no further
+        step is taken (default 1e-3).
     compile : bool
         Compile the RTI linearisation to C at setup when a C compiler is found (default
-        True); otherwise CasADi interprets it.
+        True; about 30 s the first time for a given problem and horizon, then taken from
+        the cache :data:`CACHE_DIR`); otherwise CasADi interprets it (about 3x slower).
     contact_smoothing_N : float
-        Width [N] of the softplus that smooths the contact-loss floor (default 5).
+        Width ``w`` [N] of the smoothing of the contact-loss floor, ``(g + sqrt(g^2 +
+        w^2)) / 2`` with ``g = F + 5 w`` (default 0.5): the kink sits just on the lift-off
+        side, so that a seat at rest is in the model's contact regime (slope 0.99; a
+        kink centred at 0 halves the predicted force of a flap leaving rest and made the
+        onset of every step cue wrong: thesis_step 0.018 with w = 5 N centred, 0.0061 with
+        this). The state estimate uses the same function, so the rest force ``g(0)`` of
+        about 5 w is a steady state of the model, which the perception's zero at DC makes
+        invisible.
     max_iter : int
         IPOPT iteration cap (default 100); hitting it is a solver failure.
     Q, r1, r2, R : float
@@ -125,8 +152,10 @@ class MPCCasadiNL(CueingAlgorithm):
         "horizon": 50,
         "prediction": "decay",
         "solver": "rti",
+        "sqp_iterations": 1,
+        "sqp_tol": 1e-3,
         "compile": True,
-        "contact_smoothing_N": 5.0,
+        "contact_smoothing_N": 0.5,
         "max_iter": 100,
         "feedback": True,
         **DESIGN_DEFAULTS,
@@ -167,7 +196,7 @@ class MPCCasadiNL(CueingAlgorithm):
         self._width = width
         # perception states at rest under the model's rest force soft(0) (the floor's
         # smoothing), so that a retracted seat is a steady state of the model
-        f_rest = width * math.log(2.0)
+        f_rest = self._soft(0.0)
         n_p = self._Phi.shape[0]
         self._xp_rest = np.linalg.solve(np.eye(n_p) - self._Phi, self._G0 * f_rest)
         gamma = model.gamma_radps
@@ -211,8 +240,11 @@ class MPCCasadiNL(CueingAlgorithm):
         lbg: list[float] = []
         ubg: list[float] = []
 
-        def soft(f: Any) -> Any:  # smooth max(0, f)
-            return width * casadi.log1p(casadi.exp(f / width))
+        shift = 5.0 * width
+
+        def soft(f: Any) -> Any:  # smooth max(0, f + shift): no kink, no overflow
+            g = f + shift
+            return 0.5 * (g + casadi.sqrt(g * g + width * width))
 
         thetas = []
         for j in range(N):
@@ -251,6 +283,12 @@ class MPCCasadiNL(CueingAlgorithm):
         self._s = np.zeros(N)  # the plan (disk fractions at knots 1..N)
         self._s_guess = np.zeros(N)
         self._solver_name = self.params["solver"]
+        its = self.params["sqp_iterations"]
+        if isinstance(its, bool) or not (isinstance(its, int) and its >= 1):
+            raise ConfigError(f"{name}: parameter sqp_iterations must be a positive integer, "
+                              f"got {its!r}")
+        self._sqp_iterations = its
+        self._sqp_tol = self._param_float("sqp_tol", minimum=0.0)
         self.compiled = False
         # the cost scale: r'r at a unit demand held, flap at rest (keeps the QP and NLP O(1))
         scale_fn = casadi.Function("cost", [S, par], [casadi.dot(r, r)])
@@ -306,7 +344,7 @@ class MPCCasadiNL(CueingAlgorithm):
         self._XH.fill(0.0)
         self._XH[:, :self._npc] = self._xp_rest
         self._VH.fill(0.0)
-        self._k = 0
+        self._step_index = 0
         self._fb_theta = 0.0
         self._fb_age = -1.0
         self._s.fill(0.0)
@@ -321,9 +359,9 @@ class MPCCasadiNL(CueingAlgorithm):
             self._fb_age = age_periods
 
     def _soft(self, f: float) -> float:
-        """The model's smoothed floor ``w log(1 + exp(f / w))`` [N]."""
-        w = self._width
-        return w * float(np.logaddexp(0.0, f / w))
+        """The model's smoothed floor ``(g + sqrt(g^2 + w^2)) / 2``, ``g = f + 5 w`` [N]."""
+        g = f + 5.0 * self._width
+        return 0.5 * (g + math.sqrt(g * g + self._width * self._width))
 
     def _advance(self, x: Array, v: float, out: Array) -> None:
         """One period of the model (the same smoothed floor as the prediction, so that a
@@ -363,8 +401,28 @@ class MPCCasadiNL(CueingAlgorithm):
             if j == s - 1:
                 nxt[npc] = theta_m
 
+    def solve_nlp(self, par: Array, guess: Array) -> tuple[bool, Array]:
+        """One RTI step (``solver='rti'``) or a converged IPOPT solve from ``guess``.
+
+        Parameters
+        ----------
+        par : ndarray
+            ``[x_p0, theta_0, v_prev, unused, d_0 .. d_(N-1)]``: perception states, flap
+            angle [rad] and last segment velocity [rad/s] at ``t_k``, and the predicted
+            demand of each period [m/s^2].
+        guess : ndarray
+            Disk fractions of knots 1..N to start from.
+
+        Returns
+        -------
+        (bool, ndarray)
+            Success and the new plan (disk fractions in [0, 1]).
+        """
+        self._s_guess[:] = guess
+        return self._solve(par)
+
     def _solve(self, par: Array) -> tuple[bool, Array]:
-        """One RTI step or an IPOPT solve from the shifted plan."""
+        """Real-time iteration(s) or an IPOPT solve from the shifted plan."""
         guess = self._s_guess
         if self._solver_name == "ipopt":
             out = self._nlp(x0=guess, p=par, lbx=0.0, ubx=1.0, lbg=self._lbg, ubg=self._ubg)
@@ -372,7 +430,21 @@ class MPCCasadiNL(CueingAlgorithm):
             self.iterations = int(stats.get("iter_count", 0))
             s = np.clip(np.asarray(out["x"]).ravel(), 0.0, 1.0)
             return bool(stats["success"]), s
-        self._in_s[:] = guess
+        s = guess.copy()
+        for i in range(self._sqp_iterations):
+            ok, s_new = self._gauss_newton_step(s, par)
+            if not ok:
+                return (i > 0), s
+            change = float(np.max(np.abs(s_new - s)))
+            s = s_new
+            if change <= self._sqp_tol:
+                break
+        self.iterations = i + 1
+        return True, s
+
+    def _gauss_newton_step(self, s: Array, par: Array) -> tuple[bool, Array]:
+        """One SQP step with the Gauss-Newton Hessian from ``s``; the QP by DAQP."""
+        self._in_s[:] = s
         self._in_p[:] = par
         self._rti_eval()
         r, Jt, gval = self._out_r, self._out_Jt, self._out_g
@@ -383,18 +455,17 @@ class MPCCasadiNL(CueingAlgorithm):
         f = (Jt @ r) / cs
         N = self._N
         bu, bl = self._bu, self._bl
-        bu[:N] = 1.0 - guess
-        bl[:N] = -guess
+        bu[:N] = 1.0 - s
+        bl[:N] = -s
         bu[N:] = self._ubg - gval
         bl[N:] = self._lbg - gval
-        x, _, flag, info = daqp.solve(Hm, f, Jg, bu, bl, self._sense)
-        self.iterations = int(info["iterations"])
+        x, _, flag, _ = daqp.solve(Hm, f, Jg, bu, bl, self._sense)
         if flag != 1 and flag != 2:
-            return False, guess
-        return True, np.clip(guess + np.asarray(x), 0.0, 1.0)
+            return False, s
+        return True, np.clip(s + np.asarray(x), 0.0, 1.0)
 
     def step(self, demand: float, future: Array | None = None) -> float:
-        k = self._k
+        k = self._step_index
         H = HISTORY_PERIODS
         if self._fb_age >= 0.0:
             self._apply_feedback(k)
@@ -434,7 +505,7 @@ class MPCCasadiNL(CueingAlgorithm):
         nxt = self._XH[(k + 1) % H]
         self._advance(x, v0, nxt)
         nxt[npc + 2] = demand
-        self._k = k + 1
+        self._step_index = k + 1
         return min(max(theta_cmd, 0.0), self._theta_max)
 
     def design(self) -> dict[str, Any]:

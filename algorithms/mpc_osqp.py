@@ -36,7 +36,8 @@ class OsqpBackend:
     row_scaling : bool
         Divide each row ``a_r`` by its norm in the metric of the Hessian,
         ``sqrt(a_r' P^-1 a_r)``, before OSQP's own (Ruiz) equilibration: ADMM's single
-        step size then suits every row alike. The solution is unchanged.
+        step size then suits every row alike. The solution is unchanged. Condensed form
+        only (the sparse form's Hessian is singular).
     """
 
     name = "osqp"
@@ -53,7 +54,7 @@ class OsqpBackend:
 
     def setup(self, qp: MPCMatrices) -> None:
         m = qp.A.shape[0]
-        if self._row_scaling:
+        if self._row_scaling and qp.form == "condensed":  # the sparse P is singular
             Pd = qp.P.toarray()
             H = Pd + np.triu(Pd, 1).T
             Ad = qp.A.toarray()
@@ -87,6 +88,7 @@ class OsqpBackend:
         self._core.warm_start(np.zeros(self._nz), np.zeros(self._m))
 
     def _shift(self) -> None:
+        """Warm start of the next solve: this answer moved one block ahead."""
         sol = self._core.solution
         x, y = sol.x, sol.y
         xs, ys = self._xs, self._ys
@@ -98,8 +100,6 @@ class OsqpBackend:
 
     def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
         core = self._core
-        if self._mode == "shifted":
-            self._shift()
         ls, us = self._ls, self._us
         np.multiply(lower, self._D, out=ls)
         np.multiply(upper, self._D, out=us)
@@ -109,8 +109,14 @@ class OsqpBackend:
         r = self.result
         r.iterations = info.iter
         r.found = info.status_val == self._solved
-        r.x = core.solution.x if r.found else None
         r.status = info.status
+        if not r.found:
+            r.x = None
+        elif self._mode == "shifted":
+            r.x = core.solution.x.copy()  # before the warm start of the next solve
+            self._shift()
+        else:
+            r.x = core.solution.x
         return r
 
 

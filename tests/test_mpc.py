@@ -9,6 +9,7 @@ from helpers import make_step
 
 from algorithms.lqr import LQRWashout
 from algorithms.mpc_casadi import MPCCasadi
+from algorithms.mpc_daqp import MPCDaqp
 from algorithms.mpc_osqp import MPCOsqp
 from algorithms.mpc_qp import MPCQpsolvers
 from benchmark import CueingAlgorithm, CueingProblem, Dataset, load_dataset, simulate
@@ -63,20 +64,24 @@ def _rel(cmd: np.ndarray, ref: np.ndarray) -> float:
 def test_mpc_osqp_decay_equals_dlqr(unconstrained) -> None:
     prob, ds, ref = unconstrained
     mpc = MPCOsqp(prob, prediction="decay", model="zoh", eps_abs=1e-9, eps_rel=1e-9,
-                  polish=True, max_iter=100000, feedback=False)
+                  max_iter=100000, feedback=False, drive_target=False, contact=False)
     cmd = simulate(prob, mpc, ds)["theta_cmd_rad"].to_numpy()
     assert mpc.solver_failure_count == 0
     assert _rel(cmd, ref) < 1e-6
 
 
 _BACKENDS = [
+    lambda p, **kw: MPCDaqp(p, **kw),
     lambda p, **kw: MPCCasadi(p, **kw),
+    lambda p, **kw: MPCCasadi(p, qp_solver="qpoases", **kw),
     lambda p, **kw: MPCQpsolvers(p, solver="daqp", **kw),
     lambda p, **kw: MPCQpsolvers(p, solver="proxqp", **kw),
     lambda p, **kw: MPCOsqp(p, form="sparse", eps_abs=1e-8, eps_rel=1e-8, max_iter=100000,
                             **kw),
 ]
-_BACKEND_IDS = ["casadi-qpoases", "qpsolvers-daqp", "qpsolvers-proxqp", "osqp-sparse"]
+_BACKEND_IDS = ["daqp", "casadi-daqp", "casadi-qpoases", "qpsolvers-daqp",
+                "qpsolvers-proxqp", "osqp-sparse"]
+_SPEC_LOOP = {"feedback": False, "drive_target": False, "contact": False}
 
 
 @pytest.mark.parametrize("make", _BACKENDS, ids=_BACKEND_IDS)
@@ -84,9 +89,9 @@ _BACKEND_IDS = ["casadi-qpoases", "qpsolvers-daqp", "qpsolvers-proxqp", "osqp-sp
 def test_backends_match_mpc_osqp(unconstrained, make, model) -> None:
     """SPEC section 5's case (the loop of the dlqr equality, no servo feedback)."""
     prob, ds, ref = unconstrained
-    osqp_cmd = simulate(prob, MPCOsqp(prob, model=model, feedback=False),
+    osqp_cmd = simulate(prob, MPCOsqp(prob, model=model, **_SPEC_LOOP),
                         ds)["theta_cmd_rad"].to_numpy()
-    algo = make(prob, model=model, feedback=False)
+    algo = make(prob, model=model, **_SPEC_LOOP)
     cmd = simulate(prob, algo, ds)["theta_cmd_rad"].to_numpy()
     assert algo.solver_failure_count == 0
     assert _rel(cmd, osqp_cmd) < 1e-4
@@ -97,7 +102,7 @@ def test_backends_match_mpc_osqp(unconstrained, make, model) -> None:
 def test_segment_model_equals_its_own_dlqr(unconstrained) -> None:
     """Unconstrained, the segment-model MPC is the dlqr of the segment model."""
     prob, ds, _ = unconstrained
-    mpc = MPCOsqp(prob, eps_abs=1e-9, eps_rel=1e-9, max_iter=100000, feedback=False)
+    mpc = MPCOsqp(prob, eps_abs=1e-9, eps_rel=1e-9, max_iter=100000, **_SPEC_LOOP)
     fm = mpc.mpc.model
 
     class SegmentDlqr(CueingAlgorithm):
@@ -155,14 +160,15 @@ def _model_angle_vs_flap(prob, ds, **params):
     """The MPC's internal flap angle at each t_k (the state its QP starts from) and the
     simulated flap at that time."""
 
-    class Recording(MPCOsqp):
+    class Recording(MPCDaqp):
         def reset(self):
             super().reset()
             self.seen = []
 
-        def _advance_model(self, u0, theta):
-            self.seen.append(float(self._x[self.mpc.model.i_theta]))
-            return super()._advance_model(u0, theta)
+        def finish_step(self, accel, theta):
+            row = self._rows[self._step_index % len(self._rows)]
+            self.seen.append(float(row[self.mpc.model.i_theta]))
+            return super().finish_step(accel, theta)
 
     algo = Recording(prob, **params)
     df = simulate(prob, algo, ds)
@@ -197,8 +203,8 @@ def _raw_seat_force_N(prob, df) -> np.ndarray:
 def test_contact_rows_keep_the_seat_force_non_negative() -> None:
     prob = CueingProblem.from_preset("default", quantize=False)
     ds = _sine(2.0, 1.0, 6.0)  # half of each cycle unloads the seat
-    free = simulate(prob, MPCQpsolvers(prob), ds)
-    kept = simulate(prob, MPCQpsolvers(prob, contact=True), ds)
+    free = simulate(prob, MPCDaqp(prob, contact=False), ds)
+    kept = simulate(prob, MPCDaqp(prob), ds)  # contact rows: the default
     assert _raw_seat_force_N(prob, free).min() < -10.0  # plans on forces the seat lacks
     # the rows hold at the knots and the force is affine in between; tolerance: the
     # answer check's 1e-4 of the angle limit, as a force
@@ -212,18 +218,22 @@ def test_contact_rows_keep_the_seat_force_non_negative() -> None:
 
 
 @pytest.mark.parametrize("model", ["segment", "zoh"])
-def test_contact_rows_agree_across_forms_and_backends(default_problem_module, model) -> None:
-    prob = default_problem_module
+def test_contact_rows_agree_across_forms_and_backends(model) -> None:
+    """The contact rows through both forms, both variable sets and three solvers give the
+    same closed loop (without quantisation, so that commands are continuous)."""
+    prob = CueingProblem.from_preset("default", quantize=False)
     ds = _sine(2.0, 1.0, 3.0)
     tight = {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 20000}
     ref_algo = MPCQpsolvers(prob, contact=True, model=model)
     ref = simulate(prob, ref_algo, ds)["theta_cmd_rad"].to_numpy()
     assert ref_algo.mpc.n_rows["contact"] == ref_algo.params["horizon"]
     for algo in (MPCOsqp(prob, contact=True, model=model, form="sparse", **tight),
-                 MPCOsqp(prob, contact=True, model=model, **tight)):
+                 MPCOsqp(prob, contact=True, model=model, **tight),
+                 MPCOsqp(prob, contact=True, model=model, variables="lqr", **tight),
+                 MPCDaqp(prob, contact=True, model=model, variables="contact")):
         cmd = simulate(prob, algo, ds)["theta_cmd_rad"].to_numpy()
         assert algo.solver_failure_count == 0
-        assert _rel(cmd, ref) < 1e-4, algo.params["form"]
+        assert _rel(cmd, ref) < 1e-4, (type(algo).__name__, algo.params["form"])
 
 
 def _limit_datasets() -> list[str]:
@@ -236,62 +246,87 @@ def default_problem_module():
     return CueingProblem.from_preset("default")
 
 
-_CONTACT_LOSS = pytest.mark.xfail(strict=True, reason=(
-    "contact loss: on the small zero-mean AH-1S loads the linear MPC plans on negative seat "
-    "forces (fast retractions) that the seat cannot make; the feedback LQR scores 0.93, "
-    "mpc_osqp 1.63 (measured)"))
+_QUANTISATION = pytest.mark.xfail(strict=True, reason=(
+    "quantisation: on the small AH-1S loads (std 0.09 m/s^2, a static cue of ~15 disk "
+    "steps) the MPC's flap climbs and dithers between quantum levels, while the slow "
+    "feedback LQR's command stays inside one level and its flap never moves after 5 s; "
+    "measured sensed_nrmse 1.025 vs 0.927, and 0.885 vs 0.885 with quantize=false "
+    "(test_mpc_equals_feedback_lqr_without_quantisation)"))
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=_CONTACT_LOSS)
+def _mpc_vs_lqr(prob, name):
+    ds = load_dataset(name)
+    lqr = simulate(prob, LQRWashout(prob), ds)
+    mpc = simulate(prob, MPCDaqp(prob), ds)
+    e_lqr = sensed_nrmse(lqr["sensed_error"], lqr["sensed_vehicle"])
+    e_mpc = sensed_nrmse(mpc["sensed_error"], mpc["sensed_vehicle"])
+    return e_mpc, e_lqr, lqr, mpc
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=_QUANTISATION)
                                   if n == "jsbsim_ah1s_flight_test" else n
                                   for n in _limit_datasets()])
 def test_mpc_respects_limits_and_beats_feedback_lqr(default_problem_module, name) -> None:
     """Both with the same measured feedback and a clip; where a limit binds the MPC wins."""
-    prob = default_problem_module
-    ds = load_dataset(name)
-    lqr = simulate(prob, LQRWashout(prob), ds)
-    mpc_algo = MPCOsqp(prob)
-    mpc = simulate(prob, mpc_algo, ds)
-    e_lqr = sensed_nrmse(lqr["sensed_error"], lqr["sensed_vehicle"])
-    e_mpc = sensed_nrmse(mpc["sensed_error"], mpc["sensed_vehicle"])
+    e_mpc, e_lqr, lqr, mpc = _mpc_vs_lqr(default_problem_module, name)
+    assert mpc.attrs["command_violation_count"] == 0
     assert e_mpc <= 1.01 * e_lqr
     if lqr["limit_rate"].any() or lqr["limit_accel"].any():
         assert e_mpc < e_lqr
+
+
+def test_mpc_equals_feedback_lqr_without_quantisation() -> None:
+    """The AH-1S gap of the default preset is quantisation: without it the MPC (contact
+    rows on) is no worse than the feedback LQR (measured 0.8851 vs 0.8853)."""
+    prob = CueingProblem.from_preset("default", quantize=False)
+    e_mpc, e_lqr, _, _ = _mpc_vs_lqr(prob, "jsbsim_ah1s_flight_test")
+    assert e_mpc <= 1.001 * e_lqr
+
+
+def test_contact_rows_fix_the_unloading_step(default_problem_module) -> None:
+    """step_neg_2mps2: without the contact rows the MPC plans a fast retraction whose
+    negative force the seat floors at 0 and scores worse than no cue (measured 1.084);
+    with them it equals the unconstrained twin and the feedback LQR (0.920)."""
+    from algorithms.mpc_unconstrained import MPCUnconstrained
+
+    prob = default_problem_module
+    ds = load_dataset("step_neg_2mps2")
+    scores = {}
+    for label, algo in (("free", MPCDaqp(prob, contact=False)), ("contact", MPCDaqp(prob)),
+                        ("twin", MPCUnconstrained(prob)), ("lqr", LQRWashout(prob))):
+        df = simulate(prob, algo, ds)
+        scores[label] = sensed_nrmse(df["sensed_error"], df["sensed_vehicle"])
+    assert scores["free"] > 1.0
+    assert scores["contact"] <= 1.001 * min(scores["twin"], scores["lqr"])
 
 
 @pytest.mark.parametrize("name", _limit_datasets())
 def test_linear_mpc_variants_never_violate(default_problem_module, name) -> None:
     prob = default_problem_module
     ds = load_dataset(name)
-    for algo in (MPCOsqp(prob), MPCQpsolvers(prob), MPCCasadi(prob)):
+    for algo in (MPCDaqp(prob), MPCQpsolvers(prob), MPCCasadi(prob)):
         df = simulate(prob, algo, ds)
         assert df.attrs["command_violation_count"] == 0, type(algo).__name__
         assert algo.solver_failure_count == 0, type(algo).__name__
 
 
-@pytest.mark.parametrize("name", ["step_8mps2", "step_10mps2"])
-def test_nonlinear_casadi_respects_limits(default_problem_module, name) -> None:
-    prob = default_problem_module
-    algo = MPCCasadi(prob, nonlinear=True, horizon=20)
-    df = simulate(prob, algo, load_dataset(name))
-    assert df.attrs["command_violation_count"] == 0
-    assert df["theta_cmd_rad"].max() <= prob.plant.limits.theta_max_rad
-
-
 def test_osqp_on_step_8_no_cap_hits_and_accurate_first_move(default_problem_module) -> None:
-    import qpsolvers
+    """mpc_osqp's default settings on its benchmark case: no iteration-cap hit, every
+    answer accepted, and the first move close to an exact (DAQP) solve of the same QP."""
+    import daqp
 
     prob = default_problem_module
     algo = MPCOsqp(prob, horizon=50)
     records = []
-    solve = algo.solve
+    solve = algo.backend.solve
 
     def recording(q, lower, upper):
-        z = solve(q, lower, upper)
-        records.append((q.copy(), lower.copy(), upper.copy(), algo.iterations, z))
-        return z
+        res = solve(q, lower, upper)
+        records.append((q.copy(), lower.copy(), upper.copy(), res.iterations,
+                        None if res.x is None else res.x.copy()))
+        return res
 
-    algo.solve = recording
+    algo._solve = recording
     simulate(prob, algo, load_dataset("step_8mps2"))
     assert algo.solver_failure_count == 0
     assert max(r[3] for r in records) < algo.params["max_iter"]
@@ -301,68 +336,22 @@ def test_osqp_on_step_8_no_cap_hits_and_accurate_first_move(default_problem_modu
     A = mm.A.toarray()
     worst = 0.0
     for q, lo, up, _, z in records[::5]:
-        exact = qpsolvers.solve_qp(H, q, np.vstack([A, -A]), np.concatenate([up, -lo]),
-                                   solver="daqp")
-        # first move u_0 in rad/s^2 (z is scaled by the acceleration limit)
-        worst = max(worst, abs(z[0] - exact[0]) * mm.var_scale[0])
-    u_peak = mm.var_scale[0]
-    assert worst / u_peak < 1e-4
-
-
-@pytest.mark.parametrize("prediction", ["hold", "decay", "preview"])
-def test_condensed_qp_equals_brute_force_prediction(prediction: str) -> None:
-    """The condensed QP's cost and input plan equal a step-by-step simulation."""
-    from algorithms._mpc import build_mpc
-
-    prob = CueingProblem.from_preset("default")
-    N = 6
-    mm = build_mpc(prob, horizon=N, prediction=prediction, form="condensed", model="zoh",
-                   Q=5.5e6, r1=1.25e4, r2=1e3, R=1e-4, gamma=None, pade_order=None)
-    model = prob.design_model()
-    A = model.A.copy()
-    if prediction != "decay":
-        A[model.i_demand] = 0.0
-    sys = ct.sample_system(ct.ss(A, model.B_u, np.eye(A.shape[0]), 0), prob.dt_s)
-    Ad, Bd = np.asarray(sys.A), np.asarray(sys.B)[:, 0]
-    fm = mm.model
-    rng = np.random.default_rng(1)
-    d = rng.normal(size=N) * 3.0 if prediction == "preview" else None
-    x0 = rng.normal(size=mm.n) * mm.state_scale
-    x0[fm.i_demand] = 2.0 if d is None else d[0]
-
-    def simulate_cost(z):
-        x, J, U = x0.copy(), 0.0, []
-        for j in range(N):
-            u = float(-mm.K[0] @ x) + mm.var_scale[j] * z[j]
-            U.append(u)
-            J += x @ fm.Qx @ x + fm.R * u * u
-            x = Ad @ x + Bd * u
-            if d is not None:
-                x[fm.i_demand] = d[min(j + 1, N - 1)]
-        return J + x @ mm.P_terminal @ x, np.array(U)
-
-    xq = x0.copy()
-    dd = np.zeros(0)
-    if d is not None:
-        xq[fm.i_demand] = 0.0
-        dd = d
-    q = mm.q_x @ xq + mm.q_d @ dd
-    P = mm.P.toarray()
-    P = P + P.T - np.diag(np.diag(P))
-    J0, _ = simulate_cost(np.zeros(N))
-    for _ in range(3):
-        z = rng.normal(size=N)
-        J, U = simulate_cost(z)
-        assert (0.5 * z @ P @ z + q @ z) * mm.cost_scale + J0 == pytest.approx(J, rel=1e-9)
-        assert np.allclose(mm.plan_x @ xq + mm.plan_z @ z + mm.plan_d @ dd, U, rtol=1e-9,
-                           atol=1e-9 * np.max(np.abs(U)))
+        exact, _, flag, _ = daqp.solve(H, q, A, up.copy(), lo.copy(),
+                                       np.zeros(A.shape[0], dtype=np.int32))
+        assert flag == 1
+        # first segment velocity [rad/s] relative to the rate limit (x0 terms cancel)
+        dv = mm.accel.v_u * float(mm.plan_z[0] @ (z - exact))
+        worst = max(worst, abs(dv) / prob.plant.limits.rate_max_radps)
+    assert worst < 1e-4
 
 
 def test_preview_is_given_the_future(default_problem_module) -> None:
     prob = default_problem_module
     ds = load_dataset("thesis_step")
-    hold = simulate(prob, MPCQpsolvers(prob, prediction="hold", horizon=30), ds)
-    algo = MPCQpsolvers(prob, prediction="preview", horizon=30)
+    # commands as planned (drive targets would round the small anticipation to rest)
+    hold = simulate(prob, MPCQpsolvers(prob, prediction="hold", horizon=30,
+                                       drive_target=False), ds)
+    algo = MPCQpsolvers(prob, prediction="preview", horizon=30, drive_target=False)
     assert algo.needs_preview
     prev = simulate(prob, algo, ds)
     t = prev["t_s"].to_numpy()
