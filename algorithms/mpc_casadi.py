@@ -75,11 +75,19 @@ class CasadiConicBackend:
                                        {"h": self._H.sparsity(), "a": self._A.sparsity()},
                                        self._opts)
         self._nz, self._m = nz, m
-        self.reset()
+        self._l0, self._u0 = qp.l0, qp.u0
+        self._x0 = casadi.DM.zeros(nz)
+        self._lam0 = casadi.DM.zeros(m)
         with quiet_c_stdout():
             self._conic(h=self._H, g=casadi.DM.zeros(nz), a=self._A, lba=qp.l0, uba=qp.u0)
 
     def reset(self) -> None:
+        """A fresh conic solver and a zero warm start (qpOASES keeps its working set from
+        earlier calls)."""
+        with quiet_c_stdout():
+            self._conic = casadi.conic("cueing_mpc", self._plugin,
+                                       {"h": self._H.sparsity(), "a": self._A.sparsity()},
+                                       self._opts)
         self._x0 = casadi.DM.zeros(self._nz)
         self._lam0 = casadi.DM.zeros(self._m)
 

@@ -43,7 +43,7 @@ class OsqpBackend:
     name = "osqp"
 
     def __init__(self, settings: dict[str, Any], warm_start: str = "shifted",
-                 row_scaling: bool = True) -> None:
+                 row_scaling: bool = False) -> None:
         if warm_start not in ("shifted", "previous", "none"):
             raise ConfigError(f"mpc_osqp: parameter warm_start must be shifted, previous or "
                               f"none, got {warm_start!r}")
@@ -65,27 +65,32 @@ class OsqpBackend:
         self._D = D
         self._ls = np.zeros(m)
         self._us = np.zeros(m)
-        A = sp.csc_matrix(sp.diags(D) @ qp.A)
+        self._qp = qp
+        self._A_scaled = sp.csc_matrix(sp.diags(D) @ qp.A)
+        self._sz = qp.successor_z
+        self._sr = qp.successor_row
+        self._ratio = qp.z_ratio
+        self._has_r = (self._sr >= 0).astype(float)
+        nz = qp.P.shape[0]
+        self._xs = np.zeros(nz)
+        self._ys = np.zeros(m)
+        self._solved = int(osqp.SolverStatus.OSQP_SOLVED)
+        self._build()
+
+    def _build(self) -> None:
+        qp, D = self._qp, self._D
         self._solver = osqp.OSQP()
-        self._solver.setup(P=qp.P, q=np.zeros(qp.P.shape[0]), A=A, l=qp.l0 * D,
-                           u=qp.u0 * D, warm_starting=self._mode != "none",
+        self._solver.setup(P=qp.P, q=np.zeros(qp.P.shape[0]), A=self._A_scaled,
+                           l=qp.l0 * D, u=qp.u0 * D, warm_starting=self._mode != "none",
                            verbose=False, **self._settings)
         # the low-level solver object: the Python wrapper's update()/solve() add ~40 us of
         # argument checking per step (measured), the C calls below are the same solve
         self._core = self._solver._solver
-        self._solved = int(osqp.SolverStatus.OSQP_SOLVED)
-        nz, m = qp.P.shape[0], qp.A.shape[0]
-        self._sz = qp.successor_z
-        self._sr = qp.successor_row
-        self._ratio = qp.z_ratio
-        self._has_z = self._sz >= 0
-        self._has_r = self._sr >= 0
-        self._xs = np.zeros(nz)
-        self._ys = np.zeros(m)
-        self._nz, self._m = nz, m
 
     def reset(self) -> None:
-        self._core.warm_start(np.zeros(self._nz), np.zeros(self._m))
+        """A fresh solver: OSQP's adaptive rho and factorisation carry the history of
+        every earlier solve, so a zero warm start alone is not a return to the start."""
+        self._build()
 
     def _shift(self) -> None:
         """Warm start of the next solve: this answer moved one block ahead."""
@@ -139,8 +144,9 @@ class MPCOsqp(LinearMPC):
     warm_start : str
         ``shifted`` (default), ``previous`` or ``none``, see :class:`OsqpBackend`.
     row_scaling : bool
-        Equilibrate the rows in the Hessian's metric (default True), see
-        :class:`OsqpBackend`.
+        Equilibrate the rows in the Hessian's metric before OSQP's own scaling (default
+        False: measured, it saves a third of the iterations at 100 Hz but doubles them
+        on the blocked 1 kHz QP and loosens its feasibility), see :class:`OsqpBackend`.
     (plus the common MPC parameters of :class:`algorithms._mpc.LinearMPC`; here
     ``variables='auto'`` means ``contact`` when the contact rows are on: measured on
     every built-in dataset, ADMM needs far fewer iterations with them, see
@@ -158,7 +164,7 @@ class MPCOsqp(LinearMPC):
         "rho": 1.0,
         "check_termination": 5,
         "warm_start": "shifted",
-        "row_scaling": True,
+        "row_scaling": False,
     }
 
     @property

@@ -13,7 +13,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from benchmark.errors import ConfigError, CueingBenchError
+from benchmark.errors import ConfigError, CueingBenchError, RunInterrupted
 
 __all__ = ["main"]
 
@@ -26,15 +26,25 @@ def _kv(text: str, option: str) -> tuple[str, str]:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from benchmark.provenance import code_version
+
     p = argparse.ArgumentParser(
         prog="cuebench",
         description="Benchmark suite for G-seat force cueing algorithms.")
+    p.add_argument("--version", action="version", version=f"cuebench {code_version()}")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    p.add_argument("-v", "--verbose", action="store_true",
+                   help="one line per row (also on a terminal)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
     sub.add_parser("list", help="algorithms (with their package), datasets and presets")
     sub.add_parser("datasets", help="built-in datasets: duration, rate, source, peak demand")
 
     r = sub.add_parser("run", help="run algorithms x datasets and write a results directory")
+    r.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                   help="no progress output")
+    r.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                   help="one line per row (also on a terminal)")
     r.add_argument("--preset", default=None, help="thesis | default | realtime (default: default)")
     r.add_argument("--problem", action="append", default=[], metavar="KEY=VALUE",
                    help="preset override, e.g. dt_s=0.005 or cushion=soft_cushion")
@@ -54,10 +64,19 @@ def _parser() -> argparse.ArgumentParser:
                    help="time-series format (default parquet)")
     r.add_argument("--budget-s", type=float, default=None, metavar="S",
                    help="wall-time budget per row in seconds (default 600)")
+    r.add_argument("--timing-repeats", type=int, default=None, metavar="K",
+                   help="repeat each row's closed loop K times for the step-time statistics "
+                        "(median of the K medians and p99s; default 1)")
+    _executor_options(r)
     r.add_argument("--no-report", action="store_true", help="skip figures and reports")
+    r.add_argument("--figure-format", default=None, metavar="FMT[,FMT]",
+                   help="report figure formats: png (default), svg, pdf, comma-separated")
 
     rp = sub.add_parser("report", help="rebuild figures and reports from a results directory")
     rp.add_argument("dir", metavar="DIR")
+    rp.add_argument("--figure-format", default="png", metavar="FMT[,FMT]",
+                    help="figure formats besides PNG, which is always written: svg, pdf "
+                         "(comma-separated, e.g. png,svg,pdf)")
 
     d = sub.add_parser("design", help="offline design of a model-based algorithm")
     d.add_argument("algorithm", metavar="ALGO")
@@ -67,15 +86,57 @@ def _parser() -> argparse.ArgumentParser:
                    help="algorithm parameter (KEY=VALUE or ALGO.KEY=VALUE)")
     d.add_argument("--json", action="store_true", help="print JSON")
 
+    sw = sub.add_parser("sweep", help="run a parameter / problem-override grid (SWEEP.toml); "
+                        "resumes, then writes sweep tables and figures")
+    sw.add_argument("spec", metavar="SWEEP.toml")
+    sw.add_argument("--out", default=None, metavar="DIR", help="output directory (overrides "
+                    "the file's out)")
+    sw.add_argument("--jobs", type=int, default=None, metavar="N")
+    sw.add_argument("--rerun", action="store_true", help="recompute finished points")
+    _executor_options(sw)
+    sw.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS)
+    sw.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS)
+
+    tu = sub.add_parser("tune", help="equal-budget tuning (Optuna) on the training sets, "
+                        "then default vs tuned on held-out sets (TUNE.toml)")
+    tu.add_argument("spec", metavar="TUNE.toml")
+    tu.add_argument("--out", default=None, metavar="DIR")
+    tu.add_argument("--jobs", type=int, default=None, metavar="N")
+    _executor_options(tu)
+    tu.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS)
+    tu.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS)
+
+    k = sub.add_parser("check", help="check an algorithm (name or module:Class) against the "
+                       "interface contract (exit 1 when a rule fails)")
+    k.add_argument("algorithm", metavar="ALGO")
+
     c = sub.add_parser("compare", help="regression gate: exit 1 when CURRENT is worse")
     c.add_argument("baseline", metavar="BASELINE")
     c.add_argument("current", metavar="CURRENT")
+    c.add_argument("--format", default="md", choices=["md", "json"], dest="output",
+                   help="output: Markdown table (default, for a CI job summary) or JSON")
+    c.add_argument("--tolerances", default=None, metavar="FILE",
+                   help="TOML file overriding the metrics' default gate tolerances "
+                        "([tolerances.METRIC] rel, abs, better, gated)")
 
-    b = sub.add_parser("baseline", help="copy a results directory's leaderboard and results "
-                       "into the committed CI baseline")
+    b = sub.add_parser("baseline", help="make a results directory's table the CI baseline "
+                       "(atomic; the previous baseline is kept as DIR.prev)")
     b.add_argument("source", metavar="DIR")
     b.add_argument("--to", default="reports/baseline", metavar="DIR")
+    b.add_argument("--keep", action=argparse.BooleanOptionalAction, default=True,
+                   help="keep the previous baseline as <target>.prev (default: keep)")
+
+    sub.add_parser("cite", help="print the BibTeX entry to cite cueing-bench")
     return p
+
+
+def _executor_options(r: argparse.ArgumentParser) -> None:
+    r.add_argument("--executor", default=None, choices=["local", "dask"],
+                   help="where rows run: local worker processes (default) or dask")
+    r.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="an existing dask.distributed scheduler (with --executor dask)")
+    r.add_argument("--dask-workers", type=int, default=None, metavar="N",
+                   help="start a dask LocalCluster of N workers (with --executor dask)")
 
 
 def _cmd_list() -> int:
@@ -136,6 +197,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise ConfigError(f"--param {item!r}: expected ALGO.KEY=VALUE")
         cfg.params.setdefault(algo, {})[name] = parse_value(value)
     if args.out is not None:
+        if not args.out.strip():
+            raise ConfigError("--out '': expected a directory path")
         cfg.out = Path(args.out)
     if args.jobs is not None:
         cfg.jobs = args.jobs
@@ -145,12 +208,62 @@ def _cmd_run(args: argparse.Namespace) -> int:
         cfg.timeseries = args.timeseries
     if args.budget_s is not None:
         cfg.budget_s = args.budget_s
+    if args.timing_repeats is not None:
+        cfg.timing_repeats = args.timing_repeats
+    for key in ("executor", "scheduler", "dask_workers"):
+        if getattr(args, key) is not None:
+            setattr(cfg, key, getattr(args, key))
     if args.no_report:
         cfg.report = False
+    if args.figure_format is not None:
+        cfg.figure_format = args.figure_format
+    cfg.progress = not args.quiet
+    cfg.verbose = bool(args.verbose)
     summary = run(cfg)
     print(f"{summary.n_rows} rows in {summary.out} ({summary.n_run} run, {summary.n_skipped} "
           f"unchanged and skipped, {summary.n_failed} not ok) in {summary.elapsed_s:.1f} s")
     return summary.exit_code
+
+
+def _apply_run_options(cfg: Any, args: argparse.Namespace) -> None:
+    """Command-line options shared by run, sweep and tune."""
+    if getattr(args, "out", None) is not None:
+        if not args.out.strip():
+            raise ConfigError("--out '': expected a directory path")
+        cfg.out = Path(args.out)
+    if getattr(args, "jobs", None) is not None:
+        cfg.jobs = args.jobs
+    for key in ("executor", "scheduler", "dask_workers"):
+        if getattr(args, key, None) is not None:
+            setattr(cfg, key, getattr(args, key))
+    cfg.check(where="command line")
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from benchmark.sweep import SweepSpec, run_sweep
+
+    spec = SweepSpec.from_toml(args.spec)
+    _apply_run_options(spec.run, args)
+    summary = run_sweep(spec, rerun=args.rerun, progress=not args.quiet,
+                        verbose=bool(args.verbose))
+    print(f"{summary.n_points} points, {summary.n_rows} rows in {summary.out} "
+          f"({summary.n_run} run, {summary.n_failed} not ok) in {summary.elapsed_s:.1f} s; "
+          f"see {summary.out / 'sweep.md'}")
+    return summary.exit_code
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from benchmark.tune import TuneSpec, run_tune
+
+    spec = TuneSpec.from_toml(args.spec)
+    _apply_run_options(spec.run, args)
+    summary = run_tune(spec, progress=not args.quiet, verbose=bool(args.verbose))
+    for algo, s in summary.held_out.items():
+        print(f"{algo}: held-out SGM sensed_nrmse {s['default_test']:.4g} (default) -> "
+              f"{s['tuned_test']:.4g} (tuned)")
+    print(f"{summary.n_rows} rows in {summary.out} in {summary.elapsed_s:.1f} s; see "
+          f"{summary.out / 'tune.md'} and {summary.out / 'tuned.toml'}")
+    return 0
 
 
 def _cmd_design(args: argparse.Namespace) -> int:
@@ -180,6 +293,43 @@ def _cmd_design(args: argparse.Namespace) -> int:
     return 0
 
 
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from benchmark.report import build_report
+
+    formats = tuple(f.strip().lower() for f in args.figure_format.split(",") if f.strip())
+    out = build_report(Path(args.dir), figure_formats=formats)
+    print(f"report written to {out}")
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from benchmark.compare import compare_dirs, read_tolerances
+
+    tolerances = read_tolerances(Path(args.tolerances)) if args.tolerances else None
+    return compare_dirs(Path(args.baseline), Path(args.current), output=args.output,
+                        tolerances=tolerances)
+
+
+def _cmd_baseline(args: argparse.Namespace) -> int:
+    from benchmark.compare import update_baseline
+
+    prev = update_baseline(Path(args.source), Path(args.to), keep=args.keep)
+    print(f"baseline updated in {args.to}"
+          + (f" (previous baseline kept in {prev})" if prev else ""))
+    return 0
+
+
+def _cmd_cite() -> int:
+    from benchmark.citation import bibtex
+
+    print(bibtex())
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``cuebench``; returns the exit code."""
     parser = _parser()
@@ -196,31 +346,38 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "run":
             return _cmd_run(args)
         if args.command == "report":
-            from benchmark.report import build_report
-
-            out = build_report(Path(args.dir))
-            print(f"report written to {out}")
-            return 0
+            return _cmd_report(args)
         if args.command == "design":
             return _cmd_design(args)
+        if args.command == "sweep":
+            return _cmd_sweep(args)
+        if args.command == "tune":
+            return _cmd_tune(args)
+        if args.command == "check":
+            from benchmark.checker import check_algorithm
+
+            report = check_algorithm(args.algorithm, raise_on_failure=False)
+            print(report.summary())
+            return 0 if report.ok else 1
         if args.command == "compare":
-            from benchmark.compare import compare_dirs
-
-            return compare_dirs(Path(args.baseline), Path(args.current))
+            return _cmd_compare(args)
         if args.command == "baseline":
-            from benchmark.compare import update_baseline
-
-            update_baseline(Path(args.source), Path(args.to))
-            print(f"baseline updated in {args.to}")
-            return 0
+            return _cmd_baseline(args)
+        if args.command == "cite":
+            return _cmd_cite()
+    except RunInterrupted as exc:
+        print(f"cuebench {args.command}: {exc}", file=sys.stderr)
+        return 130
     except CueingBenchError as exc:
-        print(f"cuebench {args.command}: error: {exc}", file=sys.stderr)
+        print(f"cuebench {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # output piped into head & co.
         return 0
     except KeyboardInterrupt:
-        print(f"cuebench {args.command}: interrupted; finished rows are kept", file=sys.stderr)
-        return 130
+        from benchmark._entry import INTERRUPTED, INTERRUPTED_MESSAGE
+
+        print(f"cuebench {args.command}: {INTERRUPTED_MESSAGE}", file=sys.stderr)
+        return INTERRUPTED
     parser.print_help()
     return 2
 

@@ -32,9 +32,11 @@ __all__ = [
     "ID_COLUMNS",
     "KEY",
     "RESULT_COLUMNS",
+    "RUN_COLUMNS",
     "SCHEMA_VERSION",
     "STATUSES",
     "ResultsTable",
+    "RowKey",
     "atomic_write",
     "file_hash",
     "read_meta",
@@ -45,16 +47,30 @@ __all__ = [
     "write_json",
 ]
 
-#: Version of the ``results.csv`` layout (1: rows keyed by dataset, algorithm, preset).
-SCHEMA_VERSION = 2
+#: Version of the ``results.csv`` layout: 1 rows keyed by dataset, algorithm, preset; 2
+#: the key of SPEC 11.4 with variant and problem hash, code hash and timing conditions;
+#: 3 the metrics of SPEC 11.5.
+SCHEMA_VERSION = 3
+#: Columns each schema version added to the previous one (a migration fills them empty;
+#: a table of the current version must hold every column, else it is refused).
+ADDED_COLUMNS: dict[int, tuple[str, ...]] = {
+    3: ("sensed_nrmse_alt", "spurious_cue_frac", "sustained_force_nrmse",
+        "perceptible_force_error_frac", "cue_rise_time_s", "cue_overshoot_frac"),
+}
 #: The variant name of an algorithm's own parameters (``--param`` edits it).
 DEFAULT_VARIANT = "default"
 #: Columns identifying a row and its provenance.
 ID_COLUMNS: tuple[str, ...] = (
     "schema_version", "dataset", "algorithm", "variant", "preset", "problem_hash",
     "params_hash", "status", "message", "code_version", "code_hash", "dataset_hash")
+#: Conditions of the timing measurement: closed-loop repetitions, spread (max - min) of
+#: the per-repetition median and p99 step times [us], 1-minute load average before and
+#: after the row, and ``loaded`` (1 when it exceeded 0.5 per core: timings suspect).
+RUN_COLUMNS: tuple[str, ...] = ("timing_repeats", "step_time_median_spread_us",
+                                "step_time_p99_spread_us", "load_avg_before",
+                                "load_avg_after", "loaded")
 #: Every column of ``results.csv``, in order.
-RESULT_COLUMNS: tuple[str, ...] = ID_COLUMNS + QUALITY_COLUMNS + TIMING_COLUMNS
+RESULT_COLUMNS: tuple[str, ...] = ID_COLUMNS + QUALITY_COLUMNS + TIMING_COLUMNS + RUN_COLUMNS
 #: The row key (SPEC 11.4).
 KEY: tuple[str, ...] = ("dataset", "algorithm", "variant", "preset", "problem_hash")
 #: Row statuses (SPEC section 6).
@@ -176,13 +192,19 @@ def _migrate(frame: pd.DataFrame, p: Path, meta: Mapping[str, Any] | None) -> pd
         frame["variant"] = DEFAULT_VARIANT
         frame["problem_hash"] = [_problem_hash_v1(str(pr), meta) for pr in frame["preset"]]
         frame["code_hash"] = ""  # unknown: the next run recomputes these rows
-        for col in QUALITY_COLUMNS + TIMING_COLUMNS:
+        for col in QUALITY_COLUMNS + TIMING_COLUMNS + RUN_COLUMNS:
             if col not in frame.columns:
                 frame[col] = math.nan
     versions = set(pd.to_numeric(frame["schema_version"], errors="coerce").tolist())
-    if not versions <= {1, 2}:
+    known = set(range(1, SCHEMA_VERSION + 1))
+    if not versions <= known:
         raise ResultsError(f"{p}: results schema_version {sorted(versions)!r} unknown (this "
-                           f"cueing-bench reads 1 and {SCHEMA_VERSION}); upgrade cueing-bench")
+                           f"cueing-bench reads 1 to {SCHEMA_VERSION}); upgrade cueing-bench")
+    oldest = int(min(versions)) if versions else SCHEMA_VERSION
+    for version in range(max(oldest, 2) + 1, SCHEMA_VERSION + 1):
+        for col in ADDED_COLUMNS.get(version, ()):
+            if col not in frame.columns:  # added since the table was written: empty
+                frame[col] = math.nan
     frame["schema_version"] = SCHEMA_VERSION
     return frame
 
@@ -231,7 +253,7 @@ def read_results(path: Path, meta: Mapping[str, Any] | None = None) -> pd.DataFr
         i = int(np.flatnonzero(bad.to_numpy())[0])
         raise ResultsError(f"{p}: row {i + 2} has status {frame['status'].iloc[i]!r}; allowed: "
                            f"{', '.join(STATUSES)}")
-    for col in QUALITY_COLUMNS + TIMING_COLUMNS:
+    for col in QUALITY_COLUMNS + TIMING_COLUMNS + RUN_COLUMNS:
         values = pd.to_numeric(frame[col], errors="coerce")
         broken = values.isna() & frame[col].notna()
         if broken.any():
