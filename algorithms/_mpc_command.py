@@ -19,6 +19,7 @@ planned angle.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from typing import Any
 
 __all__ = ["DriveTarget"]
@@ -42,17 +43,23 @@ class DriveTarget:
         self._rate = lim.rate_max_radps
         self._a_max = lim.accel_max_radps2
         self._dt = problem.dt_s
-        self._q = plant.disk_quantum_deg
-        self._cam = plant.cam
-        self._disk_max = plant.cam.disk_max_deg
+        q = plant.disk_quantum_deg
         # the plan's next angle is the angle at the end of the next servo segment only for
         # an interpolating servo without extra delay (command lead = one period)
-        self.active = (self._q is not None
-                       and abs(problem.command_lead_s - problem.dt_s) < 1e-12)
-
-    def _level(self, k: int) -> float:
-        disk = min(max(k * self._q, 0.0), self._disk_max)  # type: ignore[operator]
-        return min(self._cam.disk_to_flap_deg(disk) * _DEG, self.theta_max)
+        self.active = q is not None and abs(problem.command_lead_s - problem.dt_s) < 1e-12
+        self._levels: list[float] = []
+        if q is not None:
+            # every angle the drive can hold: the cam of each disk step, computed as the
+            # plant's own quantiser computes it (bit for bit)
+            cam = plant.cam
+            n = math.floor(cam.disk_max_deg / q + 1e-9)
+            disks = [k * q for k in range(n + 1)]
+            if disks[-1] < cam.disk_max_deg:
+                disks.append(cam.disk_max_deg)
+            self._levels = sorted({min(cam.disk_to_flap_deg(d) * _DEG, self.theta_max)
+                                   for d in disks})
+        gaps = [b - a for a, b in zip(self._levels, self._levels[1:], strict=False)]
+        self._gap = max(gaps) if gaps else 0.0
 
     def target(self, theta_plan: float, theta_now: float, v_prev: float) -> float:
         """The command for a plan that wants the flap at ``theta_plan`` one period from
@@ -61,24 +68,25 @@ class DriveTarget:
         th = min(max(theta_plan, 0.0), self.theta_max)
         if not self.active:
             return th
-        q = self._q
-        disk = self._cam.flap_to_disk_deg(th / _DEG)
-        k_lo = math.floor(disk / q + 1e-9)  # type: ignore[operator]
-        lo, hi = self._level(k_lo), self._level(k_lo + 1)
-        if lo == th or hi == lo:
-            return th
         dt = self._dt
         v_lo, v_hi = -self._rate, self._rate
-        if self._a_max is not None:
-            v_lo = max(v_lo, v_prev - self._a_max * dt)
-            v_hi = min(v_hi, v_prev + self._a_max * dt)
+        a_max = self._a_max
+        if a_max is not None:
+            v_lo = max(v_lo, v_prev - a_max * dt)
+            v_hi = min(v_hi, v_prev + a_max * dt)
         r_lo, r_hi = theta_now + v_lo * dt, theta_now + v_hi * dt
-
-        def reached(level: float) -> float:
-            return min(max(level, r_lo), r_hi)
-
-        e_lo = abs(reached(lo) - th)
-        e_hi = abs(reached(hi) - th)
+        gap = self._gap
+        if r_lo <= th - gap and th + gap <= r_hi:
+            return th  # both neighbouring levels reachable: the drive's rounding is best
+        levels = self._levels
+        i = bisect_right(levels, th)
+        if i == 0 or i == len(levels):
+            return th
+        lo, hi = levels[i - 1], levels[i]
+        if lo == th:
+            return th
+        e_lo = abs(min(max(lo, r_lo), r_hi) - th)
+        e_hi = abs(min(max(hi, r_lo), r_hi) - th)
         if e_lo < e_hi:
             return lo
         if e_hi < e_lo:

@@ -1,127 +1,329 @@
 #!/usr/bin/env python3
-"""Per-step compute time of the MPC backends against two peers, measured in one run.
+"""Per-step compute time of the MPC backends on every built-in dataset (issue 15).
 
-For each horizon N the same closed loop (``benchmark.simulate``, ``default`` preset,
-``step_8mps2``: binds the rate and acceleration limits) is run with every backend of this
-suite and with two peers a user would otherwise pick, solving the same MPC (same
-segment-model prediction, cost, hard constraints and terminal cost):
+One run measures, on every dataset of ``benchmark.datasets.builtin_datasets()`` (also
+those outside the default run), in the closed loop of ``benchmark.simulate``:
 
-- cvxpy, parameterised (DPP), OSQP backend, the model written the natural cvxpy way;
-- do-mpc, discrete-time model, IPOPT through CasADi.
+- ``default`` (100 Hz, N = 50) and ``realtime`` (1 kHz, 50 move blocks over 1 s): every
+  backend's ``step()`` time (``observe()`` included, as the harness times it): median,
+  p99, p99.9, max, deadline misses, solver failures, each timing repeated ``--repeats``
+  times (median of the medians and of the p99s, spread = min..max over the repeats),
+  and its ``sensed_nrmse``;
+- the DAQP floor: the QPs of mpc_daqp's own loop, captured, replayed on a persistent
+  ``daqp.Model`` (``update`` + ``solve`` only), same repeats: the ratio of every backend
+  to it;
+- the per-step work outside the solver: mpc_daqp's loop with the solver replaced by a
+  stub that returns the answers it gave (cached);
+- mpc_osqp's accuracy: iteration-cap hits and the first move against an exact solve of
+  the same QP (DAQP), relative to the rate limit;
+- the nonlinear MPC at ``default``: real-time iteration against the converged IPOPT
+  solve on step_8, step_10 and every JSBSim trajectory;
+- two peers a user would otherwise pick, on step_8mps2 at ``default`` only (they take
+  hours on everything): cvxpy (DPP, Clarabel) and do-mpc (IPOPT), the same MPC written
+  the natural way, closing the same feedback loop;
+- the wall time of the default ``cuebench run --jobs 1``;
+- the load average around each timing block (two cores here; other processes share
+  them unless the machine is idle).
 
-Reported per (solver, N): median, p99 and max of ``step()`` wall time [us], iteration-cap
-hits (solver failures), the first move's largest deviation from a high-accuracy solve
-(DAQP on the same QP) and the largest command deviation from mpc_osqp; then the ratios
-peer / mpc_osqp and the fitted exponent of median time vs N. Writes
-``reports/benchmarks/mpc_step.md``.
+Writes ``reports/benchmarks/mpc_step.md``.
 
 Usage::
 
-    python benchmarks/mpc_step.py                # all N, about 10 minutes on 2 cores
-    python benchmarks/mpc_step.py --quick        # N in {10, 50}, peers at N = 10 and 50
+    python benchmarks/mpc_step.py                       # everything, about 3 h
+    python benchmarks/mpc_step.py --repeats 1 --quick   # a few datasets, minutes
 """
 
 from __future__ import annotations
 
 import argparse
-import copy
+import math
+import os
 import platform
+import subprocess
+import sys
+import tempfile
 import time
 import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from algorithms._mpc import build_mpc
+from algorithms._mpc import LinearMPC
+from algorithms._mpc_backend import QPResult
+from algorithms._mpc_qp import contact_time_s
 from algorithms.mpc_casadi import MPCCasadi
+from algorithms.mpc_casadi_nl import MPCCasadiNL
+from algorithms.mpc_daqp import MPCDaqp
 from algorithms.mpc_osqp import MPCOsqp
 from algorithms.mpc_qp import MPCQpsolvers
+from algorithms.mpc_unconstrained import MPCUnconstrained
 from benchmark import CueingAlgorithm, CueingProblem, load_dataset, simulate
+from benchmark.datasets import builtin_datasets
+from benchmark.filters import HISTORY_PERIODS
+from benchmark.metrics import sensed_nrmse
 from benchmark.provenance import machine_info, package_versions
 
 ROOT = Path(__file__).resolve().parent.parent
+COMMAND = "python benchmarks/mpc_step.py"
+QUICK_DATASETS = ("step_8mps2", "step_10mps2", "sine_2hz", "jsbsim_c172_elevator_doublet",
+                  "jsbsim_ah1s_flight_test", "jsbsim_t38_turn_entry")
+
+BACKENDS: dict[str, Callable[[CueingProblem], CueingAlgorithm]] = {
+    "mpc_daqp": lambda p: MPCDaqp(p),
+    "mpc_osqp": lambda p: MPCOsqp(p),
+    "mpc_qp (daqp)": lambda p: MPCQpsolvers(p),
+    "mpc_casadi (daqp)": lambda p: MPCCasadi(p),
+}
+#: issue 15 judges these at 1 kHz (mpc_qp is the any-solver path, not a real-time one)
+REALTIME_BACKENDS = ("mpc_daqp", "mpc_osqp", "mpc_casadi (daqp)")
 
 
-def _common(problem: CueingProblem, horizon: int) -> dict[str, Any]:
-    """The segment model, weights and limits every peer uses (from our builder)."""
-    mm = build_mpc(problem, horizon=horizon, prediction="decay", form="condensed",
-                   model="segment", Q=5.5e6, r1=1.25e4, r2=1e3, R=1e-4, gamma=None,
-                   pade_order=None)
-    lim = problem.plant.limits
-    return {"fm": mm.model, "P": mm.P_terminal, "lim": lim, "dt": problem.dt_s,
-            "S": mm.state_scale}
+def load_per_core() -> float:
+    """1-minute load average per core."""
+    return os.getloadavg()[0] / (os.cpu_count() or 1)
 
 
-class _Peer(CueingAlgorithm):
-    """A peer's closed loop: the same internal model, servo feedback and command as ours;
-    subclasses solve the MPC for the first segment velocity in ``first_move``."""
+@dataclass
+class Timing:
+    """Step-time statistics of ``repeats`` closed loops of one row."""
 
-    defaults = {"horizon": 50}
+    medians: list[float] = field(default_factory=list)
+    p99s: list[float] = field(default_factory=list)
+    p999s: list[float] = field(default_factory=list)
+    maxs: list[float] = field(default_factory=list)
+    miss: list[float] = field(default_factory=list)
+    loads: list[float] = field(default_factory=list)
+    failures: int = 0
+    nrmse: float = math.nan
+    steps: int = 0
+
+    def add(self, us: np.ndarray, dt_s: float) -> None:
+        self.medians.append(float(np.median(us)))
+        self.p99s.append(float(np.percentile(us, 99)))
+        self.p999s.append(float(np.percentile(us, 99.9)))
+        self.maxs.append(float(np.max(us)))
+        self.miss.append(float(np.mean(us > dt_s * 1e6)))
+        self.loads.append(load_per_core())
+        self.steps = int(us.size)
+
+    @property
+    def median(self) -> float:
+        return float(np.median(self.medians))
+
+    @property
+    def p99(self) -> float:
+        return float(np.median(self.p99s))
+
+    @property
+    def p999(self) -> float:
+        return float(np.median(self.p999s))
+
+    def spread(self, values: list[float]) -> str:
+        return f"{min(values):.0f}..{max(values):.0f}"
+
+
+def closed_loop(problem: CueingProblem, algo: CueingAlgorithm, dataset: Any,
+                timing: Timing) -> Any:
+    df = simulate(problem, algo, dataset)
+    timing.add(df.attrs["step_time_ns"] / 1e3, problem.dt_s)
+    timing.failures = max(timing.failures, int(df.attrs["solver_failure_count"]))
+    timing.nrmse = float(sensed_nrmse(df["sensed_error"], df["sensed_vehicle"]))
+    return df
+
+
+# ---------------------------------------------------------------- captures
+class _Capture:
+    """Wraps an MPC's solver call: records the initial state and the answer per step."""
+
+    def __init__(self, algo: LinearMPC) -> None:
+        self.algo = algo
+        self.x0: list[np.ndarray] = []
+        self.z: list[np.ndarray | None] = []
+        self.iterations: list[int] = []
+        self.found: list[bool] = []
+        self._inner = algo.backend.solve
+        algo._solve = self.solve  # type: ignore[method-assign]
+
+    def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
+        a = self.algo
+        row = a._rows[a._step_index % HISTORY_PERIODS]
+        self.x0.append(row[:a._n].copy())
+        res = self._inner(q, lower, upper)
+        self.z.append(None if res.x is None else np.array(res.x, copy=True))
+        self.iterations.append(int(res.iterations))
+        self.found.append(bool(res.found))
+        return res
+
+
+class _CachedAnswers:
+    """A solver stub: returns the answers recorded in the same closed loop."""
+
+    name = "cached"
+
+    def __init__(self, answers: list[np.ndarray | None]) -> None:
+        self._answers = answers
+        self._i = 0
+        self.result = QPResult()
+
+    def setup(self, qp: Any) -> None:
+        """Nothing to build."""
+
+    def reset(self) -> None:
+        self._i = 0
+
+    def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
+        r = self.result
+        r.x = self._answers[self._i]
+        r.found = r.x is not None
+        self._i += 1
+        return r
+
+
+def _vectors(mm: Any, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    b = mm.b_x @ x0
+    return mm.q_x @ x0, mm.l0 - b, mm.u0 - b
+
+
+def daqp_floor(mm: Any, states: list[np.ndarray], repeats: int, timing: Timing,
+               dt_s: float) -> None:
+    """Persistent ``daqp.Model``: ``update(f, bupper, blower)`` + ``solve()`` on the
+    captured QPs (the vectors are formed outside the timed region)."""
+    import daqp
+
+    P = mm.P.toarray()
+    H = np.ascontiguousarray(P + np.triu(P, 1).T)
+    A = np.ascontiguousarray(mm.A.toarray())
+    vecs = [_vectors(mm, x) for x in states]
+    clock = time.perf_counter_ns
+    for _ in range(repeats):
+        model = daqp.Model()
+        model.setup(H, np.zeros(H.shape[0]), A, mm.u0.copy(), mm.l0.copy(),
+                    np.zeros(A.shape[0], dtype=np.int32))
+        update, solve = model.update, model.solve
+        ts = np.empty(len(vecs))
+        for i, (q, lo, up) in enumerate(vecs):
+            t0 = clock()
+            update(f=q, bupper=up, blower=lo)
+            solve()
+            ts[i] = clock() - t0
+        timing.add(ts / 1e3, dt_s)
+
+
+def osqp_accuracy(mm: Any, cap: _Capture, rate: float, stride: int) -> dict[str, float]:
+    """First move of mpc_osqp's answers against an exact (DAQP) solve of the same QPs,
+    relative to the rate limit; iteration-cap hits."""
+    import daqp
+
+    P = mm.P.toarray()
+    H = np.ascontiguousarray(P + np.triu(P, 1).T)
+    A = np.ascontiguousarray(mm.A.toarray())
+    errs = []
+    for i in range(0, len(cap.x0), stride):
+        z = cap.z[i]
+        if z is None:
+            continue
+        q, lo, up = _vectors(mm, cap.x0[i])
+        exact, _, flag, _ = daqp.solve(H, q, A, up.copy(), lo.copy(),
+                                       np.zeros(A.shape[0], dtype=np.int32))
+        if flag != 1:
+            continue
+        errs.append(abs(mm.accel.v_u * float(mm.plan_z[0] @ (z - exact))) / rate)
+    e = np.asarray(errs) if errs else np.zeros(1)
+    max_iter = cap.algo.params["max_iter"]
+    return {"cap_hits": float(sum(it >= max_iter for it in cap.iterations)),
+            "worst": float(e.max()), "frac_above_1e-6": float(np.mean(e > 1e-6)),
+            "median_err": float(np.median(e)), "checked": float(e.size),
+            "iter_median": float(np.median(cap.iterations)),
+            "iter_p99": float(np.percentile(cap.iterations, 99)),
+            "iter_max": float(np.max(cap.iterations))}
+
+
+# ---------------------------------------------------------------- peers
+class _NoQP:
+    name = "peer"
+
+    def setup(self, qp: Any) -> None:
+        self.result = QPResult()
+
+    def reset(self) -> None:
+        """Nothing to forget."""
+
+    def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
+        raise AssertionError("peers solve their own problem")  # pragma: no cover
+
+
+class _Peer(LinearMPC):
+    """A peer's closed loop: our state handling (the same measured feedback, model and
+    command interface), the first segment velocity from the peer's own MPC."""
+
+    defaults = {**LinearMPC.defaults}
+
+    def make_backend(self) -> _NoQP:
+        return _NoQP()
 
     def setup(self) -> None:
-        self.c = _common(self.problem, self.params["horizon"])
-        self.fm = self.c["fm"]
-        self.servo = copy.deepcopy(self.problem.plant)
+        super().setup()
+        self.fm = self.mpc.model
+        self.P_term = self.mpc.P_terminal
+        self.lim = self.problem.plant.limits
+        self.tc = contact_time_s(self.problem)
         self.build()
 
     def build(self) -> None:
         raise NotImplementedError
 
-    def first_move(self, x: np.ndarray) -> float:
+    def first_velocity(self, x: np.ndarray) -> float:
         raise NotImplementedError
 
-    def reset(self) -> None:
-        self.x_state = np.zeros(self.fm.A_hold.shape[0])
-        self.servo.reset()
-
     def step(self, demand: float, future: np.ndarray | None = None) -> float:
-        fm, dt = self.fm, self.c["dt"]
-        x = self.x_state
-        x[fm.i_demand] = demand
-        v = self.first_move(x)
-        theta0 = float(x[fm.i_theta])
-        command = min(max(theta0 + v * dt, 0.0), self.c["lim"].theta_max_rad)
-        reached, _, _ = self.servo.advance(command, dt)  # the servo's real motion
-        self.x_state = fm.A_hold @ x + fm.B * ((reached - theta0) / dt)
-        return command
+        row = self.current_state(demand)
+        x = row[:self._n].copy()
+        fm = self.fm
+        v_prev = float(x[fm.i_vprev])
+        try:
+            v = self.first_velocity(x)
+        except Exception:
+            self.solver_failure_count += 1
+            v = v_prev
+        theta = float(x[fm.i_theta]) + self._dt * v
+        return self.finish_step((v - v_prev) / self._dt, theta)
 
 
 class CvxpyMPC(_Peer):
-    """Peer: the same MPC in cvxpy (DPP parameters, OSQP), written the cvxpy way."""
+    """The same MPC in cvxpy (DPP parameters), written the cvxpy way, solved by Clarabel
+    (cvxpy's default QP solver; through cvxpy, OSQP's answers on the contact-constrained
+    problem come back 'inaccurate' and the loop barely cues: measured nrmse 0.99 on
+    step_8mps2)."""
 
     def build(self) -> None:
         import cvxpy as cp
 
-        c, fm = self.c, self.fm
-        lim, dt, N = c["lim"], c["dt"], self.params["horizon"]
+        fm, lim, dt, N = self.fm, self.lim, self._dt, int(self.params["horizon"])
         n = fm.A_decay.shape[0]
-        # the same state scaling as ours (x = S xs): without it OSQP hits its iteration cap
-        # on this problem and returns inaccurate answers (measured: 4000 iterations, 180 ms)
-        S = c["S"]
+        S = self.mpc.state_scale  # without it OSQP hits its cap on this problem
         self.S = S
-        x = cp.Variable((N + 1, n))  # scaled states
+        x = cp.Variable((N + 1, n))
         u = cp.Variable(N)
         self.x0 = cp.Parameter(n)
         A_s = (1.0 / S)[:, None] * fm.A_decay * S[None, :]
         B_s = fm.B / S
-        q_only = fm.Qx.copy()
         acc = -float(fm.N[fm.i_vprev])
+        q_only = fm.Qx.copy()
         q_only[fm.i_vprev, fm.i_vprev] -= acc
         Q_s = S[:, None] * q_only * S[None, :]
-        P_s = S[:, None] * c["P"] * S[None, :]
+        P_s = S[:, None] * self.P_term * S[None, :]
         s_th, s_v = S[fm.i_theta], S[fm.i_vprev]
         cost = 0
         cons = [x[0] == self.x0]
         for j in range(N):
-            # x'Qx + 2 x'N u + R u^2; N acts on v_prev only: the acceleration penalty
-            # R_a (u - v_prev)^2 is written as such (it equals those cross terms)
             cost += (cp.quad_form(x[j], cp.psd_wrap(Q_s)) + (fm.R - acc) * cp.square(u[j])
                      + acc * cp.square(u[j] - s_v * x[j, fm.i_vprev]))
-            cons += [x[j + 1] == A_s @ x[j] + B_s * u[j],
-                     s_th * x[j + 1, fm.i_theta] >= 0,
-                     s_th * x[j + 1, fm.i_theta] <= lim.theta_max_rad,
-                     cp.abs(u[j]) <= lim.rate_max_radps]
+            th_next = s_th * x[j + 1, fm.i_theta]
+            cons += [x[j + 1] == A_s @ x[j] + B_s * u[j], th_next <= lim.theta_max_rad,
+                     th_next + self.tc * u[j] >= 0, cp.abs(u[j]) <= lim.rate_max_radps]
             if lim.accel_max_radps2 is not None:
                 prev = s_v * x[0, fm.i_vprev] if j == 0 else u[j - 1]
                 cons.append(cp.abs(u[j] - prev) <= lim.accel_max_radps2 * dt)
@@ -134,27 +336,23 @@ class CvxpyMPC(_Peer):
         assert self.prob.is_dpp()
         self.u = u
 
-    def first_move(self, x: np.ndarray) -> float:
+    def first_velocity(self, x: np.ndarray) -> float:
         import cvxpy as cp
 
         self.x0.value = x / self.S
-        try:
-            self.prob.solve(solver=cp.OSQP, warm_start=True, eps_abs=1e-6, eps_rel=1e-6,
-                            max_iter=4000)
-            return float(self.u.value[0])
-        except Exception:
-            self.solver_failure_count += 1
-            return float(x[self.fm.i_vprev])
+        self.prob.solve(solver=cp.CLARABEL)
+        if self.prob.status not in ("optimal", "optimal_inaccurate"):
+            raise RuntimeError(self.prob.status)
+        return float(self.u.value[0])
 
 
 class DoMpcMPC(_Peer):
-    """Peer: the same MPC in do-mpc (discrete model, IPOPT)."""
+    """The same MPC in do-mpc (discrete model, IPOPT)."""
 
     def build(self) -> None:
         import do_mpc
 
-        c, fm = self.c, self.fm
-        lim, dt, N = c["lim"], c["dt"], self.params["horizon"]
+        fm, lim, dt, N = self.fm, self.lim, self._dt, int(self.params["horizon"])
         n = fm.A_decay.shape[0]
         model = do_mpc.model.Model("discrete")
         x = model.set_variable("_x", "x", shape=(n, 1))
@@ -167,8 +365,8 @@ class DoMpcMPC(_Peer):
         mpc.settings.store_full_solution = False
         mpc.settings.nlpsol_opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes",
                                     "ipopt.tol": 1e-8}
-        lterm = (x.T @ fm.Qx @ x + 2 * (fm.N.reshape(1, -1) @ x) * u + fm.R * u ** 2)
-        mpc.set_objective(lterm=lterm, mterm=x.T @ c["P"] @ x)
+        lterm = x.T @ fm.Qx @ x + 2 * (fm.N.reshape(1, -1) @ x) * u + fm.R * u ** 2
+        mpc.set_objective(lterm=lterm, mterm=x.T @ self.P_term @ x)
         mpc.bounds["lower", "_u", "v"] = -lim.rate_max_radps
         mpc.bounds["upper", "_u", "v"] = lim.rate_max_radps
         lo = -np.inf * np.ones((n, 1))
@@ -177,6 +375,8 @@ class DoMpcMPC(_Peer):
         hi[fm.i_theta] = lim.theta_max_rad
         mpc.bounds["lower", "_x", "x"] = lo
         mpc.bounds["upper", "_x", "x"] = hi
+        # contact: theta_(j+1) + (c_s/k) v_j >= 0 with theta_(j+1) = theta_j + dt v_j
+        mpc.set_nl_cons("contact", -(x[fm.i_theta] + (dt + self.tc) * u), ub=0.0)
         if lim.accel_max_radps2 is not None:
             dv = u - x[fm.i_vprev]
             mpc.set_nl_cons("dv_up", dv, ub=lim.accel_max_radps2 * dt)
@@ -184,152 +384,336 @@ class DoMpcMPC(_Peer):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             mpc.setup()
-        self.mpc = mpc
+        self.do = mpc
 
     def reset(self) -> None:
         super().reset()
-        self.mpc.x0 = self.x_state.reshape(-1, 1)
-        self.mpc.set_initial_guess()
+        if hasattr(self, "do"):
+            self.do.x0 = np.zeros((self._n, 1))
+            self.do.set_initial_guess()
 
-    def first_move(self, x: np.ndarray) -> float:
-        v = float(np.asarray(self.mpc.make_step(x.reshape(-1, 1))).ravel()[0])
-        if not self.mpc.solver_stats["success"]:
+    def first_velocity(self, x: np.ndarray) -> float:
+        v = float(np.asarray(self.do.make_step(x.reshape(-1, 1))).ravel()[0])
+        if not self.do.solver_stats["success"]:
             self.solver_failure_count += 1
         return v
 
 
-def _measure(problem: CueingProblem, algo: CueingAlgorithm, dataset: Any
-             ) -> tuple[dict[str, float], np.ndarray]:
-    df = simulate(problem, algo, dataset)
-    us = df.attrs["step_time_ns"] / 1e3
-    return {"median_us": float(np.median(us)), "p99_us": float(np.percentile(us, 99)),
-            "max_us": float(np.max(us)), "failures": int(algo.solver_failure_count),
-            "setup_s": 0.0}, df["theta_cmd_rad"].to_numpy()
+# ---------------------------------------------------------------- the run
+def run_all(args: argparse.Namespace) -> dict[str, Any]:
+    names = [d.name for d in builtin_datasets()]
+    if args.quick:
+        names = [n for n in names if n in QUICK_DATASETS]
+    if args.datasets:
+        names = [n for n in names if n in args.datasets.split(",")]
+    R = args.repeats
+    out: dict[str, Any] = {"datasets": names, "rows": {}, "floor": {}, "stub": {},
+                           "osqp": {}, "nl": {}, "peers": {}, "loads": []}
+
+    def log(msg: str) -> None:
+        print(f"[{time.strftime('%H:%M:%S')} load/core {load_per_core():.2f}] {msg}",
+              flush=True)
+
+    for preset in args.presets.split(","):
+        problem = CueingProblem.from_preset(preset)
+        backends = BACKENDS if preset == "default" else {
+            k: v for k, v in BACKENDS.items() if k in REALTIME_BACKENDS}
+        rate = problem.plant.limits.rate_max_radps
+        for name in names:
+            ds = load_dataset(name)
+            # capture run of mpc_daqp (untimed): states and answers, for the floor and stub
+            algo = MPCDaqp(problem)
+            cap = _Capture(algo)
+            simulate(problem, algo, ds)
+            floor = Timing()
+            daqp_floor(algo.mpc, cap.x0, R, floor, problem.dt_s)
+            out["floor"][(preset, name)] = floor
+            stub = Timing()
+            stub_algo = MPCDaqp(problem)
+            cached = _CachedAnswers(cap.z)
+            stub_algo.backend = cached  # type: ignore[assignment]
+            stub_algo._solve = cached.solve  # type: ignore[method-assign]
+            for _ in range(R):
+                cached.reset()
+                closed_loop(problem, stub_algo, ds, stub)
+            out["stub"][(preset, name)] = stub
+            del cap, cached
+            for label, make in backends.items():
+                t = Timing()
+                for rep in range(R):
+                    algo = make(problem)
+                    if label == "mpc_osqp" and rep == 0:
+                        ocap = _Capture(algo)  # type: ignore[arg-type]
+                        closed_loop(problem, algo, ds, t)
+                        stride = 1 if preset == "default" else 10
+                        out["osqp"][(preset, name)] = osqp_accuracy(algo.mpc, ocap, rate,
+                                                                     stride)
+                        del ocap
+                    else:
+                        closed_loop(problem, algo, ds, t)
+                out["rows"][(preset, label, name)] = t
+                log(f"{preset:8s} {name:30s} {label:18s} median {t.median:8.1f} us  p99 "
+                    f"{t.p99:8.1f}  p99.9 {t.p999:8.1f}  fail {t.failures}  "
+                    f"nrmse {t.nrmse:.4f}  floor {floor.median:.1f}/{floor.p99:.1f}  "
+                    f"stub {stub.median:.1f}")
+            for label, cls in (("mpc_unconstrained", MPCUnconstrained),):
+                t = Timing()
+                closed_loop(problem, cls(problem), ds, t)
+                out["rows"][(preset, label, name)] = t
+    if not args.no_nmpc and "default" in args.presets.split(","):
+        problem = CueingProblem.from_preset("default")
+        nl_sets = [n for n in names if n in ("step_8mps2", "step_10mps2")
+                   or n.startswith("jsbsim_")]
+        for name in nl_sets:
+            ds = load_dataset(name)
+            rti, ipo = Timing(), Timing()
+            for _ in range(R):
+                closed_loop(problem, MPCCasadiNL(problem), ds, rti)
+            closed_loop(problem, MPCCasadiNL(problem, solver="ipopt"), ds, ipo)
+            out["nl"][name] = (rti, ipo)
+            log(f"nmpc {name:30s} rti {rti.median:.0f}/{rti.p99:.0f} us nrmse "
+                f"{rti.nrmse:.4f}  ipopt {ipo.median:.0f}/{ipo.p99:.0f} us nrmse "
+                f"{ipo.nrmse:.4f}")
+    if not args.no_peers and "default" in args.presets.split(","):
+        problem = CueingProblem.from_preset("default")
+        ds = load_dataset("step_8mps2")
+        for label, cls in (("cvxpy (Clarabel)", CvxpyMPC), ("do-mpc (IPOPT)", DoMpcMPC)):
+            t = Timing()
+            for _ in range(R):
+                closed_loop(problem, cls(problem), ds, t)
+            out["peers"][label] = t
+            log(f"peer {label}: median {t.median:.0f} us p99 {t.p99:.0f} "
+                f"nrmse {t.nrmse:.4f}")
+    if not args.no_default_run:
+        with tempfile.TemporaryDirectory() as tmp:
+            load0 = load_per_core()
+            t0 = time.perf_counter()
+            res = subprocess.run([sys.executable, "-m", "benchmark", "run", "--jobs", "1",
+                                  "--out", tmp, "-q"], capture_output=True, text=True,
+                                 check=False)
+            out["default_run"] = (time.perf_counter() - t0, res.returncode, load0,
+                                  load_per_core())
+            log(f"default run: {out['default_run'][0]:.1f} s, exit {res.returncode}")
+    return out
 
 
-def _first_move_error(problem: CueingProblem, N: int, dataset: Any) -> tuple[float, int]:
-    """Largest |first move - DAQP high-accuracy first move| / rate limit, and cap hits."""
-    import qpsolvers
+# ---------------------------------------------------------------- the report
+def _ok(flag: bool) -> str:
+    return "yes" if flag else "**no**"
 
-    algo = MPCOsqp(problem, horizon=N)
-    rec: list[tuple[np.ndarray, ...]] = []
-    solve = algo.solve
 
-    def recording(q: np.ndarray, lo: np.ndarray, up: np.ndarray) -> np.ndarray | None:
-        z = solve(q, lo, up)
-        rec.append((q.copy(), lo.copy(), up.copy(), np.array([algo.iterations]),
-                    np.zeros(0) if z is None else z.copy()))
-        return z
+def write_report(out: dict[str, Any], args: argparse.Namespace, wall_s: float) -> str:
+    mach = machine_info()
+    rows, floor, stub = out["rows"], out["floor"], out["stub"]
+    names = out["datasets"]
+    all_loads = [x for t in [*rows.values(), *floor.values(), *stub.values()]
+                 for x in t.loads]
+    max_load = max(all_loads) if all_loads else 0.0
+    cmd = COMMAND + "".join(f" {a}" for a in sys.argv[1:])
+    L = ["# MPC per-step compute time (issue 15)", "",
+         f"Rerun with: `{cmd}` (one command; about {wall_s / 3600:.1f} h here).", "",
+         f"Measured on {mach.get('cpu', '?')} ({mach.get('cores', '?')} cores), "
+         f"{platform.system()} {platform.release()}, Python {platform.python_version()}, "
+         f"{mach.get('date', '?')}, {wall_s / 60:.0f} min wall time. Packages: "
+         + ", ".join(f"{k} {v}" for k, v in package_versions().items() if v) + ".", "",
+         f"Load average (1 min, per core) during the timings: median "
+         f"{np.median(all_loads) if all_loads else 0:.2f}, max {max_load:.2f}."]
+    if max_load > 0.5:
+        L += ["", f"**The machine was not idle** (load above 0.5 per core, up to "
+              f"{max_load:.2f}): other processes shared the two cores, so the times below "
+              "are pessimistic, the p99 and max most of all. Rerun on an idle machine for "
+              "the figures of record."]
+    L += ["", "Times are the wall time of one control step as the harness times it "
+          "(`observe()` + `step()`), in microseconds; each row repeats its closed loop "
+          f"{args.repeats} times: `median`, `p99`, `p99.9` are the medians over the repeats "
+          "of each repeat's statistic, `spread` the range of the repeat medians. `miss` = "
+          "fraction of steps slower than the control period, `fail` = solver failures "
+          "(a failed or rejected answer: the step falls back to the previous plan). "
+          "`floor` = a persistent `daqp.Model` (`update` + `solve`) on the QPs captured "
+          "from mpc_daqp's own loop; `stub` = mpc_daqp's loop with the solver replaced by a "
+          "stub returning the answers it gave (the per-step work outside the solver, "
+          "`observe()` included).", ""]
+    for preset in args.presets.split(","):
+        labels = [lab for (p, lab, _) in rows if p == preset]
+        labels = list(dict.fromkeys(labels))
+        L += [f"## `{preset}` preset", ""]
+        L += ["| dataset | floor median / p99 | stub median | " + " | ".join(
+            f"{lab} median / p99 / p99.9 (miss, fail) nrmse" for lab in labels) + " |",
+              "|---|---|---|" + "---|" * len(labels)]
+        for name in names:
+            fl, st = floor.get((preset, name)), stub.get((preset, name))
+            if fl is None:
+                continue
+            cells = []
+            for lab in labels:
+                t = rows.get((preset, lab, name))
+                if t is None:
+                    cells.append("")
+                    continue
+                cells.append(f"{t.median:.0f} / {t.p99:.0f} / {t.p999:.0f} "
+                             f"({max(t.miss):.1e}, {t.failures}) {t.nrmse:.4f}")
+            L.append(f"| {name} | {fl.median:.1f} / {fl.p99:.1f} | {st.median:.1f} | "
+                     + " | ".join(cells) + " |")
+        L += ["", f"Per backend over every dataset (`{preset}`): worst median, worst p99, "
+              "worst p99.9, worst miss fraction, total failures, largest ratio of its "
+              "median to the floor's on the same dataset, repeat spread of the medians on "
+              "the worst dataset.", "",
+              "| backend | worst median | worst p99 | worst p99.9 | worst miss | failures | "
+              "max median / floor | spread |", "|---|---|---|---|---|---|---|---|"]
+        for lab in labels:
+            ts = [(name, rows[(preset, lab, name)]) for name in names
+                  if (preset, lab, name) in rows]
+            worst = max(ts, key=lambda nt: nt[1].median)
+            ratio = max(t.median / floor[(preset, n)].median for n, t in ts)
+            L.append(f"| {lab} | {worst[1].median:.0f} ({worst[0]}) | "
+                     f"{max(t.p99 for _, t in ts):.0f} | {max(t.p999 for _, t in ts):.0f} | "
+                     f"{max(max(t.miss) for _, t in ts):.1e} | "
+                     f"{sum(t.failures for _, t in ts)} | {ratio:.2f} | "
+                     f"{worst[1].spread(worst[1].medians)} |")
+        L.append("")
+    # OSQP
+    if out["osqp"]:
+        L += ["## mpc_osqp: iteration-cap hits and accuracy", "",
+              "First segment velocity of each accepted answer against an exact DAQP solve of "
+              "the same QP, relative to the rate limit (every step at `default`, every 10th "
+              "at `realtime`); iterations of its own loop.", "",
+              "| preset | dataset | cap hits | iterations median / p99 / max | worst error | "
+              "fraction > 1e-6 |", "|---|---|---|---|---|---|"]
+        for (preset, name), a in out["osqp"].items():
+            L.append(f"| {preset} | {name} | {a['cap_hits']:.0f} | {a['iter_median']:.0f} / "
+                     f"{a['iter_p99']:.0f} / {a['iter_max']:.0f} | {a['worst']:.1e} | "
+                     f"{a['frac_above_1e-6']:.3f} |")
+        L.append("")
+    # realtime vs default quality
+    if any(p == "realtime" for (p, _, _) in rows) and any(p == "default" for (p, _, _) in rows):
+        L += ["## 1 kHz against 100 Hz (sensed_nrmse of the same MPC)", "",
+              "| dataset | " + " | ".join(f"{lab} 1 kHz / 100 Hz" for lab in
+                                          (*REALTIME_BACKENDS, "mpc_unconstrained")) + " |",
+              "|---|" + "---|" * (len(REALTIME_BACKENDS) + 1)]
+        for name in names:
+            cells = []
+            for lab in (*REALTIME_BACKENDS, "mpc_unconstrained"):
+                a, b = rows.get(("realtime", lab, name)), rows.get(("default", lab, name))
+                cells.append("" if a is None or b is None else
+                             f"{a.nrmse:.4f} / {b.nrmse:.4f} ({a.nrmse / b.nrmse:.2f})")
+            L.append(f"| {name} | " + " | ".join(cells) + " |")
+        L.append("")
+    if out["nl"]:
+        L += ["## Nonlinear MPC (`mpc_casadi_nl`, `default`, N = 50)", "",
+              "Real-time iteration (one Gauss-Newton SQP step per period, compiled "
+              "linearisation, DAQP) against the converged IPOPT solve of the same NLP each "
+              "period (1 run).", "",
+              "| dataset | RTI median / p99 / max [us] | RTI nrmse | IPOPT median / p99 [us] | "
+              "IPOPT nrmse | ratio | fail RTI / IPOPT |", "|---|---|---|---|---|---|---|"]
+        for name, (rti, ipo) in out["nl"].items():
+            L.append(f"| {name} | {rti.median:.0f} / {rti.p99:.0f} / {max(rti.maxs):.0f} | "
+                     f"{rti.nrmse:.4f} | {ipo.median:.0f} / {ipo.p99:.0f} | {ipo.nrmse:.4f} | "
+                     f"{rti.nrmse / ipo.nrmse:.3f} | {rti.failures} / {ipo.failures} |")
+        L.append("")
+    if out["peers"]:
+        base = {lab: rows.get(("default", lab, "step_8mps2")) for lab in BACKENDS}
+        L += ["## Peers on step_8mps2 (`default`, N = 50)", "",
+              "The same MPC (segment model, weights, contact, rate, acceleration and braking "
+              "rows, terminal cost) written the natural way in each tool, closing the same "
+              "feedback loop.", "",
+              "| peer | median / p99 [us] | nrmse | " + " | ".join(
+                  f"ratio to {lab} (median / p99)" for lab in base) + " |",
+              "|---|---|---|" + "---|" * len(base)]
+        for lab, t in out["peers"].items():
+            cells = [f"{t.median / b.median:.0f} / {t.p99 / b.p99:.0f}" if b else ""
+                     for b in base.values()]
+            L.append(f"| {lab} | {t.median:.0f} / {t.p99:.0f} | {t.nrmse:.4f} | "
+                     + " | ".join(cells) + " |")
+        L.append("")
+    if "default_run" in out:
+        w, rc, l0, l1 = out["default_run"]
+        L += ["## Default `cuebench run --jobs 1`", "",
+              f"{w:.1f} s wall (exit code {rc}; load per core {l0:.2f} before, {l1:.2f} "
+              "after).", ""]
+    L += _targets(out, args)
+    return "\n".join(L) + "\n"
 
-    algo.solve = recording  # type: ignore[method-assign]
-    simulate(problem, algo, dataset)
-    mm = algo.mpc
-    P = mm.P.toarray()
-    H = P + P.T - np.diag(np.diag(P))
-    A = mm.A.toarray()
-    G = np.vstack([A, -A])
-    worst = 0.0
-    for q, lo, up, _, z in rec:
-        if z.size == 0:
+
+def _targets(out: dict[str, Any], args: argparse.Namespace) -> list[str]:
+    rows, floor, stub = out["rows"], out["floor"], out["stub"]
+    names = out["datasets"]
+    L = ["## Issue 15's numbers, as measured in this run", "",
+         "| target | measured | met |", "|---|---|---|"]
+
+    def over(preset: str, lab: str) -> list[tuple[str, Timing]]:
+        return [(n, rows[(preset, lab, n)]) for n in names if (preset, lab, n) in rows]
+
+    d = over("default", "mpc_daqp")
+    if d:
+        med = max(t.median for _, t in d)
+        p99 = max(t.p99 for _, t in d)
+        ratio = max(t.median / floor[("default", n)].median for n, t in d)
+        fails = sum(t.failures for _, t in d)
+        L.append(f"| mpc_daqp median <= 20 us, p99 <= 50 us (`default`, every dataset) | "
+                 f"worst median {med:.1f}, worst p99 {p99:.1f} | {_ok(med <= 20 and p99 <= 50)} |")
+        L.append(f"| mpc_daqp median <= 2.5x the floor, 0 failures | max ratio {ratio:.2f}, "
+                 f"{fails} failures | {_ok(ratio <= 2.5 and fails == 0)} |")
+    s = [t for (p, _), t in stub.items() if p == "default"]
+    if s:
+        worst = max(t.median for t in s)
+        L.append(f"| per-step work outside the solver <= 8 us median (`default`) | worst "
+                 f"median {worst:.1f} | {_ok(worst <= 8)} |")
+    o = over("default", "mpc_osqp")
+    if o:
+        caps = sum(a["cap_hits"] for (p, _), a in out["osqp"].items() if p == "default")
+        p99 = max(t.p99 for _, t in o)
+        err = max(a["worst"] for (p, _), a in out["osqp"].items() if p == "default")
+        L.append(f"| mpc_osqp: 0 cap hits, p99 <= 300 us, first move within 1e-6 (`default`)"
+                 f" | {caps:.0f} cap hits, worst p99 {p99:.0f}, worst error {err:.1e} | "
+                 f"{_ok(caps == 0 and p99 <= 300 and err <= 1e-6)} |")
+    for lab in REALTIME_BACKENDS:
+        r = over("realtime", lab)
+        if not r:
             continue
-        exact = qpsolvers.solve_qp(H, q, G, np.concatenate([up, -lo]), solver="daqp")
-        worst = max(worst, abs(z[0] - exact[0]))
-    cap_hits = sum(int(r[3][0]) >= algo.params["max_iter"] for r in rec)
-    return worst, cap_hits  # z is scaled by the rate limit: this is a fraction of it
+        p99 = max(t.p99 for _, t in r)
+        p999 = max(t.p999 for _, t in r)
+        miss = max(max(t.miss) for _, t in r)
+        fails = sum(t.failures for _, t in r)
+        worse = [n for n, t in r if ("default", lab, n) in rows
+                 and t.nrmse > 1.05 * rows[("default", lab, n)].nrmse]
+        L.append(f"| {lab} at 1 kHz: p99 <= 500 us, p99.9 < 1 ms, miss <= 1e-4, 0 failures | "
+                 f"p99 {p99:.0f}, p99.9 {p999:.0f}, miss {miss:.1e}, {fails} failures | "
+                 f"{_ok(p99 <= 500 and p999 < 1000 and miss <= 1e-4 and fails == 0)} |")
+        L.append(f"| {lab} at 1 kHz: sensed_nrmse within 5 % of 100 Hz | worse on "
+                 f"{len(worse)} of {len(r)}: {', '.join(worse) or '-'} | {_ok(not worse)} |")
+    if out["nl"]:
+        meds = max(rti.median for rti, _ in out["nl"].values())
+        p99 = max(rti.p99 for rti, _ in out["nl"].values())
+        off = [n for n, (rti, ipo) in out["nl"].items()
+               if abs(rti.nrmse / ipo.nrmse - 1.0) > 0.05]
+        L.append(f"| mpc_casadi_nl: median <= 2 ms, p99 < 10 ms | worst median {meds:.0f}, "
+                 f"worst p99 {p99:.0f} | {_ok(meds <= 2000 and p99 < 10000)} |")
+        L.append(f"| mpc_casadi_nl: sensed_nrmse within 5 % of IPOPT (step_8, step_10, "
+                 f"JSBSim) | off on {len(off)} of {len(out['nl'])}: {', '.join(off) or '-'} | "
+                 f"{_ok(not off)} |")
+    if "default_run" in out:
+        w = out["default_run"][0]
+        L.append(f"| default `cuebench run --jobs 1` under 60 s | {w:.1f} s | {_ok(w < 60)} |")
+    return [*L, ""]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--out", type=Path, default=ROOT / "reports" / "benchmarks" /
-                        "mpc_step.md")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--presets", default="default,realtime")
+    parser.add_argument("--datasets", default="", help="comma-separated subset")
+    parser.add_argument("--quick", action="store_true", help=f"only {', '.join(QUICK_DATASETS)}")
+    parser.add_argument("--no-peers", action="store_true")
+    parser.add_argument("--no-nmpc", action="store_true")
+    parser.add_argument("--no-default-run", action="store_true")
+    parser.add_argument("--out", type=Path,
+                        default=ROOT / "reports" / "benchmarks" / "mpc_step.md")
     args = parser.parse_args()
-    horizons = [10, 50] if args.quick else [10, 25, 50, 100, 200]
-    peer_horizons = {"cvxpy-osqp": [10, 50] if args.quick else [10, 25, 50, 100],
-                     "do-mpc-ipopt": [10, 50] if args.quick else [10, 25, 50]}
-    problem = CueingProblem.from_preset("default")
-    dataset = load_dataset("step_8mps2")
-    ours = {
-        "mpc_osqp (condensed)": lambda N: MPCOsqp(problem, horizon=N),
-        "mpc_osqp (sparse)": lambda N: MPCOsqp(problem, horizon=N, form="sparse"),
-        "mpc_qp (daqp)": lambda N: MPCQpsolvers(problem, horizon=N, solver="daqp"),
-        "mpc_qp (proxqp)": lambda N: MPCQpsolvers(problem, horizon=N, solver="proxqp"),
-        "mpc_casadi (qpoases)": lambda N: MPCCasadi(problem, horizon=N),
-    }
-    peers = {"cvxpy-osqp": lambda N: CvxpyMPC(problem, horizon=N),
-             "do-mpc-ipopt": lambda N: DoMpcMPC(problem, horizon=N)}
-    rows: list[dict[str, Any]] = []
-    reference: dict[int, np.ndarray] = {}
-    for N in horizons:
-        for label, make in {**ours, **peers}.items():
-            if label in peers and N not in peer_horizons[label]:
-                continue
-            t0 = time.perf_counter()
-            algo = make(N)
-            setup = time.perf_counter() - t0
-            stats, cmd = _measure(problem, algo, dataset)
-            stats["setup_s"] = setup
-            if label == "mpc_osqp (condensed)":
-                reference[N] = cmd
-            stats["dev_vs_osqp"] = float(np.max(np.abs(cmd - reference[N]))
-                                         / np.max(np.abs(reference[N])))
-            rows.append({"solver": label, "N": N, **stats})
-            print(f"N={N:4d} {label:24s} median {stats['median_us']:9.1f} us  p99 "
-                  f"{stats['p99_us']:9.1f} us  max {stats['max_us']:9.1f} us  failures "
-                  f"{stats['failures']}  dev {stats['dev_vs_osqp']:.1e}", flush=True)
-    err50, caps50 = _first_move_error(problem, 50, dataset)
-
-    def med(solver: str, N: int) -> float | None:
-        for r in rows:
-            if r["solver"] == solver and r["N"] == N:
-                return float(r["median_us"])
-        return None
-
-    def p99(solver: str, N: int) -> float | None:
-        for r in rows:
-            if r["solver"] == solver and r["N"] == N:
-                return float(r["p99_us"])
-        return None
-
-    lines = ["# MPC per-step compute time vs peers", "",
-             f"Measured by `python benchmarks/mpc_step.py{' --quick' if args.quick else ''}`"
-             f" on {machine_info()['cpu']} ({machine_info()['cores']} cores), "
-             f"{platform.system()} {platform.release()}, Python {platform.python_version()},"
-             f" {machine_info()['date']}.", "",
-             "Closed loop of `benchmark.simulate` on `step_8mps2` (binds the rate and "
-             "acceleration limits), preset `default` (dt = 10 ms, modified_borah with Pade 3, "
-             "segment model, decay prediction). Times are the wall time of one `step()` "
-             "call, Python overhead included, one process, the other core idle.", "",
-             "Packages: " + ", ".join(f"{k} {v}" for k, v in package_versions().items() if v)
-             + ".", "",
-             "| solver | N | median [us] | p99 [us] | max [us] | failures | max dev vs "
-             "mpc_osqp | setup [s] |", "|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r['solver']} | {r['N']} | {r['median_us']:.0f} | {r['p99_us']:.0f}"
-                     f" | {r['max_us']:.0f} | {r['failures']} | {r['dev_vs_osqp']:.1e} | "
-                     f"{r['setup_s']:.2f} |")
-    lines += ["", "## Ratios peer / mpc_osqp (condensed)", "",
-              "| peer | N | median ratio | p99 ratio |", "|---|---|---|---|"]
-    for peer in peers:
-        for N in peer_horizons[peer]:
-            m_p, m_o = med(peer, N), med("mpc_osqp (condensed)", N)
-            q_p, q_o = p99(peer, N), p99("mpc_osqp (condensed)", N)
-            if m_p and m_o and q_p and q_o:
-                lines.append(f"| {peer} | {N} | {m_p / m_o:.1f} | {q_p / q_o:.1f} |")
-    lines += ["", "## Scaling with N (fitted exponent of median time ~ N^k)", ""]
-    for label in ours:
-        pts = [(r["N"], r["median_us"]) for r in rows if r["solver"] == label]
-        if len(pts) >= 2:
-            k = np.polyfit(np.log([p[0] for p in pts]), np.log([p[1] for p in pts]), 1)[0]
-            lines.append(f"- {label}: k = {k:.2f} over N = "
-                         f"{', '.join(str(p[0]) for p in pts)}")
-    lines += ["", "## Accuracy of mpc_osqp at N = 50 (default tolerances eps 1e-6)", "",
-              f"- iteration-cap hits: {caps50} of 1001 steps",
-              f"- largest first-move deviation from a DAQP high-accuracy solve of the same QP:"
-              f" {err50:.2e} of the rate limit ({err50 * problem.plant.limits.rate_max_radps:.2e}"
-              " rad/s of segment velocity)", ""]
+    t0 = time.perf_counter()
+    out = run_all(args)
+    text = write_report(out, args, time.perf_counter() - t0)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text("\n".join(lines) + "\n")
+    args.out.write_text(text, encoding="utf-8")
     print(f"wrote {args.out}")
 
 

@@ -3,10 +3,16 @@
 
 One closed loop (``benchmark.simulate``, preset ``default``) per (variant, dataset):
 
-- ``lqr``: the optimal washout (the reference the MPC criterion is stated against);
-- ``mpc_osqp``: the default (servo feedback on, contact rows off);
-- ``mpc_osqp servo_feedback=False``: the internal model assumes its plan was executed;
-- ``mpc_osqp contact=True`` and ``mpc_qp contact=True`` (DAQP): planned seat force >= 0.
+- ``lqr``: the optimal washout with the measured feedback and a clip (the simpler
+  baseline with the same information), and ``mpc_unconstrained``, the MPC's own
+  unconstrained twin;
+- ``mpc_daqp``: the default (feedback on, contact rows on, drive targets on);
+- ``mpc_daqp contact=False``: no contact rows (the plan may count on negative forces);
+- ``mpc_daqp feedback=False``: the internal model assumes its plan was executed;
+- ``mpc_daqp drive_target=False``: commands the planned angle, which the drive rounds;
+- the same MPC with the quantisation off (``quantize=false`` for the problem): what the
+  quantum costs;
+- ``mpc_casadi_nl``: the nonlinear MPC (real-time iteration).
 
 Reported: ``sensed_nrmse`` per variant, the ratio to the LQR, command violations, solver
 failures and the median / p99 of ``step()`` [us] (two processes share the two cores, so
@@ -15,7 +21,7 @@ timing benchmark). Writes ``reports/benchmarks/mpc_variants.md``.
 
 Usage::
 
-    python benchmarks/mpc_variants.py            # about 4 minutes on 2 cores
+    python benchmarks/mpc_variants.py            # about 15 minutes on 2 cores
     python benchmarks/mpc_variants.py --jobs 1   # one process
 """
 
@@ -37,19 +43,23 @@ from benchmark.registry import get_algorithm
 
 ROOT = Path(__file__).resolve().parent.parent
 
-#: label -> (registered algorithm, parameters)
-VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
-    "lqr": ("lqr", {}),
-    "mpc_osqp": ("mpc_osqp", {}),
-    "mpc_osqp servo_feedback=False": ("mpc_osqp", {"servo_feedback": False}),
-    "mpc_osqp contact=True": ("mpc_osqp", {"contact": True}),
-    "mpc_qp contact=True": ("mpc_qp", {"contact": True}),
+#: label -> (registered algorithm, parameters, problem overrides)
+VARIANTS: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
+    "lqr": ("lqr", {}, {}),
+    "mpc_unconstrained": ("mpc_unconstrained", {}, {}),
+    "mpc_daqp": ("mpc_daqp", {}, {}),
+    "mpc_daqp contact=False": ("mpc_daqp", {"contact": False}, {}),
+    "mpc_daqp feedback=False": ("mpc_daqp", {"feedback": False}, {}),
+    "mpc_daqp drive_target=False": ("mpc_daqp", {"drive_target": False}, {}),
+    "lqr, no quantum": ("lqr", {}, {"quantize": False}),
+    "mpc_daqp, no quantum": ("mpc_daqp", {}, {"quantize": False}),
+    "mpc_casadi_nl": ("mpc_casadi_nl", {}, {}),
 }
 
 
 def _run(label: str, dataset: str) -> dict[str, Any]:
-    name, params = VARIANTS[label]
-    problem = CueingProblem.from_preset("default")
+    name, params, overrides = VARIANTS[label]
+    problem = CueingProblem.from_preset("default", **overrides)
     algo = get_algorithm(name)(problem, **params)
     df = simulate(problem, algo, load_dataset(dataset))
     us = df.attrs["step_time_ns"] / 1e3
@@ -66,7 +76,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path,
                         default=ROOT / "reports" / "benchmarks" / "mpc_variants.md")
     args = parser.parse_args()
-    datasets = [d.name for d in builtin_datasets()]
+    datasets = [d.name for d in builtin_datasets()]  # also those outside the default run
     tasks = [(label, ds) for ds in datasets for label in VARIANTS]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
@@ -83,20 +93,24 @@ def main() -> None:
     labels = list(VARIANTS)
     lines = [
         "# MPC design options vs the LQR (sensed_nrmse, preset `default`)", "",
+        "Rerun with: `python benchmarks/mpc_variants.py`.", "",
         f"Measured by `python benchmarks/mpc_variants.py` on {mach.get('cpu', '?')}, "
         f"Python {mach.get('python', '?')}, {mach.get('date', '?')}, "
         f"{wall_s:.0f} s wall time.", "",
-        "Each cell: sensed_nrmse (ratio to lqr). `v` command violations, `f` solver "
+        "Each cell: sensed_nrmse (ratio to lqr of the same problem: the no-quantum columns "
+        "are compared with `lqr, no quantum`). `v` command violations, `f` solver "
         "failures (shown when non-zero).", "",
         "| dataset | " + " | ".join(labels) + " |",
         "|---|" + "---|" * len(labels),
     ]
     for ds in datasets:
-        ref = by[(ds, "lqr")]["nrmse"]
         cells = []
         for label in labels:
             r = by[(ds, label)]
-            cell = f"{r['nrmse']:.4f}" + ("" if label == "lqr" else f" ({r['nrmse'] / ref:.2f})")
+            ref_label = "lqr, no quantum" if "no quantum" in label else "lqr"
+            ref = by[(ds, ref_label)]["nrmse"]
+            cell = f"{r['nrmse']:.4f}" + ("" if label == ref_label
+                                          else f" ({r['nrmse'] / ref:.2f})")
             extra = [f"v{r['violations']}" if r["violations"] else "",
                      f"f{r['failures']}" if r["failures"] else ""]
             cells.append(" ".join([cell, *[e for e in extra if e]]))

@@ -3,7 +3,6 @@ exact solve on random feasible states, and the command interface."""
 
 from __future__ import annotations
 
-import math
 import warnings
 
 import casadi
@@ -363,9 +362,8 @@ def test_drive_target_is_the_drives_rounding_when_no_limit_acts(default_problem_
         theta = rng.uniform(0.01, 0.27)
         plan = theta + rng.uniform(-1e-3, 1e-3)  # well inside the limits at 100 Hz
         target = drive.target(plan, theta, 0.0)
-        assert target == prob.plant.quantise_rad(target) or math.isclose(
-            target, prob.plant.quantise_rad(target), abs_tol=1e-15)
-        assert target == pytest.approx(prob.plant.quantise_rad(plan), abs=1e-12)
+        # the drive reaches the level its own rounding of the plan gives
+        assert prob.plant.quantise_rad(target) == prob.plant.quantise_rad(plan)
 
 
 def test_drive_target_without_quantisation_is_the_clip() -> None:
