@@ -12,6 +12,7 @@ takes the per-step vectors and answers with a :class:`QPResult` (like
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import sys
 from collections.abc import Iterator
@@ -92,7 +93,16 @@ def quiet_c_stdout() -> Iterator[None]:
     try:
         with open(os.devnull, "w") as devnull:
             os.dup2(devnull.fileno(), fd)
-            yield
+            try:
+                yield
+            finally:
+                _flush_c_stdio()  # what the library buffered goes to /dev/null too
     finally:
         os.dup2(saved, fd)
         os.close(saved)
+
+
+def _flush_c_stdio() -> None:
+    """``fflush(NULL)``: C's stdio buffers (a C++ banner may sit there until exit)."""
+    with contextlib.suppress(OSError, AttributeError):  # no C library to ask
+        ctypes.CDLL(None).fflush(None)

@@ -70,39 +70,62 @@ class CasadiConicBackend:
         self._H = casadi.DM(P.toarray() if dense else P)
         self._A = casadi.DM(qp.A.toarray() if dense else qp.A)
         nz, m = qp.P.shape[0], qp.A.shape[0]
-        with quiet_c_stdout():  # qpOASES prints its licence banner when first used
-            self._conic = casadi.conic("cueing_mpc", self._plugin,
-                                       {"h": self._H.sparsity(), "a": self._A.sparsity()},
-                                       self._opts)
         self._nz, self._m = nz, m
-        self._l0, self._u0 = qp.l0, qp.u0
-        self._x0 = casadi.DM.zeros(nz)
-        self._lam0 = casadi.DM.zeros(m)
-        with quiet_c_stdout():
-            self._conic(h=self._H, g=casadi.DM.zeros(nz), a=self._A, lba=qp.l0, uba=qp.u0)
+        # the solver's arguments and results as numpy arrays bound once (CasADi's buffer
+        # interface: no conversion per call; a keyword call costs ~5x more, measured)
+        self._args = {"h": np.asarray(self._H.nonzeros(), dtype=float),
+                      "g": np.zeros(nz), "a": np.asarray(self._A.nonzeros(), dtype=float),
+                      "lba": qp.l0.copy(), "uba": qp.u0.copy(),
+                      "lbx": np.full(nz, -np.inf), "ubx": np.full(nz, np.inf),
+                      "x0": np.zeros(nz), "lam_x0": np.zeros(nz), "lam_a0": np.zeros(m),
+                      "q": np.zeros(0), "p": np.zeros(0)}
+        self.reset()
+
+    def _bind(self) -> None:
+        conic = self._conic
+        buf, self._eval = conic.buffer()
+        for i, name in enumerate(conic.name_in()):
+            buf.set_arg(i, memoryview(self._args[name]))  # type: ignore[call-arg, arg-type]
+        self._res = {name: np.zeros(conic.nnz_out(i))
+                     for i, name in enumerate(conic.name_out())}
+        for i, name in enumerate(conic.name_out()):
+            buf.set_res(i, memoryview(self._res[name]))  # type: ignore[call-arg, arg-type]
+        self._buffer = buf  # keeps the bindings alive
+        self._g, self._lba, self._uba = self._args["g"], self._args["lba"], self._args["uba"]
+        self._x0, self._lam0 = self._args["x0"], self._args["lam_a0"]
+        self._x, self._lam = self._res["x"], self._res["lam_a"]
+        self._stats = buf.stats  # the statistics of the buffer's own evaluations
 
     def reset(self) -> None:
         """A fresh conic solver and a zero warm start (qpOASES keeps its working set from
         earlier calls)."""
+        self._args["x0"].fill(0.0)
+        self._args["lam_a0"].fill(0.0)
+        self._args["g"].fill(0.0)
+        # qpOASES prints its licence banner when its memory is first made (the buffer)
         with quiet_c_stdout():
             self._conic = casadi.conic("cueing_mpc", self._plugin,
                                        {"h": self._H.sparsity(), "a": self._A.sparsity()},
                                        self._opts)
-        self._x0 = casadi.DM.zeros(self._nz)
-        self._lam0 = casadi.DM.zeros(self._m)
+            self._bind()
+            self._eval()  # the nominal QP (optimum 0): the same start at every reset
+        self._x0.fill(0.0)
+        self._lam0.fill(0.0)
 
     def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
-        res = self._conic(h=self._H, g=q, a=self._A, lba=lower, uba=upper, x0=self._x0,
-                          lam_a0=self._lam0)
-        stats = self._conic.stats()
+        self._g[:] = q
+        self._lba[:] = lower
+        self._uba[:] = upper
+        self._eval()
+        stats = self._stats()
         r = self.result
         r.found = bool(stats["success"])
         r.status = str(stats.get("return_status", ""))
         r.iterations = int(stats.get("iter_count", stats.get("n_iter", 0)) or 0)
         if r.found:
-            self._x0 = res["x"]
-            self._lam0 = res["lam_a"]
-            r.x = np.asarray(res["x"]).ravel()
+            self._x0[:] = self._x
+            self._lam0[:] = self._lam
+            r.x = self._x.copy()
         else:
             r.x = None
         return r
