@@ -55,6 +55,9 @@ class MPCUnconstrained(LinearMPC):
     feedback : bool
         Take the drive's position feedback as the initial flap state (default True), as
         the MPCs do.
+    drive_target : bool
+        Command the quantum level whose limited motion ends nearest to the planned angle
+        (default True), the MPCs' command interface (:mod:`algorithms._mpc_command`).
     """
 
     defaults: ClassVar[dict[str, Any]] = {k: v for k, v in LinearMPC.defaults.items()
