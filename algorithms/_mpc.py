@@ -31,8 +31,9 @@ from algorithms._mpc_command import DriveTarget
 from algorithms._mpc_constraints import ConstraintFamily, constraint_families
 from algorithms._mpc_model import FlapModel, flap_model
 from algorithms._mpc_qp import FORMS, PREDICTIONS, MPCMatrices, build_mpc, contact_time_s
-from algorithms.lqr import DESIGN_DEFAULTS, read_design_params
+from algorithms.lqr import DESIGN_DEFAULTS, DESIGN_TUNABLE, read_design_params
 from benchmark import CueingAlgorithm
+from benchmark.algorithm import Tunable
 from benchmark.errors import ConfigError
 from benchmark.filters import HISTORY_PERIODS
 
@@ -129,6 +130,8 @@ class LinearMPC(CueingAlgorithm):
         "variables": "auto",
         **DESIGN_DEFAULTS,
     }
+    #: the same weight ranges as the lqr: an equal tuning budget over the same space
+    tunable: ClassVar[dict[str, Tunable]] = dict(DESIGN_TUNABLE)
 
     # ------------------------------------------------------------------ offline
     def qp_options(self) -> dict[str, Any]:

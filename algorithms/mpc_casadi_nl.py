@@ -50,8 +50,9 @@ from numpy.typing import NDArray
 
 from algorithms._mpc_backend import quiet_c_stdout
 from algorithms._mpc_model import flap_model, terminal_lqr
-from algorithms.lqr import DESIGN_DEFAULTS, read_design_params
+from algorithms.lqr import DESIGN_DEFAULTS, DESIGN_TUNABLE, read_design_params
 from benchmark import CueingAlgorithm
+from benchmark.algorithm import Tunable
 from benchmark.errors import ConfigError
 from benchmark.exact import foh_blocks
 from benchmark.filters import HISTORY_PERIODS
@@ -160,6 +161,8 @@ class MPCCasadiNL(CueingAlgorithm):
         "feedback": True,
         **DESIGN_DEFAULTS,
     }
+    #: the same weight ranges as the lqr and the linear MPCs
+    tunable: ClassVar[dict[str, Tunable]] = dict(DESIGN_TUNABLE)
 
     # ------------------------------------------------------------------ offline
     def setup(self) -> None:
