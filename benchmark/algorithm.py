@@ -135,6 +135,17 @@ class CueingAlgorithm:
     #: Search ranges of the parameters ``cuebench tune`` may change (the others stay at
     #: their defaults); every key must also be in ``defaults``.
     tunable: ClassVar[dict[str, Tunable]] = {}
+    #: The channels one instance handles (SPEC 11.6). ``("heave",)``: a single-channel
+    #: algorithm (one demand in, one flap angle out); on a four-flap problem the harness
+    #: runs one instance per channel through :class:`benchmark.per_channel.PerChannel`.
+    #: All of ``("surge", "lateral", "heave")``: it takes the four-flap interface itself
+    #: on a four-flap problem (``step([u_x, u_y, u_z])`` returns the four flap angles,
+    #: ``observe`` gets arrays) and the single-channel one on the other presets.
+    channels: ClassVar[tuple[str, ...]] = ("heave",)
+    #: False when a single-channel algorithm cannot cue the lateral and surge channels as
+    #: if each were a flap (e.g. it relies on heave-only knowledge): its rows on a
+    #: four-flap problem are then ``skipped`` with a message saying so.
+    per_channel: ClassVar[bool] = True
 
     def __init__(self, problem: CueingProblem, **params: Any) -> None:
         if not isinstance(problem, CueingProblem):
@@ -167,7 +178,8 @@ class CueingAlgorithm:
         """Offline work (filter design, QP construction); called once by ``__init__``."""
 
     def reset(self) -> None:
-        """Return to the neutral state (flap retracted, filters at rest)."""
+        """Return to the neutral state (flaps at their neutral angle
+        ``problem.neutral_rad``, the preload, filters at rest)."""
 
     def observe(self, theta_rad: float, velocity_radps: float, age_periods: float) -> None:
         """Receive the drive's position feedback; called right before each :meth:`step`.
@@ -189,6 +201,13 @@ class CueingAlgorithm:
             ``feedback_delay_periods``. An algorithm brings the sample forward with the
             commands it issued since. At the first step the sample is
             ``(neutral angle, 0, 0)``.
+
+        Notes
+        -----
+        On a four-flap problem (an algorithm that handles every channel) ``theta_rad`` and
+        ``velocity_radps`` are arrays of the four flaps in
+        :data:`~benchmark.seat.FLAP_NAMES` order; the harness reuses them, so copy what
+        you keep.
         """
 
     def step(self, demand: float, future: NDArray[np.float64] | None = None) -> float:
@@ -206,6 +225,13 @@ class CueingAlgorithm:
         -------
         float
             Flap angle [rad] wanted at ``t_k + problem.command_lead_s``.
+
+        Notes
+        -----
+        On a four-flap problem (an algorithm whose ``channels`` are all three) ``demand``
+        is the array ``[u_x, u_y, u_z]`` [m/s^2] (SPEC 11.6), ``future`` has shape (N, 3),
+        and the return value is the four absolute flap angles [rad] in
+        :data:`~benchmark.seat.FLAP_NAMES` order.
         """
         raise NotImplementedError
 

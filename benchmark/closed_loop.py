@@ -24,11 +24,13 @@ from benchmark.algorithm import CueingAlgorithm
 from benchmark.dataset import Dataset
 from benchmark.errors import AlgorithmError, RowTimeoutError
 from benchmark.exact import AffineSegments, hold_segments
+from benchmark.perception import PerceptionModel
 from benchmark.plant import LIMIT_ACCEL, LIMIT_ANGLE, LIMIT_RATE, CushionParams
 from benchmark.problem import CueingProblem
+from benchmark.warmup import warm_up
 
-__all__ = ["TIMESERIES_COLUMNS", "SimResult", "run_closed_loop", "sensed_seat_from_theta",
-           "simulate"]
+__all__ = ["TIMESERIES_COLUMNS", "SimResult", "flap_trajectory", "reference_force_N",
+           "run_closed_loop", "sensed_relative", "sensed_seat_from_theta", "simulate"]
 
 #: Time-series columns of SPEC section 8 (in this order).
 TIMESERIES_COLUMNS: tuple[str, ...] = (
@@ -56,13 +58,59 @@ def _seat_force_segments(c: CushionParams, h: float, theta_rad: NDArray[np.float
     return AffineSegments(start, end, h), theta_dot
 
 
-def sensed_seat_from_theta(problem: CueingProblem, theta_rad: NDArray[np.float64]
-                           ) -> NDArray[np.float64]:
+def sensed_seat_from_theta(problem: CueingProblem, theta_rad: NDArray[np.float64],
+                           neutral_rad: float = 0.0) -> NDArray[np.float64]:
     """Exact sensed pressure of the seat force for a flap angle sampled at ``sim_dt_s``
-    and moving linearly between samples (contact-loss floor included)."""
-    seg, _ = _seat_force_segments(problem.simulated_plant.cushion, problem.sim_dt_s,
+    and moving linearly between samples (contact-loss floor included), relative to the
+    force at rest at ``neutral_rad`` (the preload)."""
+    cushion = problem.simulated_plant.cushion
+    seg, _ = _seat_force_segments(cushion, problem.sim_dt_s,
                                   np.asarray(theta_rad, dtype=float))
-    return problem.perception.sensed(seg, floor_zero=True)
+    return sensed_relative(problem.perception, seg, reference_force_N(cushion, neutral_rad))
+
+
+def reference_force_N(c: CushionParams, neutral_rad: float) -> float:
+    """Force [N] of a patch at rest at the neutral angle (the preload's force, SPEC 11.6)."""
+    return max(0.0, c.lever_m_per_rad * c.stiffness_Npm * neutral_rad) if neutral_rad else 0.0
+
+
+def sensed_relative(perception: PerceptionModel, seat: AffineSegments,
+                    reference_N: float) -> NDArray[np.float64]:
+    """Exact sensed pressure of the floored seat force ``max(0, F)`` relative to a constant
+    reference force: ``P(max(0, F) - F_ref)`` with the perception model at steady state at
+    ``F_ref`` at t = 0 (SPEC 11.6: the preload's force is the t = 0 reference). Computed
+    as ``P(max(0, F)) - P(F_ref)`` from rest (the model is linear); ``F_ref = 0`` is the
+    plain floored response."""
+    y = perception.sensed(seat, floor_zero=True)
+    if reference_N != 0.0:
+        y = y - perception.sensed(hold_segments(np.full(seat.start.size, reference_N),
+                                                seat.h_s))
+    return y
+
+
+def flap_trajectory(theta_end: NDArray[np.float64], velocity: NDArray[np.float64],
+                    flags: NDArray[np.int64], neutral: float, n_sim: int, r: int,
+                    lead_samples: int, h: float, dt: float, theta_max: float
+                    ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
+    """One flap's angle, limit flags and acceleration on the simulation grid from its
+    servo segments (segment ``k`` spans samples ``(s_k, s_k + r]`` with
+    ``s_k = k r + lead - r``; the flap rests at ``neutral`` before segment 0)."""
+    n_ctrl = theta_end.size
+    s0 = lead_samples - r
+    idx = np.arange(n_sim) - s0
+    seg = np.where(idx >= 1, (idx - 1) // r, -1)
+    seg_c = np.clip(seg, 0, n_ctrl - 1)
+    theta_start = np.concatenate([[neutral], theta_end[:-1]])
+    frac = np.clip(idx - seg_c * r, 0, r) * h
+    theta = np.where(seg < 0, neutral, theta_start[seg_c] + velocity[seg_c] * frac)
+    past_end = seg > n_ctrl - 1
+    theta = np.where(past_end, theta_end[-1], theta)
+    theta = np.clip(theta, 0.0, theta_max)  # exact already; guards round-off only
+    seg_flags = np.where((seg >= 0) & ~past_end, flags[seg_c], 0)
+    v_prev = np.concatenate([[0.0], velocity[:-1]])
+    accel_seg = (velocity - v_prev) / dt
+    accel = np.where((seg >= 0) & ~past_end, accel_seg[seg_c], 0.0)
+    return theta, seg_flags, accel
 
 
 @dataclass(frozen=True)
@@ -140,7 +188,19 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
         The algorithm returned a non-finite command, or raised (the cause is chained).
     RowTimeoutError
         The run took longer than ``budget_s``.
+
+    Notes
+    -----
+    With a preload (``problem.preload_rad > 0``, SPEC 11.6) the flap first goes through the
+    unscored warm-up of :func:`benchmark.warmup.warm_up`; the run starts with the flap at
+    rest at the preload, and the sensed seat pressure is that of the force change from the
+    preload's force (the perception model at steady state at t = 0). A four-flap problem
+    (``problem.seat``) runs in :func:`benchmark.seat_loop.run_seat_loop`.
     """
+    if problem.seat is not None:
+        from benchmark.seat_loop import run_seat_loop
+
+        return run_seat_loop(problem, algorithm, dataset, reset=reset, budget_s=budget_s)
     ds = dataset.resample(problem.sim_dt_s)
     t = ds.t_s
     demand = ds.heave_demand_mps2
@@ -154,10 +214,9 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     lead_samples = round(problem.command_lead_s / h)
     plant = problem.simulated_plant
     theta_max = plant.limits.theta_max_rad
-    neutral = 0.0
 
     servo = plant.simulator()
-    servo.reset(neutral)
+    neutral = warm_up(servo, problem.preload_rad, dt)  # unscored, before t = 0
     if reset:
         algorithm.reset()
     preview_n = int(algorithm.params.get("horizon", 0)) if algorithm.needs_preview else 0
@@ -223,30 +282,16 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
         if gc_was_on:
             gc.enable()
 
-    # Flap trajectory on the simulation grid: segment k spans samples
-    # (s_k, s_k + r] with s_k = k r + lead - r; the flap rests at neutral before segment 0.
-    s0 = lead_samples - r
-    idx = np.arange(n_sim) - s0
-    seg = np.where(idx >= 1, (idx - 1) // r, -1)
-    seg_c = np.clip(seg, 0, n_ctrl - 1)
-    theta_start = np.concatenate([[neutral], theta_end[:-1]])
-    frac = np.clip(idx - seg_c * r, 0, r) * h
-    theta = np.where(seg < 0, neutral, theta_start[seg_c] + velocity[seg_c] * frac)
-    past_end = seg > n_ctrl - 1
-    theta = np.where(past_end, theta_end[-1], theta)
-    theta = np.clip(theta, 0.0, theta_max)  # exact already; guards round-off only
-    seg_flags = np.where((seg >= 0) & ~past_end, flags[seg_c], 0)
-    v_prev = np.concatenate([[0.0], velocity[:-1]])
-    accel_seg = (velocity - v_prev) / dt
-    accel = np.where((seg >= 0) & ~past_end, accel_seg[seg_c], 0.0)
-
+    theta, seg_flags, accel = flap_trajectory(theta_end, velocity, flags, neutral, n_sim, r,
+                                              lead_samples, h, dt, theta_max)
     theta_cmd = np.repeat(commands, r)[:n_sim]
     force_vehicle = plant.cushion.mass_kg * demand
     seat_seg, theta_dot = _seat_force_segments(plant.cushion, h, theta)
     force_seat = np.maximum(seat_seg.start, 0.0)
     perception = problem.perception
     sensed_vehicle = perception.sensed(hold_segments(force_vehicle, h))
-    sensed_seat = perception.sensed(seat_seg, floor_zero=True)
+    sensed_seat = sensed_relative(perception, seat_seg,
+                                  reference_force_N(plant.cushion, neutral))
     step_time_us = np.full(n_sim, np.nan)
     step_time_us[ctrl_idx] = step_ns / 1e3
 
@@ -267,6 +312,8 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
         "limit_accel": (seg_flags & LIMIT_ACCEL) != 0,
         "step_time_us": step_time_us,
     })
+    if neutral != 0.0:
+        frame["theta_neutral_rad"] = neutral
     return SimResult(frame=frame, step_time_ns=step_ns, n_steps=n_ctrl,
                      command_violation_count=violations,
                      solver_failure_count=int(getattr(algorithm, "solver_failure_count", 0)),

@@ -2,8 +2,9 @@
 
 SPEC section 1: ``f = a - g`` as an accelerometer reads it, aerospace body axes (x forward,
 y right, z down), m/s^2; level flight reads ``(0, 0, -9.80665)``. The G-seat cues
-increments from 1 g: heave demand ``u_a = -(f_z + g0)``, surge demand ``u_x = f_x``; with
-platform columns the seat cues the difference between vehicle and platform.
+increments from 1 g: heave demand ``u_a = -(f_z + g0)``, surge demand ``u_x = f_x``, lateral
+demand ``u_y = f_y`` (SPEC 11.6); with platform columns the seat cues the difference between
+vehicle and platform.
 """
 
 from __future__ import annotations
@@ -123,6 +124,37 @@ class Dataset:
         if self.platform_mps2 is not None:
             u = u - self.platform_mps2[:, 0]
         return u
+
+    @property
+    def lateral_demand_mps2(self) -> FloatArray:
+        """Lateral demand ``u_y = f_y`` less the platform's part [m/s^2] (SPEC 11.6:
+        positive presses the pilot to the left, toward the raised left pan flap)."""
+        u = self.f_mps2[:, 1].copy()
+        if self.platform_mps2 is not None:
+            u = u - self.platform_mps2[:, 1]
+        return u
+
+    @property
+    def demands_mps2(self) -> FloatArray:
+        """The demand vector ``[u_x, u_y, u_z]`` of the four-flap seat, shape (N, 3)
+        [m/s^2] (SPEC 11.6)."""
+        return np.column_stack([self.surge_demand_mps2, self.lateral_demand_mps2,
+                                self.heave_demand_mps2])
+
+    @property
+    def cue_channels(self) -> tuple[str, ...]:
+        """The channels the dataset carries a signal for: a file lists the force columns it
+        had (metadata ``force_columns``; a missing ``fx`` or ``fy`` is zero, not data), a
+        dataset built from a heave demand only has ``heave``; otherwise all three
+        (``surge``, ``lateral``, ``heave``)."""
+        cols = self.metadata.get("force_columns")
+        if cols is not None:
+            have = {c.strip() for c in str(cols).split(",")}
+            return tuple(ch for ch, col in (("surge", "fx"), ("lateral", "fy"),
+                                            ("heave", "fz")) if col in have)
+        if self.heave_exact_mps2 is not None:
+            return ("heave",)
+        return ("surge", "lateral", "heave")
 
     @property
     def duration_s(self) -> float:

@@ -360,6 +360,7 @@ def load_file(path: str | Path, name: str | None = None) -> Dataset:
     except ValueError:
         raise DatasetError(f"{p}: metadata step_time_s {step_time!r} is not a number") from None
     meta = dict(meta)
+    meta["force_columns"] = ",".join(c for c in _FORCE_COLUMNS if c in frame.columns)
     meta["path"] = str(p)
     meta.setdefault("source", str(p))
     meta.setdefault("group", "file")

@@ -32,12 +32,18 @@ from numpy.typing import NDArray
 from benchmark.errors import ConfigError
 from benchmark.perception import PerceptionModel, get_perception
 from benchmark.plant import QUANTUM_AT, CamMap, CushionParams, FlapLimits, GSeatPlant
+from benchmark.seat import CHANNELS, SeatPlant
+from benchmark.units import DEG
 
 __all__ = ["OVERRIDES", "PRESETS", "CueingProblem", "DesignModel", "canonical_overrides",
            "problem_hash"]
 
 #: Names of the presets (part of the contract).
-PRESETS: tuple[str, ...] = ("thesis", "default", "realtime")
+PRESETS: tuple[str, ...] = ("thesis", "default", "realtime", "four_flap")
+#: Presets that simulate the four-flap seat (SPEC 11.6).
+SEAT_PRESETS: tuple[str, ...] = ("four_flap",)
+#: Overrides that only a four-flap preset accepts.
+SEAT_KEYS: tuple[str, ...] = ("lateral_gain", "mass_back_kg")
 
 #: Plant keys that ``design.<key>`` can set for the design view only (SPEC 11.3).
 DESIGN_KEYS: tuple[str, ...] = ("mass_kg", "stiffness_Npm", "damping_Nspm", "lever_m_per_rad",
@@ -46,8 +52,8 @@ DESIGN_KEYS: tuple[str, ...] = ("mass_kg", "stiffness_Npm", "damping_Nspm", "lev
 OVERRIDES: tuple[str, ...] = (
     "perception", "cushion", "dt_s", "sim_dt_s", "theta_ddot_max", "delay_s", "quantize",
     "quantum_deg", "quantum_at", "pade_order", "cam_csv", "mass_kg", "stiffness_Npm",
-    "damping_Nspm", "lever_m_per_rad", "feedback_delay_periods",
-    *(f"design.{k}" for k in DESIGN_KEYS),
+    "damping_Nspm", "lever_m_per_rad", "feedback_delay_periods", "preload_deg",
+    *SEAT_KEYS, *(f"design.{k}" for k in DESIGN_KEYS),
 )
 _CUSHION_DAMPING = {"default": CushionParams().damping_Nspm, "soft_cushion": 500.0}
 
@@ -58,12 +64,15 @@ def _preset_base(name: str) -> dict[str, Any]:
     common: dict[str, Any] = dict(
         cushion="default", delay_s=0.0, pade_order=3, cam_csv=None, mass_kg=c.mass_kg,
         stiffness_Npm=c.stiffness_Npm, damping_Nspm=c.damping_Nspm,
-        lever_m_per_rad=c.lever_m_per_rad, quantum_deg=0.1, feedback_delay_periods=0)
+        lever_m_per_rad=c.lever_m_per_rad, quantum_deg=0.1, feedback_delay_periods=0,
+        preload_deg=0.0)
+    if name in SEAT_PRESETS:
+        common.update(lateral_gain=1.0, mass_back_kg=35.0)
     if name == "thesis":
         return dict(common, perception="thesis_reduced", dt_s=0.001, sim_dt_s=0.001,
                     theta_ddot_max=None, quantum_at="off", servo="ideal")
     return dict(common, perception="modified_borah",
-                dt_s=0.01 if name == "default" else 0.001, sim_dt_s=0.001,
+                dt_s=0.001 if name == "realtime" else 0.01, sim_dt_s=0.001,
                 theta_ddot_max=100.0, quantum_at="disk", servo="interpolating")
 
 
@@ -114,6 +123,8 @@ def _validate_override(key: str, value: Any) -> Any:
         "stiffness_Npm": (0.0, 1e8, True, False), "damping_Nspm": (0.0, 1e7, False, False),
         "lever_m_per_rad": (0.0, 10.0, True, False),
         "feedback_delay_periods": (0, 100, False, True),
+        "preload_deg": (0.0, 16.5, False, False), "lateral_gain": (0.0, 10.0, True, False),
+        "mass_back_kg": (0.0, 500.0, True, False),
     }
     lo, hi, lo_open, integer = limits[base]
     x = _number(key, value, lo, hi, lo_open=lo_open, integer=integer)
@@ -136,6 +147,12 @@ def canonical_overrides(preset: str, overrides: Mapping[str, Any]) -> dict[str, 
     if unknown:
         raise ConfigError(f"unknown problem override(s) {', '.join(unknown)}; allowed: "
                           f"{', '.join(OVERRIDES)}")
+    if preset not in SEAT_PRESETS:
+        seat_only = sorted(set(overrides) & set(SEAT_KEYS))
+        if seat_only:
+            raise ConfigError(f"problem override(s) {', '.join(seat_only)} apply to the "
+                              f"four-flap seat only (preset {', '.join(SEAT_PRESETS)}), not "
+                              f"to preset {preset!r}")
     given = {k: _validate_override(k, v) for k, v in overrides.items()}
     base = _preset_base(preset)
     out: dict[str, Any] = {}
@@ -260,6 +277,20 @@ class CueingProblem:
     true_plant : GSeatPlant or None
         The plant the harness simulates when it differs from the design view (``design.*``
         overrides, SPEC 11.3); algorithms never read it. None: the design view is exact.
+    preload_rad : float
+        Neutral angle of every flap [rad] (SPEC 11.6, override ``preload_deg``): the
+        harness ramps the flaps to it in an unscored warm-up before t = 0, algorithms
+        start at it, and its force is the t = 0 reference of the scores.
+    seat : SeatPlant or None
+        The four-flap seat (design view) of a multi-channel problem (preset
+        ``four_flap``); None for the single equivalent heave channel. ``plant`` is then the
+        heave channel's equivalent flap.
+    true_seat : SeatPlant or None
+        The seat the harness simulates when it differs from ``seat``; never read by
+        algorithms.
+    channel : str
+        The channel a single-channel problem cues: ``heave`` (default) or, for a channel
+        view of a seat (:meth:`channel_problem`), ``lateral`` or ``surge``.
     """
 
     plant: GSeatPlant
@@ -274,9 +305,24 @@ class CueingProblem:
     overrides: Mapping[str, Any] = field(default_factory=dict)
     feedback_delay_periods: int = 0
     true_plant: GSeatPlant | None = field(default=None, repr=False)
+    preload_rad: float = 0.0
+    seat: SeatPlant | None = None
+    true_seat: SeatPlant | None = field(default=None, repr=False)
+    channel: str = "heave"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "overrides", FrozenDict(self.overrides))
+        p = self.preload_rad
+        theta_max = self.plant.limits.theta_max_rad
+        if isinstance(p, bool) or not (isinstance(p, (int, float)) and math.isfinite(p)
+                                       and 0.0 <= p <= theta_max):
+            raise ConfigError(f"problem preload_rad must lie in [0, {theta_max:.6g}] rad (the "
+                              f"flap's angle range), got {p!r}")
+        if self.channel not in CHANNELS:
+            raise ConfigError(f"problem channel must be one of {', '.join(CHANNELS)}, got "
+                              f"{self.channel!r}")
+        if self.seat is not None and self.channel != "heave":
+            raise ConfigError("a channel view is single-channel: it has no seat")
         for name in ("dt_s", "sim_dt_s"):
             value = getattr(self, name)
             if isinstance(value, bool) or not (isinstance(value, (int, float))
@@ -311,14 +357,17 @@ class CueingProblem:
         Parameters
         ----------
         name : str
-            ``thesis``, ``default`` or ``realtime``.
+            ``thesis``, ``default``, ``realtime`` or ``four_flap`` (``default`` with the
+            four-flap seat, SPEC 11.6).
         **overrides
             Keys of :data:`OVERRIDES`: ``perception`` (name), ``cushion`` (``default`` |
             ``soft_cushion``), ``dt_s``, ``sim_dt_s``, ``theta_ddot_max`` (rad/s^2 or
             None), ``delay_s``, ``quantize``, ``quantum_deg``, ``quantum_at`` (``disk`` |
             ``motor`` | ``off``), ``pade_order``, ``cam_csv`` (a measured cam table),
             ``mass_kg``, ``stiffness_Npm``, ``damping_Nspm``, ``lever_m_per_rad``,
-            ``feedback_delay_periods``; ``design.<key>`` for the plant keys and
+            ``feedback_delay_periods``, ``preload_deg`` (neutral angle of every flap,
+            0..16.5 deg), and for ``four_flap`` ``lateral_gain`` and ``mass_back_kg``;
+            ``design.<key>`` for the plant keys and
             ``cam_csv`` changes only the design view (the plant the harness simulates
             stays as the other keys say). Dotted keys are passed as
             ``**{"design.stiffness_Npm": 2.4e4}``.
@@ -361,21 +410,64 @@ class CueingProblem:
             design_cam = (CamMap.from_csv(raw["design.cam_csv"]) if "cam_csv" in design_keys
                           else cam)
             plant = replace(true_plant, cushion=cushion(dvals), cam=design_cam)
+        seat = true_seat = None
+        if name in SEAT_PRESETS:
+            kw = dict(mass_back_kg=float(values["mass_back_kg"]),
+                      lateral_gain=float(values["lateral_gain"]))
+            seat = SeatPlant.from_channel_plant(plant, **kw)
+            if plant is not true_plant:
+                true_seat = SeatPlant.from_channel_plant(true_plant, **kw)
         return cls(plant=plant, perception=get_perception(str(values["perception"])),
                    dt_s=float(values["dt_s"]), sim_dt_s=float(values["sim_dt_s"]),
                    servo=str(values["servo"]), delay_s=float(values["delay_s"]),
                    pade_order=int(values["pade_order"]), preset=name, overrides=canon,
                    feedback_delay_periods=int(values["feedback_delay_periods"]),
-                   true_plant=None if plant is true_plant else true_plant)
+                   true_plant=None if plant is true_plant else true_plant,
+                   preload_rad=float(values["preload_deg"]) * DEG, seat=seat,
+                   true_seat=true_seat)
 
     @property
     def simulated_plant(self) -> GSeatPlant:
         """The plant the harness simulates (the true plant; the design view when equal)."""
         return self.true_plant if self.true_plant is not None else self.plant
 
+    @property
+    def simulated_seat(self) -> SeatPlant | None:
+        """The seat the harness simulates (the true seat; the design view when equal)."""
+        return self.true_seat if self.true_seat is not None else self.seat
+
+    @property
+    def neutral_rad(self) -> float:
+        """Neutral angle of every flap [rad]: the preload (0 without one)."""
+        return self.preload_rad
+
+    @property
+    def channels(self) -> tuple[str, ...]:
+        """The channels the problem cues: all of :data:`~benchmark.seat.CHANNELS` (in
+        demand order) for a seat, else the one channel."""
+        return CHANNELS if self.seat is not None else (self.channel,)
+
     def design_view(self) -> CueingProblem:
         """A private copy for an algorithm: the design view only (SPEC 11.1, 11.3)."""
-        return copy.deepcopy(replace(self, true_plant=None))
+        return copy.deepcopy(replace(self, true_plant=None, true_seat=None))
+
+    def channel_problem(self, name: str) -> CueingProblem:
+        """The single-channel view of one channel of the seat (design view only): its
+        equivalent flap (:meth:`~benchmark.seat.SeatPlant.channel_plant`) as ``plant``,
+        the same timing, perception and preload; an algorithm built on it cues that
+        channel's demand as if it were a single flap.
+
+        Raises
+        ------
+        ConfigError
+            The problem has no seat, or ``name`` is not a channel.
+        """
+        if self.seat is None:
+            raise ConfigError("channel_problem() needs a four-flap problem (preset "
+                              "four_flap)")
+        plant = self.seat.channel_plant(name)
+        return copy.deepcopy(replace(self, plant=plant, seat=None, true_seat=None,
+                                     true_plant=None, channel=name))
 
     @property
     def problem_hash(self) -> str:
@@ -421,10 +513,16 @@ class CueingProblem:
             "feedback_delay_periods": self.feedback_delay_periods,
             "pade_order": self.pade_order,
             "gamma_radps": self.gamma_radps,
+            "preload_rad": self.preload_rad,
+            "channel": self.channel,
             **_plant_description(self.plant),
         }
         if self.true_plant is not None:
             out["true_plant"] = _plant_description(self.true_plant)
+        if self.seat is not None:
+            out["seat"] = self.seat.describe()
+        if self.true_seat is not None:
+            out["true_seat"] = self.true_seat.describe()
         return out
 
     # ------------------------------------------------------------------ design model

@@ -74,7 +74,7 @@ RESULT_COLUMNS: tuple[str, ...] = ID_COLUMNS + QUALITY_COLUMNS + TIMING_COLUMNS 
 #: The row key (SPEC 11.4).
 KEY: tuple[str, ...] = ("dataset", "algorithm", "variant", "preset", "problem_hash")
 #: Row statuses (SPEC section 6).
-STATUSES: tuple[str, ...] = ("ok", "error", "solver_failure", "timeout")
+STATUSES: tuple[str, ...] = ("ok", "error", "solver_failure", "timeout", "skipped")
 _TEXT_COLUMNS = ("dataset", "algorithm", "variant", "preset", "problem_hash", "params_hash",
                  "status", "message", "code_version", "code_hash", "dataset_hash")
 _V1_ID = ("dataset", "algorithm", "preset", "params_hash", "status", "message",

@@ -25,8 +25,10 @@ from benchmark.closed_loop import TIMESERIES_COLUMNS, SimResult, run_closed_loop
 from benchmark.dataset import Dataset
 from benchmark.errors import CueingBenchError, RowTimeoutError
 from benchmark.metrics import QUALITY_COLUMNS, TIMING_COLUMNS, score
+from benchmark.per_channel import ChannelSupportError, build_algorithm
 from benchmark.problem import CueingProblem
 from benchmark.results import RUN_COLUMNS, RowKey, row_label
+from benchmark.seat import SCORE_CHANNELS
 
 __all__ = ["SOLVER_FAILURE_FRAC", "RowOutcome", "RowTask", "compute_row", "load_average"]
 
@@ -34,6 +36,7 @@ __all__ = ["SOLVER_FAILURE_FRAC", "RowOutcome", "RowTask", "compute_row", "load_
 SOLVER_FAILURE_FRAC = 0.01
 #: Extra time-series columns written beside SPEC section 8's.
 TS_EXTRA = ("theta_ddot_radps2", "limit_angle", "limit_rate", "limit_accel", "step_time_us")
+_AXIS_OF = {"surge": "fx", "lateral": "fy", "heave": "fz"}
 #: A row measured with a higher 1-minute load average per core is flagged ``loaded``.
 LOADED_PER_CORE = 0.5
 
@@ -142,6 +145,7 @@ def _error_message(exc: BaseException) -> str:
 
 def _encode_timeseries(frame: pd.DataFrame, fmt: str) -> bytes:
     cols = list(TIMESERIES_COLUMNS) + list(TS_EXTRA)
+    cols += [c for c in frame.columns if c not in cols]  # preload and four-flap columns
     out = pd.DataFrame({c: frame[c].to_numpy() for c in cols})  # no attrs into the file
     buf = io.BytesIO()
     if fmt == "parquet":
@@ -195,12 +199,15 @@ def compute_row(task: RowTask) -> RowOutcome:
         cls = get_algorithm(task.algorithm)
         view = problem.design_view()  # the algorithm's own copy: the harness scores on its
         t0 = time.perf_counter()
-        algo = cls(view, **task.params)
+        algo = build_algorithm(cls, view, **task.params)  # per channel where it must be
         setup_s = time.perf_counter() - t0
         design = algo.design()
         for _ in range(task.timing_repeats):
             left = deadline - time.perf_counter()
             runs.append(run_closed_loop(problem, algo, dataset, budget_s=max(left, 1e-3)))
+    except ChannelSupportError as exc:
+        row.update(status="skipped", message=_error_message(exc))
+        return RowOutcome(row, design, None, time.perf_counter() - t_start)
     except RowTimeoutError as exc:
         row.update(status="timeout", message=_error_message(exc))
         return RowOutcome(row, design, None, time.perf_counter() - t_start)
@@ -217,6 +224,11 @@ def compute_row(task: RowTask) -> RowOutcome:
     row.update(setup_time_s=setup_s, timing_repeats=task.timing_repeats,
                load_avg_before=load_before, load_avg_after=load_after,
                loaded=float(max(load_before, load_after) > LOADED_PER_CORE * cores))
+    if problem.seat is not None:
+        idle = [c for c in SCORE_CHANNELS if c not in dataset.cue_channels]
+        if idle:
+            row["message"] = (f"dataset has no {', '.join(_AXIS_OF[c] for c in idle)} "
+                              f"column: cues {', '.join(dataset.cue_channels)} only")
     row["command_violation_count"] = sim.command_violation_count
     failures = sim.solver_failure_count
     row["solver_failure_count"] = failures
