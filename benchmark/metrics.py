@@ -28,6 +28,8 @@ import numpy as np
 import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
+from benchmark.seat import channel_column, flap_column
+
 __all__ = [
     "BETTER",
     "G0_MPS2",
@@ -47,6 +49,7 @@ __all__ = [
     "metrics_markdown_table",
     "peak_frac",
     "perceptible_force_error_frac",
+    "pooled_sensed_nrmse",
     "score",
     "sensed_corr",
     "sensed_nrmse",
@@ -91,6 +94,18 @@ def sensed_nrmse(e: ArrayLike, y_a: ArrayLike) -> float:
     ya = _f(y_a)
     denom = float(np.sqrt(np.mean(ya * ya)))
     return sensed_rmse(e) / denom if denom > 0 else math.nan
+
+
+def pooled_sensed_nrmse(errors: list[ArrayLike], vehicles: list[ArrayLike]) -> float:
+    """Pooled score of several channels (SPEC 11.6, dimensionless):
+    ``sqrt(sum_c RMS(e_c)^2 / sum_c RMS(y_a,c)^2)``.
+
+    A channel whose vehicle signal is zero still adds its error, so cues on an idle
+    channel are penalised. NaN when every vehicle signal is zero.
+    """
+    num = sum(float(np.mean(_f(e) ** 2)) for e in errors)
+    den = sum(float(np.mean(_f(y) ** 2)) for y in vehicles)
+    return math.sqrt(num / den) if den > 0 else math.nan
 
 
 def sensed_peak_error(e: ArrayLike) -> float:
@@ -361,6 +376,46 @@ class RunSignals:
         return true if isinstance(true, Mapping) else self.problem
 
     @property
+    def seat(self) -> Mapping[str, Any] | None:
+        """Description of the simulated four-flap seat (SPEC 11.6), None for one channel."""
+        for key in ("true_seat", "seat"):
+            v = self.problem.get(key)
+            if isinstance(v, Mapping):
+                return v
+        return None
+
+    @property
+    def is_seat(self) -> bool:
+        """A four-flap run (per-channel and per-flap columns)."""
+        return self.seat is not None
+
+    def channel(self, base: str, channel: str) -> NDArray[np.float64]:
+        """A channel's column (``base`` for heave, see :func:`benchmark.seat.channel_column`)."""
+        return self.col(channel_column(base, channel))
+
+    def has_channel(self, channel: str) -> bool:
+        """Whether the run has signals of ``channel``: all three on the seat, the problem's
+        one channel (``heave``) otherwise."""
+        if self.is_seat:
+            return True
+        return channel == str(self.problem.get("channel", "heave"))
+
+    def flaps_of(self, channel: str) -> list[str]:
+        """Names of the flaps of a channel of the seat."""
+        seat = self.seat
+        assert seat is not None
+        return list(seat["channels"][channel]["flaps"])
+
+    def neutral_rad(self, flap: str | None = None) -> float:
+        """The run's neutral (preload) angle [rad] of a flap (the single flap: None), from
+        the ``theta_neutral*`` column the closed loop writes with a preload; 0 without."""
+        name = "theta_neutral_rad" if flap is None else flap_column("theta_neutral", flap,
+                                                                     "rad")
+        if name in _columns(self.frame):
+            return float(_f(self.frame[name])[0])
+        return 0.0
+
+    @property
     def sim_dt_s(self) -> float:
         """Simulation period [s]."""
         return float(self.problem["sim_dt_s"])
@@ -404,30 +459,187 @@ class RunSignals:
         other = ALT_PERCEPTION.get(str(self.problem.get("perception")))
         if other is None:
             return None
-        from benchmark.exact import AffineSegments, hold_segments
+        from benchmark.exact import hold_segments
         from benchmark.perception import get_perception
 
         model = get_perception(other)
         h = self.sim_dt_s
         p = self.plant
-        r, k, cs = (float(p["lever_m_per_rad"]), float(p["stiffness_Npm"]),
-                    float(p["damping_Nspm"]))
-        theta = self.col("theta_rad")
-        theta_dot = self.col("theta_dot_radps")
-        theta_next = np.concatenate([theta[1:], theta[-1:]])
-        seat = AffineSegments(r * (k * theta + cs * theta_dot),
-                              r * (k * theta_next + cs * theta_dot), h)
-        y_s = model.sensed(seat, floor_zero=True)
+        y_s = _patch_sensed(model, p, self.col("theta_rad"), self.col("theta_dot_radps"), h,
+                            self.neutral_rad())
         y_a = model.sensed(hold_segments(self.col("force_vehicle_N"), h))
         return y_s, y_a
 
+    def sensed_alt_seat(self) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]] | None:
+        """``(y_s, y_a)`` of each channel of the seat under the other built-in perception
+        model: each patch's force floored exactly on its own, the channel's the weighted
+        sum (None for a plugin model)."""
+        other = ALT_PERCEPTION.get(str(self.problem.get("perception")))
+        seat = self.seat
+        if other is None or seat is None:
+            return None
+        from benchmark.exact import hold_segments
+        from benchmark.perception import get_perception
+
+        model = get_perception(other)
+        h = self.sim_dt_s
+        patch = {}
+        for fl in seat["flaps"]:
+            name = str(fl["name"])
+            patch[name] = _patch_sensed(
+                model, fl, self.col(flap_column("theta", name, "rad")),
+                self.col(flap_column("theta_dot", name, "radps")), h, self.neutral_rad(name))
+        out = []
+        for ch, spec in seat["channels"].items():
+            w = spec["force_weights"]
+            y_s = sum(float(wi) * patch[str(fl["name"])]
+                      for wi, fl in zip(w, seat["flaps"], strict=True) if wi != 0.0)
+            y_a = model.sensed(hold_segments(self.channel("force_vehicle_N", str(ch)), h))
+            out.append((_f(y_s), y_a))
+        return out
+
+
+def _columns(frame: Any) -> Any:
+    return frame.columns if hasattr(frame, "columns") else frame.keys()
+
+
+def _patch_sensed(model: Any, p: Mapping[str, Any], theta: NDArray[np.float64],
+                  theta_dot: NDArray[np.float64], h: float, neutral_rad: float
+                  ) -> NDArray[np.float64]:
+    """Exact sensed pressure of one cushion patch: the force ``r (k theta + c_s
+    theta_dot)`` affine inside each sample (theta linear, theta_dot the frame's finite
+    difference), floored at zero exactly, relative to its force at rest at the neutral
+    angle (SPEC sections 6 and 11.6)."""
+    from benchmark.exact import AffineSegments, hold_segments
+
+    r, k, cs = (float(p["lever_m_per_rad"]), float(p["stiffness_Npm"]),
+                float(p["damping_Nspm"]))
+    theta_next = np.concatenate([theta[1:], theta[-1:]])
+    seat = AffineSegments(r * (k * theta + cs * theta_dot),
+                          r * (k * theta_next + cs * theta_dot), h)
+    y = model.sensed(seat, floor_zero=True)
+    ref = max(0.0, r * k * neutral_rad) if neutral_rad else 0.0
+    if ref != 0.0:
+        y = y - model.sensed(hold_segments(np.full(theta.size, ref), h))
+    return np.asarray(y)
+
 
 def _sensed_nrmse_alt(s: RunSignals) -> float:
+    if s.is_seat:
+        chans = s.sensed_alt_seat()
+        if chans is None:
+            return math.nan
+        return pooled_sensed_nrmse([ys - ya for ys, ya in chans], [ya for _, ya in chans])
     alt = s.sensed_alt()
     if alt is None:
         return math.nan
     y_s, y_a = alt
     return sensed_nrmse(y_s - y_a, y_a)
+
+
+def _sensed_nrmse(s: RunSignals) -> float:
+    """Single channel: RMS(e) / RMS(y_a); seat: the pooled score of SPEC 11.6."""
+    if s.is_seat:
+        chans = ("heave", "lateral", "surge")
+        return pooled_sensed_nrmse([s.channel("sensed_error", c) for c in chans],
+                                   [s.channel("sensed_vehicle", c) for c in chans])
+    return sensed_nrmse(s.col("sensed_error"), s.col("sensed_vehicle"))
+
+
+def _channel_nrmse(channel: str) -> Callable[[RunSignals], float]:
+    def compute(s: RunSignals) -> float:
+        if not s.has_channel(channel):
+            return math.nan
+        return sensed_nrmse(s.channel("sensed_error", channel),
+                            s.channel("sensed_vehicle", channel))
+    return compute
+
+
+def _flap_peak(s: RunSignals, quantity: str, unit: str, limit_key: str,
+               channel: str) -> float:
+    """Largest ``peak |x| / limit`` over the flaps of a channel of the seat."""
+    assert s.seat is not None
+    peaks = []
+    for fl in s.seat["flaps"]:
+        if fl["name"] in s.flaps_of(channel):
+            lim = fl.get(limit_key)
+            peaks.append(peak_frac(s.col(flap_column(quantity, str(fl["name"]), unit)),
+                                   None if lim is None else float(lim)))
+    return max(peaks) if peaks else math.nan
+
+
+def _actuator(column: str, quantity: str, unit: str, limit_key: str,
+              channel: str = "heave") -> Callable[[RunSignals], float]:
+    """Peak fraction of a limit: the single flap's column, or the largest over the flaps
+    of ``channel`` on the seat."""
+    def compute(s: RunSignals) -> float:
+        if s.is_seat:
+            return _flap_peak(s, quantity, unit, limit_key, channel)
+        if channel != "heave":
+            return math.nan
+        return peak_frac(s.col(column), _limit(s, limit_key))
+    return compute
+
+
+def _limit_active_surge(s: RunSignals) -> float:
+    if not s.is_seat:
+        return math.nan
+    flags = [s.frame[flap_column(f"limit_{kind}", fl)] for fl in s.flaps_of("surge")
+             for kind in ("angle", "rate", "accel")]
+    return limit_active_frac(*flags)
+
+
+def _copy(fn: Callable[[RunSignals, str], float], channel: str
+          ) -> Callable[[RunSignals], float]:
+    """A metric of one channel of the seat (NaN on a single-channel run)."""
+    def compute(s: RunSignals) -> float:
+        if not s.is_seat:
+            return math.nan
+        return fn(s, channel)
+    return compute
+
+
+def _ch_metrics(channel: str) -> tuple[Metric, ...]:
+    """The lateral or surge copies of the sensed-pressure and sustained-force metrics."""
+    c = channel
+
+    def e(s: RunSignals, ch: str) -> NDArray[np.float64]:
+        return s.channel("sensed_error", ch)
+
+    def ys(s: RunSignals, ch: str) -> NDArray[np.float64]:
+        return s.channel("sensed_seat", ch)
+
+    def ya(s: RunSignals, ch: str) -> NDArray[np.float64]:
+        return s.channel("sensed_vehicle", ch)
+
+    return (
+        Metric(f"sensed_rmse_{c}", "perception units", "lower",
+               f"sensed_rmse of the {c} channel (four-flap seat)",
+               _copy(lambda s, ch: sensed_rmse(e(s, ch)), c), _t(0.01, 1e-12)),
+        Metric(f"sensed_peak_error_{c}", "perception units", "lower",
+               f"sensed_peak_error of the {c} channel (four-flap seat)",
+               _copy(lambda s, ch: sensed_peak_error(e(s, ch)), c), _t(0.02, 1e-12)),
+        Metric(f"sensed_corr_{c}", "1", "higher",
+               f"sensed_corr of the {c} channel (four-flap seat)",
+               _copy(lambda s, ch: sensed_corr(ys(s, ch), ya(s, ch)), c), _t(0.0, 0.005)),
+        Metric(f"lag_s_{c}", "s", "abs_lower", f"lag_s of the {c} channel (four-flap seat)",
+               _copy(lambda s, ch: lag_s(ys(s, ch), ya(s, ch), s.sim_dt_s), c),
+               _t(0.0, 0.005)),
+        Metric(f"false_cue_frac_{c}", "1", "lower",
+               f"false_cue_frac of the {c} channel (four-flap seat)",
+               _copy(lambda s, ch: false_cue_frac(ys(s, ch), ya(s, ch)), c),
+               _t(0.05, 0.002)),
+        Metric(f"spurious_cue_frac_{c}", "1", "lower",
+               f"spurious_cue_frac of the {c} channel (four-flap seat; empty when the "
+               "channel is idle)",
+               _copy(lambda s, ch: spurious_cue_frac(ys(s, ch), ya(s, ch)), c),
+               _t(0.05, 0.002)),
+        Metric(f"sustained_force_nrmse_{c}", "1", "lower",
+               f"sustained_force_nrmse of the {c} channel's force (four-flap seat)",
+               _copy(lambda s, ch: sustained_force_nrmse(
+                   s.channel("force_seat_N", ch), s.channel("force_vehicle_N", ch),
+                   s.sim_dt_s), c), _t(0.01, 1e-9)),
+    )
 
 
 def _limit(s: RunSignals, key: str) -> float | None:
@@ -513,9 +725,9 @@ METRICS: tuple[Metric, ...] = (
            "RMS of the sensed error e = y_s - y_a",
            lambda s: sensed_rmse(s.col("sensed_error")), _t(0.01, 1e-12)),
     Metric("sensed_nrmse", "1", "lower",
-           "sensed_rmse / RMS(y_a): 0 is perfect, 1 is as bad as no cue at all",
-           lambda s: sensed_nrmse(s.col("sensed_error"), s.col("sensed_vehicle")),
-           _t(0.01, 1e-9)),
+           "sensed_rmse / RMS(y_a): 0 is perfect, 1 is as bad as no cue at all; on the "
+           "four-flap seat pooled over the channels, sqrt(sum RMS(e_c)^2 / sum "
+           "RMS(y_a,c)^2)", _sensed_nrmse, _t(0.01, 1e-9)),
     Metric("sensed_nrmse_alt", "1", "lower",
            "sensed_nrmse scored with the other built-in perception model than the "
            "problem's (design on one, score on the other; empty for a plugin model)",
@@ -552,13 +764,16 @@ METRICS: tuple[Metric, ...] = (
            lambda s: perceptible_force_error_frac(
                s.col("force_seat_N"), s.col("force_vehicle_N"), s.sim_dt_s,
                float(s.plant["mass_kg"])), _t(0.05, 0.002)),
-    Metric("theta_peak_frac", "1", "none", "peak flap angle / angle limit",
-           lambda s: peak_frac(s.col("theta_rad"), _limit(s, "theta_max_rad"))),
-    Metric("rate_peak_frac", "1", "none", "peak flap rate / rate limit",
-           lambda s: peak_frac(s.col("theta_dot_radps"), _limit(s, "rate_max_radps"))),
+    Metric("theta_peak_frac", "1", "none",
+           "peak flap angle / angle limit (four-flap seat: largest over the pan flaps)",
+           _actuator("theta_rad", "theta", "rad", "theta_max_rad")),
+    Metric("rate_peak_frac", "1", "none",
+           "peak flap rate / rate limit (four-flap seat: largest over the pan flaps)",
+           _actuator("theta_dot_radps", "theta_dot", "radps", "rate_max_radps")),
     Metric("accel_peak_frac", "1", "none",
-           "peak flap acceleration (between control segments) / its limit",
-           lambda s: peak_frac(s.col("theta_ddot_radps2"), _limit(s, "accel_max_radps2"))),
+           "peak flap acceleration (between control segments) / its limit (four-flap "
+           "seat: largest over the pan flaps)",
+           _actuator("theta_ddot_radps2", "theta_ddot", "radps2", "accel_max_radps2")),
     Metric("limit_active_frac", "1", "none",
            "fraction of samples where the plant clipped a command (any limit)",
            lambda s: limit_active_frac(s.frame["limit_angle"], s.frame["limit_rate"],
@@ -585,6 +800,30 @@ METRICS: tuple[Metric, ...] = (
     Metric("cue_overshoot_frac", "1", "lower",
            "max(0, max LP(dF_seat) / max LP(dF_vehicle) - 1) in the 5 s after the step",
            lambda s: s.cue_step["cue_overshoot_frac"], _t(0.05, 0.005), "step"),
+    Metric("sensed_nrmse_heave", "1", "lower",
+           "sensed_nrmse of the heave channel alone (empty when its RMS(y_a) = 0)",
+           _channel_nrmse("heave"), _t(0.01, 1e-9)),
+    Metric("sensed_nrmse_lateral", "1", "lower",
+           "sensed_nrmse of the lateral channel, (F_L - F_R)/2 vs lateral_gain (m_pan/2) "
+           "u_y (four-flap seat; empty when its RMS(y_a) = 0)",
+           _channel_nrmse("lateral"), _t(0.01, 1e-9)),
+    Metric("sensed_nrmse_surge", "1", "lower",
+           "sensed_nrmse of the surge channel, F_BL + F_BR vs m_back u_x (four-flap seat; "
+           "empty when its RMS(y_a) = 0)", _channel_nrmse("surge"), _t(0.01, 1e-9)),
+    *_ch_metrics("lateral"),
+    *_ch_metrics("surge"),
+    Metric("theta_peak_frac_surge", "1", "none",
+           "peak backrest flap angle / angle limit (four-flap seat)",
+           _actuator("", "theta", "rad", "theta_max_rad", "surge")),
+    Metric("rate_peak_frac_surge", "1", "none",
+           "peak backrest flap rate / rate limit (four-flap seat)",
+           _actuator("", "theta_dot", "radps", "rate_max_radps", "surge")),
+    Metric("accel_peak_frac_surge", "1", "none",
+           "peak backrest flap acceleration / its limit (four-flap seat)",
+           _actuator("", "theta_ddot", "radps2", "accel_max_radps2", "surge")),
+    Metric("limit_active_frac_surge", "1", "none",
+           "fraction of samples where the plant clipped a backrest flap's command (four-flap "
+           "seat)", _limit_active_surge),
     Metric("setup_time_s", "s", "lower", "offline construction time (design, QP set-up)",
            None, kind="timing"),
     Metric("step_time_median_us", "us", "lower", "median wall time of step()",

@@ -49,13 +49,20 @@ __all__ = [
 
 #: Version of the ``results.csv`` layout: 1 rows keyed by dataset, algorithm, preset; 2
 #: the key of SPEC 11.4 with variant and problem hash, code hash and timing conditions;
-#: 3 the metrics of SPEC 11.5.
-SCHEMA_VERSION = 3
+#: 3 the metrics of SPEC 11.5; 4 the per-channel metrics of the four-flap seat (SPEC 11.6)
+#: and the row status ``skipped``.
+SCHEMA_VERSION = 4
 #: Columns each schema version added to the previous one (a migration fills them empty;
 #: a table of the current version must hold every column, else it is refused).
 ADDED_COLUMNS: dict[int, tuple[str, ...]] = {
     3: ("sensed_nrmse_alt", "spurious_cue_frac", "sustained_force_nrmse",
         "perceptible_force_error_frac", "cue_rise_time_s", "cue_overshoot_frac"),
+    4: ("sensed_nrmse_heave", "sensed_nrmse_lateral", "sensed_nrmse_surge",
+        *(f"{m}_{c}" for c in ("lateral", "surge")
+          for m in ("sensed_rmse", "sensed_peak_error", "sensed_corr", "lag_s",
+                    "false_cue_frac", "spurious_cue_frac", "sustained_force_nrmse")),
+        "theta_peak_frac_surge", "rate_peak_frac_surge", "accel_peak_frac_surge",
+        "limit_active_frac_surge"),
 }
 #: The variant name of an algorithm's own parameters (``--param`` edits it).
 DEFAULT_VARIANT = "default"

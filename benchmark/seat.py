@@ -44,6 +44,8 @@ __all__ = [
     "UNMIX",
     "ChannelSpec",
     "SeatPlant",
+    "channel_column",
+    "flap_column",
 ]
 
 #: Channels in the order of the demand vector ``[u_x, u_y, u_z]`` (SPEC 11.6).
@@ -208,3 +210,24 @@ class SeatPlant:
             "mass_back_kg": self.mass_back_kg,
             "lateral_gain": self.lateral_gain,
         }
+
+
+_UNITS = ("N", "mps2", "rad", "radps", "radps2")
+
+
+def channel_column(base: str, channel: str) -> str:
+    """Time-series column of a channel: ``base`` for heave, else the channel inserted
+    before the unit (``force_seat_N`` -> ``force_seat_lateral_N``, ``sensed_seat`` ->
+    ``sensed_seat_lateral``)."""
+    if channel == "heave":
+        return base
+    stem, _, unit = base.rpartition("_")
+    if unit in _UNITS:
+        return f"{stem}_{channel}_{unit}"
+    return f"{base}_{channel}"
+
+
+def flap_column(quantity: str, flap: str, unit: str = "") -> str:
+    """Per-flap column ``<quantity>_<flap>[_<unit>]`` (``theta``, ``seat_left``, ``rad`` ->
+    ``theta_seat_left_rad``)."""
+    return f"{quantity}_{flap}" + (f"_{unit}" if unit else "")

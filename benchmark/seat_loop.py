@@ -42,33 +42,19 @@ from benchmark.errors import AlgorithmError, RowTimeoutError
 from benchmark.exact import hold_segments
 from benchmark.plant import LIMIT_ACCEL, LIMIT_ANGLE, LIMIT_RATE
 from benchmark.problem import CueingProblem
-from benchmark.seat import CHANNELS, FLAP_NAMES, FORCE_WEIGHTS, UNMIX
+from benchmark.seat import (
+    CHANNELS,
+    FLAP_NAMES,
+    FORCE_WEIGHTS,
+    UNMIX,
+    channel_column,
+    flap_column,
+)
 from benchmark.warmup import warm_up
 
-__all__ = ["channel_column", "flap_column", "run_seat_loop"]
+__all__ = ["run_seat_loop"]
 
 _HEAVE = CHANNELS.index("heave")
-
-
-_UNITS = ("N", "mps2", "rad", "radps", "radps2")
-
-
-def channel_column(base: str, channel: str) -> str:
-    """Time-series column of a channel: ``base`` for heave, else the channel inserted
-    before the unit (``force_seat_N`` -> ``force_seat_lateral_N``, ``sensed_seat`` ->
-    ``sensed_seat_lateral``)."""
-    if channel == "heave":
-        return base
-    stem, _, unit = base.rpartition("_")
-    if unit in _UNITS:
-        return f"{stem}_{channel}_{unit}"
-    return f"{base}_{channel}"
-
-
-def flap_column(quantity: str, flap: str, unit: str = "") -> str:
-    """Per-flap column ``<quantity>_<flap>[_<unit>]`` (``theta``, ``seat_left``, ``rad`` ->
-    ``theta_seat_left_rad``)."""
-    return f"{quantity}_{flap}" + (f"_{unit}" if unit else "")
 
 
 def run_seat_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Dataset,
