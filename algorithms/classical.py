@@ -4,6 +4,12 @@
 low-pass ``LP = w^2 / (s^2 + 2 zeta w s + w^2)`` and the optional onset high-pass
 ``HP = s^2 / (s^2 + 2 zeta_h w_h s + w_h^2)`` (thesis eq. 1.2), discretised exactly (ZOH)
 at the control period and run with the command lead of SPEC section 3.
+
+With a preload (SPEC 11.6) the filter's output is the deviation from the neutral angle.
+On the four-flap seat one filter per channel (designed on the channel's equivalent flap,
+whose static map ``m / (r k)`` is the channel's) feeds the allocation stage and clip of
+:mod:`algorithms._seat`; each channel's anti-windup acts when the clip changed one of its
+flaps.
 """
 
 from __future__ import annotations
@@ -13,9 +19,11 @@ from typing import Any, ClassVar
 import control as ct
 import numpy as np
 
-from benchmark import CueingAlgorithm
+from algorithms._seat import SeatAllocation
+from benchmark import CueingAlgorithm, CueingProblem
 from benchmark.algorithm import Tunable
 from benchmark.filters import HISTORY_PERIODS, LeadFilter
+from benchmark.seat import CHANNELS, MIX
 
 __all__ = ["ClassicalWashout"]
 
@@ -66,76 +74,77 @@ class ClassicalWashout(CueingAlgorithm):
         "onset": Tunable(choices=(False, True)),
     }
 
+    channels: ClassVar[tuple[str, ...]] = CHANNELS
+
     def setup(self) -> None:
         scale = self._param_float("scale")
         w = self._param_float("omega_radps", strictly_positive=True)
         zeta = self._param_float("zeta", strictly_positive=True)
         for flag in ("onset", "limit", "feedback"):
             self._param_bool(flag)
-        c = self.problem.plant.cushion
-        static_rad_per_mps2 = c.mass_kg / (c.lever_m_per_rad * c.stiffness_Npm)
-        tf = ct.tf([w * w], [1.0, 2.0 * zeta * w, w * w])
+        onset = None
         if self.params["onset"]:
-            wh = self._param_float("omega_onset_radps", strictly_positive=True)
-            zh = self._param_float("zeta_onset", strictly_positive=True)
-            tf = tf + ct.tf([1.0, 0.0, 0.0], [1.0, 2.0 * zh * wh, wh * wh])
-        self.transfer_function = tf * (scale * static_rad_per_mps2)
-        sys = ct.ss(self.transfer_function)
-        self._filter = LeadFilter(sys, self.problem.dt_s, self.problem.command_lead_s)
-        self._theta_max = self.problem.plant.limits.theta_max_rad
+            onset = (self._param_float("omega_onset_radps", strictly_positive=True),
+                     self._param_float("zeta_onset", strictly_positive=True))
         self._limit = bool(self.params["limit"])
         self._feedback = bool(self.params["feedback"]) and self._limit
-        f = self._filter
-        # output and output rate at a sample time: [y, y'] = O x + o u (input held)
-        A = np.asarray(sys.A, dtype=float)
-        B = np.asarray(sys.B, dtype=float)[:, 0]
-        obs = np.vstack([f.C, f.C @ A])
-        self._o = np.array([f.D, float(f.C @ B)])
-        self._O = obs
-        self._O_pinv = np.linalg.pinv(obs)  # minimum-norm state correction
-        self._lead_periods = self.problem.command_lead_s / self.problem.dt_s
-        self._clipped = np.zeros(HISTORY_PERIODS, dtype=bool)
-        self._target = np.zeros(2)
-        self._dx = np.zeros(f.n)
-        self._ox = np.zeros(2)
-        self._sample = _NO_SAMPLE
+        self._neutral = self.problem.neutral_rad
+        self._seat = None if self.problem.seat is None else SeatAllocation(self.problem)
+        views = [self.problem] if self._seat is None else self._seat.views
+        self._cores = [_Channel(v, scale, w, zeta, onset) for v in views]
+        self.transfer_function = self._cores[-1].transfer_function  # heave's
+        self._theta_max = self.problem.plant.limits.theta_max_rad
+        self._dev = np.zeros(len(self._cores))
 
     def reset(self) -> None:
-        self._filter.reset()
-        self._clipped.fill(False)
-        self._sample = _NO_SAMPLE
+        for c in self._cores:
+            c.reset()
 
-    def observe(self, theta_rad: float, velocity_radps: float, age_periods: float) -> None:
-        self._sample = (theta_rad, velocity_radps, age_periods)
+    def observe(self, theta_rad: Any, velocity_radps: Any, age_periods: float) -> None:
+        if self._seat is None:
+            self._cores[0].sample = (theta_rad - self._neutral, velocity_radps, age_periods)
+            return
+        seat = self._seat
+        seat.channel_sample(theta_rad, velocity_radps)
+        for i, c in enumerate(self._cores):
+            c.sample = (float(seat.theta_dev[i]), float(seat.velocity[i]), age_periods)
 
-    def step(self, demand: float, future: np.ndarray | None = None) -> float:
-        f = self._filter
-        k = f.k
-        theta_m, v_m, age = self._sample
-        if self._feedback and age >= 0.0:
-            j = k - round(age + self._lead_periods)  # the command whose segment it ends
-            if j >= 0 and self._clipped[j % HISTORY_PERIODS]:
-                s = k - round(age)
-                x = f.state_at(s)
-                u = f.input_at(j)
-                t = self._target
-                t[0] = theta_m - self._o[0] * u
-                t[1] = v_m - self._o[1] * u
-                np.dot(self._O, x, out=self._ox)
-                t -= self._ox
-                np.dot(self._O_pinv, t, out=self._dx)
-                x += self._dx
-                f.replay_from(s)
-            self._sample = _NO_SAMPLE
-        theta = f.step(demand)
-        if self._limit:
-            clipped = min(max(theta, 0.0), self._theta_max)
-            self._clipped[k % HISTORY_PERIODS] = clipped != theta
-            theta = clipped
-        return theta
+    def step(self, demand: Any, future: np.ndarray | None = None) -> Any:
+        if self._seat is None:
+            core = self._cores[0]
+            k = core.filter.k
+            if self._feedback:
+                core.anti_windup()
+            theta = self._neutral + core.filter.step(demand)
+            if self._limit:
+                clipped = min(max(theta, 0.0), self._theta_max)
+                core.clipped[k % HISTORY_PERIODS] = clipped != theta
+                theta = clipped
+            return theta
+        seat = self._seat
+        dev = self._dev
+        ks = [c.filter.k for c in self._cores]
+        for i, c in enumerate(self._cores):
+            if self._feedback:
+                c.anti_windup()
+            dev[i] = c.filter.step(float(demand[i]))
+        if not self._limit:  # the flap angles of the allocation, unclipped
+            out = seat.flaps
+            np.dot(MIX, dev, out=out)
+            out += self._neutral
+            return out
+        out = seat.allocate(dev)
+        for i, c in enumerate(self._cores):
+            c.clipped[ks[i] % HISTORY_PERIODS] = bool(seat.clipped[i])
+        return out
 
     def design(self) -> dict[str, Any]:
         tf = self.transfer_function
+        if self._seat is not None:
+            return {"kind": "per_channel", "allocation": "theta = neutral + MIX @ channel "
+                    "deviation, clipped to each flap's limits", "feedback": self._feedback,
+                    "channels": {ch: _tf_design(c.transfer_function)
+                                 for ch, c in zip(CHANNELS, self._cores, strict=True)}}
         return {
             "kind": "transfer_function",
             "num": [float(v) for v in np.atleast_1d(tf.num[0][0])],
@@ -145,3 +154,69 @@ class ClassicalWashout(CueingAlgorithm):
             "dc_gain": float(np.real(tf.dcgain())),
             "feedback": self._feedback,
         }
+
+
+def _tf_design(tf: ct.TransferFunction) -> dict[str, Any]:
+    return {"num": [float(v) for v in np.atleast_1d(tf.num[0][0])],
+            "den": [float(v) for v in np.atleast_1d(tf.den[0][0])],
+            "dc_gain": float(np.real(tf.dcgain()))}
+
+
+class _Channel:
+    """The washout filter of one channel (one flap, or one channel view of the seat) and
+    its anti-windup on the drive's feedback, in deviations from the neutral angle."""
+
+    def __init__(self, problem: CueingProblem, scale: float, w: float, zeta: float,
+                 onset: tuple[float, float] | None) -> None:
+        c = problem.plant.cushion
+        static_rad_per_mps2 = c.mass_kg / (c.lever_m_per_rad * c.stiffness_Npm)
+        tf = ct.tf([w * w], [1.0, 2.0 * zeta * w, w * w])
+        if onset is not None:
+            wh, zh = onset
+            tf = tf + ct.tf([1.0, 0.0, 0.0], [1.0, 2.0 * zh * wh, wh * wh])
+        self.transfer_function = tf * (scale * static_rad_per_mps2)
+        sys = ct.ss(self.transfer_function)
+        self.filter = LeadFilter(sys, problem.dt_s, problem.command_lead_s)
+        f = self.filter
+        # output and output rate at a sample time: [y, y'] = O x + o u (input held)
+        A = np.asarray(sys.A, dtype=float)
+        B = np.asarray(sys.B, dtype=float)[:, 0]
+        obs = np.vstack([f.C, f.C @ A])
+        self._o = np.array([f.D, float(f.C @ B)])
+        self._O = obs
+        self._O_pinv = np.linalg.pinv(obs)  # minimum-norm state correction
+        self._lead_periods = problem.command_lead_s / problem.dt_s
+        self.clipped = np.zeros(HISTORY_PERIODS, dtype=bool)
+        self._target = np.zeros(2)
+        self._dx = np.zeros(f.n)
+        self._ox = np.zeros(2)
+        self.sample = _NO_SAMPLE
+
+    def reset(self) -> None:
+        self.filter.reset()
+        self.clipped.fill(False)
+        self.sample = _NO_SAMPLE
+
+    def anti_windup(self) -> None:
+        """When the command whose segment the sample ends was clipped, reset the state at
+        the sample's time so that the output and its rate equal the measured deviation
+        and velocity, and bring it forward with the demands since."""
+        f = self.filter
+        k = f.k
+        theta_m, v_m, age = self.sample
+        if age < 0.0:
+            return
+        j = k - round(age + self._lead_periods)  # the command whose segment it ends
+        if j >= 0 and self.clipped[j % HISTORY_PERIODS]:
+            s = k - round(age)
+            x = f.state_at(s)
+            u = f.input_at(j)
+            t = self._target
+            t[0] = theta_m - self._o[0] * u
+            t[1] = v_m - self._o[1] * u
+            np.dot(self._O, x, out=self._ox)
+            t -= self._ox
+            np.dot(self._O_pinv, t, out=self._dx)
+            x += self._dx
+            f.replay_from(s)
+        self.sample = _NO_SAMPLE

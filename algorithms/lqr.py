@@ -5,6 +5,12 @@ Offline: the CARE of the shared design model (python-control) with the cost
 demand state ``x_n`` replaced by the measured demand ``u_a``, the closed loop is a filter
 from ``u_a`` to ``theta``; it is discretised exactly (ZOH) at ``dt_s`` and run online as a
 plain state update that returns the command one ``command_lead_s`` ahead.
+
+The filter's states are deviations from the neutral angle (the preload, SPEC 11.6): the
+design is around the preloaded operating point, and ``r1`` weighs the distance from it.
+On the four-flap seat one filter per channel (designed on the channel's equivalent flap)
+feeds the allocation stage and clip of :mod:`algorithms._seat`, with each channel's
+feedback in channel coordinates.
 """
 
 from __future__ import annotations
@@ -14,11 +20,13 @@ from typing import Any, ClassVar
 import control as ct
 import numpy as np
 
-from benchmark import CueingAlgorithm
+from algorithms._seat import SeatAllocation
+from benchmark import CueingAlgorithm, CueingProblem
 from benchmark.algorithm import Tunable
 from benchmark.errors import ConfigError
 from benchmark.exact import foh_blocks
 from benchmark.filters import LeadFilter
+from benchmark.seat import CHANNELS, MIX
 
 __all__ = ["DESIGN_DEFAULTS", "DESIGN_TUNABLE", "LQRWashout", "design_lqr",
            "read_design_params"]
@@ -147,11 +155,88 @@ class LQRWashout(CueingAlgorithm):
     variants: ClassVar[dict[str, dict[str, Any]]] = {"open_loop": {"feedback": False}}
     tunable: ClassVar[dict[str, Tunable]] = dict(DESIGN_TUNABLE)
 
+    channels: ClassVar[tuple[str, ...]] = CHANNELS
+
     def setup(self) -> None:
         p = read_design_params(self)
+        self._feedback = self._param_bool("feedback")
+        self._neutral = self.problem.neutral_rad
+        self._seat = None if self.problem.seat is None else SeatAllocation(self.problem)
+        views = [self.problem] if self._seat is None else self._seat.views
+        self._cores = [_Channel(v, p, self._feedback) for v in views]
+        heave = self._cores[-1]
+        self.K = heave.K
+        self.care_solution = heave.care_solution
+        self.care_residual = heave.care_residual
+        self.filter = heave.filter
+        self.poles = heave.poles
+        self.dc_gain = heave.dc_gain
+        self._theta_max = self.problem.plant.limits.theta_max_rad
+        self._dev = np.zeros(len(self._cores))
+
+    def reset(self) -> None:
+        for c in self._cores:
+            c.reset()
+
+    def observe(self, theta_rad: Any, velocity_radps: Any, age_periods: float) -> None:
+        if self._seat is None:
+            self._cores[0].sample = (theta_rad - self._neutral, velocity_radps, age_periods)
+            return
+        seat = self._seat
+        seat.channel_sample(theta_rad, velocity_radps)
+        for i, c in enumerate(self._cores):
+            c.sample = (float(seat.theta_dev[i]), float(seat.velocity[i]), age_periods)
+
+    def step(self, demand: Any, future: np.ndarray | None = None) -> Any:
+        if self._seat is None:
+            core = self._cores[0]
+            if not self._feedback:
+                return self._neutral + core.lead.step(demand)
+            theta = self._neutral + core.step(demand)
+            return min(max(theta, 0.0), self._theta_max)
+        dev = self._dev
+        for i, c in enumerate(self._cores):
+            dev[i] = c.step(float(demand[i])) if self._feedback else c.lead.step(
+                float(demand[i]))
+        if not self._feedback:  # the thesis's open loop: no clip
+            out = self._seat.flaps
+            np.dot(MIX, dev, out=out)
+            out += self._neutral
+            return out
+        return self._seat.allocate(dev)
+
+    def design(self) -> dict[str, Any]:
+        if self._seat is not None:
+            return {"kind": "per_channel", "allocation": "theta = neutral + MIX @ channel "
+                    "deviation, clipped to each flap's limits (feedback only)",
+                    "feedback": self._feedback,
+                    "channels": {ch: c.summary() for ch, c in zip(CHANNELS, self._cores,
+                                                                  strict=True)}}
+        tf = ct.ss2tf(self.filter)
+        poles = sorted(self.poles, key=lambda p: (p.real, p.imag))
+        return {
+            "kind": "state_feedback",
+            "K": [float(v) for v in self.K.ravel()],
+            "poles": [[float(p.real), float(p.imag)] for p in poles],
+            "dc_gain": self.dc_gain,
+            "num": [float(v) for v in np.atleast_1d(tf.num[0][0])],
+            "den": [float(v) for v in np.atleast_1d(tf.den[0][0])],
+            "care_residual": self.care_residual,
+            "feedback": self._feedback,
+            "input": "demand_mps2",
+            "output": "theta_rad",
+            "states": list(self.problem.design_model().continuous.state_labels),
+        }
+
+
+class _Channel:
+    """The LQR washout filter of one channel (one flap, or one channel view of the seat)
+    and its measured-feedback state handling, in deviations from the neutral angle."""
+
+    def __init__(self, problem: CueingProblem, p: dict[str, Any], feedback: bool) -> None:
         Q, r1, r2, R = p["Q"], p["r1"], p["r2"], p["R"]
-        model = self.problem.design_model(gamma_radps=p["gamma"], pade_order=p["pade_order"])
-        d = design_lqr(model, Q, r1, r2, R)  # type: ignore[arg-type]
+        model = problem.design_model(gamma_radps=p["gamma"], pade_order=p["pade_order"])
+        d = design_lqr(model, Q, r1, r2, R)
         poles = np.asarray(d["filter"].poles())
         if np.max(poles.real) >= -1e-9 * max(1.0, float(np.max(np.abs(poles)))):
             raise ConfigError(f"lqr: unstable or marginal design (filter pole "
@@ -163,39 +248,34 @@ class LQRWashout(CueingAlgorithm):
         self.filter = d["filter"]
         self.poles = poles
         self.dc_gain = float(np.real(self.filter.dcgain()))
-        self._filter = LeadFilter(self.filter, self.problem.dt_s, self.problem.command_lead_s)
-        self._feedback = self._param_bool("feedback")
+        self.lead = LeadFilter(self.filter, problem.dt_s, problem.command_lead_s)
         # perception states under a measured (linear) flap segment: x_p' = A_p x_p + B_p F,
         # F = r k theta + r c_s v - m u_a affine over the period (exact first-order hold)
         npc = model.n_perception
-        c = self.problem.plant.cushion
+        c = problem.plant.cushion
         self._rk = c.lever_m_per_rad * c.stiffness_Npm
         self._rc = c.lever_m_per_rad * c.damping_Nspm
         self._m = c.mass_kg
         Ap = model.A[:npc, :npc]
         Bp = model.A[:npc, [model.i_theta]] / self._rk
-        self._phi, self._g0, self._g1 = foh_blocks(Ap, Bp, self.problem.dt_s)
+        self._phi, self._g0, self._g1 = foh_blocks(Ap, Bp, problem.dt_s)
         self._npc = npc
         self._xp = np.zeros(npc)
         self._xp_tmp = np.zeros(npc)
-        self._theta_max = self.problem.plant.limits.theta_max_rad
-        self._sample = _NO_SAMPLE
+        self.sample = _NO_SAMPLE
+        self.reset()
 
     def reset(self) -> None:
-        self._filter.reset()
+        self.lead.reset()
         self._xp.fill(0.0)
         self._sample_index = 0  # time index of the last sample used
         self._theta_sample = 0.0
-        self._sample = _NO_SAMPLE
+        self.sample = _NO_SAMPLE
 
-    def observe(self, theta_rad: float, velocity_radps: float, age_periods: float) -> None:
-        self._sample = (theta_rad, velocity_radps, age_periods)
-
-    def step(self, demand: float, future: np.ndarray | None = None) -> float:
-        filt = self._filter
-        if not self._feedback:
-            return filt.step(demand)
-        theta_m, v_m, age = self._sample
+    def step(self, demand: float) -> float:
+        """The filter's deviation for ``demand`` after taking the feedback sample."""
+        filt = self.lead
+        theta_m, v_m, age = self.sample
         if age >= 0.0:
             s = filt.k - round(age)  # time index of the sample
             if s > self._sample_index:  # the measured segment [t_(s-1), t_s]
@@ -214,23 +294,12 @@ class LQRWashout(CueingAlgorithm):
             x[npc] = theta_m
             x[npc + 1] = v_m
             filt.replay_from(s)
-            self._sample = _NO_SAMPLE
-        theta = filt.step(demand)
-        return min(max(theta, 0.0), self._theta_max)
+            self.sample = _NO_SAMPLE
+        return filt.step(demand)
 
-    def design(self) -> dict[str, Any]:
-        tf = ct.ss2tf(self.filter)
+    def summary(self) -> dict[str, Any]:
+        """Gain, poles and DC gain (JSON-ready)."""
         poles = sorted(self.poles, key=lambda p: (p.real, p.imag))
-        return {
-            "kind": "state_feedback",
-            "K": [float(v) for v in self.K.ravel()],
-            "poles": [[float(p.real), float(p.imag)] for p in poles],
-            "dc_gain": self.dc_gain,
-            "num": [float(v) for v in np.atleast_1d(tf.num[0][0])],
-            "den": [float(v) for v in np.atleast_1d(tf.den[0][0])],
-            "care_residual": self.care_residual,
-            "feedback": self._feedback,
-            "input": "demand_mps2",
-            "output": "theta_rad",
-            "states": list(self.problem.design_model().continuous.state_labels),
-        }
+        return {"K": [float(v) for v in self.K.ravel()],
+                "poles": [[float(p.real), float(p.imag)] for p in poles],
+                "dc_gain": self.dc_gain, "care_residual": self.care_residual}

@@ -1,25 +1,36 @@
-"""The no-cue reference (SPEC 11.2): the flap stays at its neutral angle.
+"""The no-cue reference (SPEC 11.2): the flaps hold their neutral angle.
 
 Its sensed error is the vehicle's sensed pressure itself, so ``sensed_nrmse = 1``
 exactly: the reference every row is read against (below 1 the seat helps, above it the
-seat makes the cue worse than no cue at all).
+seat makes the cue worse than no cue at all). With a preload (SPEC 11.6) it holds the
+preload; on the four-flap seat it holds all four flaps there.
 """
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
 from benchmark import CueingAlgorithm
+from benchmark.seat import CHANNELS, FLAP_NAMES
 
 __all__ = ["NoCue"]
 
 
 class NoCue(CueingAlgorithm):
-    """No cue: the flap holds its neutral angle (the reference row, ``sensed_nrmse = 1``)."""
+    """No cue: every flap holds its neutral angle (the preload; the reference row,
+    ``sensed_nrmse = 1``)."""
 
     reference: ClassVar[bool] = True
+    channels: ClassVar[tuple[str, ...]] = CHANNELS
 
-    def step(self, demand: float, future: np.ndarray | None = None) -> float:
-        return 0.0
+    def setup(self) -> None:
+        self._neutral = float(self.problem.neutral_rad)
+        self._flaps = np.full(len(FLAP_NAMES), self._neutral)
+        self._seat = self.problem.seat is not None
+
+    def step(self, demand: Any, future: np.ndarray | None = None) -> Any:
+        if self._seat:
+            return self._flaps
+        return self._neutral
