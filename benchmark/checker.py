@@ -26,6 +26,14 @@ Rules
 ``feedback_interface``
     ``observe(theta_rad, velocity_radps, age_periods)`` accepts the harness's samples,
     also with an older sample (``feedback_delay_periods = 2``), and returns None.
+``within_limits``
+    No command leaves the flap's (every flap's) angle limits, also with
+    ``preload_deg = 4``.
+
+On ``four_flap`` the algorithm is built as the harness builds it: itself when its
+``channels`` are all three, else one instance per channel
+(:class:`benchmark.per_channel.PerChannel`); a class that declares ``per_channel = False``
+is skipped there (listed in :attr:`CheckReport.skipped`, not a failure).
 """
 
 from __future__ import annotations
@@ -36,6 +44,7 @@ import math
 import pickle
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -43,7 +52,10 @@ from benchmark.algorithm import CueingAlgorithm
 from benchmark.closed_loop import run_closed_loop
 from benchmark.dataset import Dataset
 from benchmark.errors import AlgorithmError, ConfigError
+from benchmark.per_channel import ChannelSupportError, build_algorithm
 from benchmark.problem import PRESETS, CueingProblem
+from benchmark.seat import FLAP_NAMES, flap_column
+from benchmark.units import G0_MPS2
 
 __all__ = ["RULES", "AlgorithmCheckError", "CheckReport", "check_algorithm"]
 
@@ -59,6 +71,7 @@ class CheckReport:
     algorithm: str
     failures: dict[str, list[str]] = field(default_factory=dict)
     passed: list[str] = field(default_factory=list)
+    skipped: dict[str, str] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -78,14 +91,27 @@ def _signals(problem: CueingProblem, duration_s: float) -> list[Dataset]:
     t = np.arange(n) * h
     step = np.where(t >= 0.2 * duration_s, 2.0, 0.0)
     sine = 2.0 * np.sin(2 * np.pi * 1.5 * t)
+    if problem.seat is not None:  # every channel moves: surge step, lateral and heave sines
+        f_step = np.column_stack([step, -0.5 * step, -(G0_MPS2 + step)])
+        f_sine = np.column_stack([0.5 * sine, sine, -(G0_MPS2 + sine)])
+        return [Dataset("check_step", t, f_step, kind="step", step_time_s=0.2 * duration_s),
+                Dataset("check_sine", t, f_sine)]
     return [Dataset.from_heave_demand("check_step", t, step, kind="step",
                                       step_time_s=0.2 * duration_s),
             Dataset.from_heave_demand("check_sine", t, sine)]
 
 
+def _build(cls: type[CueingAlgorithm], prob: CueingProblem, **params: Any) -> CueingAlgorithm:
+    """The algorithm as the harness builds it (per channel on the seat where it must)."""
+    return build_algorithm(cls, prob.design_view(), **params)
+
+
 def _commands(problem: CueingProblem, algo: CueingAlgorithm, ds: Dataset) -> np.ndarray:
     res = run_closed_loop(problem, algo, ds)
-    return res.frame["theta_cmd_rad"].to_numpy()[::problem.steps_per_control]
+    frame = res.frame
+    cols = ([flap_column("theta_cmd", f, "rad") for f in FLAP_NAMES]
+            if problem.seat is not None else ["theta_cmd_rad"])
+    return frame[cols].to_numpy()[::problem.steps_per_control]
 
 
 def _fingerprint(problem: CueingProblem) -> bytes:
@@ -102,10 +128,13 @@ class _Context:
         self.duration_s = duration_s
         self.instances: dict[str, tuple[CueingProblem, CueingAlgorithm]] = {}
         self.errors: dict[str, str] = {}
+        self.skipped: dict[str, str] = {}
         for preset in presets:
             prob = CueingProblem.from_preset(preset)
             try:
-                self.instances[preset] = (prob, cls(prob.design_view()))
+                self.instances[preset] = (prob, _build(cls, prob))
+            except ChannelSupportError as exc:  # declared: not a failure
+                self.skipped[preset] = str(exc)
             except Exception as exc:
                 self.errors[preset] = f"{type(exc).__name__}: {exc}"
 
@@ -118,7 +147,7 @@ def _constructs(ctx: _Context) -> list[str]:
 def _rejects_unknown(ctx: _Context) -> list[str]:
     prob = CueingProblem.from_preset("default")
     try:
-        ctx.cls(prob.design_view(), __cuebench_no_such_parameter__=1)
+        _build(ctx.cls, prob, __cuebench_no_such_parameter__=1)
     except ConfigError:
         return []
     except Exception as exc:
@@ -145,9 +174,35 @@ def _finite(ctx: _Context) -> list[str]:
             if not np.all(np.isfinite(cmd)):
                 out.append(f"{preset}/{ds.name}: non-finite command")
         algo.reset()
+        if prob.seat is not None:
+            flaps = np.asarray(algo.step(np.zeros(3)), dtype=float)
+            if flaps.shape != (4,) or not np.all(np.isfinite(flaps)):
+                out.append(f"{preset}: step([0, 0, 0]) returned {flaps!r}, not 4 finite "
+                           "flap angles")
+            continue
         sample = algo.step(0.0)
         if isinstance(sample, bool) or not isinstance(sample, (int, float, np.floating)):
             out.append(f"{preset}: step() returned {type(sample).__name__}, not a float")
+    return out
+
+
+def _within_limits(ctx: _Context) -> list[str]:
+    """The commands stay inside every flap's angle limits, also with a preload (SPEC 11.6:
+    the preload is the neutral angle; commands outside are counted as violations)."""
+    out = []
+    for preset, (prob, algo) in ctx.instances.items():
+        for label, problem, a in (("", prob, algo),
+                                  (" with preload_deg = 4",
+                                   CueingProblem.from_preset(preset, preload_deg=4.0), None)):
+            try:
+                a = a if a is not None else _build(ctx.cls, problem)
+                for ds in _signals(problem, ctx.duration_s):
+                    res = run_closed_loop(problem, a, ds)
+                    if res.command_violation_count:
+                        out.append(f"{preset}{label}/{ds.name}: {res.command_violation_count} "
+                                   "commands outside the angle limits")
+            except Exception as exc:
+                out.append(f"{preset}{label}: {type(exc).__name__}: {exc}")
     return out
 
 
@@ -158,7 +213,7 @@ def _deterministic(ctx: _Context) -> list[str]:
         try:
             a = _commands(prob, algo, ds)
             b = _commands(prob, algo, ds)  # reset() by the harness in between
-            c = _commands(prob, ctx.cls(prob.design_view()), ds)
+            c = _commands(prob, _build(ctx.cls, prob), ds)
         except Exception as exc:
             out.append(f"{preset}: {type(exc).__name__}: {exc}")
             continue
@@ -193,7 +248,7 @@ def _problem_untouched(ctx: _Context) -> list[str]:
         prob = CueingProblem.from_preset(preset).design_view()
         before = _fingerprint(prob)
         try:
-            algo = ctx.cls(prob)
+            algo = build_algorithm(ctx.cls, prob)
             _commands(prob, algo, _signals(prob, ctx.duration_s)[0])
         except Exception:
             continue  # reported by the other rules
@@ -209,17 +264,18 @@ def _feedback(ctx: _Context) -> list[str]:
         sig.bind(None, 0.0, 0.0, 0.0)
     except TypeError:
         return [f"observe{sig} does not take (theta_rad, velocity_radps, age_periods)"]
-    for preset, (_, algo) in ctx.instances.items():
+    for preset, (prob, algo) in ctx.instances.items():
         algo.reset()
+        zero: Any = np.zeros(len(FLAP_NAMES)) if prob.seat is not None else 0.0
         try:
-            returned: object = algo.observe(0.0, 0.0, 0.0)  # type: ignore[func-returns-value]
+            returned: object = algo.observe(zero, zero, 0.0)  # type: ignore[func-returns-value]
             if returned is not None:
                 out.append(f"{preset}: observe() returned a value (it must return None)")
         except Exception as exc:
             out.append(f"{preset}: observe() raised {type(exc).__name__}: {exc}")
     try:
         old = CueingProblem.from_preset("default", feedback_delay_periods=2)
-        algo = ctx.cls(old.design_view())
+        algo = _build(ctx.cls, old)
         cmd = _commands(old, algo, _signals(old, ctx.duration_s)[0])
         if not np.all(np.isfinite(cmd)):
             out.append("feedback_delay_periods = 2: non-finite command")
@@ -238,6 +294,7 @@ RULES: dict[str, Callable[[_Context], list[str]]] = {
     "json_design": _json_design,
     "problem_untouched": _problem_untouched,
     "feedback_interface": _feedback,
+    "within_limits": _within_limits,
 }
 
 
@@ -272,7 +329,7 @@ def check_algorithm(cls: type[CueingAlgorithm] | str, *, presets: tuple[str, ...
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise ConfigError(f"duration_s must be > 0, got {duration_s}")
     ctx = _Context(cls, tuple(presets), duration_s)
-    report = CheckReport(cls.algorithm_name())
+    report = CheckReport(cls.algorithm_name(), skipped=dict(ctx.skipped))
     for rule, fn in RULES.items():
         if rule != "constructs" and not ctx.instances and rule not in (
                 "rejects_unknown_parameters", "documents_parameters", "feedback_interface"):
