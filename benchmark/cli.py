@@ -45,7 +45,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="no progress output")
     r.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
                    help="one line per row (also on a terminal)")
-    r.add_argument("--preset", default=None, help="thesis | default | realtime (default: default)")
+    r.add_argument("--preset", default=None,
+                   help="thesis | default | realtime | four_flap (default: default)")
     r.add_argument("--problem", action="append", default=[], metavar="KEY=VALUE",
                    help="preset override, e.g. dt_s=0.005 or cushion=soft_cushion")
     r.add_argument("--algorithms", default=None, help="comma-separated names or module:Class")

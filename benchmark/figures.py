@@ -8,7 +8,8 @@ critical-difference diagram of the mean ranks, and the per-step compute time aga
 deadline. Per run: the Bode plot of every stored linear filter design. Per dataset:
 vehicle vs seat sensed pressure (thesis Fig. 3.2), sensed error (Fig. 3.4), flap angle and
 rate with their limits shaded (Fig. 3.3), and the flap response to the demand (step:
-Fig. 3.5, trajectory: Fig. 3.6).
+Fig. 3.5, trajectory: Fig. 3.6); on the four-flap seat also each channel's sensed
+pressure and each flap's angle with its limits.
 
 Importing this module changes no matplotlib state: figures are explicit
 :class:`matplotlib.figure.Figure` objects on an Agg canvas (no pyplot, no backend
@@ -35,6 +36,7 @@ from matplotlib.ticker import NullFormatter
 
 from benchmark.manifest import SuiteFiles
 from benchmark.results import row_label, safe_slug, timeseries_file
+from benchmark.seat import FLAP_NAMES, SCORE_CHANNELS, channel_column, flap_column
 
 __all__ = ["FIGURE_FORMATS", "STYLE", "FigureItem", "draw_all", "iter_figures",
            "timeseries_path"]
@@ -198,6 +200,9 @@ def _dataset_figures(dataset: str, series: dict[str, pd.DataFrame], colors: dict
     a1.legend(ncol=2, loc="best")
     out.append(("flap", f"{dataset}: flap angle and rate (limits shaded)", fig))
 
+    if "sensed_seat_lateral" in first.columns:
+        out += _seat_figures(dataset, series, colors, prob)
+
     fig, (a1, a2) = _figure(7.5, 4.4, nrows=2, sharex=True)
     a1.plot(first["t_s"], first["demand_mps2"], "k", lw=1.2)
     a1.set(ylabel="heave demand [m/s^2]", title=f"{dataset}: {kind_word} response")
@@ -207,6 +212,55 @@ def _dataset_figures(dataset: str, series: dict[str, pd.DataFrame], colors: dict
     a2.set(xlabel="time [s]", ylabel="flap angle [deg]")
     a2.legend(ncol=2, loc="best")
     out.append(("response", f"{dataset}: flap {kind_word} response", fig))
+    return out
+
+
+def _seat_figures(dataset: str, series: dict[str, pd.DataFrame], colors: dict[str, str],
+                  prob: dict[str, Any]) -> list[tuple[str, str, Figure]]:
+    """The four-flap seat's figures: each channel's sensed pressure (vehicle vs seat, each
+    normalised to its vehicle peak) and each flap's angle with its limits shaded."""
+    first = next(iter(series.values()))
+    out: list[tuple[str, str, Figure]] = []
+    fig, axes = _figure(7.5, 6.6, nrows=3, sharex=True)
+    for ax, ch in zip(axes, SCORE_CHANNELS, strict=True):
+        ys, ya = channel_column("sensed_seat", ch), channel_column("sensed_vehicle", ch)
+        peak = float(np.max(np.abs(first[ya].to_numpy()), initial=0.0))
+        norm = peak or max(_scale(series, [ys]), 1e-300)
+        for g in _groups_of_identical(series, [ys], max(_scale(series, [ys]), peak)):
+            df = series[g[0]]
+            ax.plot(df["t_s"], df[ys] / norm, lw=1.0, **_style_of(colors, g))
+        ax.plot(first["t_s"], first[ya] / norm, "k--", lw=1.2, zorder=5,
+                label="vehicle (target)")
+        ax.set(ylabel=f"{ch} [-]",
+               title=f"{ch} channel" + ("" if peak else ": no vehicle cue (normalised to "
+                                        "the largest seat signal, which is spurious)"))
+        ax.legend(ncol=2, loc="best", fontsize=7)
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(f"{dataset}: sensed pressure per channel, vehicle vs seat (normalised)",
+                 fontsize=10)
+    out.append(("sensed_channels", f"{dataset}: sensed pressure of each channel (heave, "
+                "lateral, surge), vehicle vs seat, normalised to the channel's vehicle peak",
+                fig))
+
+    seat = prob.get("seat") or {}
+    limits = {str(f.get("name")): float(f.get("theta_max_rad") or 16.5 / _DEG)
+              for f in seat.get("flaps", [])}
+    fig, axes = _figure(7.5, 7.2, nrows=len(FLAP_NAMES), sharex=True)
+    for ax, flap in zip(axes, FLAP_NAMES, strict=True):
+        col = flap_column("theta", flap, "rad")
+        for g in _groups_of_identical(series, [col], _scale(series, [col])):
+            df = series[g[0]]
+            ax.plot(df["t_s"], df[col] * _DEG, lw=1.0, **_style_of(colors, g))
+        th = limits.get(flap, 16.5 / _DEG) * _DEG
+        ax.axhspan(th, th * 1.12, color="red", alpha=0.12, label="angle limits")
+        ax.axhspan(-th * 0.12, 0.0, color="red", alpha=0.12)
+        ax.set_ylim(-th * 0.12, th * 1.12)
+        ax.set(ylabel=f"{flap} [deg]")
+        ax.legend(ncol=3, loc="best", fontsize=7)
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(f"{dataset}: angle of each flap with its limits (shaded)", fontsize=10)
+    out.append(("flaps", f"{dataset}: angle of each of the four flaps (limits shaded; the "
+                "pan flaps carry heave and lateral)", fig))
     return out
 
 

@@ -197,6 +197,9 @@ def leaderboard(results: pd.DataFrame, meta: dict[str, Any], *,
         dataset groups, Friedman/Nemenyi, aggregation sensitivity) and ``rows``.
     """
     results = _labelled(results)
+    # a row skipped because the algorithm declares it cannot cue the problem's channels
+    # is neither a score nor a failure: it is left out
+    results = results[results["status"] != "skipped"]
     refs = {lb for lb, e in (meta.get("algorithms", {}) or {}).items()
             if isinstance(e, dict) and e.get("reference")}
     dt_by_problem = {p: _num(v.get("dt_s")) for p, v in (meta.get("problems", {}) or {}).items()

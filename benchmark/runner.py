@@ -116,7 +116,7 @@ def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
                         f.strip() for f in cfg.figure_format.split(",")))
     except KeyboardInterrupt:
         raise RunInterrupted(store.out, store.saved, len(plan.tasks)) from None
-    n_failed = int((frame["status"] != "ok").sum())
+    n_failed = int((~frame["status"].isin(("ok", "skipped"))).sum())  # skipped: declared
     return RunSummary(store.out, len(frame), len(todo), len(plan.tasks) - len(todo), n_failed,
                       time.perf_counter() - start)
 

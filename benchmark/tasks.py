@@ -28,7 +28,7 @@ from benchmark.metrics import QUALITY_COLUMNS, TIMING_COLUMNS, score
 from benchmark.per_channel import ChannelSupportError, build_algorithm
 from benchmark.problem import CueingProblem
 from benchmark.results import RUN_COLUMNS, RowKey, row_label
-from benchmark.seat import SCORE_CHANNELS
+from benchmark.seat import CHANNELS
 
 __all__ = ["SOLVER_FAILURE_FRAC", "RowOutcome", "RowTask", "compute_row", "load_average"]
 
@@ -225,7 +225,7 @@ def compute_row(task: RowTask) -> RowOutcome:
                load_avg_before=load_before, load_avg_after=load_after,
                loaded=float(max(load_before, load_after) > LOADED_PER_CORE * cores))
     if problem.seat is not None:
-        idle = [c for c in SCORE_CHANNELS if c not in dataset.cue_channels]
+        idle = [c for c in CHANNELS if c not in dataset.cue_channels]
         if idle:
             row["message"] = (f"dataset has no {', '.join(_AXIS_OF[c] for c in idle)} "
                               f"column: cues {', '.join(dataset.cue_channels)} only")
