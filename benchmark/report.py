@@ -44,8 +44,10 @@ from benchmark.tables import (
 __all__ = ["KNOWN_LIMITATIONS", "build_report", "md_escape", "metric_definitions"]
 
 KNOWN_LIMITATIONS = [
-    "One equivalent heave channel is simulated (the two seat-pan flaps acting together); "
-    "backrest (surge) cueing is described by the seat configuration but not scored yet.",
+    "The single-channel presets simulate one equivalent heave channel (the two seat-pan "
+    "flaps acting together); preset four_flap simulates the four flaps, with channels that "
+    "are linear combinations of the flap forces (lateral = (F_L - F_R)/2): no model of "
+    "pressure distribution under the pilot backs that choice.",
     "The perception models are linear; the contact-loss floor and the cam map are the only "
     "plant nonlinearities. No human-in-the-loop validation backs the scores.",
     "Step times are comparable only between runs with --jobs 1 on the same machine; the "
@@ -256,7 +258,11 @@ def _blocks(out: Path, results: pd.DataFrame, meta: dict[str, Any], lb: dict[str
                     Text(str(prob.get("pade_order"))), " for design), quantisation ",
                     Text(str(prob.get("quantize"))), ", acceleration limit ",
                     Text(str(prob.get("accel_max_radps2"))), " rad/s^2."))
-        b.append(("table", (["parameter", "value"], [[str(k), fmt(v)] for k, v in prob.items()])))
+        b.append(("table", (["parameter", "value"], [[str(k), fmt(v)] for k, v in prob.items()
+                                                      if k not in ("seat", "true_seat")])))
+        seat = prob.get("true_seat") or prob.get("seat")
+        if isinstance(seat, dict):
+            b += _seat_blocks(seat, prob)
     b.append(("h2", "Algorithms and parameters"))
     rows = []
     labels = set(results["label"])
@@ -333,6 +339,37 @@ def _blocks(out: Path, results: pd.DataFrame, meta: dict[str, Any], lb: dict[str
     b.append(("h2", "Known limitations"))
     b.append(("list", [(x,) for x in KNOWN_LIMITATIONS]))
     return b
+
+
+def _seat_blocks(seat: dict[str, Any], prob: dict[str, Any]) -> list[Block]:
+    """The four-flap seat of a problem: its flaps and its channels (SPEC 11.6)."""
+    preload = prob.get("preload_rad")
+    deg = f"{float(preload) * 180.0 / 3.141592653589793:g}" if preload is not None else "0"
+    out: list[Block] = [_p(
+        "**Four-flap seat** (SPEC 11.6): flap angle = neutral (preload ", Text(deg),
+        " deg) + the sum of its channels' commands (seat_left = heave + lateral, "
+        "seat_right = heave - lateral, backrest = surge); each flap is a section-3 plant "
+        "on its own cushion patch. The leaderboard ranks the pooled sensed_nrmse, "
+        "sqrt(sum RMS(e_c)^2 / sum RMS(y_a,c)^2), which also penalises cues on idle "
+        "channels; the unsuffixed columns are the heave channel's, the per-channel scores "
+        "are sensed_nrmse_heave, _lateral, _surge.")]
+    out.append(("table", (["flap", "mass [kg]", "k [N/m]", "c_s [N s/m]", "r [m/rad]",
+                           "theta_max [deg]"],
+                          [[str(f.get("name")), fmt(f.get("mass_kg")),
+                            fmt(f.get("stiffness_Npm")), fmt(f.get("damping_Nspm")),
+                            fmt(f.get("lever_m_per_rad")),
+                            fmt(float(f.get("theta_max_rad") or 0.0) * 180.0
+                                / 3.141592653589793)]
+                           for f in seat.get("flaps", [])])))
+    out.append(("table", (["channel", "flaps", "force", "target mass [kg]"],
+                          [[str(ch), ", ".join(map(str, c.get("flaps", []))),
+                            " + ".join(f"{w:g} F_{n}" for w, n in zip(
+                                c.get("force_weights", []),
+                                [f.get("name") for f in seat.get("flaps", [])],
+                                strict=False) if w),
+                            fmt(c.get("mass_kg"))]
+                           for ch, c in (seat.get("channels") or {}).items()])))
+    return out
 
 
 def _render_md(blocks: list[Block]) -> str:
