@@ -1,14 +1,15 @@
 """Allocation and clip of the built-in per-channel algorithms on the four-flap seat.
 
 SPEC 11.6: classical and lqr run one filter per channel (designed on that channel's
-equivalent flap, :meth:`~benchmark.problem.CueingProblem.channel_problem`), then an
-allocation stage turns the channel deviations ``[s, l, h]`` (from the neutral angle) into
-the four absolute flap angles ``neutral + MIX @ [s, l, h]`` and clips each flap to its
-limits. The filters cannot see that heave and lateral share the pan flaps: only the clip
-does. Feedback (SPEC 11.1) goes back in channel coordinates: ``UNMIX @ (theta - neutral)``
-and ``UNMIX @ velocity``, so each filter sees the motion its channel really made.
-Preallocated arrays only: :meth:`SeatAllocation.allocate` and
-:meth:`SeatAllocation.channel_sample` allocate nothing.
+equivalent flap, :meth:`~benchmark.problem.CueingProblem.channel_problem`), clip each
+channel's command to that channel's own range (:meth:`SeatAllocation.clip_channels`: what
+the filter's limit and anti-windup know), then an allocation stage turns the channel
+deviations ``[s, l, h]`` (from the neutral angle) into the four absolute flap angles
+``neutral + MIX @ [s, l, h]`` and clips each flap to its limits. The filters cannot see
+that heave and lateral share the pan flaps: only the last clip does. Feedback (SPEC 11.1)
+goes back in channel coordinates: ``UNMIX @ (theta - neutral)`` and ``UNMIX @ velocity``,
+so each filter sees the motion its channel really made. Preallocated arrays only:
+:meth:`SeatAllocation.allocate` and :meth:`SeatAllocation.channel_sample` allocate nothing.
 """
 
 from __future__ import annotations
@@ -63,6 +64,14 @@ class SeatAllocation:
         self.theta_dev = np.zeros(len(CHANNELS))
         self.velocity = np.zeros(len(CHANNELS))
         self._dev = np.zeros(len(FLAP_NAMES))
+        # each channel's own range in deviations: the equivalent flap's [0, theta_max]
+        # around the neutral for heave and surge, +-theta_max for the (signed) lateral
+        tmax = float(np.min(self.theta_max_rad))
+        n = self.neutral_rad
+        self.channel_lo = np.array([-n, -tmax, -n])
+        self.channel_hi = np.array([tmax - n, tmax, tmax - n])
+        self.channel_clipped = np.zeros(len(CHANNELS), dtype=bool)
+        self._before = np.zeros(len(CHANNELS))
 
     def neutral_flaps(self) -> NDArray[np.float64]:
         """The four flaps at the neutral angle (a new array)."""
@@ -81,6 +90,15 @@ class SeatAllocation:
         np.dot(self._members, d, out=self._count)
         np.greater(self._count, 0.0, out=self.clipped)
         return out
+
+    def clip_channels(self, deviation: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Clip each channel's deviation to its own range in place (the channel filter's
+        own limit, as on a single flap); sets :attr:`channel_clipped`."""
+        b = self._before
+        b[:] = deviation
+        np.clip(deviation, self.channel_lo, self.channel_hi, out=deviation)
+        np.not_equal(deviation, b, out=self.channel_clipped)
+        return deviation
 
     def channel_sample(self, theta_rad: Any, velocity_radps: Any) -> None:
         """Store a four-flap feedback sample in channel coordinates (:attr:`theta_dev`,

@@ -7,9 +7,9 @@ at the control period and run with the command lead of SPEC section 3.
 
 With a preload (SPEC 11.6) the filter's output is the deviation from the neutral angle.
 On the four-flap seat one filter per channel (designed on the channel's equivalent flap,
-whose static map ``m / (r k)`` is the channel's) feeds the allocation stage and clip of
-:mod:`algorithms._seat`; each channel's anti-windup acts when the clip changed one of its
-flaps.
+whose static map ``m / (r k)`` is the channel's) feeds the channel clip, allocation stage
+and flap clip of :mod:`algorithms._seat`; each channel's anti-windup acts when its own
+channel clip acted (it cannot see the flap clip, where the channels share a flap).
 """
 
 from __future__ import annotations
@@ -133,10 +133,10 @@ class ClassicalWashout(CueingAlgorithm):
             np.dot(MIX, dev, out=out)
             out += self._neutral
             return out
-        out = seat.allocate(dev)
+        seat.clip_channels(dev)  # the channel's own limit: what its anti-windup knows
         for i, c in enumerate(self._cores):
-            c.clipped[ks[i] % HISTORY_PERIODS] = bool(seat.clipped[i])
-        return out
+            c.clipped[ks[i] % HISTORY_PERIODS] = bool(seat.channel_clipped[i])
+        return seat.allocate(dev)
 
     def design(self) -> dict[str, Any]:
         tf = self.transfer_function

@@ -203,6 +203,7 @@ class LQRWashout(CueingAlgorithm):
             np.dot(MIX, dev, out=out)
             out += self._neutral
             return out
+        self._seat.clip_channels(dev)
         return self._seat.allocate(dev)
 
     def design(self) -> dict[str, Any]:

@@ -94,8 +94,10 @@ def _signals(problem: CueingProblem, duration_s: float) -> list[Dataset]:
     if problem.seat is not None:  # every channel moves: surge step, lateral and heave sines
         f_step = np.column_stack([step, -0.5 * step, -(G0_MPS2 + step)])
         f_sine = np.column_stack([0.5 * sine, sine, -(G0_MPS2 + sine)])
-        return [Dataset("check_step", t, f_step, kind="step", step_time_s=0.2 * duration_s),
-                Dataset("check_sine", t, f_sine)]
+        tt = np.asarray(t, dtype=np.float64)
+        return [Dataset("check_step", tt, np.asarray(f_step, dtype=np.float64), kind="step",
+                        step_time_s=0.2 * duration_s),
+                Dataset("check_sine", tt, np.asarray(f_sine, dtype=np.float64))]
     return [Dataset.from_heave_demand("check_step", t, step, kind="step",
                                       step_time_s=0.2 * duration_s),
             Dataset.from_heave_demand("check_sine", t, sine)]
@@ -175,7 +177,8 @@ def _finite(ctx: _Context) -> list[str]:
                 out.append(f"{preset}/{ds.name}: non-finite command")
         algo.reset()
         if prob.seat is not None:
-            flaps = np.asarray(algo.step(np.zeros(3)), dtype=float)
+            seat_step: Any = algo.step  # the four-flap interface: arrays
+            flaps = np.asarray(seat_step(np.zeros(3)), dtype=float)
             if flaps.shape != (4,) or not np.all(np.isfinite(flaps)):
                 out.append(f"{preset}: step([0, 0, 0]) returned {flaps!r}, not 4 finite "
                            "flap angles")

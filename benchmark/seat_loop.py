@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import gc
 import time
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -98,8 +99,9 @@ def run_seat_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: D
     lo_bad = -COMMAND_VIOLATION_TOL_RAD
     hi_bad = theta_max + COMMAND_VIOLATION_TOL_RAD
     clock = time.perf_counter_ns
-    step = algorithm.step
-    observe = algorithm.observe
+    # the four-flap interface passes arrays where the single-channel annotations say float
+    step: Any = algorithm.step
+    observe: Any = algorithm.observe
     advances = [s.advance for s in servos]
     violations = 0
     name = algorithm.algorithm_name()
