@@ -55,6 +55,7 @@ __all__ = [
     "sensed_nrmse",
     "sensed_peak_error",
     "sensed_rmse",
+    "shared_flap_limit_frac",
     "spurious_cue_frac",
     "step_response",
     "step_timing",
@@ -589,6 +590,39 @@ def _limit_active_surge(s: RunSignals) -> float:
     return limit_active_frac(*flags)
 
 
+#: A flap within this distance [rad] of an angle limit is at it (shared_flap_limit_frac).
+AT_LIMIT_RAD = 1e-6
+#: Pan flaps differing by more than this [rad] (0.05 deg) carry a lateral cue.
+LATERAL_ON_RAD = 0.05 * math.pi / 180.0
+
+
+def shared_flap_limit_frac(theta_left_rad: ArrayLike, theta_right_rad: ArrayLike,
+                           theta_max_rad: float) -> float:
+    """Fraction of samples where a pan flap is at an angle limit (within
+    :data:`AT_LIMIT_RAD` of 0 or ``theta_max_rad``) while the two pan flaps differ by more
+    than :data:`LATERAL_ON_RAD` (dimensionless): the heave and lateral channels then
+    compete for one flap's range (SPEC 11.6)."""
+    left, right = _f(theta_left_rad), _f(theta_right_rad)
+    if left.size == 0:
+        return math.nan
+
+    def at(x: NDArray[np.float64]) -> NDArray[np.bool_]:
+        return (x <= AT_LIMIT_RAD) | (x >= theta_max_rad - AT_LIMIT_RAD)
+
+    shared = (at(left) | at(right)) & (np.abs(left - right) > LATERAL_ON_RAD)
+    return float(np.mean(shared))
+
+
+def _shared_limit(s: RunSignals) -> float:
+    if not s.is_seat:
+        return math.nan
+    assert s.seat is not None
+    pan = s.flaps_of("heave")
+    lim = min(float(f["theta_max_rad"]) for f in s.seat["flaps"] if f["name"] in pan)
+    return shared_flap_limit_frac(s.col(flap_column("theta", pan[0], "rad")),
+                                  s.col(flap_column("theta", pan[1], "rad")), lim)
+
+
 def _copy(fn: Callable[[RunSignals, str], float], channel: str
           ) -> Callable[[RunSignals], float]:
     """A metric of one channel of the seat (NaN on a single-channel run)."""
@@ -824,6 +858,10 @@ METRICS: tuple[Metric, ...] = (
     Metric("limit_active_frac_surge", "1", "none",
            "fraction of samples where the plant clipped a backrest flap's command (four-flap "
            "seat)", _limit_active_surge),
+    Metric("shared_flap_limit_frac", "1", "none",
+           "fraction of samples where a pan flap is at an angle limit while the pan flaps "
+           "differ by more than 0.05 deg: heave and lateral compete for one flap's range "
+           "(four-flap seat)", _shared_limit),
     Metric("setup_time_s", "s", "lower", "offline construction time (design, QP set-up)",
            None, kind="timing"),
     Metric("step_time_median_us", "us", "lower", "median wall time of step()",

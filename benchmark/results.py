@@ -62,7 +62,7 @@ ADDED_COLUMNS: dict[int, tuple[str, ...]] = {
           for m in ("sensed_rmse", "sensed_peak_error", "sensed_corr", "lag_s",
                     "false_cue_frac", "spurious_cue_frac", "sustained_force_nrmse")),
         "theta_peak_frac_surge", "rate_peak_frac_surge", "accel_peak_frac_surge",
-        "limit_active_frac_surge"),
+        "limit_active_frac_surge", "shared_flap_limit_frac"),
 }
 #: The variant name of an algorithm's own parameters (``--param`` edits it).
 DEFAULT_VARIANT = "default"

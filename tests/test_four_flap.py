@@ -351,3 +351,14 @@ def test_commands_stay_inside_every_flap_limit(levels, name: str, preload: float
     for n in FLAP_NAMES:
         cmd = res.frame[flap_column("theta_cmd", n, "rad")]
         assert cmd.min() >= 0.0 and cmd.max() <= 16.5 * DEG + 1e-12
+
+
+def test_shared_flap_limit_frac_by_hand() -> None:
+    from benchmark.metrics import shared_flap_limit_frac
+
+    tm = 16.5 * DEG
+    left = np.array([0.0, 0.1, tm, 0.1, 0.0])
+    right = np.array([0.1, 0.1, 0.1, 0.0, 0.0])
+    # samples 0 (left at 0, differing), 2 (left at max), 3 (right at 0): 3 of 5; sample 4
+    # has both at 0 but no lateral cue
+    assert shared_flap_limit_frac(left, right, tm) == pytest.approx(0.6)
