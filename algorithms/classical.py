@@ -93,6 +93,7 @@ class ClassicalWashout(CueingAlgorithm):
         views = [self.problem] if self._seat is None else self._seat.views
         self._cores = [_Channel(v, scale, w, zeta, onset) for v in views]
         self.transfer_function = self._cores[-1].transfer_function  # heave's
+        self._filter = self._cores[-1].filter  # heave's (tests read its state)
         self._theta_max = self.problem.plant.limits.theta_max_rad
         self._dev = np.zeros(len(self._cores))
 
