@@ -28,7 +28,8 @@ Rules
     also with an older sample (``feedback_delay_periods = 2``), and returns None.
 ``within_limits``
     No command leaves the flap's (every flap's) angle limits, also with
-    ``preload_deg = 4``.
+    ``preload_deg = 4`` (an algorithm that refuses the preload with a
+    :class:`~benchmark.errors.ConfigError` is listed as skipped there).
 
 On ``four_flap`` the algorithm is built as the harness builds it: itself when its
 ``channels`` are all three, else one instance per channel
@@ -198,7 +199,11 @@ def _within_limits(ctx: _Context) -> list[str]:
                                   (" with preload_deg = 4",
                                    CueingProblem.from_preset(preset, preload_deg=4.0), None)):
             try:
-                a = a if a is not None else _build(ctx.cls, problem)
+                try:
+                    a = a if a is not None else _build(ctx.cls, problem)
+                except ConfigError as exc:  # a declared refusal of the preload
+                    ctx.skipped[f"{preset}{label}"] = str(exc)
+                    continue
                 for ds in _signals(problem, ctx.duration_s):
                     res = run_closed_loop(problem, a, ds)
                     if res.command_violation_count:
@@ -332,7 +337,7 @@ def check_algorithm(cls: type[CueingAlgorithm] | str, *, presets: tuple[str, ...
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise ConfigError(f"duration_s must be > 0, got {duration_s}")
     ctx = _Context(cls, tuple(presets), duration_s)
-    report = CheckReport(cls.algorithm_name(), skipped=dict(ctx.skipped))
+    report = CheckReport(cls.algorithm_name(), skipped=ctx.skipped)
     for rule, fn in RULES.items():
         if rule != "constructs" and not ctx.instances and rule not in (
                 "rejects_unknown_parameters", "documents_parameters", "feedback_interface"):
