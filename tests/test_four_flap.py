@@ -362,3 +362,21 @@ def test_shared_flap_limit_frac_by_hand() -> None:
     # samples 0 (left at 0, differing), 2 (left at max), 3 (right at 0): 3 of 5; sample 4
     # has both at 0 but no lateral cue
     assert shared_flap_limit_frac(left, right, tm) == pytest.approx(0.6)
+
+
+def test_a_file_without_fx_fy_cues_heave_only(tmp_path) -> None:
+    from benchmark.datasets import load_file
+
+    heave = tmp_path / "heave.csv"
+    heave.write_text("t,fz\n0,-9.80665\n0.01,-10.8\n0.02,-10.8\n")
+    assert load_file(heave).cue_channels == ("heave",)
+    full = tmp_path / "full.csv"
+    full.write_text("t,fx,fy,fz\n0,0,0,-9.80665\n0.01,1,2,-10.8\n0.02,1,2,-10.8\n")
+    ds = load_file(full)
+    assert ds.cue_channels == ("surge", "lateral", "heave")
+    # SPEC 11.6 signs: u_x = f_x, u_y = f_y, u_z = -(f_z + g0)
+    np.testing.assert_allclose(ds.demands_mps2[1], [1.0, 2.0, 10.8 - G0_MPS2])
+    # a z-up file is flipped in y and z: f_y = -2 to the left in z-up is u_y = +2
+    up = tmp_path / "up.csv"
+    up.write_text("# axes: z-up\nt,fx,fy,fz\n0,0,0,9.80665\n0.01,1,-2,10.8\n0.02,1,-2,10.8\n")
+    np.testing.assert_allclose(load_file(up).demands_mps2[1], [1.0, 2.0, 10.8 - G0_MPS2])
