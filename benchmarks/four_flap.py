@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import subprocess
 import sys
 import time
@@ -55,12 +56,13 @@ from benchmark.units import DEG, G0_MPS2  # noqa: E402
 
 SEED = 20261216
 RESAMPLES = 4000
-MPC = "mpc_osqp"
+MPC = "mpc_daqp"  # the MIMO MPC of the comparison: exact (DAQP) and fast
+OSQP = "mpc_osqp"  # the same QP through OSQP (optional on four_flap: --with-osqp)
 LQR = "lqr"
 PRELOADS = (0.0, 2.0, 4.0)
 PRELOAD_SETS = ("step_neg_2mps2", "jsbsim_ah1s_flight_test")
 LOADING_SETS = ("thesis_step", "step_8mps2", "step_10mps2", "jsbsim_f16_pullup_pushover")
-PRELOAD_ALGOS = ("none", "classical", "lqr", "mpc_unconstrained", MPC)
+PRELOAD_ALGOS = ("none", "classical", "lqr", "mpc_unconstrained", MPC, OSQP)
 SHARED_FRAC = 0.01
 
 
@@ -161,7 +163,7 @@ def limits_section(n_runs: int) -> list[str]:
 def comparison_section(res: pd.DataFrame, datasets: list[str]) -> list[str]:
     p_hash = CueingProblem.from_preset("four_flap").problem_hash
     sel = labelled(res[(res["problem_hash"] == p_hash) & res["dataset"].isin(datasets)])
-    rows = [LQR, MPC, "mpc_unconstrained", "classical", "none"]
+    rows = [LQR, MPC, OSQP, "mpc_unconstrained", "classical", "none"]
     m = sel.pivot_table(index="label", columns="dataset", values="sensed_nrmse",
                         aggfunc="first")
     m = m.loc[[r for r in rows if r in m.index]]
@@ -258,10 +260,10 @@ def preload_section(res: pd.DataFrame) -> list[str]:
         lines.append("")
     h4 = CueingProblem.from_preset("default", preload_deg=4.0).problem_hash
     r = lab[(lab["problem_hash"] == h4) & (lab["dataset"] == "step_neg_2mps2")
-            & (lab["label"] == MPC)]
+            & (lab["label"] == OSQP)]
     if not r.empty:
         v = float(r["sensed_nrmse"].iloc[0])
-        lines += [f"Target: {MPC} on `step_neg_2mps2`, preset `default`, preload_deg = 4: "
+        lines += [f"Target: {OSQP} on `step_neg_2mps2`, preset `default`, preload_deg = 4: "
                   f"sensed_nrmse = **{v:.4g}** ({'meets' if v <= 0.7 else 'misses'} the "
                   "target <= 0.7).", ""]
     lines += ["### The cost in flap range for loading cues (preset `default`)", "",
@@ -271,7 +273,7 @@ def preload_section(res: pd.DataFrame) -> list[str]:
                   f"p = {p:g} ({(16.5 - p) / 16.5:.0%} range)" for p in PRELOADS) + " |",
               "|---|---|" + "---|" * len(PRELOADS)]
     for ds in LOADING_SETS:
-        for algo in ("lqr", MPC):
+        for algo in ("lqr", OSQP):
             cells = []
             for p in PRELOADS:
                 h = CueingProblem.from_preset("default", preload_deg=p).problem_hash
@@ -286,7 +288,7 @@ def preload_section(res: pd.DataFrame) -> list[str]:
 
 
 # ---------------------------------------------------------------------- 4. run time
-def timing_section(tmp: Path) -> list[str]:
+def timing_section(tmp: Path, jobs: int = 1) -> list[str]:
     datasets = [d.name for d in builtin_datasets(default_run_only=True)]
     algos = default_algorithms()
     out = []
@@ -299,23 +301,36 @@ def timing_section(tmp: Path) -> list[str]:
         load0 = os.getloadavg()[0]
         t0 = time.perf_counter()
         cmd = [sys.executable, "-m", "benchmark", "run", "--preset", preset, "--algorithms",
-               ",".join(algos), "--datasets", ",".join(datasets), "--jobs", "1",
+               ",".join(algos), "--datasets", ",".join(datasets), "--jobs", str(jobs),
                "--timeseries", "none", "--no-report", "--out", str(d)]
         proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=False)
         wall = time.perf_counter() - t0
-        out.append((preset, wall, load0, os.getloadavg()[0], proc.returncode))
+        per: dict[str, float] = {}
+        for line in (proc.stdout + proc.stderr).splitlines():
+            m = re.match(r"\[\d+/\d+\] (\S+) on \S+: \w+.* in ([0-9.]+) s$", line.strip())
+            if m:
+                per[m.group(1)] = per.get(m.group(1), 0.0) + float(m.group(2))
+        out.append((preset, wall, load0, os.getloadavg()[0], proc.returncode, per))
     base = out[0][1]
     lines = ["## 4. Run time", "",
              f"`cuebench run --preset P --algorithms {','.join(algos)}` over the "
-             f"{len(datasets)} datasets of the default run, `--jobs 1 --timeseries none "
+             f"{len(datasets)} datasets of the default run, `--jobs {jobs} --timeseries none "
              "--no-report`, on this machine (2 cores shared with other jobs: timings are "
              "noisy).", "", "| preset | wall time [s] | ratio | load average before / after "
              "| exit code |", "|---|---|---|---|---|"]
-    for preset, wall, l0, l1, rc in out:
+    for preset, wall, l0, l1, rc, _ in out:
         lines.append(f"| {preset} | {wall:.1f} | {wall / base:.2f} | {l0:.2f} / {l1:.2f} | "
                      f"{rc} |")
     ratio = out[1][1] / base
-    lines += ["", f"`four_flap` / `default` = **{ratio:.2f}** (target under 4).", ""]
+    lines += ["", f"`four_flap` / `default` = **{ratio:.2f}** (target under 4).", "",
+              "Row time per algorithm (sum over the datasets of each row's time, as the run "
+              "prints it) [s]:", "", "| algorithm | default | four_flap | ratio |",
+              "|---|---|---|---|"]
+    d_per, f_per = out[0][5], out[1][5]
+    for algo in sorted(set(d_per) | set(f_per)):
+        a, b = d_per.get(algo, math.nan), f_per.get(algo, math.nan)
+        lines.append(f"| {algo} | {a:.1f} | {b:.1f} | {b / a:.2f} |")
+    lines.append("")
     return lines
 
 
@@ -324,17 +339,24 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--skip-timing", action="store_true")
     ap.add_argument("--random-runs", type=int, default=8)
+    ap.add_argument("--timing-jobs", type=int, default=1)
+    ap.add_argument("--with-osqp", action="store_true",
+                    help="also run mpc_osqp on four_flap (slow: OSQP on the MIMO QP)")
     args = ap.parse_args()
     out = ROOT / "reports" / "benchmarks" / "four_flap"
     md = ROOT / "reports" / "benchmarks" / "four_flap.md"
     all_sets = [d.name for d in builtin_datasets()]
     cmp_algos = [LQR, MPC, "mpc_unconstrained", "classical", "none"]
+    if args.with_osqp:
+        cmp_algos.append(OSQP)
     configs = [_cfg(out, "four_flap", {}, all_sets, cmp_algos, args.jobs)]
     for preset in ("default", "four_flap"):
         for p in PRELOADS:
             sets = list(PRELOAD_SETS) + (list(LOADING_SETS) if preset == "default" else [])
-            configs.append(_cfg(out, preset, {"preload_deg": p} if p else {}, sets,
-                                list(PRELOAD_ALGOS), args.jobs))
+            algos = [a for a in PRELOAD_ALGOS
+                     if a != OSQP or preset == "default" or args.with_osqp]
+            configs.append(_cfg(out, preset, {"preload_deg": p} if p else {}, sets, algos,
+                                args.jobs))
     started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     load0 = os.getloadavg()
     compute(out, configs, args.jobs)
@@ -348,7 +370,7 @@ def main() -> int:
     lines += comparison_section(res, all_sets)
     lines += preload_section(res)
     if not args.skip_timing:
-        lines += timing_section(out)
+        lines += timing_section(out, args.timing_jobs)
     md.write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(f"wrote {md}")
     return 0
