@@ -152,10 +152,14 @@ def limits_section(n_runs: int) -> list[str]:
                 viol += res.command_violation_count
                 th = res.frame[[flap_column("theta", f, "rad") for f in FLAP_NAMES]]
                 hi, lo = max(hi, float(th.max().max())), min(lo, float(th.min().min()))
-            total += viol
+            if label != "lqr[open_loop]":
+                total += viol
             lines.append(f"| {label} | {preload:g} | {len(sets)} | {viol} | {hi / DEG:.4f} "
                          f"| {lo / DEG:.4f} |")
-    lines += ["", f"Violations in all: **{total}**.", ""]
+    lines += ["", f"Violations of every row with a clip (all but `lqr[open_loop]`): "
+              f"**{total}**. `lqr[open_loop]` is the thesis's open-loop filter: it has no clip "
+              "by design (SPEC 11.1), so its commands leave the limits and the plant clips "
+              "them (the simulated flaps stay inside, as the angle columns show).", ""]
     return lines
 
 
