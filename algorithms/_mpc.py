@@ -45,6 +45,8 @@ Array = NDArray[np.float64]
 _MODELS = ("segment", "zoh")
 #: Largest accepted bound violation of an answer, in scaled units (fractions of a limit).
 FEAS_TOL = 1e-4
+#: bound widening [scaled units, limits are 1] that drops a row in the relaxed retry
+_RELAXED = 1e9
 
 
 class LinearMPC(CueingAlgorithm):
@@ -238,6 +240,7 @@ class LinearMPC(CueingAlgorithm):
         self._A_hold, self._B = af.A_hold, af.B
         self._i_theta, self._i_demand = fm.i_theta, fm.i_demand
         self._b_theta = float(af.B[fm.i_theta])
+        self._setup_relaxation(mm)
         self._n = n
         self._theta_max = self.problem.plant.limits.theta_max_rad
         self._a_max = self.problem.plant.limits.accel_max_radps2
@@ -258,6 +261,69 @@ class LinearMPC(CueingAlgorithm):
         """Solve the QP for the current vectors (the backend's answer record)."""
         return self.backend.solve(q, lower, upper)
 
+    def _setup_relaxation(self, mm: MPCMatrices) -> None:
+        """Bounds of the retry without the contact rows (see :meth:`_solve_checked`).
+
+        The contact rows are a model-validity aid, not a limit of the seat. The measured
+        state of a quantised flap (a disk step within one 1 ms period reads as a velocity
+        of rad/s) can leave no plan that keeps the seat force non-negative within the
+        acceleration limit: the QP is infeasible (measured on realtime sine_1hz: 793 of
+        10001 steps). The retry drops the contact rows (bounds widened by
+        :data:`_RELAXED`) and restores ``theta >= 0`` on the knots where the contact rows
+        implied it (the angle rows' floor of one-period blocks).
+        """
+        m = mm.A.shape[0]
+        dl, du = np.zeros(m), np.zeros(m)
+        start = 0
+        for fam in mm.families:
+            rows = slice(start, start + fam.n_rows)
+            if fam.name == "contact":
+                dl[rows], du[rows] = -_RELAXED, _RELAXED
+            elif fam.name == "theta":
+                dl[rows] = np.maximum(0.0, -fam.lower)  # floor -1 (scaled) -> 0
+            start += fam.n_rows
+        self._relaxable = bool(np.any(du))
+        self._relax_dl, self._relax_du = dl, du
+        self._l2, self._u2 = np.zeros(m), np.zeros(m)
+        self._half2 = self._half + 0.5 * (du - dl)
+        self._dmid2 = 0.5 * (du + dl)
+
+    def _accept(self, row: Array, z: Array, relaxed: bool) -> bool:
+        """Put ``[row; z]`` in the step buffer, evaluate the command, the first
+        acceleration and the rows (``self._o``); True when ``z`` passes the answer
+        check against the bounds it was solved for."""
+        buf = self._buf
+        n2 = self._n + 2
+        buf[:n2] = row
+        buf[n2:] = z
+        np.dot(self._W, buf, out=self._o)
+        viol = self._viol
+        if relaxed:
+            np.subtract(self._o_rows, self._dmid2, out=viol)
+            np.abs(viol, out=viol)
+            np.subtract(viol, self._half2, out=viol)
+        else:
+            np.abs(self._o_rows, out=viol)
+            np.subtract(viol, self._half, out=viol)
+        return bool(viol.item(viol.argmax()) <= FEAS_TOL)  # also False for NaN
+
+    def _solve_checked(self, row: Array) -> bool:
+        """Solve the step's QP and check the answer; when that fails and the QP has
+        contact rows, retry without them (counted in ``contact_relaxed_count``). True
+        when an answer was accepted (then in ``self._buf`` and ``self._o``)."""
+        res = self._solve(self._q, self._l, self._u)
+        if res.found and self._accept(row, res.x, False):
+            return True
+        if not self._relaxable:
+            return False
+        np.add(self._l, self._relax_dl, out=self._l2)
+        np.add(self._u, self._relax_du, out=self._u2)
+        res = self._solve(self._q, self._l2, self._u2)
+        if res.found and self._accept(row, res.x, True):
+            self.contact_relaxed_count += 1
+            return True
+        return False
+
     # ------------------------------------------------------------------ online
     def reset(self) -> None:
         self._XH[:, :-1] = 0.0
@@ -268,6 +334,7 @@ class LinearMPC(CueingAlgorithm):
         self._plan_buf.fill(0.0)
         self._plan_age = self._periods
         self.solver_failure_count = 0
+        self.contact_relaxed_count = 0
         self.backend.reset()
 
     def observe(self, theta_rad: float, velocity_radps: float, age_periods: float) -> None:
@@ -334,21 +401,11 @@ class LinearMPC(CueingAlgorithm):
             return self._step_preview(row, demand, future)
         np.dot(self._Mrow, row, out=self._vec)
         np.add(self._l, self._width, out=self._u)
-        res = self._solve(self._q, self._l, self._u)
-        if res.found:
-            buf = self._buf
-            n2 = self._n + 2
-            buf[:n2] = row
-            buf[n2:] = res.x
+        if self._solve_checked(row):
             o = self._o
-            np.dot(self._W, buf, out=o)
-            viol = self._viol
-            np.abs(self._o_rows, out=viol)
-            np.subtract(viol, self._half, out=viol)
-            if viol.item(viol.argmax()) <= FEAS_TOL:  # also False for NaN
-                self._buf, self._plan_buf = self._plan_buf, buf
-                self._plan_age = 0
-                return self.finish_step(float(o[1]), float(o[0]))
+            self._buf, self._plan_buf = self._plan_buf, self._buf
+            self._plan_age = 0
+            return self.finish_step(float(o[1]), float(o[0]))
         self.solver_failure_count += 1
         accel, theta = self._fallback(row[:self._n])
         return self.finish_step(accel, theta)

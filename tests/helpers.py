@@ -26,10 +26,17 @@ def flaky_osqp_class():
         def reset(self):
             super().reset()
             self._k = 0
+            self._force = False
+
+        def step(self, demand, future=None):
+            # every solve of a failing step fails (the QP's retry without the contact
+            # rows included)
+            self._k += 1
+            self._force = self._k % self.params["fail_every"] == 0
+            return super().step(demand, future)
 
         def solve(self, q, lower, upper):
-            self._k += 1
-            force = self._k % self.params["fail_every"] == 0
+            force = self._force
             if force:
                 # one iteration from a start far from the optimum cannot converge (from
                 # zero it can: v = 0 is the unconstrained optimum of the decay model)

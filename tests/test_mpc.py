@@ -386,3 +386,31 @@ def test_injected_failures_are_safe_and_counted(tmp_path) -> None:
                          report=False, progress=False))
     row = read_results(tmp_path / "many").iloc[0]
     assert row["status"] == "solver_failure" and many.exit_code == 1
+
+
+def test_infeasible_contact_rows_are_relaxed_not_failed() -> None:
+    """At 1 kHz the quantised feedback (a disk step in one period reads as a velocity of
+    rad/s) can leave no plan that keeps the seat force >= 0 within the acceleration
+    limit. Without the retry those steps are solver failures; with it, none are, every
+    command stays inside the angle limits and the cue is better than with no contact
+    rows at all."""
+    prob = CueingProblem.from_preset("realtime")
+    ds = load_dataset("sine_1hz")
+
+    class NoRetry(MPCDaqp):
+        def setup(self) -> None:
+            super().setup()
+            self._relaxable = False
+
+    strict = NoRetry(prob)
+    simulate(prob, strict, ds)
+    assert strict.solver_failure_count > 0  # the cause exists on this data
+
+    algo = MPCDaqp(prob)
+    df = simulate(prob, algo, ds)
+    assert algo.solver_failure_count == 0
+    assert algo.contact_relaxed_count > 0  # (fewer: the loops part after the first one)
+    assert df.attrs["command_violation_count"] == 0
+    no_contact = simulate(prob, MPCDaqp(prob, contact=False), ds)
+    assert (sensed_nrmse(df["sensed_error"], df["sensed_vehicle"])
+            < sensed_nrmse(no_contact["sensed_error"], no_contact["sensed_vehicle"]))
