@@ -90,7 +90,7 @@ def run_all(out: Path, jobs: int) -> None:
         variants = [{"name": OFF, "algorithm": a, "params": {"feedback": False}}
                     for a, v in ROWS if v == OFF]
         cfg = RunConfig(out=out, problem=dict(overrides), datasets=datasets,
-                        algorithms=[row_label(a, v) for a, v in ROWS if v != OFF],
+                        algorithms=[row_label(a, v or "default") for a, v in ROWS if v != OFF],
                         variants=variants, timeseries="none", report=False, jobs=jobs)
         plans.append(plan_run(cfg))
     tasks = [t for p in plans for t in p.tasks]
