@@ -439,6 +439,10 @@ def run_all(args: argparse.Namespace) -> dict[str, Any]:
             out["stub"][(preset, name)] = stub
             del cap, cached
             for label, make in backends.items():
+                if (preset != "default" and label == "mpc_osqp"
+                        and args.realtime_osqp_datasets
+                        and name not in args.realtime_osqp_datasets.split(",")):
+                    continue  # about 1.5 ms a step at 1 kHz: hours on every dataset
                 t = Timing()
                 for rep in range(R):
                     algo = make(problem)
@@ -464,6 +468,8 @@ def run_all(args: argparse.Namespace) -> dict[str, Any]:
         problem = CueingProblem.from_preset("default")
         nl_sets = [n for n in names if n in ("step_8mps2", "step_10mps2")
                    or n.startswith("jsbsim_")]
+        if args.nmpc_datasets:
+            nl_sets = [n for n in nl_sets if n in args.nmpc_datasets.split(",")]
         for name in nl_sets:
             ds = load_dataset(name)
             rti, ipo = Timing(), Timing()
@@ -706,6 +712,11 @@ def main() -> None:
     parser.add_argument("--no-peers", action="store_true")
     parser.add_argument("--no-nmpc", action="store_true")
     parser.add_argument("--no-default-run", action="store_true")
+    parser.add_argument("--realtime-osqp-datasets", default="",
+                        help="comma-separated subset for mpc_osqp at realtime (default: all)")
+    parser.add_argument("--nmpc-datasets", default="",
+                        help="comma-separated subset for the nonlinear MPC (default: step_8, "
+                             "step_10 and every JSBSim set; IPOPT takes 20-60 ms a step)")
     parser.add_argument("--out", type=Path,
                         default=ROOT / "reports" / "benchmarks" / "mpc_step.md")
     args = parser.parse_args()
