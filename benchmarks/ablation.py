@@ -4,8 +4,9 @@
     python benchmarks/ablation.py [--jobs 2]     # writes reports/benchmarks/ablation.md
 
 Rows: ``none``; ``classical``, ``lqr``, the MPC's unconstrained twin ``mpc_unconstrained``
-and ``mpc_osqp``, each with the measured feedback off and on (SPEC 11.1; ``lqr`` with it
-off is the thesis's open-loop filter, ``lqr[open_loop]``). Columns: the 17 datasets of the
+and ``mpc_daqp`` (the QP every linear MPC backend solves; the fastest), each with the
+measured feedback off and on (SPEC 11.1; ``lqr`` with it off is the thesis's open-loop
+filter, ``lqr[open_loop]``). Columns: the 17 datasets of the
 turn-1 default run and the shifted geometric mean (shift 0.01) of ``sensed_nrmse`` with a
 seeded 95 % bootstrap interval over datasets. Conditions: the nominal ``default`` preset;
 the design view mismatched with the (nominal) true plant: stiffness +-20 %, damping x0.5 and
@@ -48,7 +49,7 @@ from benchmark.store import ResultsDir, progress_printer  # noqa: E402
 OFF = "no_feedback"
 ROWS = [("none", None), ("classical", OFF), ("classical", None), ("lqr", "open_loop"),
         ("lqr", None), ("mpc_unconstrained", OFF), ("mpc_unconstrained", None),
-        ("mpc_osqp", OFF), ("mpc_osqp", None)]
+        ("mpc_daqp", OFF), ("mpc_daqp", None)]
 K0, C0 = 2.0e4, 3000.0
 SEED = 20261215
 RESAMPLES = 4000
@@ -199,9 +200,9 @@ def report(out: Path, md: Path) -> None:
                          + f" | {b['sgm']:.4g} [{b['sgm_lo']:.4g}, {b['sgm_hi']:.4g}] |")
             summary.append({"condition": name, "label": lb, "sgm": b["sgm"],
                             "lo": b["sgm_lo"], "hi": b["sgm_hi"]})
-        pairs = [("lqr[open_loop]", "mpc_osqp"), ("lqr[open_loop]", "lqr"),
-                 ("lqr", "mpc_unconstrained"), ("mpc_unconstrained", "mpc_osqp"),
-                 ("mpc_osqp[no_feedback]", "mpc_osqp"), ("classical[no_feedback]", "classical")]
+        pairs = [("lqr[open_loop]", "mpc_daqp"), ("lqr[open_loop]", "lqr"),
+                 ("lqr", "mpc_unconstrained"), ("mpc_unconstrained", "mpc_daqp"),
+                 ("mpc_daqp[no_feedback]", "mpc_daqp"), ("classical[no_feedback]", "classical")]
         ratios = paired_ratios(m, pairs)
         total = math.log(ratios[0][0])
         lines += ["", "| ratio of SGMs (paired bootstrap) | value [95 % CI] | share of the log "
@@ -212,11 +213,11 @@ def report(out: Path, md: Path) -> None:
                          + (f"{100 * share:.0f} %" if math.isfinite(share) else "-") + " |")
         decomp.append((name, ratios))
         # where does the MPC lose to a simpler baseline with the same information?
-        worse = [d for d in cols if m.loc["mpc_osqp", d] > 1.01 * min(
+        worse = [d for d in cols if m.loc["mpc_daqp", d] > 1.01 * min(
             m.loc["lqr", d], m.loc["mpc_unconstrained", d])]
-        lines += ["", "Datasets where mpc_osqp (feedback) scores more than 1 % worse than lqr "
+        lines += ["", "Datasets where mpc_daqp (feedback) scores more than 1 % worse than lqr "
                   "or mpc_unconstrained (the same information): "
-                  + (", ".join(f"{d} ({m.loc['mpc_osqp', d]:.3g} vs "
+                  + (", ".join(f"{d} ({m.loc['mpc_daqp', d]:.3g} vs "
                                f"{min(m.loc['lqr', d], m.loc['mpc_unconstrained', d]):.3g})"
                                for d in worse) or "none") + ".", ""]
     fig = md.parent / "ablation.png"
