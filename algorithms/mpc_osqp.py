@@ -154,6 +154,10 @@ class MPCOsqp(LinearMPC):
     """
 
     preferred_variables = "contact"
+    #: the same QP as mpc_daqp at 15-160x its per-step time with the contact rows
+    #: (``reports/benchmarks/mpc_step.md``): runs when named, out of the default run,
+    #: which it alone would take past a minute
+    in_default_run: ClassVar[bool] = False
 
     defaults: ClassVar[dict[str, Any]] = {
         **LinearMPC.defaults,
