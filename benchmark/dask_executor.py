@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 import importlib.util
+import math
 import sys
 import time
 from collections.abc import Iterator, Sequence
@@ -189,9 +190,12 @@ class DaskExecutor:
         flight: dict[Any, tuple[RowTask, float]] = {}
         retried: dict[Any, int] = {}
         finished = False
+        capacity, capacity_t = 1, -math.inf
         try:
             while pending or flight:
-                capacity = max(len(self._workers()), 1)
+                if time.perf_counter() - capacity_t > 2.0:  # a scheduler round trip
+                    capacity = max(len(self._workers()), 1)
+                    capacity_t = time.perf_counter()
                 while pending and len(flight) < capacity:
                     task = pending.pop()
                     # the dataset travels inside the task: scattered data would be lost
