@@ -41,7 +41,8 @@ from algorithms._mpc_model import (
 )
 from benchmark.errors import ConfigError
 
-__all__ = ["FORMS", "PREDICTIONS", "VARIABLES", "MPCMatrices", "build_mpc"]
+__all__ = ["FORMS", "PREDICTIONS", "VARIABLES", "ChannelDesign", "MPCMatrices", "build_mpc",
+           "channel_design", "family_rows", "horizon_cost", "prediction_maps"]
 
 Array = NDArray[np.float64]
 PREDICTIONS = ("hold", "decay", "preview")
@@ -120,6 +121,59 @@ def _state_scale(fm: FlapModel, K: Array, dt: float) -> Array:
     return np.where(peak > 0, peak, 1.0)
 
 
+@dataclass(frozen=True)
+class ChannelDesign:
+    """The offline model of one channel (one flap or one channel view of the seat): the
+    prediction model, its acceleration form, the terminal LQR, the block schedule and the
+    block model; ``m`` whole control periods plus ``tau`` [s] is the command lead."""
+
+    model: FlapModel
+    accel: AccelForm
+    K: Array
+    P_terminal: Array
+    blocks: BlockModel
+    lengths: tuple[int, ...]
+    m: int
+    tau: float
+    preview: bool
+
+
+def channel_design(problem: Any, *, horizon: int, prediction: str, model: str, Q: float,
+                   r1: float, r2: float, R: float, gamma: float | None,
+                   pade_order: int | None, blocking: Any = "none",
+                   blocked_horizon_s: float = 1.0) -> ChannelDesign:
+    """Model, terminal LQR, block schedule and block model of ``problem``'s flap (the part
+    of :func:`build_mpc` that does not depend on the QP form or the constraints).
+
+    Raises
+    ------
+    ConfigError
+        Unknown prediction or model, a horizon shorter than the command lead, a preview
+        with blocks.
+    """
+    if prediction not in PREDICTIONS:
+        raise ConfigError(f"mpc: parameter prediction must be one of {', '.join(PREDICTIONS)}"
+                          f", got {prediction!r}")
+    fm = flap_model(problem, model, Q, r1, r2, R, gamma, pade_order)
+    af = accel_form(fm)
+    K, P_term = terminal_lqr(fm)
+    N = horizon
+    dt = problem.dt_s
+    lead = problem.command_lead_s
+    m = math.floor(lead / dt + 1e-9)
+    tau = lead - m * dt
+    if m > N - 1:
+        raise ConfigError(f"mpc: horizon {N} is shorter than the command lead "
+                          f"({lead} s = {m} control periods)")
+    lengths = block_schedule(N, blocking, dt, m, blocked_horizon_s)
+    preview = prediction == "preview"
+    if preview and any(n != 1 for n in lengths):
+        raise ConfigError("mpc: prediction='preview' needs blocking='none' (the preview "
+                          "holds one demand sample per period of the horizon)")
+    bm = block_model(af, lengths, P_term, prediction_hold=prediction != "decay")
+    return ChannelDesign(fm, af, K, P_term, bm, lengths, m, tau, preview)
+
+
 def build_mpc(problem: Any, *, horizon: int, prediction: str, form: str, model: str,
               Q: float, r1: float, r2: float, R: float, gamma: float | None,
               pade_order: int | None, contact: bool = False, blocking: Any = "none",
@@ -158,25 +212,13 @@ def build_mpc(problem: Any, *, horizon: int, prediction: str, form: str, model: 
                           f", got {prediction!r}")
     if form not in FORMS:
         raise ConfigError(f"mpc: parameter form must be condensed or sparse, got {form!r}")
-    fm = flap_model(problem, model, Q, r1, r2, R, gamma, pade_order)
-    af = accel_form(fm)
-    K, P_term = terminal_lqr(fm)
-    N = horizon
-    dt = problem.dt_s
-    lead = problem.command_lead_s
-    m = math.floor(lead / dt + 1e-9)
-    tau = lead - m * dt
-    if m > N - 1:
-        raise ConfigError(f"mpc: horizon {N} is shorter than the command lead "
-                          f"({lead} s = {m} control periods)")
-    lengths = block_schedule(N, blocking, dt, m, blocked_horizon_s)
-    preview = prediction == "preview"
-    if preview and form == "sparse":
+    d = channel_design(problem, horizon=horizon, prediction=prediction, model=model, Q=Q,
+                       r1=r1, r2=r2, R=R, gamma=gamma, pade_order=pade_order,
+                       blocking=blocking, blocked_horizon_s=blocked_horizon_s)
+    if d.preview and form == "sparse":
         raise ConfigError("mpc: prediction='preview' needs form='condensed'")
-    if preview and any(n != 1 for n in lengths):
-        raise ConfigError("mpc: prediction='preview' needs blocking='none' (the preview "
-                          "holds one demand sample per period of the horizon)")
-    bm = block_model(af, lengths, P_term, prediction_hold=prediction != "decay")
+    fm, af, K, bm, lengths, m, tau = d.model, d.accel, d.K, d.blocks, d.lengths, d.m, d.tau
+    N, dt, preview = horizon, problem.dt_s, d.preview
     fams = constraint_families(fm, af, lengths, problem.plant.limits,
                                contact_time_s(problem) if contact else None)
     if variables not in VARIABLES:
@@ -230,7 +272,7 @@ def _accel_scale(fams: list[ConstraintFamily]) -> float:
     return 100.0
 
 
-def _prediction(fm: FlapModel, bm: BlockModel, preview: bool) -> tuple[Array, Array, int]:
+def prediction_maps(fm: FlapModel, bm: BlockModel, preview: bool) -> tuple[Array, Array, int]:
     """Maps of ``zraw = [x0; w; d]`` to the knot states ``X_0..X_N`` and block inputs."""
     N = len(bm.lengths)
     n = bm.F.shape[1]
@@ -261,21 +303,39 @@ def _lead_coefficients(fm: FlapModel, af: AccelForm, tau: float) -> tuple[Array,
     return lx, tau * af.vel_u + af.quad_u * tau * tau
 
 
-def _condensed(fm: FlapModel, af: AccelForm, bm: BlockModel, fams: list[ConstraintFamily],
-               K: Array, S: Array, m: int, tau: float, preview: bool,
-               period_block: NDArray[np.int64], names: dict[str, int],
-               row_succ: NDArray[np.int64]) -> MPCMatrices:
-    X, U, nz = _prediction(fm, bm, preview)
+def horizon_cost(bm: BlockModel, X: Array, U: Array) -> Array:
+    """The horizon cost as the quadratic form ``zraw' M zraw`` of the prediction maps
+    ``X, U`` of :func:`prediction_maps` (symmetric)."""
     N = len(bm.lengths)
-    n = bm.F.shape[1]
-    ix, iv, idd = slice(0, n), slice(n, n + N), slice(n + N, nz)
+    nz = X.shape[2]
     M = np.zeros((nz, nz))
     for i in range(N):
         Phi, psi = X[i], U[i]
         Nu = np.outer(Phi.T @ bm.Nb[i], psi)
         M += Phi.T @ bm.Qb[i] @ Phi + Nu + Nu.T + bm.Rb[i] * np.outer(psi, psi)
     M += X[N].T @ bm.P_terminal @ X[N]
-    M = 0.5 * (M + M.T)
+    return 0.5 * (M + M.T)
+
+
+def family_rows(fams: list[ConstraintFamily], X: Array, U: Array) -> Array:
+    """The constraint rows of ``fams`` as linear maps of ``zraw`` (one row per family row,
+    the families in order; bounds not included)."""
+    rows = []
+    for f in fams:
+        for j, i in enumerate(f.block):
+            rows.append(f.c_x0[j] @ X[i] + f.c_u[j] * U[i] + f.c_x1[j] @ X[i + 1])
+    return np.vstack(rows)
+
+
+def _condensed(fm: FlapModel, af: AccelForm, bm: BlockModel, fams: list[ConstraintFamily],
+               K: Array, S: Array, m: int, tau: float, preview: bool,
+               period_block: NDArray[np.int64], names: dict[str, int],
+               row_succ: NDArray[np.int64]) -> MPCMatrices:
+    X, U, nz = prediction_maps(fm, bm, preview)
+    N = len(bm.lengths)
+    n = bm.F.shape[1]
+    ix, iv, idd = slice(0, n), slice(n, n + N), slice(n + N, nz)
+    M = horizon_cost(bm, X, U)
     H = 2.0 * M[iv, iv]
     # The first block's variable in its natural unit (the acceleration limit; contact
     # variables are fractions of theta_max already), every other one scaled to the same
@@ -287,15 +347,9 @@ def _condensed(fm: FlapModel, af: AccelForm, bm: BlockModel, fams: list[Constrai
     Hs = H * np.outer(sv, sv)
     cost_scale = float(np.mean(np.diag(Hs)))
     Hs /= cost_scale
-    rows = []
-    lo: list[Array] = []
-    hi: list[Array] = []
-    for f in fams:
-        for j, i in enumerate(f.block):
-            rows.append(f.c_x0[j] @ X[i] + f.c_u[j] * U[i] + f.c_x1[j] @ X[i + 1])
-        lo.append(f.lower)
-        hi.append(f.upper)
-    C = np.vstack(rows)
+    C = family_rows(fams, X, U)
+    lo = [f.lower for f in fams]
+    hi = [f.upper for f in fams]
     lx, lu = _lead_coefficients(fm, af, tau)
     lead_row = lx @ X[m] + lu * U[m]
     succ_z = np.append(np.arange(1, N), -1).astype(np.int64)
