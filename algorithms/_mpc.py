@@ -36,6 +36,7 @@ from benchmark import CueingAlgorithm
 from benchmark.algorithm import Tunable
 from benchmark.errors import ConfigError
 from benchmark.filters import HISTORY_PERIODS
+from benchmark.seat import CHANNELS
 
 __all__ = ["FEAS_TOL", "ConstraintFamily", "FlapModel", "LinearMPC", "MPCMatrices",
            "QPBackend", "QPResult", "build_mpc", "constraint_families", "contact_time_s",
@@ -107,6 +108,13 @@ class LinearMPC(CueingAlgorithm):
         the planned seat force: the contact rows become one-entry rows; needs
         ``contact=true``) or ``auto`` (default: what suits the backend; ``lqr`` except
         for ``mpc_osqp``), see :mod:`algorithms._mpc_qp`.
+    mimo : bool
+        Four-flap seat only (SPEC 11.6; ignored elsewhere): solve one QP per step over
+        all three channels with the constraints stated per flap and coupled through the
+        mixing (default True, :mod:`algorithms._mpc_mimo`); False runs the MPC per
+        channel through :class:`~benchmark.per_channel.PerChannel` (one single-channel
+        QP per channel, allocation and clip), the comparison row. The MIMO QP needs
+        ``form='condensed'``, ``variables`` ``lqr`` or ``auto`` and no preview.
     contact : bool
         Keep the planned seat force non-negative (default True): rows ``theta_(i+1) +
         (c_s/k) w_(i+1) >= 0`` with ``w`` the flap rate at the end of each block, so the
@@ -128,8 +136,14 @@ class LinearMPC(CueingAlgorithm):
         "drive_target": True,
         "contact": True,
         "variables": "auto",
+        "mimo": True,
         **DESIGN_DEFAULTS,
     }
+    #: SPEC 11.6: the MPC takes the four-flap interface itself (the MIMO QP) ...
+    channels: ClassVar[tuple[str, ...]] = CHANNELS
+    #: ... unless its parameter ``mimo`` is false: then the harness runs it per channel
+    #: (:func:`benchmark.per_channel.build_algorithm`)
+    seat_switch: ClassVar[str | None] = "mimo"
     #: the same weight ranges as the lqr: an equal tuning budget over the same space
     tunable: ClassVar[dict[str, Tunable]] = dict(DESIGN_TUNABLE)
 
@@ -176,6 +190,9 @@ class LinearMPC(CueingAlgorithm):
         raise NotImplementedError
 
     def setup(self) -> None:
+        if self.problem.seat is not None:
+            self._setup_seat()
+            return
         opts = self.qp_options()
         self._feedback = self._param_bool("feedback")
         try:
@@ -253,6 +270,39 @@ class LinearMPC(CueingAlgorithm):
         # backend directly (one Python call less per step)
         overridden = type(self).solve is not LinearMPC.solve
         self._solve = self.solve if overridden else self.backend.solve
+
+    def _setup_seat(self) -> None:
+        """The MIMO QP of the four-flap seat (:mod:`algorithms._mpc_mimo`); its online
+        part (:class:`~algorithms._mpc_mimo.SeatMPC`) takes over ``observe``, ``step``,
+        ``reset`` and ``design``."""
+        from algorithms._mpc_mimo import SeatMPC, build_mimo_mpc
+
+        name = self.algorithm_name()
+        if not self._param_bool("mimo"):
+            raise ConfigError(f"{name}: mimo=false on the four-flap seat is the per-channel "
+                              "wrapper's job (benchmark.per_channel.build_algorithm)")
+        opts = self.qp_options()
+        if self.params["variables"] == "auto":
+            opts["variables"] = "lqr"
+        self._feedback = self._param_bool("feedback")
+        self.needs_preview = False
+        try:
+            self.mpc = build_mimo_mpc(self.problem, **opts,  # type: ignore[assignment]
+                                      **read_design_params(self))
+        except ConfigError as exc:
+            raise ConfigError(str(exc).replace("mpc:", f"{name}:", 1)) from None
+        self.backend = self.make_backend()
+        self.backend.setup(self.mpc)
+        overridden = type(self).solve is not LinearMPC.solve
+        self._solve = self.solve if overridden else self.backend.solve
+        seat = SeatMPC(self, self.mpc, FEAS_TOL)  # type: ignore[arg-type]
+        self.seat_mpc = seat
+        self._l, self._u = seat._l, seat._u  # the current bounds (check_answer)
+        # the online part is the seat's (bound once: no dispatch in the timed step)
+        self.observe = seat.observe  # type: ignore[method-assign,assignment]
+        self.step = seat.step  # type: ignore[method-assign,assignment]
+        self.reset = seat.reset  # type: ignore[method-assign]
+        self.design = seat.design  # type: ignore[method-assign]
 
     def solve(self, q: Array, lower: Array, upper: Array) -> QPResult:
         """Solve the QP for the current vectors (the backend's answer record)."""

@@ -22,11 +22,25 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
-    from algorithms._mpc_qp import MPCMatrices
+    import scipy.sparse as sp
 
-__all__ = ["QPBackend", "QPResult", "quiet_c_stdout"]
+__all__ = ["QPBackend", "QPData", "QPResult", "quiet_c_stdout"]
 
 Array = NDArray[np.float64]
+
+
+class QPData(Protocol):
+    """What a backend reads of the QP: :class:`~algorithms._mpc_qp.MPCMatrices` (one
+    flap) or :class:`~algorithms._mpc_mimo.MIMOMatrices` (the four-flap seat)."""
+
+    form: str
+    P: sp.csc_matrix
+    A: sp.csc_matrix
+    l0: Array
+    u0: Array
+    successor_z: NDArray[np.int64]
+    successor_row: NDArray[np.int64]
+    z_ratio: Array
 
 
 class QPResult:
@@ -66,7 +80,7 @@ class QPBackend(Protocol):
     #: Short name for reports (``daqp``, ``osqp``, ``qpsolvers:proxqp``, ...).
     name: str
 
-    def setup(self, qp: MPCMatrices) -> None:
+    def setup(self, qp: QPData) -> None:
         """Build the solver's problem once: ``min 1/2 z'Pz + q'z, l <= Az <= u`` with
         ``P = qp.P`` (upper triangle), ``A = qp.A`` and the nominal bounds."""
         ...

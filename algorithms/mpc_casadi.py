@@ -18,8 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from algorithms._mpc import LinearMPC
-from algorithms._mpc_backend import QPResult, quiet_c_stdout
-from algorithms._mpc_qp import MPCMatrices
+from algorithms._mpc_backend import QPData, QPResult, quiet_c_stdout
 from benchmark.errors import ConfigError
 
 __all__ = ["PLUGINS", "CasadiConicBackend", "MPCCasadi"]
@@ -64,7 +63,7 @@ class CasadiConicBackend:
         self._opts = _plugin_options(plugin, max_iter)
         self.result = QPResult()
 
-    def setup(self, qp: MPCMatrices) -> None:
+    def setup(self, qp: QPData) -> None:
         P = qp.P + sp.triu(qp.P, k=1).T
         dense = self._plugin in ("daqp", "qpoases")
         self._H = casadi.DM(P.toarray() if dense else P)

@@ -17,8 +17,7 @@ import daqp
 import numpy as np
 
 from algorithms._mpc import LinearMPC
-from algorithms._mpc_backend import QPResult
-from algorithms._mpc_qp import MPCMatrices
+from algorithms._mpc_backend import QPData, QPResult
 from benchmark.errors import ConfigError
 
 __all__ = ["DaqpBackend", "MPCDaqp"]
@@ -48,7 +47,7 @@ class DaqpBackend:
                           "dual_tol": float(dual_tol)}
         self.result = QPResult()
 
-    def setup(self, qp: MPCMatrices) -> None:
+    def setup(self, qp: QPData) -> None:
         if qp.form != "condensed":
             raise ConfigError("mpc_daqp: the dense DAQP backend needs form='condensed'")
         P = qp.P.toarray()

@@ -15,8 +15,7 @@ import osqp
 import scipy.sparse as sp
 
 from algorithms._mpc import LinearMPC
-from algorithms._mpc_backend import QPResult
-from algorithms._mpc_qp import MPCMatrices
+from algorithms._mpc_backend import QPData, QPResult
 from benchmark.errors import ConfigError
 
 __all__ = ["MPCOsqp", "OsqpBackend"]
@@ -52,7 +51,7 @@ class OsqpBackend:
         self._row_scaling = row_scaling
         self.result = QPResult()
 
-    def setup(self, qp: MPCMatrices) -> None:
+    def setup(self, qp: QPData) -> None:
         m = qp.A.shape[0]
         if self._row_scaling and qp.form == "condensed":  # the sparse P is singular
             Pd = qp.P.toarray()

@@ -17,8 +17,7 @@ import qpsolvers
 import scipy.sparse as sp
 
 from algorithms._mpc import LinearMPC
-from algorithms._mpc_backend import QPResult
-from algorithms._mpc_qp import MPCMatrices
+from algorithms._mpc_backend import QPData, QPResult
 from benchmark.errors import ConfigError
 
 __all__ = ["MPCQpsolvers", "QpsolversBackend"]
@@ -41,7 +40,7 @@ class QpsolversBackend:
         self._opts = dict(options)
         self.result = QPResult()
 
-    def setup(self, qp: MPCMatrices) -> None:
+    def setup(self, qp: QPData) -> None:
         P = qp.P + sp.triu(qp.P, k=1).T  # qpsolvers wants the full symmetric matrix
         name = self._solver
         dense = name in qpsolvers.dense_solvers and name not in qpsolvers.sparse_solvers

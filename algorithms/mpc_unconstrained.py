@@ -14,13 +14,12 @@ from typing import Any, ClassVar
 import numpy as np
 
 from algorithms._mpc import LinearMPC
-from algorithms._mpc_backend import QPResult
-from algorithms._mpc_qp import MPCMatrices
+from algorithms._mpc_backend import QPData, QPResult
 
 __all__ = ["MPCUnconstrained"]
 
 _QP_ONLY = ("horizon", "prediction", "form", "contact", "blocking", "blocked_horizon_s",
-            "variables")
+            "variables", "mimo")
 
 
 class _NoQP:
@@ -28,7 +27,7 @@ class _NoQP:
 
     name = "none"
 
-    def setup(self, qp: MPCMatrices) -> None:
+    def setup(self, qp: QPData) -> None:
         self.result = QPResult()
 
     def reset(self) -> None:
@@ -62,6 +61,10 @@ class MPCUnconstrained(LinearMPC):
 
     defaults: ClassVar[dict[str, Any]] = {k: v for k, v in LinearMPC.defaults.items()
                                           if k not in _QP_ONLY}
+    #: no QP to couple the channels in: on the four-flap seat it runs per channel
+    #: (benchmark.per_channel.PerChannel: allocation and clip), like before
+    channels: ClassVar[tuple[str, ...]] = ("heave",)
+    seat_switch: ClassVar[str | None] = None
 
     def qp_options(self) -> dict[str, Any]:
         """A minimal horizon (the lead prediction only needs the first period or two) and

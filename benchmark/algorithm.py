@@ -146,6 +146,10 @@ class CueingAlgorithm:
     #: if each were a flap (e.g. it relies on heave-only knowledge): its rows on a
     #: four-flap problem are then ``skipped`` with a message saying so.
     per_channel: ClassVar[bool] = True
+    #: For an algorithm that handles the seat itself: the name of a boolean parameter
+    #: whose false value makes the harness run it per channel instead (the linear MPCs'
+    #: ``mimo``), so that both runs of one algorithm can be compared; None: no switch.
+    seat_switch: ClassVar[str | None] = None
 
     def __init__(self, problem: CueingProblem, **params: Any) -> None:
         if not isinstance(problem, CueingProblem):

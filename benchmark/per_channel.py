@@ -17,6 +17,9 @@ that heave and lateral share the pan flaps: only the clip does.
 - Feedback (SPEC 11.1): the measured flap angles and velocities go to each instance in its
   channel's coordinates (:data:`~benchmark.seat.UNMIX`, plus the neutral), so each sees the
   motion its channel really made, clips included.
+- A class that handles the seat itself but names a boolean ``seat_switch`` parameter
+  (the linear MPCs: ``mimo``) is wrapped too when that parameter is false: the
+  per-channel run of an algorithm that also has a multi-channel one, for comparison.
 - A class with ``per_channel = False`` declares that it cannot cue lateral and surge as if
   each were a flap: :func:`build_algorithm` raises :class:`ChannelSupportError` and the
   harness records the row as ``skipped`` with that message.
@@ -24,6 +27,7 @@ that heave and lateral share the pan flaps: only the clip does.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
@@ -42,10 +46,17 @@ class ChannelSupportError(CueingBenchError):
     """The algorithm cannot cue the problem's channels (its rows are ``skipped``)."""
 
 
-def handles_seat(cls: type[CueingAlgorithm]) -> bool:
-    """True when ``cls`` takes the four-flap interface itself (its ``channels`` include
-    every channel)."""
-    return set(CHANNELS) <= set(getattr(cls, "channels", ("heave",)))
+def handles_seat(cls: type[CueingAlgorithm], params: Mapping[str, Any] | None = None
+                 ) -> bool:
+    """True when ``cls`` takes the four-flap interface itself with ``params``: its
+    ``channels`` include every channel and, when it names a ``seat_switch`` parameter
+    (the linear MPCs: ``mimo``), that parameter is not false."""
+    if not set(CHANNELS) <= set(getattr(cls, "channels", ("heave",))):
+        return False
+    switch = getattr(cls, "seat_switch", None)
+    if switch is None:
+        return True
+    return {**cls.defaults, **(params or {})}.get(switch, True) is not False
 
 
 def build_algorithm(cls: type[CueingAlgorithm], problem: CueingProblem,
@@ -58,7 +69,7 @@ def build_algorithm(cls: type[CueingAlgorithm], problem: CueingProblem,
     ChannelSupportError
         A four-flap problem and a single-channel class with ``per_channel = False``.
     """
-    if problem.seat is None or handles_seat(cls):
+    if problem.seat is None or handles_seat(cls, params):
         return cls(problem, **params)
     if not getattr(cls, "per_channel", True):
         raise ChannelSupportError(
