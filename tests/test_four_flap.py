@@ -336,17 +336,22 @@ _demands = st.lists(st.tuples(*[st.floats(-40.0, 40.0, allow_nan=False)] * 3),
                     min_size=2, max_size=12)
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=16, deadline=None)
 @given(levels=_demands, name=st.sampled_from(["classical", "lqr", "none",
-                                              "mpc_unconstrained", "mpc_osqp"]),
+                                              "mpc_unconstrained", "mpc_osqp", "mpc_daqp",
+                                              "mpc_daqp[per_channel]"]),
        preload=st.sampled_from([0.0, 4.0, 12.0]))
 def test_commands_stay_inside_every_flap_limit(levels, name: str, preload: float) -> None:
+    # mpc_osqp and mpc_daqp: the MIMO QP (its plan inside every flap's limits, then each
+    # flap's drive target); mpc_daqp[per_channel]: mimo=false, the wrapper's clip
     p = CueingProblem.from_preset("four_flap", preload_deg=preload)
     t = np.arange(len(levels) * 20 + 1) * 0.01
     f = np.array([levels[min(i // 20, len(levels) - 1)] for i in range(t.size)])
     f[:, 2] = -(G0_MPS2 + f[:, 2])
-    res = run_closed_loop(p, build_algorithm(get_algorithm(name), p.design_view()),
-                          Dataset("random", t, f))
+    base, _, variant = name.partition("[")
+    params = {"mimo": False} if variant else {}
+    res = run_closed_loop(p, build_algorithm(get_algorithm(base), p.design_view(),
+                                             **params), Dataset("random", t, f))
     assert res.command_violation_count == 0
     for n in FLAP_NAMES:
         cmd = res.frame[flap_column("theta_cmd", n, "rad")]
