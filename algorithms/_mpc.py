@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from algorithms._mpc_backend import QPBackend, QPResult, quiet_c_stdout
 from algorithms._mpc_command import DriveTarget
 from algorithms._mpc_constraints import ConstraintFamily, constraint_families
+from algorithms._mpc_mimo import SeatMPC, build_mimo_mpc
 from algorithms._mpc_model import FlapModel, flap_model
 from algorithms._mpc_qp import FORMS, PREDICTIONS, MPCMatrices, build_mpc, contact_time_s
 from algorithms.lqr import DESIGN_DEFAULTS, DESIGN_TUNABLE, read_design_params
@@ -114,7 +115,7 @@ class LinearMPC(CueingAlgorithm):
         mixing (default True, :mod:`algorithms._mpc_mimo`); False runs the MPC per
         channel through :class:`~benchmark.per_channel.PerChannel` (one single-channel
         QP per channel, allocation and clip), the comparison row. The MIMO QP needs
-        ``form='condensed'``, ``variables`` ``lqr`` or ``auto`` and no preview.
+        ``form='condensed'`` and no preview.
     contact : bool
         Keep the planned seat force non-negative (default True): rows ``theta_(i+1) +
         (c_s/k) w_(i+1) >= 0`` with ``w`` the flap rate at the end of each block, so the
@@ -275,15 +276,11 @@ class LinearMPC(CueingAlgorithm):
         """The MIMO QP of the four-flap seat (:mod:`algorithms._mpc_mimo`); its online
         part (:class:`~algorithms._mpc_mimo.SeatMPC`) takes over ``observe``, ``step``,
         ``reset`` and ``design``."""
-        from algorithms._mpc_mimo import SeatMPC, build_mimo_mpc
-
         name = self.algorithm_name()
         if not self._param_bool("mimo"):
             raise ConfigError(f"{name}: mimo=false on the four-flap seat is the per-channel "
                               "wrapper's job (benchmark.per_channel.build_algorithm)")
         opts = self.qp_options()
-        if self.params["variables"] == "auto":
-            opts["variables"] = "lqr"
         self._feedback = self._param_bool("feedback")
         self.needs_preview = False
         try:

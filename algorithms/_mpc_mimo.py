@@ -9,9 +9,13 @@ True) solves one QP per step over all three channels instead of one per channel:
   MPC builds it (:func:`algorithms._mpc_qp.channel_design`). The channel angles are
   absolute, as the per-channel wrapper's are: ``theta_c = neutral + deviation_c``.
 - **Cost**: the sum of the three channel costs (each the single-channel horizon cost,
-  :func:`algorithms._mpc_qp.horizon_cost`). The decision is each channel's deviation from
-  its finite-horizon LQR per block (the condensed ``lqr`` variables); one Jacobi scaling
-  gives the stacked Hessian a unit diagonal.
+  :func:`algorithms._mpc_qp.horizon_cost`). The decision per block is, with ``variables
+  = lqr``, each channel's deviation from its finite-horizon LQR (the condensed ``lqr``
+  variables), or, with ``variables = contact`` (what ``auto`` means for ``mpc_osqp``),
+  the contact row values of three flaps with independent MIX rows (``seat_left``,
+  ``seat_right``, ``back_left``), which couples the channel accelerations of a block
+  (:func:`_contact_prediction`). One Jacobi scaling gives the stacked Hessian a unit
+  diagonal.
 - **Constraints per flap**, coupled through :data:`~benchmark.seat.MIX`: for each of the
   four flaps the single-channel constraint families of
   :mod:`algorithms._mpc_constraints` (angle in ``[0, theta_max]``, segment rate, segment
@@ -21,7 +25,9 @@ True) solves one QP per step over all three channels instead of one per channel:
   the channel kinematics: ``theta_f = MIX[f] @ theta_ch + neutral (1 - sum MIX[f])``,
   velocities and accelerations without the offset. So each flap row is the
   ``MIX[f]``-weighted sum of the same row applied to every channel's prediction, with
-  the offset moved into the bounds; no constraint is derived anew.
+  the offset moved into the bounds; no constraint is derived anew. A flap whose rows
+  equal an earlier flap's (``back_right``: the same MIX row, limits and patch) is stated
+  once.
 - **Commands**: the four flap angles at the command lead (the same linear map of the
   channel plans), each through its flap's :class:`~algorithms._mpc_command.DriveTarget`.
 - **Feedback** (SPEC 11.1): the measured flap angles in channel coordinates,
@@ -30,8 +36,7 @@ True) solves one QP per step over all three channels instead of one per channel:
   single-channel MPC corrects its own.
 
 Restrictions (a :class:`~benchmark.errors.ConfigError` names them): ``form='condensed'``,
-``variables`` ``lqr`` (``auto`` means ``lqr`` here: the ``contact`` variables are one per
-channel row, the contact rows here are per flap), no ``prediction='preview'``. With
+no ``prediction='preview'``. With
 ``mimo=false`` the harness runs the MPC per channel instead
 (:class:`~benchmark.per_channel.PerChannel`: one single-channel QP per channel, allocation
 and clip), the comparison row.
@@ -110,6 +115,7 @@ class MIMOMatrices:
     flap_offset: Array
     n_rows: dict[str, int]
     families: list[list[ConstraintFamily]]
+    stated_flaps: tuple[str, ...] = ()
 
     @property
     def lengths(self) -> tuple[int, ...]:
@@ -138,8 +144,9 @@ def build_mimo_mpc(problem: Any, *, horizon: int, prediction: str, form: str, mo
     Raises
     ------
     ConfigError
-        Not a four-flap problem, ``form`` not ``condensed``, ``variables`` not ``lqr``,
-        ``prediction='preview'``, or any error of the channel designs.
+        Not a four-flap problem, ``form`` not ``condensed``, ``variables='contact'``
+        without the contact rows, ``prediction='preview'``, or any error of the channel
+        designs.
     """
     seat = problem.seat
     if seat is None:
@@ -150,9 +157,11 @@ def build_mimo_mpc(problem: Any, *, horizon: int, prediction: str, form: str, mo
     if form != "condensed":
         raise ConfigError(f"mpc: the MIMO QP of the four-flap seat is condensed only, got "
                           f"form={form!r} (mimo=false runs the sparse form per channel)")
-    if variables != "lqr":
-        raise ConfigError(f"mpc: the MIMO QP of the four-flap seat needs variables='lqr' "
-                          f"(or auto), got {variables!r}")
+    if variables not in ("lqr", "contact"):
+        raise ConfigError(f"mpc: parameter variables must be lqr or contact, got "
+                          f"{variables!r}")
+    if variables == "contact" and not contact:
+        raise ConfigError("mpc: variables='contact' needs contact=true")
     designs = tuple(channel_design(problem.channel_problem(ch), horizon=horizon,
                                    prediction=prediction, model=model, Q=Q, r1=r1, r2=r2,
                                    R=R, gamma=gamma, pade_order=pade_order,
@@ -178,25 +187,11 @@ def build_mimo_mpc(problem: Any, *, horizon: int, prediction: str, form: str, mo
         out[..., nx + c * N:nx + (c + 1) * N] = Mc[..., n:]
         return out
 
-    Xs, Us = [], []
-    M = np.zeros((nz, nz))
-    for c, d in enumerate(designs):
-        X, U, _ = prediction_maps(d.model, d.blocks, False)
-        Mc = horizon_cost(d.blocks, X, U)
-        Xs.append(embed(X, c))
-        Us.append(embed(U, c))
-        Me = np.zeros((nz, nz))
-        cols = np.r_[c * n:(c + 1) * n, nx + c * N:nx + (c + 1) * N]
-        Me[np.ix_(cols, cols)] = Mc
-        M += Me
     offset = flap_offset(problem.neutral_rad)
     fams: list[list[ConstraintFamily]] = []
-    rows: list[Array] = []
-    lo: list[Array] = []
-    hi: list[Array] = []
     kin = _kinematic_columns(fm0)
     i_th = fm0.i_theta
-    for f, flap in enumerate(seat.flaps):
+    for flap in seat.flaps:
         c_ = flap.cushion
         tc = float(c_.damping_Nspm / c_.stiffness_Npm) if contact else None
         ff = constraint_families(fm0, af0, d0.lengths, flap.limits, tc)
@@ -206,6 +201,31 @@ def build_mimo_mpc(problem: Any, *, horizon: int, prediction: str, form: str, mo
             if not used <= kin:
                 raise ConfigError(f"mpc: constraint family {fam.name} is not kinematic")
         fams.append(ff)
+    if variables == "contact":
+        Xst, Ust = _contact_prediction(designs, fams, nx, nz)
+        Xs = [Xst[:, c * n:(c + 1) * n, :] for c in range(nc)]
+        Us = [Ust[:, c, :] for c in range(nc)]
+    else:
+        Xs, Us = [], []
+        for c, d in enumerate(designs):
+            X, U, _ = prediction_maps(d.model, d.blocks, False)
+            Xs.append(embed(X, c))
+            Us.append(embed(U, c))
+    M = np.zeros((nz, nz))
+    for c, d in enumerate(designs):
+        M += horizon_cost(d.blocks, Xs[c], Us[c])
+    rows: list[Array] = []
+    lo: list[Array] = []
+    hi: list[Array] = []
+    stated: list[int] = []
+    for f, ff in enumerate(fams):
+        key = (tuple(MIX[f]), seat.flaps[f].limits, seat.flaps[f].cushion.damping_Nspm
+               / seat.flaps[f].cushion.stiffness_Npm)
+        if any(key == (tuple(MIX[g]), seat.flaps[g].limits, seat.flaps[g].cushion
+                       .damping_Nspm / seat.flaps[g].cushion.stiffness_Npm)
+               for g in stated):
+            continue  # the same rows as an earlier flap (back_right: back_left's)
+        stated.append(f)
         C = sum(MIX[f, c] * family_rows(ff, Xs[c], Us[c]) for c in range(nc)
                 if MIX[f, c] != 0.0)
         shift = offset[f] * np.concatenate([f_.c_x0[:, i_th] + f_.c_x1[:, i_th]
@@ -214,8 +234,11 @@ def build_mimo_mpc(problem: Any, *, horizon: int, prediction: str, form: str, mo
         lo.append(np.concatenate([f_.lower for f_ in ff]) - shift)
         hi.append(np.concatenate([f_.upper for f_ in ff]) - shift)
     Call = np.vstack(rows)
+    if variables == "contact":  # the one-entry contact rows: drop the round-off
+        Cv = Call[:, iv]
+        Cv[np.abs(Cv) < 1e-13 * np.max(np.abs(Cv), axis=1, keepdims=True)] = 0.0
     H = 2.0 * M[iv, iv]
-    s0 = _accel_scale(fams[0])
+    s0 = 1.0 if variables == "contact" else _accel_scale(fams[0])
     dH = np.diag(H)
     sv = s0 * np.sqrt(dH[0] / dH)
     Hs = H * np.outer(sv, sv)
@@ -234,7 +257,7 @@ def build_mimo_mpc(problem: Any, *, horizon: int, prediction: str, form: str, mo
     for c in range(nc):
         succ_z[c * N:(c + 1) * N - 1] = np.arange(c * N + 1, (c + 1) * N)
     ratio = np.where(succ_z >= 0, sv[np.maximum(succ_z, 0)] / sv, 0.0)
-    flat = [fam for ff in fams for fam in ff]
+    flat = [fam for f in stated for fam in fams[f]]
     names: dict[str, int] = {}
     for fam in flat:
         names[fam.name] = names.get(fam.name, 0) + fam.n_rows
@@ -248,7 +271,61 @@ def build_mimo_mpc(problem: Any, *, horizon: int, prediction: str, form: str, mo
         period_block=np.repeat(np.arange(N), d0.lengths).astype(np.int64),
         successor_z=succ_z, successor_row=_row_successors(flat), z_ratio=ratio,
         cost_scale=cost_scale, var_scale=sv, flap_offset=offset, n_rows=names,
-        families=fams)
+        families=fams, stated_flaps=tuple(FLAP_NAMES[f] for f in stated))
+
+
+def _independent_flaps() -> list[int]:
+    """The first flaps whose MIX rows are linearly independent (one per channel):
+    seat_left, seat_right, back_left (back_right's row equals back_left's)."""
+    out: list[int] = []
+    for f in range(MIX.shape[0]):
+        if np.linalg.matrix_rank(MIX[[*out, f]]) == len(out) + 1:
+            out.append(f)
+    return out
+
+
+def _contact_prediction(designs: tuple[ChannelDesign, ...],
+                        fams: list[list[ConstraintFamily]], nx: int, nz: int
+                        ) -> tuple[Array, Array]:
+    """Stacked prediction maps ``X (N+1, nx, nz)``, ``U (N, nc, nz)`` with the contact
+    variables: the decision of block ``i`` is the (offset-free) contact row value of each
+    of three flaps with independent MIX rows at the block's end, ``g_i = Cx_i X_i + D_i
+    a_i`` (``X_i`` the stacked channel states, ``a_i`` the three channel accelerations),
+    so ``a_i = D_i^-1 (g_i - Cx_i X_i)``: those contact rows become one-entry rows, the
+    form OSQP converges on fastest (as for one flap, :mod:`algorithms._mpc_qp`). The
+    accelerations of the channels are coupled through ``D_i``."""
+    nc = len(designs)
+    n = designs[0].model.A_hold.shape[0]
+    N = len(designs[0].lengths)
+    pick = _independent_flaps()
+    contact = []
+    for f in pick:
+        fam = next(x for x in fams[f] if x.name == "contact")
+        contact.append(fam)
+    X = np.zeros((N + 1, nx, nz))
+    U = np.zeros((N, nc, nz))
+    X[0, :, :nx] = np.eye(nx)
+    for i in range(N):
+        Cx = np.zeros((nc, nx))
+        D = np.zeros((nc, nc))
+        for r, (f, fam) in enumerate(zip(pick, contact, strict=True)):
+            j = int(np.flatnonzero(fam.block == i)[0])
+            for c, d in enumerate(designs):
+                if MIX[f, c] == 0.0:
+                    continue
+                bm = d.blocks
+                Cx[r, c * n:(c + 1) * n] = MIX[f, c] * (fam.c_x1[j] @ bm.F[i]
+                                                        + fam.c_x0[j])
+                D[r, c] = MIX[f, c] * (fam.c_x1[j] @ bm.G[i] + fam.c_u[j])
+        Dinv = np.linalg.inv(D)
+        E = np.zeros((nc, nz))
+        for r in range(nc):
+            E[r, nx + r * N + i] = 1.0
+        U[i] = Dinv @ (E - Cx @ X[i])
+        for c, d in enumerate(designs):
+            blk = slice(c * n, (c + 1) * n)
+            X[i + 1, blk] = d.blocks.F[i] @ X[i, blk] + np.outer(d.blocks.G[i], U[i, c])
+    return X, U
 
 
 class SeatMPC:
@@ -515,6 +592,7 @@ class SeatMPC:
             "n_variables": int(mm.P.shape[0]),
             "n_constraints": int(mm.A.shape[0]),
             "constraint_rows": mm.n_rows,
+            "rows_stated_for": list(mm.stated_flaps),
             "feedback": self._feedback,
             "drive_target": self._use_drive,
             "contact": bool(self.algo.params["contact"]),

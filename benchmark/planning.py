@@ -17,6 +17,7 @@ from benchmark.algorithm import params_hash
 from benchmark.dataset import Dataset
 from benchmark.datasets import builtin_datasets, load_dataset
 from benchmark.errors import ConfigError
+from benchmark.per_channel import build_algorithm
 from benchmark.problem import PRESETS, CueingProblem
 from benchmark.provenance import algorithm_code_hash, code_version, row_code_hash
 from benchmark.registry import get_algorithm, import_path, loadable_algorithms, split_label
@@ -116,8 +117,9 @@ def _select_rows(cfg: RunConfig, problem: CueingProblem) -> list[tuple[str, str,
                               f"{', '.join(sorted(cls.defaults)) or 'none'}")
         if not cls.__module__.startswith("algorithms."):
             continue  # a plugin's own setup runs only in its (isolated) rows
-        try:  # the built-ins check their values here, before anything runs
-            cls(problem.design_view(), **params)
+        try:  # the built-ins check their values here, before anything runs, built as
+            # their rows build them (per channel where the harness wraps them)
+            build_algorithm(cls, problem.design_view(), **params)
         except ConfigError:
             raise
         except Exception:

@@ -182,6 +182,10 @@ def _backends():
     out = [("mpc_daqp", lambda p: MPCDaqp(p), 1e-7),
            ("mpc_osqp tight", lambda p: MPCOsqp(p, eps_abs=1e-10, eps_rel=1e-10,
                                                 max_iter=400000), 1e-5),
+           ("mpc_osqp tight lqr-variables", lambda p: MPCOsqp(
+               p, variables="lqr", eps_abs=1e-10, eps_rel=1e-10, max_iter=400000), 1e-5),
+           # the defaults (eps 1e-6, contact variables), as for one flap
+           ("mpc_osqp default", lambda p: MPCOsqp(p, max_iter=400000), 2e-3),
            ("mpc_qp daqp", lambda p: MPCQpsolvers(p, solver="daqp"), 1e-7),
            # interior point at its default tolerances (measured: a few 1e-4 here)
            ("mpc_qp clarabel", lambda p: MPCQpsolvers(p, solver="clarabel"), 2e-3)]
@@ -209,7 +213,7 @@ def test_first_move_matches_the_flap_level_qp(key, label, make, tol, mimo_states
     """Each backend's MIMO answer: feasible to the answer check, and the four flap angles
     one period ahead within ``tol`` (relative to one period at the rate limit) of the
     independent flap-level QP's, on states where the shared limits bind."""
-    if key == "four_flap 1 kHz" and label == "mpc_osqp tight":
+    if key == "four_flap 1 kHz" and label == "mpc_osqp tight lqr-variables":
         pytest.skip("OSQP on the blocked 1 kHz lqr-variable QP: measured, it does not "
                     "converge (as for one flap, tests/test_mpc_qp.py)")
     problem, states = mimo_states[key]
@@ -288,8 +292,8 @@ def test_mimo_restrictions_are_config_errors() -> None:
     daqp_, osqp_ = get_algorithm("mpc_daqp"), get_algorithm("mpc_osqp")
     with pytest.raises(ConfigError, match="mpc_osqp: .*condensed only"):
         osqp_(p, form="sparse")
-    with pytest.raises(ConfigError, match="mpc_osqp: .*variables='lqr'"):
-        osqp_(p, variables="contact")
+    with pytest.raises(ConfigError, match="mpc_osqp: variables='contact' needs contact"):
+        osqp_(p, variables="contact", contact=False)
     with pytest.raises(ConfigError, match="mpc_daqp: prediction='preview'"):
         daqp_(p, prediction="preview")
     with pytest.raises(ConfigError, match="mimo=false"):
