@@ -10,11 +10,15 @@ Sections (every number is measured here, through the suite's own harness):
    0, 4 and 12 deg) under seeded random piecewise-constant demands on all three channels:
    commands outside any flap's angle limits (``command_violation_count``) and the largest
    simulated flap angle.
-2. The MIMO MPC (``mpc_osqp``: one QP with the coupled per-flap limits) against the
-   per-channel ``lqr`` with allocation and clip, both with feedback, on every built-in
-   dataset: the pooled ``sensed_nrmse`` (SPEC 11.6), its shifted geometric mean with a
-   seeded bootstrap interval over datasets, the paired ratio, and the rows where the
-   shared pan-flap limits bind (``shared_flap_limit_frac`` above 1 %).
+2. The MIMO MPC (``mpc_daqp``, default ``mimo = true``: one QP per step over the three
+   channels with the coupled per-flap limits, :mod:`algorithms._mpc_mimo`) against the
+   same MPC per channel (``mpc_daqp[per_channel]``: ``mimo = false``, one single-channel
+   QP per channel, allocation and clip) and the per-channel ``lqr`` with allocation and
+   clip, all with feedback, on every built-in dataset: the pooled ``sensed_nrmse`` (SPEC
+   11.6), its shifted geometric mean with a seeded bootstrap interval over datasets, the
+   paired ratios, the rows where the shared pan-flap limits bind
+   (``shared_flap_limit_frac`` above 1 %), and the per-step time of the MIMO QP against
+   the single-channel ``mpc_daqp`` on preset ``default``.
 3. Preload 0, 2, 4 deg on ``step_neg_2mps2`` and ``jsbsim_ah1s_flight_test`` (presets
    ``default`` and ``four_flap``), and the cost in flap range on the loading steps.
 4. Run time: the default run's algorithms over its 17 datasets, preset ``four_flap`` vs
@@ -57,12 +61,15 @@ from benchmark.units import DEG, G0_MPS2  # noqa: E402
 SEED = 20261216
 RESAMPLES = 4000
 MPC = "mpc_daqp"  # the MIMO MPC of the comparison: exact (DAQP) and fast
+#: the same MPC per channel (mimo = false), a run-file variant
+MPC_PC = "mpc_daqp[per_channel]"
+PC_VARIANT = {"name": "per_channel", "algorithm": MPC, "params": {"mimo": False}}
 OSQP = "mpc_osqp"  # the same QP through OSQP (optional on four_flap: --with-osqp)
 LQR = "lqr"
 PRELOADS = (0.0, 2.0, 4.0)
 PRELOAD_SETS = ("step_neg_2mps2", "jsbsim_ah1s_flight_test")
 LOADING_SETS = ("thesis_step", "step_8mps2", "step_10mps2", "jsbsim_f16_pullup_pushover")
-PRELOAD_ALGOS = ("none", "classical", "lqr", "mpc_unconstrained", MPC, OSQP)
+PRELOAD_ALGOS = ("none", "classical", "lqr", "mpc_unconstrained", MPC, MPC_PC, OSQP)
 SHARED_FRAC = 0.01
 
 
@@ -76,6 +83,16 @@ def default_algorithms() -> list[str]:
         out.append(spec.name)
         out.extend(f"{spec.name}[{v}]" for v in cls.variants)
     return out
+
+
+def label_params(label: str) -> tuple[str, dict[str, object]]:
+    """Algorithm name and parameters of a row label (declared variants and
+    :data:`MPC_PC`)."""
+    name, _, variant = label.partition("[")
+    variant = variant.rstrip("]")
+    if label == MPC_PC:
+        return name, dict(PC_VARIANT["params"])  # type: ignore[arg-type]
+    return name, dict(get_algorithm(name).variants[variant]) if variant else {}
 
 
 def compute(out: Path, configs: list[RunConfig], jobs: int) -> None:
@@ -104,8 +121,10 @@ def compute(out: Path, configs: list[RunConfig], jobs: int) -> None:
 
 def _cfg(out: Path, preset: str, problem: dict[str, object], datasets: list[str],
          algorithms: list[str], jobs: int) -> RunConfig:
+    variants = [dict(PC_VARIANT)] if MPC_PC in algorithms else []
     return RunConfig(out=out, preset=preset, problem=dict(problem), datasets=datasets,
-                     algorithms=algorithms, timeseries="none", report=False, jobs=jobs)
+                     algorithms=[a for a in algorithms if a != MPC_PC], variants=variants,
+                     timeseries="none", report=False, jobs=jobs)
 
 
 def labelled(res: pd.DataFrame) -> pd.DataFrame:
@@ -136,14 +155,16 @@ def limits_section(n_runs: int) -> list[str]:
              f"{SEED}), on `four_flap` with preload 0, 4 and 12 deg; each algorithm as the "
              "harness builds it. `violations`: control steps whose command left some flap's "
              "[0, 16.5 deg] (SPEC section 6's `command_violation_count`); `max angle`: the "
-             "largest simulated flap angle.", "",
+             "largest simulated flap angle. The linear MPCs (`mpc_casadi`, `mpc_daqp`, "
+             "`mpc_osqp`, `mpc_qp`) are the MIMO QP (their plan inside every flap's limits, "
+             f"then each flap's drive target); `{MPC_PC}` is `mpc_daqp` per channel "
+             "(`mimo = false`: the wrapper's clip).", "",
              "| algorithm | preload [deg] | runs | violations | max angle [deg] | "
              "min angle [deg] |", "|---|---|---|---|---|---|"]
     total = 0
-    for label in default_algorithms():
-        name, _, variant = label.partition("[")
+    for label in [*default_algorithms(), MPC_PC]:
+        name, params = label_params(label)
         cls = get_algorithm(name)
-        params = dict(cls.variants[variant.rstrip("]")]) if variant else {}
         for preload in (0.0, 4.0, 12.0):
             p = CueingProblem.from_preset("four_flap", preload_deg=preload)
             viol, hi, lo = 0, -math.inf, math.inf
@@ -164,49 +185,72 @@ def limits_section(n_runs: int) -> list[str]:
 
 
 # ---------------------------------------------------------------------- 2. MPC vs lqr
+def _sgm(values: np.ndarray) -> float:
+    return math.exp(float(np.log(values + SHIFT).mean())) - SHIFT
+
+
+def paired_ratio(m: pd.DataFrame, num: str, den: str) -> tuple[float, float, float, int]:
+    """SGM(num) / SGM(den) over the datasets with its paired 95 % bootstrap interval, and
+    on how many datasets ``den`` is better (lower)."""
+    a = m.loc[num].to_numpy(dtype=float)
+    b = m.loc[den].to_numpy(dtype=float)
+    rng = np.random.default_rng(SEED)
+    picks = rng.integers(0, a.size, size=(RESAMPLES, a.size))
+    la, lb = np.log(a + SHIFT), np.log(b + SHIFT)
+    bs = (np.exp(la[picks].mean(axis=1)) - SHIFT) / (np.exp(lb[picks].mean(axis=1)) - SHIFT)
+    lo, hi = np.percentile(bs, [2.5, 97.5])
+    return _sgm(a) / _sgm(b), float(lo), float(hi), int(np.sum(b < a))
+
+
 def comparison_section(res: pd.DataFrame, datasets: list[str]) -> list[str]:
     p_hash = CueingProblem.from_preset("four_flap").problem_hash
     sel = labelled(res[(res["problem_hash"] == p_hash) & res["dataset"].isin(datasets)])
-    rows = [LQR, MPC, OSQP, "mpc_unconstrained", "classical", "none"]
+    rows = [LQR, MPC, MPC_PC, OSQP, "mpc_unconstrained", "classical", "none"]
     m = sel.pivot_table(index="label", columns="dataset", values="sensed_nrmse",
                         aggfunc="first")
     m = m.loc[[r for r in rows if r in m.index]]
+    m = m.loc[:, m.notna().all(axis=0)]
     boot = bootstrap_sgm(m, shift=SHIFT, n_resamples=RESAMPLES, seed=SEED)
-    lines = ["## 2. MIMO MPC vs per-channel lqr with clip (both with feedback)", "",
+    lines = ["## 2. MIMO MPC vs the same MPC per channel vs per-channel lqr (all with "
+             "feedback)", "",
              f"Preset `four_flap` (problem {p_hash[:8]}), every built-in dataset "
-             f"({m.shape[1]}). Score: the pooled sensed_nrmse of SPEC 11.6; SGM: shifted "
-             f"geometric mean (shift {SHIFT}) over datasets with a seeded ({SEED}) 95 % "
-             f"percentile bootstrap interval ({RESAMPLES} resamples).", "",
-             "| row | SGM pooled sensed_nrmse [95 % CI] | datasets |", "|---|---|---|"]
+             f"({m.shape[1]}). `{MPC}` is the MIMO QP (default `mimo = true`: one QP per "
+             "step over the three channels, the per-flap angle, rate, acceleration, contact "
+             f"and braking rows coupled through MIX); `{MPC_PC}` is the same MPC with "
+             "`mimo = false` (one single-channel QP per channel, allocation and clip: what "
+             "every linear MPC was on this preset before). Score: the pooled sensed_nrmse "
+             f"of SPEC 11.6; SGM: shifted geometric mean (shift {SHIFT}) over datasets with "
+             f"a seeded ({SEED}) 95 % percentile bootstrap interval ({RESAMPLES} "
+             "resamples).", "",
+             "| row | SGM pooled sensed_nrmse [95 % CI] | datasets | solver failures |",
+             "|---|---|---|---|"]
+    fails = sel.groupby("label")["solver_failure_count"].sum()
     for lb in m.index:
         b = boot.loc[lb]
         lines.append(f"| {lb} | {b['sgm']:.4g} [{b['sgm_lo']:.4g}, {b['sgm_hi']:.4g}] | "
-                     f"{int(m.loc[lb].notna().sum())} |")
-    if LQR in m.index and MPC in m.index:
-        la = np.log(m.loc[LQR].to_numpy(dtype=float) + SHIFT)
-        lb_ = np.log(m.loc[MPC].to_numpy(dtype=float) + SHIFT)
-        rng = np.random.default_rng(SEED)
-        picks = rng.integers(0, la.size, size=(RESAMPLES, la.size))
-        ratio = (math.exp(la.mean()) - SHIFT) / (math.exp(lb_.mean()) - SHIFT)
-        bs = (np.exp(la[picks].mean(axis=1)) - SHIFT) / (np.exp(lb_[picks].mean(axis=1))
-                                                         - SHIFT)
-        lo, hi = np.percentile(bs, [2.5, 97.5])
-        wins = int(np.sum(m.loc[MPC] < m.loc[LQR]))
-        lines += ["", f"SGM(lqr) / SGM({MPC}) = **{ratio:.3g}** (paired 95 % interval "
-                  f"{lo:.3g}-{hi:.3g}); {MPC} is better on {wins} of {m.shape[1]} datasets.",
-                  ""]
-    per = sel[sel["label"].isin([LQR, MPC])].pivot_table(
+                     f"{int(m.loc[lb].notna().sum())} | {int(fails.get(lb, 0))} |")
+    lines.append("")
+    for num, den in ((LQR, MPC), (MPC_PC, MPC), (LQR, MPC_PC)):
+        if num in m.index and den in m.index:
+            r, lo, hi, wins = paired_ratio(m, num, den)
+            lines.append(f"- SGM({num}) / SGM({den}) = **{r:.3g}** (paired 95 % interval "
+                         f"{lo:.3g}-{hi:.3g}); {den} is better on {wins} of {m.shape[1]} "
+                         "datasets.")
+    lines.append("")
+    cmp_rows = [r for r in (LQR, MPC_PC, MPC) if r in m.index]
+    per = sel[sel["label"].isin(cmp_rows)].pivot_table(
         index="dataset", columns="label",
         values=["sensed_nrmse", "sensed_nrmse_heave", "sensed_nrmse_lateral",
                 "sensed_nrmse_surge", "shared_flap_limit_frac"], aggfunc="first")
-    lines += ["### Per dataset", "", "Pooled and per-channel sensed_nrmse (empty: the "
-              "channel has no vehicle cue), and `shared`: shared_flap_limit_frac, the "
-              "fraction of samples with a pan flap at an angle limit while a lateral cue is "
-              "on. **Bold** datasets: the shared pan-flap limits bind (shared above "
-              f"{100 * SHARED_FRAC:g} % for either row).", "",
-              f"| dataset | lqr pooled | {MPC} pooled | lqr heave / lateral / surge | "
-              f"{MPC} heave / lateral / surge | lqr shared | {MPC} shared |",
-              "|---|---|---|---|---|---|---|"]
+    lines += ["### Per dataset", "", "Pooled and per-channel sensed_nrmse (heave / lateral / "
+              "surge; `-`: the channel has no vehicle cue), and `shared`: "
+              "shared_flap_limit_frac, the fraction of samples with a pan flap at an angle "
+              "limit while a lateral cue is on. **Bold** datasets: the shared pan-flap limits "
+              f"bind (shared above {100 * SHARED_FRAC:g} % for any of the rows).", "",
+              "| dataset | " + " | ".join(f"{r} pooled" for r in cmp_rows) + " | "
+              + " | ".join(f"{r} h / l / s" for r in cmp_rows) + " | "
+              + " | ".join(f"{r} shared" for r in cmp_rows) + " |",
+              "|---|" + "---|" * (3 * len(cmp_rows))]
 
     def f(v: float) -> str:
         return "-" if pd.isna(v) else f"{v:.3g}"
@@ -218,22 +262,54 @@ def comparison_section(res: pd.DataFrame, datasets: list[str]) -> list[str]:
                 return float(per.loc[ds, (col, lb)])
             except KeyError:
                 return math.nan
-        sh = [g("shared_flap_limit_frac", lb) for lb in (LQR, MPC)]
+        sh = [g("shared_flap_limit_frac", lb) for lb in cmp_rows]
         bold = any(x > SHARED_FRAC for x in sh if not math.isnan(x))
         if bold:
             binding.append(ds)
         name = f"**{ds}**" if bold else ds
-        ch = {lb: " / ".join(f(g(f"sensed_nrmse_{c}", lb)) for c in ("heave", "lateral",
-                                                                     "surge"))
-              for lb in (LQR, MPC)}
-        lines.append(f"| {name} | {f(g('sensed_nrmse', LQR))} | {f(g('sensed_nrmse', MPC))} "
-                     f"| {ch[LQR]} | {ch[MPC]} | {f(sh[0])} | {f(sh[1])} |")
+        ch = [" / ".join(f(g(f"sensed_nrmse_{c}", lb)) for c in ("heave", "lateral", "surge"))
+              for lb in cmp_rows]
+        lines.append(f"| {name} | " + " | ".join(f(g("sensed_nrmse", lb)) for lb in cmp_rows)
+                     + " | " + " | ".join(ch) + " | " + " | ".join(f(x) for x in sh) + " |")
     if binding:
         mb = m[[d for d in binding if d in m.columns]]
-        ratio_b = (math.exp(np.log(mb.loc[LQR] + SHIFT).mean()) - SHIFT) / (
-            math.exp(np.log(mb.loc[MPC] + SHIFT).mean()) - SHIFT)
         lines += ["", f"Shared pan-flap limits bind on {len(binding)} datasets: "
-                  f"{', '.join(binding)}; there SGM(lqr) / SGM({MPC}) = {ratio_b:.3g}."]
+                  f"{', '.join(binding)}. There:", ""]
+        for num, den in ((LQR, MPC), (MPC_PC, MPC)):
+            if num in mb.index and den in mb.index and mb.shape[1] > 1:
+                r, lo, hi, wins = paired_ratio(mb, num, den)
+                lines.append(f"- SGM({num}) / SGM({den}) = **{r:.3g}** (paired 95 % "
+                             f"interval {lo:.3g}-{hi:.3g}); {den} is better on {wins} of "
+                             f"{mb.shape[1]}.")
+    lines.append("")
+    return lines
+
+
+def step_time_section(res: pd.DataFrame, datasets: list[str]) -> list[str]:
+    """Per-step time of the MIMO QP on ``four_flap`` against the single-channel MPC on
+    ``default`` (the same datasets), from each row's own timing columns."""
+    lab = labelled(res[res["dataset"].isin(datasets)])
+    four = CueingProblem.from_preset("four_flap").problem_hash
+    single = CueingProblem.from_preset("default").problem_hash
+    cases = [(MPC, "four_flap", four, "MIMO QP (3 channels, 4 flaps)"),
+             (MPC_PC, "four_flap", four, "per channel: 3 single-channel QPs"),
+             (MPC, "default", single, "single channel (one flap)"),
+             (OSQP, "four_flap", four, "MIMO QP through OSQP"),
+             (OSQP, "default", single, "single channel through OSQP")]
+    lines = ["### Per-step time", "", "`step()` time of each row (the harness's own timing: "
+             "median and 99th percentile per row), summarised over the datasets of that row "
+             "(median of the per-row medians, median and maximum of the per-row p99). One "
+             "core, the other core busy with other jobs: noisy.", "",
+             "| row | preset | what | datasets | median [us] | p99 median [us] | p99 max [us] |",
+             "|---|---|---|---|---|---|---|"]
+    for label, preset, h, what in cases:
+        r = lab[(lab["label"] == label) & (lab["problem_hash"] == h) & (lab["status"] == "ok")]
+        if r.empty:
+            continue
+        lines.append(f"| {label} | {preset} | {what} | {len(r)} | "
+                     f"{r['step_time_median_us'].median():.0f} | "
+                     f"{r['step_time_p99_us'].median():.0f} | "
+                     f"{r['step_time_p99_us'].max():.0f} |")
     lines.append("")
     return lines
 
@@ -350,28 +426,32 @@ def main() -> int:
     out = ROOT / "reports" / "benchmarks" / "four_flap"
     md = ROOT / "reports" / "benchmarks" / "four_flap.md"
     all_sets = [d.name for d in builtin_datasets()]
-    cmp_algos = [LQR, MPC, "mpc_unconstrained", "classical", "none"]
+    cmp_algos = [LQR, MPC, MPC_PC, "mpc_unconstrained", "classical", "none"]
     if args.with_osqp:
         cmp_algos.append(OSQP)
-    configs = [_cfg(out, "four_flap", {}, all_sets, cmp_algos, args.jobs)]
+    configs = [_cfg(out, "four_flap", {}, all_sets, cmp_algos, args.jobs),
+               # the single-channel MPC on the same datasets: the per-step time baseline
+               _cfg(out, "default", {}, all_sets, [MPC], args.jobs)]
     for preset in ("default", "four_flap"):
         for p in PRELOADS:
             sets = list(PRELOAD_SETS) + (list(LOADING_SETS) if preset == "default" else [])
             algos = [a for a in PRELOAD_ALGOS
-                     if a != OSQP or preset == "default" or args.with_osqp]
+                     if (a != OSQP or preset == "default" or args.with_osqp)
+                     and (a != MPC_PC or preset == "four_flap")]
             configs.append(_cfg(out, preset, {"preload_deg": p} if p else {}, sets, algos,
                                 args.jobs))
     started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     load0 = os.getloadavg()
     compute(out, configs, args.jobs)
     res = read_results(out)
-    lines = ["# The four-flap seat: limits, MIMO MPC vs per-channel lqr, preload, run time",
+    lines = ["# The four-flap seat: limits, MIMO MPC vs per channel, preload, run time",
              "", f"Command: `python benchmarks/four_flap.py`; started {started}; results "
              f"directory `{out.relative_to(ROOT)}` (reproducible rows; a rerun skips finished "
              f"ones). Load average at the start {load0[0]:.2f} / {load0[1]:.2f} / "
              f"{load0[2]:.2f} (2 cores).", ""]
     lines += limits_section(args.random_runs)
     lines += comparison_section(res, all_sets)
+    lines += step_time_section(res, all_sets)
     lines += preload_section(res)
     if not args.skip_timing:
         lines += timing_section(out, args.timing_jobs)
