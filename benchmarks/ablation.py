@@ -229,7 +229,17 @@ def report(out: Path, md: Path) -> None:
         head.append(f"| {name} | " + " | ".join(f"{x[0]:.3f} [{x[1]:.3f}, {x[2]:.3f}]"
                                               for x in (r[0], r[1], r[2], r[3], r[4])) + " |")
     head += ["", f"![ablation]({fig.name})", ""]
-    text = "\n".join(lines[:4] + head + lines[4:]) + "\n"  # the summary after the header
+    nominal = dict(decomp).get("nominal")
+    if nominal is not None:  # the finding first (the run report quotes this sentence)
+        total = math.log(nominal[0][0])
+        fb, model, cons = (100 * math.log(nominal[i][0]) / total for i in (1, 2, 3))
+        lines[2:2] = [
+            f"Nominal, the MPC beats the thesis's open-loop filter by {nominal[0][0]:.2f}x "
+            f"[{nominal[0][1]:.2f}, {nominal[0][2]:.2f}] (SGM sensed_nrmse, 17 datasets); on "
+            f"the log scale {fb:.0f} % of that is the measured feedback, {cons:.0f} % "
+            f"constraint handling and {model:.0f} % the model and discretisation. The other "
+            "conditions below show how each part holds under model error.", ""]
+    text = "\n".join(lines[:6] + head + lines[6:]) + "\n"  # the summary after the header
     md.write_text(text)
     print(f"wrote {md}")
 
