@@ -261,6 +261,8 @@ class LinearMPC(CueingAlgorithm):
         self._setup_relaxation(mm)
         self._n = n
         self._theta_max = self.problem.plant.limits.theta_max_rad
+        # the model's angle is the deviation from the neutral angle (the preload)
+        self._neutral = self.problem.neutral_rad
         self._a_max = self.problem.plant.limits.accel_max_radps2
         self._dt = self.problem.dt_s
         self._lead_steps = math.floor(self.problem.command_lead_s / self._dt + 1e-9)
@@ -386,7 +388,7 @@ class LinearMPC(CueingAlgorithm):
 
     def observe(self, theta_rad: float, velocity_radps: float, age_periods: float) -> None:
         if self._feedback:
-            self._fb_theta = theta_rad
+            self._fb_theta = theta_rad - self._neutral
             self._fb_age = age_periods
 
     def _apply_feedback(self, k: int) -> None:
@@ -428,19 +430,21 @@ class LinearMPC(CueingAlgorithm):
 
     def finish_step(self, accel: float, theta: float) -> float:
         """Record the input ``a_k``, predict ``x_(k+1)`` (hold model) and return the
-        clipped command."""
+        clipped command (``theta``: the planned deviation from the neutral angle; the
+        command is absolute)."""
         k = self._step_index
         H = HISTORY_PERIODS
         row = self._rows[k % H]
         row[self._n] = accel
         np.dot(self._Ahb, row, out=self._xrows[(k + 1) % H])
         self._step_index = k + 1
+        n0 = self._neutral
         if self._use_drive:
             i_th = self._i_theta
             th_now = row.item(i_th)
             v_prev = (th_now - self._rows[(k - 1) % H].item(i_th)) / self._dt if k else 0.0
-            return self._drive.target(theta, th_now, v_prev)
-        return min(max(theta, 0.0), self._theta_max)
+            return self._drive.target(theta + n0, th_now + n0, v_prev)
+        return min(max(theta + n0, 0.0), self._theta_max)
 
     def step(self, demand: float, future: Array | None = None) -> float:
         row = self.current_state(demand)

@@ -86,7 +86,8 @@ def _family(name: str, blocks: list[int], n: int, scale: float,
 
 
 def constraint_families(fm: FlapModel, af: AccelForm, lengths: tuple[int, ...],
-                        limits: Any, contact_time_s: float | None) -> list[ConstraintFamily]:
+                        limits: Any, contact_time_s: float | None, *,
+                        neutral_rad: float = 0.0) -> list[ConstraintFamily]:
     """The constraint families of one horizon (see the module docstring).
 
     Parameters
@@ -99,6 +100,10 @@ def constraint_families(fm: FlapModel, af: AccelForm, lengths: tuple[int, ...],
         The design view's limits.
     contact_time_s : float or None
         ``c_s / k`` [s] to add the ``contact`` rows, None for none.
+    neutral_rad : float
+        The flaps' neutral angle (``preload_deg``, SPEC 11.6) [rad]: the model's angle
+        is then the deviation from it, and every row's bounds move by the row's angle
+        coefficients times the neutral angle (the limits stay absolute).
     """
     N = len(lengths)
     n = fm.A_hold.shape[0]
@@ -132,4 +137,10 @@ def constraint_families(fm: FlapModel, af: AccelForm, lengths: tuple[int, ...],
         fams.append(_family("segment_accel", blocks, n, a_max, -a_max, a_max, u=1.0))
         c = rate / a_max + fm.dt_s
         fams.append(_family("braking", [N - 1], n, th_max, 0.0, th_max, x1=e_th + c * e_w))
+    if neutral_rad:
+        i_th = fm.i_theta
+        for f in fams:
+            shift = neutral_rad * (f.c_x0[:, i_th] + f.c_x1[:, i_th])
+            f.lower[:] -= shift  # arrays of this build (the record is frozen)
+            f.upper[:] -= shift
     return fams

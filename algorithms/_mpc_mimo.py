@@ -7,7 +7,7 @@ True) solves one QP per step over all three channels instead of one per channel:
   its channel view (:meth:`~benchmark.problem.CueingProblem.channel_problem`: the
   channel's equivalent flap, the same perception and weights), exactly as the per-channel
   MPC builds it (:func:`algorithms._mpc_qp.channel_design`). The channel angles are
-  absolute, as the per-channel wrapper's are: ``theta_c = neutral + deviation_c``.
+  deviations from the neutral angle (the preload), as the single-channel MPC's are.
 - **Cost**: the sum of the three channel costs (each the single-channel horizon cost,
   :func:`algorithms._mpc_qp.horizon_cost`). The decision per block is, with ``variables
   = lqr``, each channel's deviation from its finite-horizon LQR (the condensed ``lqr``
@@ -22,7 +22,8 @@ True) solves one QP per step over all three channels instead of one per channel:
   acceleration, contact: the patch force non-negative, braking), built with that flap's
   limits and its patch's ``c_s / k``. A family row is linear in the flap kinematics
   (angle, segment velocity, acceleration), and the flap kinematics are a linear map of
-  the channel kinematics: ``theta_f = MIX[f] @ theta_ch + neutral (1 - sum MIX[f])``,
+  the channel kinematics: ``theta_f = MIX[f] @ theta_ch + neutral`` (channel angles
+  are deviations from the neutral angle),
   velocities and accelerations without the offset. So each flap row is the
   ``MIX[f]``-weighted sum of the same row applied to every channel's prediction, with
   the offset moved into the bounds; no constraint is derived anew. A flap whose rows
@@ -31,9 +32,9 @@ True) solves one QP per step over all three channels instead of one per channel:
 - **Commands**: the four flap angles at the command lead (the same linear map of the
   channel plans), each through its flap's :class:`~algorithms._mpc_command.DriveTarget`.
 - **Feedback** (SPEC 11.1): the measured flap angles in channel coordinates,
-  ``UNMIX @ (theta - neutral) + neutral`` (as :class:`~benchmark.per_channel.PerChannel`
-  hands them to its instances); each channel's state history is corrected as the
-  single-channel MPC corrects its own.
+  ``UNMIX @ (theta - neutral)`` (the deviations; the per-channel wrapper hands its
+  instances the same plus the neutral, which they subtract); each channel's state
+  history is corrected as the single-channel MPC corrects its own.
 
 Restrictions (a :class:`~benchmark.errors.ConfigError` names them): ``form='condensed'``,
 no ``prediction='preview'``. With
@@ -124,9 +125,12 @@ class MIMOMatrices:
 
 
 def flap_offset(neutral_rad: float) -> Array:
-    """``theta_flap = MIX @ theta_channel + offset`` for absolute channel angles
-    ``theta_c = neutral + deviation_c``: ``offset = neutral (1 - MIX @ 1)``."""
-    return neutral_rad * (1.0 - MIX.sum(axis=1))
+    """``theta_flap = MIX @ theta_channel + offset`` for channel angles that are
+    deviations from the neutral angle (the preload): ``offset = neutral``. (With absolute
+    channel angles the models would see the preload's static force and their angle cost
+    would pull every flap back to 0: measured, step_neg_2mps2 at preload 4 deg scored
+    2.78 that way.)"""
+    return np.full(MIX.shape[0], float(neutral_rad))
 
 
 def _kinematic_columns(fm: Any) -> set[int]:
@@ -439,8 +443,7 @@ class SeatMPC:
         if self._feedback:
             dev = self._fl_dev
             np.subtract(theta_rad, self._neutral, out=dev)
-            np.dot(self._unmix, dev, out=self._fb_theta)
-            self._fb_theta += self._neutral
+            np.dot(self._unmix, dev, out=self._fb_theta)  # channel deviations
             self._fb_age = age_periods
 
     def _apply_feedback(self, k: int) -> None:

@@ -220,7 +220,8 @@ def build_mpc(problem: Any, *, horizon: int, prediction: str, form: str, model: 
     fm, af, K, bm, lengths, m, tau = d.model, d.accel, d.K, d.blocks, d.lengths, d.m, d.tau
     N, dt, preview = horizon, problem.dt_s, d.preview
     fams = constraint_families(fm, af, lengths, problem.plant.limits,
-                               contact_time_s(problem) if contact else None)
+                               contact_time_s(problem) if contact else None,
+                               neutral_rad=problem.neutral_rad)
     if variables not in VARIABLES:
         raise ConfigError(f"mpc: parameter variables must be one of {', '.join(VARIABLES)}, "
                           f"got {variables!r}")

@@ -385,3 +385,23 @@ def test_a_file_without_fx_fy_cues_heave_only(tmp_path) -> None:
     up = tmp_path / "up.csv"
     up.write_text("# axes: z-up\nt,fx,fy,fz\n0,0,0,9.80665\n0.01,1,-2,10.8\n0.02,1,-2,10.8\n")
     np.testing.assert_allclose(load_file(up).demands_mps2[1], [1.0, 2.0, 10.8 - G0_MPS2])
+
+
+@pytest.mark.parametrize("preset", ["default", "four_flap"])
+def test_the_mpc_designs_around_the_preload(preset: str) -> None:
+    """The MPC's model works in deviations from the neutral angle: with the preload it
+    unloads the seat as the lqr does (before, its angle cost pulled the flap back to 0
+    and its model saw the preload's static force: step_neg_2mps2 scored 1.82 on default
+    and 2.78 on four_flap at 4 deg). Without a preload nothing changes."""
+    from algorithms.mpc_daqp import MPCDaqp
+    from benchmark.datasets import load_dataset
+
+    ds = load_dataset("step_neg_2mps2")
+    out = {}
+    for preload in (0.0, 4.0):
+        p = CueingProblem.from_preset(preset, preload_deg=preload)
+        res = run_closed_loop(p, build_algorithm(MPCDaqp, p.design_view()), ds)
+        out[preload] = _scores(res)["sensed_nrmse"]
+        assert res.command_violation_count == 0
+    assert out[0.0] > 0.9
+    assert out[4.0] < 0.1  # issue 16 asks for <= 0.7

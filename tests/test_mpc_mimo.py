@@ -55,7 +55,8 @@ def _flap_level_reference(problem: CueingProblem, mm: MIMOMatrices, xs: np.ndarr
     written directly on the flap-level definitions (SPEC 11.6 and section 3): decision =
     each channel's held acceleration per block (raw, not the LQR deviations), channel
     states simulated block by block, cost = the sum of the channel costs, and per flap
-    ``f`` and knot ``j``: ``theta_f = neutral + MIX[f] @ (theta_ch - neutral)`` in ``[0,
+    ``f`` and knot ``j``: ``theta_f = neutral + MIX[f] @ theta_ch`` (channel angles are
+    deviations from the neutral angle) in ``[0,
     theta_max]``, its segment velocity ``MIX[f] @ v_ch`` within the rate limit, its
     acceleration ``MIX[f] @ a_ch`` within the acceleration limit, its patch force
     ``theta_f + (c_s / k) v_f >= 0``, and the braking row at the last knot. Solved by a
@@ -105,7 +106,7 @@ def _flap_level_reference(problem: CueingProblem, mm: MIMOMatrices, xs: np.ndarr
         for j in range(1, N + 1):
             th_f = sum(MIX[f, c] * th[c, j] for c in range(nc))
             th_f = th_f.copy()
-            th_f[nv] += n0 * (1.0 - MIX[f].sum())
+            th_f[nv] += n0
             v_f = sum(MIX[f, c] * vel[c, j] for c in range(nc))
             a_f = np.zeros(nv + 1)
             for c in range(nc):
@@ -122,7 +123,7 @@ def _flap_level_reference(problem: CueingProblem, mm: MIMOMatrices, xs: np.ndarr
     lead = np.zeros((len(FLAP_NAMES), nv + 1))
     for f in range(len(FLAP_NAMES)):
         lead[f] = sum(MIX[f, c] * th[c, 1] for c in range(nc))
-        lead[f, nv] += n0 * (1.0 - MIX[f].sum())
+        lead[f, nv] += n0
     if build_only:
         return H, g, A, lo_, hi_, lead  # type: ignore[return-value]
     # Jacobi scaling of the variables (the raw Hessian's diagonal spans decades)
