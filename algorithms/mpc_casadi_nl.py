@@ -167,6 +167,10 @@ class MPCCasadiNL(CueingAlgorithm):
     # ------------------------------------------------------------------ offline
     def setup(self) -> None:
         name = self.algorithm_name()
+        if self.problem.neutral_rad:
+            raise ConfigError(f"{name}: preload_deg is not supported (its contact-loss "
+                              "model is written around theta = 0); the linear MPCs design "
+                              "around the preload")
         N = self.params["horizon"]
         if isinstance(N, bool) or not (isinstance(N, int) and N >= 2):
             raise ConfigError(f"{name}: parameter horizon must be an integer >= 2, got {N!r}")
