@@ -210,13 +210,15 @@ def mimo_states():
 
 @pytest.mark.parametrize("key", list(_PROBLEMS))
 @pytest.mark.parametrize("label, make, tol", _backends(), ids=[b[0] for b in _backends()])
-def test_first_move_matches_the_flap_level_qp(key, label, make, tol, mimo_states) -> None:
+def test_first_move_matches_the_flap_level_qp(key, label, make, tol, mimo_states,
+                                              request) -> None:
     """Each backend's MIMO answer: feasible to the answer check, and the four flap angles
     one period ahead within ``tol`` (relative to one period at the rate limit) of the
     independent flap-level QP's, on states where the shared limits bind."""
     if key == "four_flap 1 kHz" and label == "mpc_osqp tight lqr-variables":
-        pytest.skip("OSQP on the blocked 1 kHz lqr-variable QP: measured, it does not "
-                    "converge (as for one flap, tests/test_mpc_qp.py)")
+        request.applymarker(pytest.mark.xfail(strict=True, reason=(
+            "OSQP on the blocked 1 kHz lqr-variable QP: measured, it does not converge "
+            "(as for one flap, tests/test_mpc_qp.py)")))
     problem, states = mimo_states[key]
     algo = make(problem.design_view())
     mm = algo.mpc
