@@ -132,7 +132,9 @@ def test_committed_baseline_matches_the_ci_config() -> None:
     import tomllib
 
     cfg = tomllib.loads((root / "reports" / "ci.toml").read_text())
-    keys = {(r["dataset"], r["algorithm"]) for r in lb["rows"]}
+    from benchmark.results import row_label
+
+    keys = {(r["dataset"], row_label(r["algorithm"], r["variant"])) for r in lb["rows"]}
     assert keys == {(d, a) for d in cfg["datasets"] for a in cfg["algorithms"]}
 
 
