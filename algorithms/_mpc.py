@@ -361,14 +361,14 @@ class LinearMPC(CueingAlgorithm):
         contact rows, retry without them (counted in ``contact_relaxed_count``). True
         when an answer was accepted (then in ``self._buf`` and ``self._o``)."""
         res = self._solve(self._q, self._l, self._u)
-        if res.found and self._accept(row, res.x, False):
+        if res.found and res.x is not None and self._accept(row, res.x, False):
             return True
         if not self._relaxable:
             return False
         np.add(self._l, self._relax_dl, out=self._l2)
         np.add(self._u, self._relax_du, out=self._u2)
         res = self._solve(self._q, self._l2, self._u2)
-        if res.found and self._accept(row, res.x, True):
+        if res.found and res.x is not None and self._accept(row, res.x, True):
             self.contact_relaxed_count += 1
             return True
         return False
