@@ -329,7 +329,12 @@ class LinearMPC(CueingAlgorithm):
             if fam.name == "contact":
                 dl[rows], du[rows] = -_RELAXED, _RELAXED
             elif fam.name == "theta":
-                dl[rows] = np.maximum(0.0, -fam.lower)  # floor -1 (scaled) -> 0
+                # the absolute floor theta >= 0 is the (scaled) lower bound -shift of a
+                # row whose block the contact rows did not cover (shift: the neutral
+                # angle's part of the row, 0 without a preload); unit blocks have -1 - shift
+                i_th = mm.model.i_theta
+                shift = self.problem.neutral_rad * (fam.c_x0[:, i_th] + fam.c_x1[:, i_th])
+                dl[rows] = np.maximum(0.0, -shift - fam.lower)
             start += fam.n_rows
         self._relaxable = bool(np.any(du))
         self._relax_dl, self._relax_du = dl, du
