@@ -298,6 +298,8 @@ class LinearMPC(CueingAlgorithm):
         overridden = type(self).solve is not LinearMPC.solve
         self._solve = self.solve if overridden else self.backend.solve
         seat = SeatMPC(self, self.mpc, FEAS_TOL)  # type: ignore[arg-type]
+        #: the MIMO QP has no retry without its contact rows (a failed step falls back)
+        self.contact_relaxed_count = 0
         self.seat_mpc = seat
         self._l, self._u = seat._l, seat._u  # the current bounds (check_answer)
         # the online part is the seat's (bound once: no dispatch in the timed step)
@@ -323,7 +325,8 @@ class LinearMPC(CueingAlgorithm):
         """
         m = mm.A.shape[0]
         dl, du = np.zeros(m), np.zeros(m)
-        start = 0
+        # the families are the last rows (the sparse form's dynamics rows come first)
+        start = m - sum(f.n_rows for f in mm.families)
         for fam in mm.families:
             rows = slice(start, start + fam.n_rows)
             if fam.name == "contact":

@@ -599,6 +599,7 @@ class SeatMPC:
             "feedback": self._feedback,
             "drive_target": self._use_drive,
             "contact": bool(self.algo.params["contact"]),
-            "coupling": "per-flap rows theta_f = MIX[f] @ theta_channel + neutral (1 - "
-                        "sum MIX[f]) (angle, rate, acceleration, contact, braking)",
+            "coupling": "per-flap rows theta_f = MIX[f] @ theta_channel + neutral, "
+                        "channel angles in deviations from the neutral angle (angle, "
+                        "rate, acceleration, contact, braking)",
         }

@@ -153,7 +153,7 @@ class MPCOsqp(LinearMPC):
     """
 
     preferred_variables = "contact"
-    #: the same QP as mpc_daqp at 15-160x its per-step time with the contact rows
+    #: the same QP as mpc_daqp at 13-78x its per-step time with the contact rows
     #: (``reports/benchmarks/mpc_step.md``): runs when named, out of the default run,
     #: which it alone would take past a minute
     in_default_run: ClassVar[bool] = False

@@ -416,22 +416,29 @@ def test_infeasible_contact_rows_are_relaxed_not_failed() -> None:
             < sensed_nrmse(no_contact["sensed_error"], no_contact["sensed_vehicle"]))
 
 
-@pytest.mark.parametrize("preload_deg", [0.0, 4.0])
-def test_the_relaxed_retry_keeps_the_absolute_angle_floor(preload_deg: float) -> None:
+@pytest.mark.parametrize("preload_deg, form", [(0.0, "condensed"), (4.0, "condensed"),
+                                               (4.0, "sparse")])
+def test_the_relaxed_retry_keeps_the_absolute_angle_floor(preload_deg: float,
+                                                          form: str) -> None:
     """Without the contact rows the retry still bounds every knot's absolute angle by
     0 (the unit blocks' angle rows, which the contact rows made redundant, get their
-    floor back), with and without a preload (the rows are in deviations from it)."""
-    prob = CueingProblem.from_preset("realtime", preload_deg=preload_deg)
-    algo = MPCDaqp(prob)
+    floor back), with and without a preload (the rows are in deviations from it); the
+    sparse form's dynamics rows are left alone."""
+    prob = CueingProblem.from_preset("default" if form == "sparse" else "realtime",
+                                     preload_deg=preload_deg)
+    algo = MPCOsqp(prob, form="sparse") if form == "sparse" else MPCDaqp(prob)
     mm = algo.mpc
     th_max = prob.plant.limits.theta_max_rad
-    start = 0
+    start = mm.A.shape[0] - sum(f.n_rows for f in mm.families)
+    assert not np.any(algo._relax_dl[:start]) and not np.any(algo._relax_du[:start])
+    assert np.all(algo._half2 >= 0)  # never l > u
     for fam in mm.families:
         rows = slice(start, start + fam.n_rows)
         if fam.name == "theta":
             relaxed = fam.lower + algo._relax_dl[rows]
             assert np.allclose(relaxed, -prob.neutral_rad / th_max)  # theta_abs >= 0
-            assert np.any(algo._relax_dl[rows] > 0)  # the unit blocks' floors restored
+            if form == "condensed":  # the unit blocks' floors restored
+                assert np.any(algo._relax_dl[rows] > 0)
         if fam.name == "contact":
             assert np.all(algo._relax_dl[rows] < -1e8)  # dropped
         start += fam.n_rows
