@@ -61,6 +61,33 @@ def _pin_blas() -> bool:
 
 _LIMITS: Any = None
 
+#: Modules every worker imports when it starts (the local executor's fork-server preload),
+#: so that a worker's first row does not pay for the imports.
+PRELOAD = ("benchmark.tasks", "algorithms.lqr", "algorithms._mpc")
+
+
+def _worker_setup() -> bool:
+    """Pin BLAS to one thread and import :data:`PRELOAD` (on a starting worker)."""
+    pinned = _pin_blas()
+    for mod in PRELOAD:
+        with contextlib.suppress(Exception):  # a missing module fails the row, not this
+            importlib.import_module(mod)
+    return pinned
+
+
+def _setup_plugin() -> Any:
+    """A ``WorkerPlugin`` running :func:`_worker_setup` on every worker, present and
+    future (a worker restarted at a row's budget starts pinned and warm too)."""
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class CuebenchWorkerSetup(WorkerPlugin):  # type: ignore[misc]
+        name = "cuebench-worker-setup"
+
+        def setup(self, worker: Any) -> None:
+            _worker_setup()
+
+    return CuebenchWorkerSetup()
+
 
 def _importable(targets: list[str], sys_path: list[str]) -> dict[str, str]:
     """Which ``module`` names fail to import on this worker (name -> error)."""
@@ -121,12 +148,19 @@ class DaskExecutor:
                                   # scheduler: a worker never holds two rows at once
                                   "distributed.scheduler.worker-saturation": 1.0,
                                   "distributed.worker.daemon": False,
+                                  # the statistical profiler samples every thread each
+                                  # 10 ms: it slows a Python-heavy row by a third
+                                  "distributed.worker.profile.enabled": False,
+                                  # not dask's MALLOC_TRIM_THRESHOLD_=65536: it turns off
+                                  # glibc's adaptive mmap threshold and makes the numpy
+                                  # allocations of a row a quarter slower than locally
+                                  "distributed.nanny.pre-spawn-environ": dict(BLAS_ENV),
                                   "distributed.logging.distributed": "error"}):
                 self._cluster = distributed.LocalCluster(
                     n_workers=n, threads_per_worker=1, processes=True, env=dict(BLAS_ENV),
                     dashboard_address=None, silence_logs=50)
                 client = distributed.Client(self._cluster, set_as_default=True)
-        client.run(_pin_blas)
+        client.register_plugin(_setup_plugin())
         self._client = client
         return client
 
@@ -196,12 +230,7 @@ class DaskExecutor:
                 if time.perf_counter() - capacity_t > 2.0:  # a scheduler round trip
                     capacity = max(len(self._workers()), 1)
                     capacity_t = time.perf_counter()
-                while pending and len(flight) < capacity:
-                    task = pending.pop()
-                    # the dataset travels inside the task: scattered data would be lost
-                    # with a worker that dies, and a row must survive that
-                    fut = client.submit(compute_row, task, pure=False)
-                    flight[fut] = (task, time.perf_counter())
+                self._fill(client, pending, flight, capacity)
                 try:
                     done = distributed.wait(list(flight), timeout=1.0,
                                             return_when="FIRST_COMPLETED").done
@@ -210,6 +239,7 @@ class DaskExecutor:
                 except Exception:  # wait() raises when a future was cancelled
                     done = {f for f in flight if f.status in ("finished", "error",
                                                               "cancelled", "lost")}
+                finished_rows: list[tuple[RowTask, RowOutcome]] = []
                 for fut in done:
                     task, _ = flight.pop(fut)
                     outcome = self._outcome(fut, task)
@@ -219,19 +249,34 @@ class DaskExecutor:
                             pending.append(task)
                             continue
                         outcome = dead_worker_outcome(task, None, 2)
-                    yield task, outcome
+                    finished_rows.append((task, outcome))
                 now = time.perf_counter()
                 for fut, (task, t0) in list(flight.items()):
                     if now - t0 > task.budget_s + GRACE_S:
                         flight.pop(fut)
                         self._kill_row(fut)
-                        yield task, timeout_outcome(task, now - t0)
+                        finished_rows.append((task, timeout_outcome(task, now - t0)))
+                # the freed workers get their next rows before the parent records these
+                # (recording takes the parent tens of ms; the workers would idle meanwhile)
+                self._fill(client, pending, flight, capacity)
+                yield from finished_rows
             finished = True
         finally:
             if not finished:
                 for fut in flight:
                     with contextlib.suppress(Exception):
                         fut.cancel()
+
+    @staticmethod
+    def _fill(client: Any, pending: list[RowTask], flight: dict[Any, tuple[RowTask, float]],
+              capacity: int) -> None:
+        """Submit pending rows until ``capacity`` are in flight (one per worker)."""
+        while pending and len(flight) < capacity:
+            task = pending.pop()
+            # the dataset travels inside the task: scattered data would be lost with a
+            # worker that dies, and a row must survive that
+            fut = client.submit(compute_row, task, pure=False)
+            flight[fut] = (task, time.perf_counter())
 
     def _outcome(self, fut: Any, task: RowTask) -> RowOutcome | None:
         """The row of a finished future; None when the scheduler cancelled it (its worker

@@ -187,13 +187,7 @@ class LocalExecutor:
             while len(workers) < min(self.jobs, len(pending)):
                 workers.append(self._start())
             while pending or any(w.task is not None for w in workers):
-                for w in workers:
-                    if w.task is None and pending:
-                        w.task = pending.popleft()
-                        w.started = time.perf_counter()
-                        # a dead worker is found below through its sentinel
-                        with contextlib.suppress(OSError, ValueError):
-                            w.conn.send(w.task)
+                self._assign(workers, pending)
                 busy = [w for w in workers if w.task is not None]
                 if not busy:
                     continue
@@ -202,6 +196,7 @@ class LocalExecutor:
                               for w in busy)
                 handles: list[Any] = [w.conn for w in busy] + [w.process.sentinel for w in busy]
                 ready = set(wait(handles, timeout=min(timeout, 1.0)))
+                finished_rows: list[tuple[RowTask, RowOutcome]] = []
                 for i, w in enumerate(workers):
                     task = w.task
                     if task is None:
@@ -219,11 +214,11 @@ class LocalExecutor:
                         elapsed = time.perf_counter() - w.started
                         w.kill()
                         workers[i] = self._start()
-                        yield task, timeout_outcome(task, elapsed)
+                        finished_rows.append((task, timeout_outcome(task, elapsed)))
                         continue
                     if outcome is not None:
                         w.task = None
-                        yield task, outcome
+                        finished_rows.append((task, outcome))
                         continue
                     if dead:
                         w.process.join(EXIT_WAIT_S)
@@ -235,7 +230,11 @@ class LocalExecutor:
                         if n < 2:
                             pending.appendleft(task)  # retried once, in a fresh worker
                         else:
-                            yield task, dead_worker_outcome(task, code, n)
+                            finished_rows.append((task, dead_worker_outcome(task, code, n)))
+                # the freed workers get their next rows before the parent records these
+                # (recording takes the parent tens of ms; the workers would idle meanwhile)
+                self._assign(workers, pending)
+                yield from finished_rows
             finished = True
         finally:
             if not finished:  # interrupted or abandoned: rows in flight are discarded
@@ -243,6 +242,17 @@ class LocalExecutor:
                     if w.task is not None:
                         w.kill()
                 self._workers = [w for w in workers if w.task is None]
+
+    @staticmethod
+    def _assign(workers: list[_Worker], pending: deque[RowTask]) -> None:
+        """Send the next pending row to every idle worker."""
+        for w in workers:
+            if w.task is None and pending:
+                w.task = pending.popleft()
+                w.started = time.perf_counter()
+                # a dead worker is found by run() through its sentinel
+                with contextlib.suppress(OSError, ValueError):
+                    w.conn.send(w.task)
 
     def prepare(self, tasks: Sequence[RowTask]) -> None:
         """Nothing to check: local workers share this process's files and import path."""

@@ -18,6 +18,7 @@ import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -170,6 +171,11 @@ class CamMap:
         # ~5 us; bisect on a list ~0.5 us)
         object.__setattr__(self, "_d", d.tolist())
         object.__setattr__(self, "_f", f.tolist())
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> CamMap:
+        """The map itself: it is immutable (frozen, read-only tables), and copying its
+        27k-point tables made every deep copy of a problem cost ~30 ms."""
+        return self
 
     @classmethod
     def standin(cls, theta_max_rad: float = THETA_MAX_RAD,

@@ -163,9 +163,14 @@ def _clean(value: Any) -> Any:
     return value
 
 
+def json_text(data: Any, *, indent: int | None = 2) -> str:
+    """``data`` as JSON text (NaN/inf become null, numpy values become plain ones)."""
+    return json.dumps(_clean(data), indent=indent, default=_json_default, sort_keys=False)
+
+
 def write_json(path: Path, data: Any) -> None:
     """Atomically write ``data`` as indented JSON (NaN/inf become null)."""
-    text = json.dumps(_clean(data), indent=2, default=_json_default, sort_keys=False)
+    text = json_text(data)
 
     def write(p: Path) -> None:
         p.write_text(text + "\n", encoding="utf-8")

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import math
 import os
 import sys
+import time
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -35,13 +37,21 @@ from benchmark.results import (
     ResultsTable,
     RowKey,
     atomic_write,
+    json_text,
     read_meta,
     timeseries_file,
     write_json,
 )
 from benchmark.tasks import RowOutcome, RowTask
 
-__all__ = ["ResultsDir", "probe_writable"]
+__all__ = ["SAVE_INTERVAL_S", "ResultsDir", "probe_writable"]
+
+#: While rows stream in, ``results.csv`` is rewritten at most this often [s] (and always
+#: when a computation ends, fails or is interrupted). A rewrite costs time in proportion
+#: to the table, so one per row made a long sweep's parent quadratic and left the workers
+#: waiting on it; a parent killed outright (SIGKILL, power) loses at most the rows of the
+#: last interval, which a rerun computes again.
+SAVE_INTERVAL_S = 1.0
 
 
 def probe_writable(out: Path) -> None:
@@ -57,6 +67,11 @@ def probe_writable(out: Path) -> None:
                errno.ENOTDIR: "a path component is not a directory"}.get(
                    exc.errno or 0, exc.strerror or str(exc))
         raise ConfigError(f"--out {out}: cannot write there ({why})") from None
+
+
+def _fingerprint(entry: dict[str, Any]) -> str:
+    """A metadata entry as the compact JSON text it would be written as."""
+    return json_text(entry, indent=None)
 
 
 def is_current(old: dict[str, Any] | None, task: RowTask) -> bool:
@@ -85,6 +100,9 @@ class ResultsDir:
     def __init__(self, out: Path) -> None:
         self.out = Path(out)
         self.saved = 0
+        #: rows recorded but not yet in the file -> the row they replace (None: new)
+        self._unsaved: dict[RowKey, dict[str, Any] | None] = {}
+        self._saved_t = -math.inf
         self._lock: contextlib.ExitStack | None = None
 
     def __enter__(self) -> ResultsDir:
@@ -150,7 +168,8 @@ class ResultsDir:
         return [t for t in tasks if rerun or not is_current(self.table.find(t.key), t)]
 
     def record(self, task: RowTask, outcome: RowOutcome) -> None:
-        """Save one finished row (time series, metadata, then the table).
+        """Save one finished row: its time series and metadata now, the table within
+        :data:`SAVE_INTERVAL_S` (and always when :meth:`compute` ends; see :meth:`flush`).
 
         Raises
         ------
@@ -170,28 +189,58 @@ class ResultsDir:
             entry.update(algorithm=task.algorithm, variant=task.variant,
                          reference=bool(get_algorithm(task.algorithm).reference))
             old = entry.setdefault("problems", {}).get(task.problem_hash, {})
-            entry["problems"][task.problem_hash] = {
-                "params": task.full_params, "params_hash": task.params_hash,
-                "code_hash": task.code_hash, "design": outcome.design or old.get("design", {}),
-            }
-            self._write_meta()
-            self.table.put(outcome.row)  # last: a row is saved when the table holds it
-            try:
-                self.table.save()
-            except BaseException:
-                self.table.rows.pop(task.key, None)
-                raise
+            new = {"params": task.full_params, "params_hash": task.params_hash,
+                   "code_hash": task.code_hash,
+                   "design": outcome.design or old.get("design", {})}
+            # one entry per (row label, problem) serves every dataset's row: written when
+            # it changes, so a sweep over D datasets rewrites the metadata once per point
+            # (and the table never holds a row whose entry is not on disk)
+            if _fingerprint(new) != _fingerprint(old):
+                entry["problems"][task.problem_hash] = new
+                self._write_meta()
         except OSError as exc:
-            why = "no space left on the device" if exc.errno == errno.ENOSPC else (
-                exc.strerror or str(exc))
-            raise ResultsError(f"{self.out}: cannot save the row {task.label} on "
-                               f"{task.dataset} ({why}); {self.saved} rows of this run were "
-                               "saved before it and the results files are intact") from None
-        self.saved += 1
+            raise self._save_error(exc, f"the row {task.label} on {task.dataset}") from None
+        self._unsaved.setdefault(task.key, self.table.find(task.key))
+        self.table.put(outcome.row)  # last: a row is saved when the saved table holds it
+        if time.monotonic() - self._saved_t >= SAVE_INTERVAL_S:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the table if rows were recorded since it was last written.
+
+        Raises
+        ------
+        ResultsError
+            The write failed; the rows recorded since the last write are dropped again
+            (the file on disk is the last complete table).
+        """
+        if not self._unsaved:
+            return
+        try:
+            self.table.save()
+        except OSError as exc:
+            n = len(self._unsaved)
+            for key, previous in self._unsaved.items():  # back to what the file holds
+                if previous is None:
+                    self.table.rows.pop(key, None)
+                else:
+                    self.table.rows[key] = previous
+            self._unsaved.clear()
+            raise self._save_error(exc, f"{n} finished row(s)") from None
+        self.saved += len(self._unsaved)
+        self._unsaved.clear()
+        self._saved_t = time.monotonic()
+
+    def _save_error(self, exc: OSError, what: str) -> ResultsError:
+        why = "no space left on the device" if exc.errno == errno.ENOSPC else (
+            exc.strerror or str(exc))
+        return ResultsError(f"{self.out}: cannot save {what} ({why}); {self.saved} rows of "
+                            "this run were saved before and the results files are intact")
 
     def compute(self, tasks: Sequence[RowTask], executor: Executor, *,
                 on_row: Callable[[int, RowTask, RowOutcome], None] | None = None) -> None:
-        """Compute ``tasks`` on ``executor`` and record each row as it finishes."""
+        """Compute ``tasks`` on ``executor`` and record each row as it finishes; the
+        table is complete on disk when this returns or raises (an interrupt included)."""
         results = executor.run(tasks)
         try:
             for n_done, (task, outcome) in enumerate(results, start=1):
@@ -201,6 +250,7 @@ class ResultsDir:
         finally:
             with contextlib.suppress(Exception):
                 results.close()  # type: ignore[attr-defined]
+            self.flush()
 
     def frame(self, keys: Iterable[RowKey] | None = None) -> pd.DataFrame:
         """The table, or the rows of ``keys``."""

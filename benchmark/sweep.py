@@ -227,6 +227,9 @@ class SweepSummary:
     n_run: int
     n_failed: int
     elapsed_s: float
+    #: wall time [s] of the rows alone (first row sent to last row saved): planning,
+    #: connecting to the executor and the report excluded
+    rows_wall_s: float = 0.0
 
     @property
     def exit_code(self) -> int:
@@ -282,10 +285,12 @@ def run_sweep(spec: SweepSpec, *, rerun: bool = False, progress: bool = True,
                         n_points_done += 1
                     tick(n_points_done, task, outcome)
 
+            rows_t0 = time.perf_counter()
             try:
                 store.compute(todo, executor, on_row=on_row)
             finally:
                 close_bar()
+            rows_wall_s = time.perf_counter() - rows_t0
             frame = store.frame([t.key for t in tasks])
             write_json(store.out / "sweep.json", _sweep_json(spec, plans))
             build_sweep_report(store.out)
@@ -295,7 +300,7 @@ def run_sweep(spec: SweepSpec, *, rerun: bool = False, progress: bool = True,
         executor.close()
     n_failed = int((frame["status"] != "ok").sum())
     return SweepSummary(store.out, len(spec.points), len(frame), len(todo), n_failed,
-                        time.perf_counter() - start)
+                        time.perf_counter() - start, rows_wall_s)
 
 
 def _sweep_json(spec: SweepSpec, plans: list[RunPlan]) -> dict[str, Any]:

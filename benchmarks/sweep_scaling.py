@@ -53,7 +53,8 @@ def _load() -> float:
     return os.getloadavg()[0]
 
 
-def sweep(out: Path, **run: object) -> tuple[float, pd.DataFrame]:
+def sweep(out: Path, **run: object) -> tuple[float, float, pd.DataFrame]:
+    """End-to-end wall [s], wall of the rows alone [s] and the results table."""
     data = {"out": str(out), "datasets": DATASETS, "timeseries": "none", **run,
             "sweep": [{"algorithm": "lqr", "grid": GRID}]}
     spec = SweepSpec.from_dict(data, "sweep_scaling")
@@ -61,7 +62,7 @@ def sweep(out: Path, **run: object) -> tuple[float, pd.DataFrame]:
     summary = run_sweep(spec, progress=False)
     wall = time.perf_counter() - t0
     assert summary.n_rows == 40 * len(DATASETS) and summary.n_failed == 0
-    return wall, read_results(out)
+    return wall, summary.rows_wall_s, read_results(out)
 
 
 def overhead(executor: object, n_rows: int) -> tuple[float, float]:
@@ -95,22 +96,35 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tune", action="store_true", help="also time the default-split tune")
     ap.add_argument("--out", default=str(ROOT / "reports" / "benchmarks" / "sweep_scaling.md"))
+    ap.add_argument("--repeats", type=int, default=3,
+                    help="runs of each sweep configuration (medians are reported)")
     args = ap.parse_args()
     work = Path(tempfile.mkdtemp(prefix="sweep_scaling_"))
     lines = ["# Sweep scaling, scheduling overhead and the tune budget", "",
              "Command: `python benchmarks/sweep_scaling.py" + (" --tune" if args.tune else "")
              + f"`; machine: {os.cpu_count()} cores; "
-             f"date {time.strftime('%Y-%m-%d %H:%M', time.gmtime())} UTC.", ""]
-    rows = []
-    tables = {}
-    for label, run in (("local, jobs 1", {"jobs": 1}), ("local, jobs 2", {"jobs": 2}),
-                       ("dask, 1 worker", {"executor": "dask", "dask_workers": 1}),
-                       ("dask, 2 workers", {"executor": "dask", "dask_workers": 2})):
-        load = _load()
-        wall, table = sweep(work / label.replace(" ", "_").replace(",", ""), **run)
-        tables[label] = table
-        rows.append((label, wall, len(table) / wall, load))
-        print(f"{label}: {wall:.1f} s, {len(table) / wall:.2f} rows/s (load {load:.2f})")
+             f"date {time.strftime('%Y-%m-%d %H:%M', time.gmtime())} UTC; "
+             f"{args.repeats} runs of each configuration (interleaved), medians.", ""]
+    configs = (("local, jobs 1", {"jobs": 1}), ("local, jobs 2", {"jobs": 2}),
+               ("dask, 1 worker", {"executor": "dask", "dask_workers": 1}),
+               ("dask, 2 workers", {"executor": "dask", "dask_workers": 2}))
+    walls: dict[str, list[float]] = {lb: [] for lb, _ in configs}
+    row_walls: dict[str, list[float]] = {lb: [] for lb, _ in configs}
+    loads: dict[str, list[float]] = {lb: [] for lb, _ in configs}
+    tables: dict[str, pd.DataFrame] = {}
+    n_rows = 40 * len(DATASETS)
+    for rep in range(args.repeats):  # interleaved: a change of load hits every one
+        for label, run in configs:
+            loads[label].append(_load())
+            out = work / f"{label.replace(' ', '_').replace(',', '')}_{rep}"
+            wall, rows_wall, table = sweep(out, **run)
+            tables.setdefault(label, table)
+            walls[label].append(wall)
+            row_walls[label].append(rows_wall)
+            print(f"{label} (run {rep + 1}): {wall:.1f} s end to end, rows {rows_wall:.1f} s, "
+                  f"{n_rows / rows_wall:.2f} rows/s (load {loads[label][-1]:.2f})")
+            shutil.rmtree(out, ignore_errors=True)
+    med = {lb: (float(np.median(walls[lb])), float(np.median(row_walls[lb]))) for lb in walls}
     key = ["dataset", "algorithm", "variant", "problem_hash"]
 
     def same(a: pd.DataFrame, b: pd.DataFrame) -> bool:
@@ -120,14 +134,31 @@ def main() -> None:
 
     identical = same(tables["local, jobs 1"], tables["dask, 2 workers"]) and same(
         tables["local, jobs 1"], tables["dask, 1 worker"])
-    ratio_dask = rows[3][2] / rows[2][2]
-    ratio_local = rows[1][2] / rows[0][2]
-    lines += ["## 40-point lqr sweep over 4 datasets (160 rows)", "",
-              "| executor | wall [s] | throughput [rows/s] | load average before |",
-              "|---|---|---|---|"]
-    lines += [f"| {lb} | {w:.1f} | {tp:.2f} | {ld:.2f} |" for lb, w, tp, ld in rows]
-    lines += ["", f"- Dask 2 workers / 1 worker throughput: **{ratio_dask:.2f}x** "
-              f"(target >= 1.7x); local jobs 2 / jobs 1: {ratio_local:.2f}x.",
+
+    def ratio(fast: str, slow: str, i: int) -> float:
+        return med[slow][i] / med[fast][i]
+
+    lines += [f"## 40-point lqr sweep over 4 datasets ({n_rows} rows)", "",
+              "| executor | end-to-end wall [s] | rows wall [s] | row throughput [rows/s] "
+              "(min-max) | load average before each run |", "|---|---|---|---|---|"]
+    for lb in walls:
+        lo, hi = n_rows / max(row_walls[lb]), n_rows / min(row_walls[lb])
+        lines.append(f"| {lb} | {med[lb][0]:.1f} | {med[lb][1]:.2f} | "
+                     f"{n_rows / med[lb][1]:.2f} ({lo:.2f}-{hi:.2f}) | "
+                     f"{', '.join(f'{x:.2f}' for x in loads[lb])} |")
+    lines += ["",
+              "*Rows wall* runs from the first row sent to the last row saved "
+              "(`SweepSummary.rows_wall_s`); *end to end* adds planning, starting the "
+              "executor (a `LocalCluster` takes about 1.5 s), the sweep report's figures "
+              "and closing: 4-6 s that do not depend on the number of workers.", "",
+              f"- Dask 2 workers / 1 worker, row throughput: "
+              f"**{ratio('dask, 2 workers', 'dask, 1 worker', 1):.2f}x** (target >= 1.7x); "
+              f"end to end {ratio('dask, 2 workers', 'dask, 1 worker', 0):.2f}x.",
+              f"- Local jobs 2 / jobs 1, row throughput: "
+              f"{ratio('local, jobs 2', 'local, jobs 1', 1):.2f}x; end to end "
+              f"{ratio('local, jobs 2', 'local, jobs 1', 0):.2f}x.",
+              f"- Dask 2 workers / local jobs 2, row throughput: "
+              f"{ratio('dask, 2 workers', 'local, jobs 2', 1):.2f}x.",
               f"- Every quality column of the Dask tables equals the local table bit for bit: "
               f"**{'yes' if identical else 'NO'}**.", ""]
     from benchmark.dask_executor import DaskExecutor

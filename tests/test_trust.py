@@ -583,3 +583,78 @@ def test_version_option() -> None:
 
     proc = _cli("--version")
     assert proc.returncode == 0 and suite_version() in proc.stdout
+
+
+class _CannedExecutor:
+    """Yields precomputed outcomes, as an executor would (no processes)."""
+
+    def __init__(self, outcomes) -> None:
+        self.outcomes = outcomes
+
+    def run(self, tasks):
+        yield from ((t, self.outcomes[t.key]) for t in tasks)
+
+
+def test_rows_recorded_between_table_writes_reach_the_file_when_interrupted(
+        tmp_path, monkeypatch) -> None:
+    import benchmark.store as store
+    from benchmark.planning import plan_run
+    from benchmark.tasks import compute_row
+
+    plan = plan_run(RunConfig(out=tmp_path, timeseries="none", **FAST))
+    outcomes = {t.key: compute_row(t) for t in plan.tasks}
+    monkeypatch.setattr(store, "SAVE_INTERVAL_S", 1e9)  # only the first row is written
+    writes = {"n": 0}
+    real_save = store.ResultsTable.save
+
+    def counted(self) -> None:
+        writes["n"] += 1
+        real_save(self)
+
+    monkeypatch.setattr(store.ResultsTable, "save", counted)
+
+    def stop_after_three(n: int, task, outcome) -> None:
+        if n == 3:
+            raise KeyboardInterrupt
+
+    with store.ResultsDir(tmp_path) as rd, pytest.raises(KeyboardInterrupt):
+        rd.compute(plan.tasks, _CannedExecutor(outcomes), on_row=stop_after_three)
+    assert writes["n"] == 2  # the first row, then the interrupt's flush; not one per row
+    assert rd.saved == 3
+    saved = read_results(tmp_path)
+    assert len(saved) == 3
+    assert set(saved["dataset"] + "/" + saved["algorithm"]) == {
+        f"{t.dataset}/{t.algorithm}" for t in plan.tasks[:3]}
+    meta = json.loads((tmp_path / "results.meta.json").read_text())
+    for t in plan.tasks[:3]:  # every saved row has its metadata entry on disk
+        assert t.problem_hash in meta["algorithms"][t.label]["problems"]
+
+
+def test_a_failed_deferred_table_write_keeps_the_file_and_says_so(tmp_path,
+                                                                  monkeypatch) -> None:
+    import errno
+
+    import benchmark.store as store
+    from benchmark.errors import ResultsError
+    from benchmark.planning import plan_run
+    from benchmark.tasks import compute_row
+
+    plan = plan_run(RunConfig(out=tmp_path, timeseries="none", **FAST))
+    outcomes = {t.key: compute_row(t) for t in plan.tasks}
+    monkeypatch.setattr(store, "SAVE_INTERVAL_S", 1e9)
+    real_save = store.ResultsTable.save
+    calls = {"n": 0}
+
+    def full_disk_after_first(self) -> None:
+        calls["n"] += 1
+        if calls["n"] > 1:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real_save(self)
+
+    monkeypatch.setattr(store.ResultsTable, "save", full_disk_after_first)
+    with store.ResultsDir(tmp_path) as rd, pytest.raises(
+            ResultsError, match=r"cannot save 3 finished row\(s\) \(no space left on the "
+                                r"device\); 1 rows of this run were saved"):
+        rd.compute(plan.tasks, _CannedExecutor(outcomes))
+    assert len(read_results(tmp_path)) == 1
+    assert len(rd.table.rows) == 1  # the unsaved rows are dropped from memory too
