@@ -20,11 +20,18 @@ angle limits are the disk travel ``0 <= s <= 1``.
 
 Solvers (parameter ``solver``):
 
-- ``rti`` (default): real-time iteration. Each period takes one Gauss-Newton SQP step
-  (``sqp_iterations``) from the previous plan shifted by one period: the residuals
-  (whose squares are the cost) and the constraints are linearised there by a CasADi
-  function (generated C code compiled at setup when a C compiler is found, CasADi's
-  interpreter otherwise) and the QP is solved by DAQP.
+- ``rti`` (default): real-time iteration. Each period starts from the previous plan
+  shifted by one period and takes Gauss-Newton SQP steps: the residuals (whose squares
+  are the cost) and the constraints are linearised there by a CasADi function (generated
+  C code compiled at setup when a C compiler is found, CasADi's interpreter otherwise)
+  and the QP is solved by DAQP. A further step follows only while the last one moved the
+  plan by more than ``sqp_tol``, up to ``sqp_iterations`` (default 10): most periods take
+  one or two, and the cap bounds the worst period at about a quarter of the 100 Hz
+  period on this machine. With ``sqp_iterations = 1`` (the classic one-step RTI) the plan
+  can stay in a poor local optimum of this nonconvex problem for seconds: on the 737
+  rudder kick, where the heave demand is negative and the seat can only push, one step
+  per period settles on a lifted flap (sensed_nrmse 2.93) that more steps leave (0.76,
+  IPOPT 0.79).
 - ``ipopt``: the same NLP solved to convergence by IPOPT each period (warm-started): the
   reference the real-time iteration is measured against, not real time.
 
@@ -112,12 +119,12 @@ class MPCCasadiNL(CueingAlgorithm):
         ``decay`` (default), ``hold`` or ``preview`` (the dataset's future demand: an
         offline upper bound).
     solver : str
-        ``rti`` (default: one Gauss-Newton SQP step per period, QP by DAQP) or ``ipopt``
-        (converged each period: the reference, not real time).
+        ``rti`` (default: Gauss-Newton SQP steps from the shifted plan, QP by DAQP) or
+        ``ipopt`` (converged each period: the reference, not real time).
     sqp_iterations : int
-        Most Gauss-Newton SQP steps per period of ``rti`` (default 1: the real-time
-        iteration); a further one follows only while a step moves the plan by more than
-        ``sqp_tol``.
+        Most Gauss-Newton SQP steps per period of ``rti`` (default 10; 1 is the classic
+        one-step real-time iteration); a further one follows only while a step moves the
+        plan by more than ``sqp_tol``.
     sqp_tol : float
         Largest change of the plan [fraction of the disk travel] after which no further
         step is taken (default 1e-3).
@@ -153,7 +160,7 @@ class MPCCasadiNL(CueingAlgorithm):
         "horizon": 50,
         "prediction": "decay",
         "solver": "rti",
-        "sqp_iterations": 1,
+        "sqp_iterations": 10,
         "sqp_tol": 1e-3,
         "compile": True,
         "contact_smoothing_N": 0.5,

@@ -408,7 +408,7 @@ def run_all(args: argparse.Namespace) -> dict[str, Any]:
         names = [n for n in names if n in args.datasets.split(",")]
     R = args.repeats
     out: dict[str, Any] = {"datasets": names, "rows": {}, "floor": {}, "stub": {},
-                           "osqp": {}, "nl": {}, "peers": {}, "loads": []}
+                           "osqp": {}, "nl": {}, "nl_one": {}, "peers": {}, "loads": []}
 
     def log(msg: str) -> None:
         print(f"[{time.strftime('%H:%M:%S')} load/core {load_per_core():.2f}] {msg}",
@@ -472,14 +472,16 @@ def run_all(args: argparse.Namespace) -> dict[str, Any]:
             nl_sets = [n for n in nl_sets if n in args.nmpc_datasets.split(",")]
         for name in nl_sets:
             ds = load_dataset(name)
-            rti, ipo = Timing(), Timing()
+            rti, one, ipo = Timing(), Timing(), Timing()
             for _ in range(R):
                 closed_loop(problem, MPCCasadiNL(problem), ds, rti)
+            closed_loop(problem, MPCCasadiNL(problem, sqp_iterations=1), ds, one)
             closed_loop(problem, MPCCasadiNL(problem, solver="ipopt"), ds, ipo)
             out["nl"][name] = (rti, ipo)
+            out["nl_one"][name] = one
             log(f"nmpc {name:30s} rti {rti.median:.0f}/{rti.p99:.0f} us nrmse "
-                f"{rti.nrmse:.4f}  ipopt {ipo.median:.0f}/{ipo.p99:.0f} us nrmse "
-                f"{ipo.nrmse:.4f}")
+                f"{rti.nrmse:.4f}  one-step {one.nrmse:.4f}  ipopt {ipo.median:.0f}/"
+                f"{ipo.p99:.0f} us nrmse {ipo.nrmse:.4f}")
     if not args.no_peers and "default" in args.presets.split(","):
         problem = CueingProblem.from_preset("default")
         ds = load_dataset("step_8mps2")
@@ -606,14 +608,21 @@ def write_report(out: dict[str, Any], args: argparse.Namespace, wall_s: float) -
         L.append("")
     if out["nl"]:
         L += ["## Nonlinear MPC (`mpc_casadi_nl`, `default`, N = 50)", "",
-              "Real-time iteration (one Gauss-Newton SQP step per period, compiled "
-              "linearisation, DAQP) against the converged IPOPT solve of the same NLP each "
-              "period (1 run).", "",
-              "| dataset | RTI median / p99 / max [us] | RTI nrmse | IPOPT median / p99 [us] | "
-              "IPOPT nrmse | ratio | fail RTI / IPOPT |", "|---|---|---|---|---|---|---|"]
+              "Real-time iteration (Gauss-Newton SQP steps from the shifted plan until a "
+              "step moves it by less than `sqp_tol`, at most `sqp_iterations` = 10; "
+              "compiled linearisation, DAQP; timings over the repeats) and the classic "
+              "one-step RTI (`sqp_iterations = 1`, 1 run) against IPOPT solving the same "
+              "NLP each period (1 run). Where IPOPT fails on steps (iteration cap) it is "
+              "not a converged reference: there the RTI is judged only on not being worse "
+              "by more than 5 %.", "",
+              "| dataset | RTI median / p99 / max [us] | RTI nrmse | one-step RTI nrmse | "
+              "IPOPT median / p99 [us] | IPOPT nrmse | RTI / IPOPT | fail RTI / IPOPT |",
+              "|---|---|---|---|---|---|---|---|"]
         for name, (rti, ipo) in out["nl"].items():
+            one = out["nl_one"].get(name)
             L.append(f"| {name} | {rti.median:.0f} / {rti.p99:.0f} / {max(rti.maxs):.0f} | "
-                     f"{rti.nrmse:.4f} | {ipo.median:.0f} / {ipo.p99:.0f} | {ipo.nrmse:.4f} | "
+                     f"{rti.nrmse:.4f} | {'' if one is None else f'{one.nrmse:.4f}'} | "
+                     f"{ipo.median:.0f} / {ipo.p99:.0f} | {ipo.nrmse:.4f} | "
                      f"{rti.nrmse / ipo.nrmse:.3f} | {rti.failures} / {ipo.failures} |")
         L.append("")
     if out["peers"]:
@@ -691,7 +700,8 @@ def _targets(out: dict[str, Any], args: argparse.Namespace) -> list[str]:
         meds = max(rti.median for rti, _ in out["nl"].values())
         p99 = max(rti.p99 for rti, _ in out["nl"].values())
         off = [n for n, (rti, ipo) in out["nl"].items()
-               if abs(rti.nrmse / ipo.nrmse - 1.0) > 0.05]
+               if rti.nrmse / ipo.nrmse > 1.05
+               or (ipo.failures == 0 and rti.nrmse / ipo.nrmse < 0.95)]
         L.append(f"| mpc_casadi_nl: median <= 2 ms, p99 < 10 ms | worst median {meds:.0f}, "
                  f"worst p99 {p99:.0f} | {_ok(meds <= 2000 and p99 < 10000)} |")
         L.append(f"| mpc_casadi_nl: sensed_nrmse within 5 % of IPOPT (step_8, step_10, "

@@ -43,7 +43,8 @@ def test_rti_iterated_converges_to_the_ipopt_solution(pair, problem_nl) -> None:
     """Repeating the Gauss-Newton step at fixed parameters reaches IPOPT's optimum (its
     fixed point is a KKT point of the same NLP); one step from a nearby guess is already
     close (what the real-time iteration relies on)."""
-    rti, ipopt = pair
+    _, ipopt = pair
+    rti = MPCCasadiNL(problem_nl, horizon=HORIZON, sqp_iterations=1)  # one step a call
     rng = np.random.default_rng(8)
     checked = 0
     for _ in range(12):
