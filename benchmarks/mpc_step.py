@@ -38,6 +38,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import pickle
 import platform
 import subprocess
 import sys
@@ -710,7 +711,68 @@ def _targets(out: dict[str, Any], args: argparse.Namespace) -> list[str]:
     if "default_run" in out:
         w = out["default_run"][0]
         L.append(f"| default `cuebench run --jobs 1` under 60 s | {w:.1f} s | {_ok(w < 60)} |")
+    missed = [ln.split(" | ")[0].lstrip("| ") for ln in L if ln.endswith("| **no** |")]
+    notes = [(t, next((c for k, c in CAUSES.items() if t.startswith(k)), None)) for t in missed]
+    if notes:
+        L += ["", "### Targets not met: cause and what was tried", ""]
+        L += [f"- **{t}**: {c or 'no cause established yet.'}" for t, c in notes]
     return [*L, ""]
+
+
+#: Why a target of issue 15 is missed where it is, and what was tried (found by the
+#: investigations recorded in the issue notes; shown only for the targets this run missed).
+CAUSES: dict[str, str] = {
+    "mpc_daqp median <= 20 us": (
+        "the DAQP solve alone (the floor: a persistent `daqp.Model`, `update` + `solve`) "
+        "takes 9-20 us median on these QPs, and the per-step work around it about 10 us "
+        "(next row); tried: a persistent model with hot-started working set (the floor "
+        "itself), the condensed QP (201 rows, 50 variables), one fused vector product per "
+        "step."),
+    "per-step work outside the solver": (
+        "about ten numpy calls of 0.3-1 us each, measured one by one on step_8: the "
+        "answer check 3.4 us (one 203 x 61 product for command, first acceleration and "
+        "every constraint row, then abs, subtract, argmax), the history update and drive "
+        "target 2.1 us, the fused vector product 1.0 us, the bounds 0.3 us; tried: every "
+        "vector update fused into one product, preallocated buffers, bound methods, the "
+        "command and the check in one product. What is left is mostly the answer check "
+        "the issue asks to keep."),
+    "mpc_osqp: 0 cap hits": (
+        "ADMM needs 300-700 iterations at p99 on this QP: the contact rows (seat force in "
+        "N) and the angle and rate rows (rad, rad/s) differ by orders of magnitude and "
+        "the active set changes at every step onset; tried: warm start of primal and "
+        "duals from the shifted plan (the default), row equilibration in the Hessian's "
+        "metric before OSQP's own scaling (a third fewer iterations at 100 Hz, twice as "
+        "many on the blocked 1 kHz QP), initial rho 0.1 to 10 with adaptive rho (the same "
+        "iterations), polishing, looser eps (the first move then off by more than 1e-6), "
+        "the seat force as a variable (`variables = contact`, fewer iterations)."),
+    "mpc_osqp at 1 kHz": "as at 100 Hz (above): the same QP, ten times as many steps.",
+    "mpc_daqp at 1 kHz: sensed_nrmse": (
+        "two properties of the plant model, shown with and without in "
+        "`reports/benchmarks/realtime_quantisation.md`: the 0.1 deg disk quantisation (a "
+        "disk step within one 1 ms period reads as about 1.7 rad/s; without it 22 of 27 "
+        "datasets are within 5 %) and the acceleration limit between control segments "
+        "(SPEC section 3), which lets the 100 Hz flap start a step at 1 rad/s at once "
+        "and makes 1 kHz a true 100 rad/s^2 ramp; with it raised tenfold and no "
+        "quantisation 27 of 27 are within 5 %. Tried beforehand: block horizon and block "
+        "lengths, drive target, contact rows, feedback on and off."),
+    "mpc_casadi (daqp) at 1 kHz: sensed_nrmse": "the same QP as mpc_daqp: the same causes.",
+    "mpc_osqp at 1 kHz: sensed_nrmse": "the same QP as mpc_daqp: the same causes.",
+    "mpc_daqp at 1 kHz: p99": (
+        "the tail is the machine: the floor's own p99.9 on the same QPs is of the same "
+        "order; the step's median is a tenth of the period."),
+    "mpc_casadi (daqp) at 1 kHz: p99": (
+        "CasADi's conic interface copies the QP's matrices into DAQP on every call "
+        "(about 40 us more than mpc_daqp at the median); tried: the `daqp` and `qpoases` "
+        "plugins, sparse and dense."),
+    "mpc_casadi_nl: sensed_nrmse": (
+        "IPOPT, the reference, itself fails on steps of these trajectories (restoration "
+        "failures; max_iter = 1000 still leaves 51 of 1800 on the C172 doublet), so it is "
+        "not a converged solve there; with one Gauss-Newton step per period (the "
+        "one-step column) the plan can stay in a poor local optimum."),
+    "default `cuebench run --jobs 1`": (
+        "most of it is the harness (closed loop at 1 kHz simulation, exact perception, "
+        "metrics, figures) rather than the algorithms."),
+}
 
 
 def main() -> None:
@@ -729,10 +791,32 @@ def main() -> None:
                              "step_10 and every JSBSim set; IPOPT takes 20-60 ms a step)")
     parser.add_argument("--out", type=Path,
                         default=ROOT / "reports" / "benchmarks" / "mpc_step.md")
+    parser.add_argument("--save-raw", type=Path, default=None,
+                        help="also pickle the measurements there (for --render)")
+    parser.add_argument("--render", type=Path, default=None,
+                        help="write the report from measurements saved by --save-raw")
     args = parser.parse_args()
     t0 = time.perf_counter()
-    out = run_all(args)
-    text = write_report(out, args, time.perf_counter() - t0)
+    if args.render is not None:
+        with args.render.open("rb") as fh:
+            out, wall_s, argv = pickle.load(fh)
+        target = args.out
+        args = parser.parse_args(argv)  # the measuring run's options, for the report
+        args.out = target
+        sys.argv[1:] = argv
+    else:
+        out = run_all(args)
+        wall_s = time.perf_counter() - t0
+        if args.save_raw is not None:
+            with args.save_raw.open("wb") as fh:
+                argv, skip = [], False
+                for a in sys.argv[1:]:  # the command line without --save-raw PATH
+                    if skip or a.startswith("--save-raw"):
+                        skip = a == "--save-raw"
+                        continue
+                    argv.append(a)
+                pickle.dump((out, wall_s, argv), fh)
+    text = write_report(out, args, wall_s)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(text, encoding="utf-8")
     print(f"wrote {args.out}")
