@@ -519,6 +519,7 @@ def write_report(out: dict[str, Any], args: argparse.Namespace, wall_s: float) -
                  for x in t.loads]
     max_load = max(all_loads) if all_loads else 0.0
     cmd = COMMAND + "".join(f" {a}" for a in sys.argv[1:])
+    cores = int(mach.get("cores") or os.cpu_count() or 1)
     L = ["# MPC per-step compute time (issue 15)", "",
          f"Rerun with: `{cmd}` (one command; about {wall_s / 3600:.1f} h here).", "",
          f"Measured on {mach.get('cpu', '?')} ({mach.get('cores', '?')} cores), "
@@ -526,12 +527,16 @@ def write_report(out: dict[str, Any], args: argparse.Namespace, wall_s: float) -
          f"{mach.get('date', '?')}, {wall_s / 60:.0f} min wall time. Packages: "
          + ", ".join(f"{k} {v}" for k, v in package_versions().items() if v) + ".", "",
          f"Load average (1 min, per core) during the timings: median "
-         f"{np.median(all_loads) if all_loads else 0:.2f}, max {max_load:.2f}."]
-    if max_load > 0.5:
-        L += ["", f"**The machine was not idle** (load above 0.5 per core, up to "
-              f"{max_load:.2f}): other processes shared the two cores, so the times below "
-              "are pessimistic, the p99 and max most of all. Rerun on an idle machine for "
-              "the figures of record."]
+         f"{np.median(all_loads) if all_loads else 0:.2f}, max {max_load:.2f}; the "
+         f"benchmark itself is one running process, {1 / cores:.2f} per core here."]
+    others = max_load - 1.0 / cores  # the load of everything but the benchmark, per core
+    if others > 0.25:
+        L += ["", f"**The machine was not idle** (other processes up to {others:.2f} per "
+              "core): they shared the cores, so the times below are pessimistic, the p99 "
+              "and max most of all. Rerun on an idle machine for the figures of record."]
+    else:
+        L += ["", f"Idle apart from the benchmark (other processes at most {max(others, 0):.2f}"
+              " per core, pinned to its own core)."]
     L += ["", "Times are the wall time of one control step as the harness times it "
           "(`observe()` + `step()`), in microseconds; each row repeats its closed loop "
           f"{args.repeats} times: `median`, `p99`, `p99.9` are the medians over the repeats "
@@ -688,12 +693,17 @@ def _targets(out: dict[str, Any], args: argparse.Namespace) -> list[str]:
             continue
         p99 = max(t.p99 for _, t in r)
         p999 = max(t.p999 for _, t in r)
-        miss = max(max(t.miss) for _, t in r)
+        worst_miss = max(max(t.miss) for _, t in r)
+        # the issue's miss fraction is over every step ("a few misses in 600k steps"):
+        # all datasets and repeats pooled; the worst single repeat is shown beside it
+        n_steps = sum(t.steps * len(t.miss) for _, t in r)
+        miss = sum(t.steps * sum(t.miss) for _, t in r) / max(n_steps, 1)
         fails = sum(t.failures for _, t in r)
         worse = [n for n, t in r if ("default", lab, n) in rows
                  and t.nrmse > 1.05 * rows[("default", lab, n)].nrmse]
         L.append(f"| {lab} at 1 kHz: p99 <= 500 us, p99.9 < 1 ms, miss <= 1e-4, 0 failures | "
-                 f"p99 {p99:.0f}, p99.9 {p999:.0f}, miss {miss:.1e}, {fails} failures | "
+                 f"p99 {p99:.0f}, p99.9 {p999:.0f}, miss {miss:.1e} over {n_steps} steps "
+                 f"(worst single run {worst_miss:.1e}), {fails} failures | "
                  f"{_ok(p99 <= 500 and p999 < 1000 and miss <= 1e-4 and fails == 0)} |")
         L.append(f"| {lab} at 1 kHz: sensed_nrmse within 5 % of 100 Hz | worse on "
                  f"{len(worse)} of {len(r)}: {', '.join(worse) or '-'} | {_ok(not worse)} |")
@@ -712,7 +722,8 @@ def _targets(out: dict[str, Any], args: argparse.Namespace) -> list[str]:
         w = out["default_run"][0]
         L.append(f"| default `cuebench run --jobs 1` under 60 s | {w:.1f} s | {_ok(w < 60)} |")
     missed = [ln.split(" | ")[0].lstrip("| ") for ln in L if ln.endswith("| **no** |")]
-    notes = [(t, next((c for k, c in CAUSES.items() if t.startswith(k)), None)) for t in missed]
+    notes = [(t, max(((len(k), c) for k, c in CAUSES.items() if t.startswith(k)),
+                     default=(0, None))[1]) for t in missed]  # the longest matching key
     if notes:
         L += ["", "### Targets not met: cause and what was tried", ""]
         L += [f"- **{t}**: {c or 'no cause established yet.'}" for t, c in notes]
@@ -744,7 +755,9 @@ CAUSES: dict[str, str] = {
         "metric before OSQP's own scaling (a third fewer iterations at 100 Hz, twice as "
         "many on the blocked 1 kHz QP), initial rho 0.1 to 10 with adaptive rho (the same "
         "iterations), polishing, looser eps (the first move then off by more than 1e-6), "
-        "the seat force as a variable (`variables = contact`, fewer iterations)."),
+        "the seat force as a variable (`variables = contact`, fewer iterations), the "
+        "sparse form, OSQP's natural one (`form = sparse`: p99 19 ms on sine_5hz, 157 ms "
+        "and solver failures on step_10, against 9 and 3 ms condensed)."),
     "mpc_osqp at 1 kHz": "as at 100 Hz (above): the same QP, ten times as many steps.",
     "mpc_daqp at 1 kHz: sensed_nrmse": (
         "two properties of the plant model, shown with and without in "
@@ -761,9 +774,12 @@ CAUSES: dict[str, str] = {
         "the tail is the machine: the floor's own p99.9 on the same QPs is of the same "
         "order; the step's median is a tenth of the period."),
     "mpc_casadi (daqp) at 1 kHz: p99": (
-        "CasADi's conic interface copies the QP's matrices into DAQP on every call "
-        "(about 40 us more than mpc_daqp at the median); tried: the `daqp` and `qpoases` "
-        "plugins, sparse and dense."),
+        "the CasADi conic call around the same DAQP solve costs about 25 us more than "
+        "mpc_daqp at the median (46-103 us against 20-29 us at 1 kHz) and widens the "
+        "tail; qpOASES, CasADi's classic plugin, is slower still (step_10 at 1 kHz: "
+        "median / p99 180 / 323 us against 67 / 155 us with daqp, `cuebench run "
+        "--preset realtime --param mpc_casadi.qp_solver=qpoases`); not investigated "
+        "further: mpc_daqp is the real-time path."),
     "mpc_casadi_nl: sensed_nrmse": (
         "IPOPT, the reference, itself fails on steps of these trajectories (restoration "
         "failures; max_iter = 1000 still leaves 51 of 1800 on the C172 doublet), so it is "
