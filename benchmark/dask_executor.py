@@ -9,7 +9,11 @@ row's wall time is its own; a row past its budget has its worker restarted (stat
 is recorded as ``error`` (``distributed.scheduler.allowed-failures = 1`` and
 ``worker-saturation = 1.0`` on the local cluster; an existing scheduler applies its own
 settings, which should be the same). Workers pin
-BLAS to one thread. Plugins reach the workers through the parent's import path (a shared
+BLAS to one thread and import the suite when they start (a ``WorkerPlugin``). The local
+cluster's workers run without dask's ``MALLOC_TRIM_THRESHOLD_`` and without its
+statistical profiler: with either a row takes about a quarter longer than in a local
+worker (measured), so workers of an existing cluster should be started the same way.
+Plugins reach the workers through the parent's import path (a shared
 file system) or, for a single-module ``module:Class`` plugin, an upload of its file; a
 plugin the workers cannot import stops the run (exit 2) before any row runs.
 """
