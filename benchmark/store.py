@@ -199,6 +199,8 @@ class ResultsDir:
                 entry["problems"][task.problem_hash] = new
                 self._write_meta()
         except OSError as exc:
+            with contextlib.suppress(ResultsError):  # the rows before this one are whole
+                self.flush()
             raise self._save_error(exc, f"the row {task.label} on {task.dataset}") from None
         self._unsaved.setdefault(task.key, self.table.find(task.key))
         self.table.put(outcome.row)  # last: a row is saved when the saved table holds it

@@ -594,6 +594,9 @@ class _CannedExecutor:
     def run(self, tasks):
         yield from ((t, self.outcomes[t.key]) for t in tasks)
 
+    def describe(self) -> dict:
+        return {"kind": "canned"}
+
 
 def test_rows_recorded_between_table_writes_reach_the_file_when_interrupted(
         tmp_path, monkeypatch) -> None:
@@ -658,3 +661,37 @@ def test_a_failed_deferred_table_write_keeps_the_file_and_says_so(tmp_path,
         rd.compute(plan.tasks, _CannedExecutor(outcomes))
     assert len(read_results(tmp_path)) == 1
     assert len(rd.table.rows) == 1  # the unsaved rows are dropped from memory too
+
+
+def test_a_failed_metadata_write_saves_the_rows_before_it_and_counts_them(
+        tmp_path, monkeypatch) -> None:
+    import errno
+
+    import benchmark.store as store
+    from benchmark.errors import ResultsError
+    from benchmark.planning import plan_run
+    from benchmark.tasks import compute_row
+
+    plan = plan_run(RunConfig(out=tmp_path, timeseries="none", **FAST))
+    outcomes = {t.key: compute_row(t) for t in plan.tasks}
+    monkeypatch.setattr(store, "SAVE_INTERVAL_S", 1e9)  # rows 2 and 3 wait in memory
+    fresh = iter(range(10**6))  # every row's entry counts as changed: one write per row
+    monkeypatch.setattr(store, "_fingerprint", lambda entry: str(next(fresh)))
+    real = store.write_json
+    calls = {"n": 0}
+
+    def flaky(path, data):
+        calls["n"] += 1
+        if calls["n"] > 4:  # the run's description, rows 1-3; then row 4's entry
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(path, data)
+
+    monkeypatch.setattr(store, "write_json", flaky)
+    with store.ResultsDir(tmp_path) as rd, pytest.raises(
+            ResultsError, match=r"no space left on the device\); 3 rows of this run were "
+                                r"saved"):
+        rd.describe_run(_CannedExecutor(outcomes), jobs=1, timing_repeats=1,
+                        timeseries="none", problems=[plan.problem],
+                        datasets=plan.datasets, code_hashes=plan.code_hashes)
+        rd.compute(plan.tasks, _CannedExecutor(outcomes))
+    assert len(read_results(tmp_path)) == 3
