@@ -819,7 +819,13 @@ def main() -> None:
         target = args.out
         args = parser.parse_args(argv)  # the measuring run's options, for the report
         args.out = target
-        sys.argv[1:] = argv
+        shown, skip = [], False
+        for a in argv:  # the rerun command, without where that run wrote its report
+            if skip or a.startswith("--out"):
+                skip = a == "--out"
+                continue
+            shown.append(a)
+        sys.argv[1:] = shown
     else:
         out = run_all(args)
         wall_s = time.perf_counter() - t0
