@@ -27,7 +27,7 @@ Solvers (parameter ``solver``):
   and the QP is solved by DAQP. A further step follows only while the last one moved the
   plan by more than ``sqp_tol``, up to ``sqp_iterations`` (default 10): most periods take
   one or two, and the cap bounds the worst period (measured on five datasets: p99 up to
-  3.2 ms, slowest period 5.3 ms, within the 10 ms period of ``default``). With
+  3.3 ms, slowest period 5.3 ms, within the 10 ms period of ``default``). With
   ``sqp_iterations = 1`` (the classic one-step RTI) the plan can stay in a poor local
   optimum of this nonconvex problem for seconds: on the 737 rudder kick, where the heave
   demand is negative and the seat can only push, one step per period settles on a lifted
