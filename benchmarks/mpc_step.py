@@ -618,8 +618,8 @@ def write_report(out: dict[str, Any], args: argparse.Namespace, wall_s: float) -
               "step moves it by less than `sqp_tol`, at most `sqp_iterations` = 10; "
               "compiled linearisation, DAQP; timings over the repeats) and the classic "
               "one-step RTI (`sqp_iterations = 1`, 1 run) against IPOPT solving the same "
-              "NLP each period (1 run). Where IPOPT fails on steps (iteration cap) it is "
-              "not a converged reference: there the RTI is judged only on not being worse "
+              "NLP each period (1 run). Where IPOPT fails on steps (no success reported) "
+              "it is not a converged reference: there the RTI is judged only on not being worse "
               "by more than 5 %.", "",
               "| dataset | RTI median / p99 / max [us] | RTI nrmse | one-step RTI nrmse | "
               "IPOPT median / p99 [us] | IPOPT nrmse | RTI / IPOPT | fail RTI / IPOPT |",
@@ -735,7 +735,7 @@ def _targets(out: dict[str, Any], args: argparse.Namespace) -> list[str]:
 CAUSES: dict[str, str] = {
     "mpc_daqp median <= 20 us": (
         "the DAQP solve alone (the floor: a persistent `daqp.Model`, `update` + `solve`) "
-        "takes 9-20 us median on these QPs, and the per-step work around it about 10 us "
+        "takes about 10 us median on these QPs, and the per-step work around it about 10 us "
         "(next row); tried: a persistent model with hot-started working set (the floor "
         "itself), the condensed QP (201 rows, 50 variables), one fused vector product per "
         "step."),
@@ -748,16 +748,15 @@ CAUSES: dict[str, str] = {
         "command and the check in one product. What is left is mostly the answer check "
         "the issue asks to keep."),
     "mpc_osqp: 0 cap hits": (
-        "ADMM needs 300-700 iterations at p99 on this QP: the contact rows (seat force in "
-        "N) and the angle and rate rows (rad, rad/s) differ by orders of magnitude and "
-        "the active set changes at every step onset; tried: warm start of primal and "
-        "duals from the shifted plan (the default), row equilibration in the Hessian's "
-        "metric before OSQP's own scaling (a third fewer iterations at 100 Hz, twice as "
-        "many on the blocked 1 kHz QP), initial rho 0.1 to 10 with adaptive rho (the same "
-        "iterations), polishing, looser eps (the first move then off by more than 1e-6), "
-        "the seat force as a variable (`variables = contact`, fewer iterations), the "
-        "sparse form, OSQP's natural one (`form = sparse`: p99 19 ms on sine_5hz, 157 ms "
-        "and solver failures on step_10, against 9 and 3 ms condensed)."),
+        "ADMM needs 300-700 iterations at p99 on this QP; the likely cause (not proven) is its "
+        "conditioning: rows of seat force, flap angle and rate of very different scale, and an "
+        "active set that changes at every step onset; tried: warm start of primal and duals from "
+        "the shifted plan (the default), row equilibration in the Hessian's metric before OSQP's "
+        "own scaling (a third fewer iterations at 100 Hz, twice as many on the blocked 1 kHz QP), "
+        "initial rho 0.1 to 10 with adaptive rho (the same iterations), polishing, looser eps (the"
+        " first move then off by more than 1e-6), the seat force as a variable (`variables = "
+        "contact`, fewer iterations), the sparse form, OSQP's natural one (`form = sparse`: p99 19"
+        " ms on sine_5hz, 157 ms and solver failures on step_10, against 9 and 3 ms condensed)."),
     "mpc_osqp at 1 kHz": "as at 100 Hz (above): the same QP, ten times as many steps.",
     "mpc_daqp at 1 kHz: sensed_nrmse": (
         "two properties of the plant model, shown with and without in "
@@ -770,19 +769,17 @@ CAUSES: dict[str, str] = {
         "lengths, drive target, contact rows, feedback on and off."),
     "mpc_casadi (daqp) at 1 kHz: sensed_nrmse": "the same QP as mpc_daqp: the same causes.",
     "mpc_osqp at 1 kHz: sensed_nrmse": "the same QP as mpc_daqp: the same causes.",
-    "mpc_daqp at 1 kHz: p99": (
-        "the tail is the machine: the floor's own p99.9 on the same QPs is of the same "
-        "order; the step's median is a tenth of the period."),
+    "mpc_daqp at 1 kHz: p99": "not established (met in the run of record).",
     "mpc_casadi (daqp) at 1 kHz: p99": (
-        "the CasADi conic call around the same DAQP solve costs about 25 us more than "
-        "mpc_daqp at the median (46-103 us against 20-29 us at 1 kHz) and widens the "
-        "tail; qpOASES, CasADi's classic plugin, is slower still (step_10 at 1 kHz: "
-        "median / p99 180 / 323 us against 67 / 155 us with daqp, `cuebench run "
-        "--preset realtime --param mpc_casadi.qp_solver=qpoases`); not investigated "
-        "further: mpc_daqp is the real-time path."),
+        "the CasADi conic call around the same DAQP solve costs 25-50 us more than mpc_daqp at the"
+        " median (45-74 us against 21-22 us at 1 kHz in the run of record) and widens the tail; "
+        "qpOASES, CasADi's classic plugin, is slower still (step_10 at 1 kHz: median / p99 180 / "
+        "323 us against 67 / 155 us with daqp, `cuebench run --preset realtime --param "
+        "mpc_casadi.qp_solver=qpoases`); not investigated further: mpc_daqp is the "
+        "real-time path."),
     "mpc_casadi_nl: sensed_nrmse": (
-        "IPOPT, the reference, itself fails on steps of these trajectories (restoration "
-        "failures; max_iter = 1000 still leaves 51 of 1800 on the C172 doublet), so it is "
+        "IPOPT, the reference, itself fails on steps of these trajectories (no success "
+        "reported; max_iter = 1000 still leaves 51 of 1800 on the C172 doublet), so it is "
         "not a converged solve there; with one Gauss-Newton step per period (the "
         "one-step column) the plan can stay in a poor local optimum."),
     "default `cuebench run --jobs 1`": (
