@@ -25,9 +25,10 @@ Solvers (parameter ``solver``):
   are the cost) and the constraints are linearised there by a CasADi function (generated
   C code compiled at setup when a C compiler is found, CasADi's interpreter otherwise)
   and the QP is solved by DAQP. A further step follows only while the last one moved the
-  plan by more than ``sqp_tol``, up to ``sqp_iterations`` (default 10): most periods take
-  one or two, and the cap bounds the worst period (measured on five datasets: p99 up to
-  3.3 ms, slowest period 5.3 ms, within the 10 ms period of ``default``). With
+  plan by more than ``sqp_tol``, up to ``sqp_iterations`` (default 10). Measured: one or
+  two steps in 99.9 % of the periods of step_8 and 99.6 % of the 737 rudder kick, 85 %
+  of the F-16 pull-up (13 % reach the cap); the cap bounds the worst period (on five
+  datasets p99 up to 3.3 ms, slowest period 5.3 ms, within the 10 ms period). With
   ``sqp_iterations = 1`` (the classic one-step RTI) the plan can stay in a poor local
   optimum of this nonconvex problem for seconds: on the 737 rudder kick, where the heave
   demand is negative and the seat can only push, one step per period settles on a lifted
