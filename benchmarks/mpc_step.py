@@ -788,6 +788,18 @@ CAUSES: dict[str, str] = {
 }
 
 
+def _without_option(argv: list[str], name: str) -> list[str]:
+    """``argv`` without the option ``name`` and its value (``name X`` or ``name=X``)."""
+    out: list[str] = []
+    skip = False
+    for a in argv:
+        if skip or a == name or a.startswith(name + "="):
+            skip = a == name
+            continue
+        out.append(a)
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
@@ -816,25 +828,13 @@ def main() -> None:
         target = args.out
         args = parser.parse_args(argv)  # the measuring run's options, for the report
         args.out = target
-        shown, skip = [], False
-        for a in argv:  # the rerun command, without where that run wrote its report
-            if skip or a.startswith("--out"):
-                skip = a == "--out"
-                continue
-            shown.append(a)
-        sys.argv[1:] = shown
+        sys.argv[1:] = _without_option(argv, "--out")  # the rerun command
     else:
         out = run_all(args)
         wall_s = time.perf_counter() - t0
         if args.save_raw is not None:
             with args.save_raw.open("wb") as fh:
-                argv, skip = [], False
-                for a in sys.argv[1:]:  # the command line without --save-raw PATH
-                    if skip or a.startswith("--save-raw"):
-                        skip = a == "--save-raw"
-                        continue
-                    argv.append(a)
-                pickle.dump((out, wall_s, argv), fh)
+                pickle.dump((out, wall_s, _without_option(sys.argv[1:], "--save-raw")), fh)
     text = write_report(out, args, wall_s)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(text, encoding="utf-8")

@@ -41,14 +41,13 @@ from benchmark.metrics import sensed_nrmse  # noqa: E402
 #: (preset, quantised, acceleration-limit factor)
 CASES = [("default", True, 1), ("default", False, 1), ("realtime", True, 1),
          ("realtime", False, 1), ("default", False, 10), ("realtime", False, 10)]
-#: theta_ddot_max of the default and realtime presets [rad/s^2]
-THETA_DDOT_MAX = 100.0
 
 
 def _problem(preset: str, quantised: bool, accel: int) -> CueingProblem:
     over: dict[str, object] = {} if quantised else {"quantize": False}
-    if accel != 1:
-        over["theta_ddot_max"] = accel * THETA_DDOT_MAX
+    if accel != 1:  # a multiple of the preset's own limit
+        limit = CueingProblem.from_preset(preset).plant.limits.accel_max_radps2
+        over["theta_ddot_max"] = accel * limit
     return CueingProblem.from_preset(preset, **over)
 
 
@@ -81,7 +80,6 @@ def main() -> None:
     names = [d.name for d in builtin_datasets()]
     from concurrent.futures import ProcessPoolExecutor
 
-    assert CueingProblem.from_preset("default").plant.limits.accel_max_radps2 == THETA_DDOT_MAX
     with ProcessPoolExecutor(2) as pool:
         rows = list(pool.map(_dataset_row, names))
     L = ["# The 1 kHz MPC and the disk quantisation", "",
