@@ -598,14 +598,21 @@ class _CannedExecutor:
         return {"kind": "canned"}
 
 
-def test_rows_recorded_between_table_writes_reach_the_file_when_interrupted(
-        tmp_path, monkeypatch) -> None:
-    import benchmark.store as store
+@pytest.fixture(scope="module")
+def canned_rows(tmp_path_factory):
+    """The FAST run's plan and every row's outcome, computed once (no executor)."""
     from benchmark.planning import plan_run
     from benchmark.tasks import compute_row
 
-    plan = plan_run(RunConfig(out=tmp_path, timeseries="none", **FAST))
-    outcomes = {t.key: compute_row(t) for t in plan.tasks}
+    plan = plan_run(RunConfig(out=tmp_path_factory.mktemp("canned"), timeseries="none",
+                              **FAST))
+    return plan, {t.key: compute_row(t) for t in plan.tasks}
+
+
+def test_rows_recorded_between_table_writes_reach_the_file_when_interrupted(
+        tmp_path, monkeypatch, canned_rows) -> None:
+    import benchmark.store as store
+    plan, outcomes = canned_rows
     monkeypatch.setattr(store, "SAVE_INTERVAL_S", 1e9)  # only the first row is written
     writes = {"n": 0}
     real_save = store.ResultsTable.save
@@ -633,17 +640,13 @@ def test_rows_recorded_between_table_writes_reach_the_file_when_interrupted(
         assert t.problem_hash in meta["algorithms"][t.label]["problems"]
 
 
-def test_a_failed_deferred_table_write_keeps_the_file_and_says_so(tmp_path,
-                                                                  monkeypatch) -> None:
+def test_a_failed_deferred_table_write_keeps_the_file_and_says_so(
+        tmp_path, monkeypatch, canned_rows) -> None:
     import errno
 
     import benchmark.store as store
     from benchmark.errors import ResultsError
-    from benchmark.planning import plan_run
-    from benchmark.tasks import compute_row
-
-    plan = plan_run(RunConfig(out=tmp_path, timeseries="none", **FAST))
-    outcomes = {t.key: compute_row(t) for t in plan.tasks}
+    plan, outcomes = canned_rows
     monkeypatch.setattr(store, "SAVE_INTERVAL_S", 1e9)
     real_save = store.ResultsTable.save
     calls = {"n": 0}
@@ -664,16 +667,12 @@ def test_a_failed_deferred_table_write_keeps_the_file_and_says_so(tmp_path,
 
 
 def test_a_failed_metadata_write_saves_the_rows_before_it_and_counts_them(
-        tmp_path, monkeypatch) -> None:
+        tmp_path, monkeypatch, canned_rows) -> None:
     import errno
 
     import benchmark.store as store
     from benchmark.errors import ResultsError
-    from benchmark.planning import plan_run
-    from benchmark.tasks import compute_row
-
-    plan = plan_run(RunConfig(out=tmp_path, timeseries="none", **FAST))
-    outcomes = {t.key: compute_row(t) for t in plan.tasks}
+    plan, outcomes = canned_rows
     monkeypatch.setattr(store, "SAVE_INTERVAL_S", 1e9)  # rows 2 and 3 wait in memory
     fresh = iter(range(10**6))  # every row's entry counts as changed: one write per row
     monkeypatch.setattr(store, "_fingerprint", lambda entry: str(next(fresh)))
