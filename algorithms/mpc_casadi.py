@@ -11,6 +11,7 @@ have; ``qrqp`` hits its iteration cap on it). The nonlinear CasADi MPC is its ow
 
 from __future__ import annotations
 
+import contextlib
 from typing import Any, ClassVar
 
 import casadi
@@ -28,7 +29,9 @@ PLUGINS = ("daqp", "qpoases", "osqp", "proxqp")
 
 
 def _plugin_options(name: str, max_iter: int | None) -> dict[str, Any]:
-    opts: dict[str, Any] = {"error_on_fail": False}
+    # a failed solve raises from the buffer's evaluation: the answer's status is then read
+    # from stats(), never on a successful step (see CasadiConicBackend.solve)
+    opts: dict[str, Any] = {"error_on_fail": True}
     if name == "qpoases":
         opts.update({"printLevel": "none", "nWSR": int(max_iter or 1000), "sparse": False})
     elif name == "osqp":
@@ -107,26 +110,41 @@ class CasadiConicBackend:
                                        {"h": self._H.sparsity(), "a": self._A.sparsity()},
                                        self._opts)
             self._bind()
-            self._eval()  # the nominal QP (optimum 0): the same start at every reset
+            # the nominal QP (optimum 0): the same start at every reset; a failure there
+            # (a tiny iteration cap) is reported by the first step instead
+            with contextlib.suppress(RuntimeError):
+                self._eval()
         self._x0.fill(0.0)
         self._lam0.fill(0.0)
 
     def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
+        """Solve; ``stats()`` is read only when the plugin reports a failure.
+
+        CasADi 3.8's ``FunctionBuffer.stats()`` costs 4.5 us, leaks 64 bytes per call
+        and stalls for 2.5-4.5 ms once every 8,531 calls (measured, the same call
+        indices in every process): at 1 kHz that alone made 1.3e-4 of the steps miss
+        their deadline. The plugins run with ``error_on_fail`` so that a failure raises
+        instead; ``iterations`` is then -1 (not read) on a successful step.
+        """
         self._g[:] = q
         self._lba[:] = lower
         self._uba[:] = upper
-        self._eval()
-        stats = self._stats()
         r = self.result
-        r.found = bool(stats["success"])
-        r.status = str(stats.get("return_status", ""))
-        r.iterations = int(stats.get("iter_count", stats.get("n_iter", 0)) or 0)
-        if r.found:
-            self._x0[:] = self._x
-            self._lam0[:] = self._lam
-            r.x = self._x.copy()
-        else:
+        try:
+            self._eval()
+        except RuntimeError:
+            stats = self._stats()
+            r.found = False
+            r.status = str(stats.get("return_status", stats.get("unified_return_status", "")))
+            r.iterations = int(stats.get("iter_count", stats.get("n_iter", 0)) or 0)
             r.x = None
+            return r
+        r.found = True
+        r.status = "solved"
+        r.iterations = -1
+        self._x0[:] = self._x
+        self._lam0[:] = self._lam
+        r.x = self._x.copy()
         return r
 
 

@@ -373,3 +373,40 @@ def test_drive_target_without_quantisation_is_the_clip() -> None:
     assert drive.target(-0.1, 0.0, 0.0) == 0.0
     assert drive.target(0.123456, 0.1, 0.0) == 0.123456
     assert drive.target(1.0, 0.1, 0.0) == prob.plant.limits.theta_max_rad
+
+
+def test_casadi_reads_stats_only_when_a_solve_fails(default_problem_qp) -> None:
+    """A successful solve never calls the buffer's ``stats()`` (it leaks and stalls for
+    milliseconds every 8.5k calls in CasADi 3.8); an iteration-capped solve is still
+    reported as a failure with its status, and the solver works afterwards."""
+    prob = default_problem_qp
+    ok = MPCCasadi(prob, qp_solver="daqp")
+    capped = MPCCasadi(prob, qp_solver="daqp", max_iter=1)
+    states = _feasible_states(ok.mpc, prob, 8, seed=3)
+
+    def forbidden():
+        raise AssertionError("stats() read on a successful solve")
+
+    ok.reset()
+    real_stats = ok.backend._stats
+    ok.backend._stats = forbidden
+    for _, q, lo, up, z_exact in states:
+        res = ok.backend.solve(q, lo, up)
+        assert res.found and np.max(np.abs(res.x - z_exact)) < 1e-6
+    ok.backend._stats = real_stats
+    capped.reset()
+    failed = []
+    for _, q, lo, up, _ in states:
+        capped.backend.reset()
+        res = capped.backend.solve(q, lo, up)
+        if not res.found:
+            failed.append(res.status)
+            assert res.x is None
+    assert failed and all(s not in ("", "solved") for s in failed), failed
+    # after a failed evaluation (here bounds crossed on one row) the buffer solves again
+    _, q, lo, up, z_exact = states[0]
+    crossed = lo.copy()
+    crossed[0] = up[0] + 1.0
+    assert not ok.backend.solve(q, crossed, up).found
+    res = ok.backend.solve(q, lo, up)
+    assert res.found and np.max(np.abs(res.x - z_exact)) < 1e-6
