@@ -218,34 +218,39 @@ class LinearMPC(CueingAlgorithm):
         self._XH[:, n + 1] = 1.0
         self._rows = [self._XH[i] for i in range(H)]
         self._xrows = [self._XH[i, :n] for i in range(H)]
-        # fused per-step update: [q; l] = Mrow @ [x0; a; 1] (q = q_x x0, l = l0 - b_x x0),
-        # then u = l + (u0 - l0)
-        Mx = np.vstack([-mm.q_x, mm.b_x])
-        c0 = np.concatenate([np.zeros(nq), mm.l0])
-        self._Mrow = np.ascontiguousarray(np.hstack([-Mx, np.zeros((Mx.shape[0], 1)),
-                                                     c0[:, None]]))
-        self._width = mm.u0 - mm.l0
-        self._Md = np.ascontiguousarray(np.vstack([-mm.q_d, mm.b_d]))
-        self._vec = np.zeros(nq + m)
+        # fused per-step update, one product: [q; l; u] = Mrow @ [x0; a; 1] (q = q_x x0,
+        # l = l0 - b_x x0, u = u0 - b_x x0)
+        Mx = np.vstack([-mm.q_x, mm.b_x, mm.b_x])
+        c0 = np.concatenate([np.zeros(nq), mm.l0, mm.u0])
+        # column-major: BLAS's product with this tall, narrow matrix is 25 % faster
+        # that way (measured, 452 x 11; the same for W either way)
+        self._Mrow = np.asfortranarray(np.hstack([-Mx, np.zeros((Mx.shape[0], 1)),
+                                                  c0[:, None]]))
+        self._Md = np.ascontiguousarray(np.vstack([-mm.q_d, mm.b_d, mm.b_d]))
+        self._vec = np.zeros(nq + 2 * m)
         self._q = self._vec[:nq]
-        self._l = self._vec[nq:]
-        self._u = np.zeros(m)
+        self._l = self._vec[nq:nq + m]
+        self._u = self._vec[nq + m:]
         self._dvec = np.zeros_like(self._vec)
         self._d = np.zeros(mm.q_d.shape[1])
         self._d_plan = np.zeros_like(self._d)
         # One product of W with [x0; a; 1; z] gives the command (theta at the lead time),
-        # the first acceleration and, per row, A z - mid (mid = (l + u) / 2 moves with x0
-        # like l and u); the answer check is |A z - mid| - half <= FEAS_TOL.
+        # the first acceleration and, per row, (A z - mid) / (half + FEAS_TOL) (mid =
+        # (l + u) / 2 moves with x0 like l and u): the answer check |A z - mid| - half <=
+        # FEAS_TOL is then max |row| <= 1, one product and one reduction per step.
         Ad = mm.A.toarray()
         mid0 = 0.5 * (mm.l0 + mm.u0)
         self._half = 0.5 * (mm.u0 - mm.l0)
+        self._row_scale = 1.0 / (self._half + FEAS_TOL)  # 0 on a row without bounds
         W = np.vstack([
             np.concatenate([mm.lead_x, [0.0, 0.0], mm.lead_z]),
             np.concatenate([mm.plan_x[0], [0.0, 0.0], mm.plan_z[0]]),
-            np.hstack([mm.b_x, np.zeros((m, 1)), -mid0[:, None], Ad]),
+            self._row_scale[:, None] * np.hstack([mm.b_x, np.zeros((m, 1)),
+                                                  -mid0[:, None], Ad]),
         ])
         self._W = np.ascontiguousarray(W)
-        self._Wd = np.ascontiguousarray(np.vstack([mm.lead_d, mm.plan_d[0], mm.b_d]))
+        self._Wd = np.ascontiguousarray(np.vstack([mm.lead_d, mm.plan_d[0],
+                                                   self._row_scale[:, None] * mm.b_d]))
         self._o = np.zeros(W.shape[0])
         self._o_rows = self._o[2:]
         self._viol = np.zeros(m)
@@ -342,8 +347,11 @@ class LinearMPC(CueingAlgorithm):
         self._relaxable = bool(np.any(du))
         self._relax_dl, self._relax_du = dl, du
         self._l2, self._u2 = np.zeros(m), np.zeros(m)
-        self._half2 = self._half + 0.5 * (du - dl)
-        self._dmid2 = 0.5 * (du + dl)
+        # the relaxed check on the scaled rows: |o - dmid| <= (half + dhalf + tol) / (half
+        # + tol), i.e. |o - dmid2| - half2 <= 0 (rows without bounds stay unchecked)
+        scale = self._row_scale
+        self._half2 = np.where(scale > 0, 1.0 + 0.5 * (du - dl) * scale, np.inf)
+        self._dmid2 = 0.5 * (du + dl) * scale
 
     def _accept(self, row: Array, z: Array, relaxed: bool) -> bool:
         """Put ``[row; z]`` in the step buffer, evaluate the command, the first
@@ -359,10 +367,9 @@ class LinearMPC(CueingAlgorithm):
             np.subtract(self._o_rows, self._dmid2, out=viol)
             np.abs(viol, out=viol)
             np.subtract(viol, self._half2, out=viol)
-        else:
-            np.abs(self._o_rows, out=viol)
-            np.subtract(viol, self._half, out=viol)
-        return bool(viol.item(viol.argmax()) <= FEAS_TOL)  # also False for NaN
+            return bool(viol.item(viol.argmax()) <= 0.0)  # also False for NaN
+        np.abs(self._o_rows, out=viol)
+        return bool(viol.item(viol.argmax()) <= 1.0)  # also False for NaN
 
     def _solve_checked(self, row: Array) -> bool:
         """Solve the step's QP and check the answer; when that fails and the QP has
@@ -459,12 +466,11 @@ class LinearMPC(CueingAlgorithm):
         if self._preview:
             return self._step_preview(row, demand, future)
         np.dot(self._Mrow, row, out=self._vec)
-        np.add(self._l, self._width, out=self._u)
         if self._solve_checked(row):
             o = self._o
             self._buf, self._plan_buf = self._plan_buf, self._buf
             self._plan_age = 0
-            return self.finish_step(float(o[1]), float(o[0]))
+            return self.finish_step(o.item(1), o.item(0))
         self.solver_failure_count += 1
         accel, theta = self._fallback(row[:self._n])
         return self.finish_step(accel, theta)
@@ -479,7 +485,6 @@ class LinearMPC(CueingAlgorithm):
         np.dot(self._Mrow, row, out=vec)
         np.dot(self._Md, d, out=self._dvec)
         vec -= self._dvec
-        np.add(self._l, self._width, out=self._u)
         res = self._solve(self._q, self._l, self._u)
         accepted = False
         if res.found:
@@ -488,7 +493,7 @@ class LinearMPC(CueingAlgorithm):
             buf[:n2] = row
             buf[n2:] = res.x
             o = self._W @ buf + self._Wd @ d
-            if np.max(np.abs(o[2:]) - self._half) <= FEAS_TOL:
+            if np.max(np.abs(o[2:])) <= 1.0:
                 accepted = True
                 theta, accel = float(o[0]), float(o[1])
                 self._buf, self._plan_buf = self._plan_buf, buf
