@@ -735,18 +735,22 @@ def _targets(out: dict[str, Any], args: argparse.Namespace) -> list[str]:
 CAUSES: dict[str, str] = {
     "mpc_daqp median <= 20 us": (
         "the DAQP solve alone (the floor: a persistent `daqp.Model`, `update` + `solve`) "
-        "takes about 10 us median on these QPs, and the per-step work around it about 10 us "
+        "takes about 10 us median on these QPs, and the per-step work around it about 9 us "
         "(next row); tried: a persistent model with hot-started working set (the floor "
         "itself), the condensed QP (201 rows, 50 variables), one fused vector product per "
         "step."),
     "per-step work outside the solver": (
-        "about ten numpy calls of 0.3-1 us each, measured one by one on step_8: the "
-        "answer check 3.4 us (one 203 x 61 product for command, first acceleration and "
-        "every constraint row, then abs, subtract, argmax), the history update and drive "
-        "target 2.1 us, the fused vector product 1.0 us, the bounds 0.3 us; tried: every "
-        "vector update fused into one product, preallocated buffers, bound methods, the "
-        "command and the check in one product. What is left is mostly the answer check "
-        "the issue asks to keep."),
+        "about a dozen numpy calls of 0.1-2 us each, measured one by one on step_8 "
+        "(`default`): the answer check 3.1 us (copying state and answer into one buffer 0.6, "
+        "one 203 x 61 product for command, first acceleration and every constraint row 1.8,"
+        " abs and argmax 0.55), the history update and drive target 2.2 us, the feedback "
+        "correction of the state history 1.5 us (the stub with `feedback = false` takes "
+        "1.5 us less), the fused product for q, l and u 1.1 us; tried: every vector update "
+        "fused into one product (u included), rows prescaled so that the check is one "
+        "reduction, a column-major product matrix (0.4 us), preallocated buffers, bound "
+        "methods, the feedback correction as one vectorised update (slower: 1.8 against "
+        "1.3 us for its two products). What is left is mostly the answer check the issue "
+        "asks to keep and the feedback every algorithm receives."),
     "mpc_osqp: 0 cap hits": (
         "ADMM needs 300-700 iterations at p99 on this QP; the likely cause (not proven) is its "
         "conditioning: rows of seat force, flap angle and rate of very different scale, and an "
