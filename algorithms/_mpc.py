@@ -420,18 +420,22 @@ class LinearMPC(CueingAlgorithm):
         if s < 1 or s <= k - H:
             return
         i_th = self._i_theta
-        err = theta_m - float(self._XH[s % H, i_th])
+        rows, xrows, i_d, Ahb = self._rows, self._xrows, self._i_demand, self._Ahb
+        xs = xrows[s % H]
+        err = theta_m - xs.item(i_th)
         if err == 0.0:
             return
-        rows, xrows, i_d, Ahb = self._rows, self._xrows, self._i_demand, self._Ahb
-        rows[(s - 1) % H][self._n] += err / self._b_theta
-        for j in range(s - 1, k):
+        prev = rows[(s - 1) % H]
+        prev[self._n] = prev.item(self._n) + err / self._b_theta
+        d = xs.item(i_d)
+        np.dot(Ahb, prev, out=xs)
+        xs[i_d] = d  # the demand that step saw (overwritten at k)
+        xs[i_th] = theta_m  # exact, whatever the round-off
+        for j in range(s, k):
             nxt = xrows[(j + 1) % H]
-            d = nxt[i_d]
+            d = nxt.item(i_d)
             np.dot(Ahb, rows[j % H], out=nxt)
-            nxt[i_d] = d  # the demand that step saw (overwritten at k)
-            if j == s - 1:
-                nxt[i_th] = theta_m  # exact, whatever the round-off
+            nxt[i_d] = d
 
     def current_state(self, demand: float) -> Array:
         """Bring in the pending feedback sample and the demand; the history row

@@ -80,10 +80,15 @@ class DaqpBackend:
         self._update(f=q, bupper=upper, blower=lower)
         x, _, flag, info = self._solve()
         r = self.result
-        r.found = flag == 1 or flag == 2
-        r.x = x if r.found else None
-        r.iterations = int(info["iterations"])
-        r.status = _EXITFLAGS.get(flag, str(flag))
+        r.iterations = info["iterations"]
+        if flag == 1 or flag == 2:
+            r.found = True
+            r.x = x
+            r.status = _EXITFLAGS[flag]
+        else:
+            r.found = False
+            r.x = None
+            r.status = _EXITFLAGS.get(flag, str(flag))
         return r
 
 
