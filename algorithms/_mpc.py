@@ -241,7 +241,7 @@ class LinearMPC(CueingAlgorithm):
         Ad = mm.A.toarray()
         mid0 = 0.5 * (mm.l0 + mm.u0)
         self._half = 0.5 * (mm.u0 - mm.l0)
-        self._row_scale = 1.0 / (self._half + FEAS_TOL)  # 0 on a row without bounds
+        self._row_scale = 1.0 / (self._half + FEAS_TOL)  # every family's bounds are finite
         W = np.vstack([
             np.concatenate([mm.lead_x, [0.0, 0.0], mm.lead_z]),
             np.concatenate([mm.plan_x[0], [0.0, 0.0], mm.plan_z[0]]),
@@ -348,9 +348,9 @@ class LinearMPC(CueingAlgorithm):
         self._relax_dl, self._relax_du = dl, du
         self._l2, self._u2 = np.zeros(m), np.zeros(m)
         # the relaxed check on the scaled rows: |o - dmid| <= (half + dhalf + tol) / (half
-        # + tol), i.e. |o - dmid2| - half2 <= 0 (rows without bounds stay unchecked)
+        # + tol), i.e. |o - dmid2| - half2 <= 0
         scale = self._row_scale
-        self._half2 = np.where(scale > 0, 1.0 + 0.5 * (du - dl) * scale, np.inf)
+        self._half2 = 1.0 + 0.5 * (du - dl) * scale
         self._dmid2 = 0.5 * (du + dl) * scale
 
     def _accept(self, row: Array, z: Array, relaxed: bool) -> bool:
@@ -417,7 +417,7 @@ class LinearMPC(CueingAlgorithm):
         s = k - round(self._fb_age)
         self._fb_age = -1.0
         H = HISTORY_PERIODS
-        if s < 1 or s <= k - H:
+        if s < 1 or s <= k - H + 1:  # x_(s-1) must still be in the ring
             return
         i_th = self._i_theta
         rows, xrows, i_d, Ahb = self._rows, self._xrows, self._i_demand, self._Ahb

@@ -452,7 +452,7 @@ class SeatMPC:
         s = k - round(self._fb_age)
         self._fb_age = -1.0
         H = HISTORY_PERIODS
-        if s < 1 or s <= k - H:
+        if s < 1 or s <= k - H + 1:  # x_(s-1) must still be in the ring
             return
         i_th, i_d = self._i_theta, self._i_demand
         for c in range(self._nc):

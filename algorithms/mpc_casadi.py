@@ -132,12 +132,17 @@ class CasadiConicBackend:
         r = self.result
         try:
             self._eval()
-        except RuntimeError:
+        except RuntimeError as exc:
             stats = self._stats()
             r.found = False
+            r.x = None
+            if stats.get("success"):  # CasADi refused the input before the plugin ran:
+                # the statistics are still the last successful solve's
+                r.status = "input rejected: " + (str(exc).splitlines() or [""])[0][:160]
+                r.iterations = 0
+                return r
             r.status = str(stats.get("return_status", stats.get("unified_return_status", "")))
             r.iterations = int(stats.get("iter_count", stats.get("n_iter", 0)) or 0)
-            r.x = None
             return r
         r.found = True
         r.status = "solved"

@@ -399,7 +399,7 @@ class MPCCasadiNL(CueingAlgorithm):
         s = k - round(self._fb_age)
         self._fb_age = -1.0
         H = HISTORY_PERIODS
-        if s < 1 or s <= k - H:
+        if s < 1 or s <= k - H + 1:  # x_(s-1) must still be in the ring
             return
         npc = self._npc
         XH, VH = self._XH, self._VH

@@ -752,15 +752,25 @@ CAUSES: dict[str, str] = {
         "1.3 us for its two products). What is left is mostly the answer check the issue "
         "asks to keep and the feedback every algorithm receives."),
     "mpc_osqp: 0 cap hits": (
-        "ADMM needs 300-700 iterations at p99 on this QP; the likely cause (not proven) is its "
-        "conditioning: rows of seat force, flap angle and rate of very different scale, and an "
-        "active set that changes at every step onset; tried: warm start of primal and duals from "
-        "the shifted plan (the default), row equilibration in the Hessian's metric before OSQP's "
-        "own scaling (a third fewer iterations at 100 Hz, twice as many on the blocked 1 kHz QP), "
-        "initial rho 0.1 to 10 with adaptive rho (the same iterations), polishing, looser eps (the"
-        " first move then off by more than 1e-6), the seat force as a variable (`variables = "
-        "contact`, fewer iterations), the sparse form, OSQP's natural one (`form = sparse`: p99 19"
-        " ms on sine_5hz, 157 ms and solver failures on step_10, against 9 and 3 ms condensed)."),
+        "measured, not the conditioning (`reports/benchmarks/osqp_conditioning.md`, every "
+        "dataset, `python benchmarks/osqp_conditioning.py`): from a QP's own exact primal "
+        "and dual OSQP stops after 5 iterations, so the QP is not badly scaled at its "
+        "solution; the hundreds of iterations are ADMM's linear convergence through a change"
+        " of the active set: they rise with the number of rows whose activity changed since "
+        "the shifted previous answer (Spearman rank correlation 0.37-0.96 on most datasets), "
+        "exact duals alone do not shorten them, the exact primal halves them, the best fixed "
+        "rho of 1e-3..1e3 still needs a median 140 on the hard steps, and the active rows are "
+        "moderately conditioned (condition number 6..440 in the Hessian's metric). At about "
+        "13 us an iteration on this dense 201 x 50 QP, a 300 us p99 allows some 23. Tried: "
+        "warm start of primal and duals from the shifted plan (the default), row "
+        "equilibration in the Hessian's metric before OSQP's own scaling (a third fewer "
+        "iterations at 100 Hz, twice as many on the blocked 1 kHz QP), initial rho 0.1 to 10 "
+        "with adaptive rho (the same iterations), fixed rho 1e-3..1e3, polishing a 1e-3 "
+        "answer (a median 20 iterations, but 26 % of the first moves then off by more than "
+        "1e-6), looser eps, the seat force as a variable (`variables = contact`, fewer "
+        "iterations, the default), the sparse form, OSQP's natural one (`form = sparse`: p99"
+        " 19 ms on sine_5hz, 157 ms and solver failures on step_10, against 9 and 3 ms "
+        "condensed)."),
     "mpc_osqp at 1 kHz": "as at 100 Hz (above): the same QP, ten times as many steps.",
     "mpc_daqp at 1 kHz: sensed_nrmse": (
         "two properties of the plant model, shown with and without in "

@@ -431,7 +431,7 @@ def test_the_relaxed_retry_keeps_the_absolute_angle_floor(preload_deg: float,
     th_max = prob.plant.limits.theta_max_rad
     start = mm.A.shape[0] - sum(f.n_rows for f in mm.families)
     assert not np.any(algo._relax_dl[:start]) and not np.any(algo._relax_du[:start])
-    assert np.all(algo._half2 >= 0)  # never l > u
+    assert np.all(mm.l0 + algo._relax_dl <= mm.u0 + algo._relax_du)  # never l > u
     for fam in mm.families:
         rows = slice(start, start + fam.n_rows)
         if fam.name == "theta":

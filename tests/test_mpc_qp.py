@@ -375,10 +375,12 @@ def test_drive_target_without_quantisation_is_the_clip() -> None:
     assert drive.target(1.0, 0.1, 0.0) == prob.plant.limits.theta_max_rad
 
 
+@pytest.mark.skipif(not casadi.has_conic("daqp"), reason="CasADi built without daqp")
 def test_casadi_reads_stats_only_when_a_solve_fails(default_problem_qp) -> None:
     """A successful solve never calls the buffer's ``stats()`` (it leaks and stalls for
-    milliseconds every 8.5k calls in CasADi 3.8); an iteration-capped solve is still
-    reported as a failure with its status, and the solver works afterwards."""
+    milliseconds every 8.5k calls in CasADi 3.8); an iteration-capped or infeasible solve
+    is still reported as a failure with its status, and the same buffer solves again
+    right after it."""
     prob = default_problem_qp
     ok = MPCCasadi(prob, qp_solver="daqp")
     capped = MPCCasadi(prob, qp_solver="daqp", max_iter=1)
@@ -394,19 +396,35 @@ def test_casadi_reads_stats_only_when_a_solve_fails(default_problem_qp) -> None:
         res = ok.backend.solve(q, lo, up)
         assert res.found and np.max(np.abs(res.x - z_exact)) < 1e-6
     ok.backend._stats = real_stats
+    # the iteration cap: failures carry the plugin's status, a found answer is exact
     capped.reset()
-    failed = []
-    for _, q, lo, up, _ in states:
-        capped.backend.reset()
+    failed = 0
+    for _, q, lo, up, z_exact in states:
         res = capped.backend.solve(q, lo, up)
-        if not res.found:
-            failed.append(res.status)
-            assert res.x is None
-    assert failed and all(s not in ("", "solved") for s in failed), failed
-    # after a failed evaluation (here bounds crossed on one row) the buffer solves again
+        if res.found:
+            assert np.max(np.abs(res.x - z_exact)) < 1e-6
+        else:
+            failed += 1
+            assert res.x is None and res.status not in ("", "solved"), res.status
+    assert failed
+    # an infeasible QP (theta at knot 1 near its top, at knot 2 at its floor: further
+    # apart than the rate limit allows in one period), checked exactly first
+    mm = ok.mpc
     _, q, lo, up, z_exact = states[0]
+    lo_bad, up_bad = lo.copy(), up.copy()
+    lo_bad[0] = up_bad[0] - 1e-3
+    up_bad[1] = lo_bad[1] + 1e-3
+    assert _exact(mm, q, lo_bad, up_bad) is None
+    res = ok.backend.solve(q, lo_bad, up_bad)
+    assert not res.found and res.x is None
+    assert res.status not in ("", "solved") and not res.status.startswith("input rejected")
+    res = ok.backend.solve(q, lo, up)  # no reset in between
+    assert res.found and np.max(np.abs(res.x - z_exact)) < 1e-6
+    # bounds CasADi refuses before the plugin runs (crossed on one row): not found, and
+    # the status says so instead of repeating the last solve's
     crossed = lo.copy()
     crossed[0] = up[0] + 1.0
-    assert not ok.backend.solve(q, crossed, up).found
+    res = ok.backend.solve(q, crossed, up)
+    assert not res.found and res.status.startswith("input rejected")
     res = ok.backend.solve(q, lo, up)
     assert res.found and np.max(np.abs(res.x - z_exact)) < 1e-6
