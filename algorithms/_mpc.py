@@ -240,8 +240,8 @@ class LinearMPC(CueingAlgorithm):
         # FEAS_TOL is then max |row| <= 1, one product and one reduction per step.
         Ad = mm.A.toarray()
         mid0 = 0.5 * (mm.l0 + mm.u0)
-        self._half = 0.5 * (mm.u0 - mm.l0)
-        self._row_scale = 1.0 / (self._half + FEAS_TOL)  # every family's bounds are finite
+        half = 0.5 * (mm.u0 - mm.l0)
+        self._row_scale = 1.0 / (half + FEAS_TOL)  # every family's bounds are finite
         W = np.vstack([
             np.concatenate([mm.lead_x, [0.0, 0.0], mm.lead_z]),
             np.concatenate([mm.plan_x[0], [0.0, 0.0], mm.plan_z[0]]),
