@@ -18,7 +18,19 @@ from algorithms._mpc import LinearMPC
 from algorithms._mpc_backend import QPData, QPResult
 from benchmark.errors import ConfigError
 
-__all__ = ["MPCOsqp", "OsqpBackend"]
+__all__ = ["MPCOsqp", "OsqpBackend", "shifted_warm_start"]
+
+
+def shifted_warm_start(qp: QPData, x: np.ndarray, y: np.ndarray, xs: np.ndarray,
+                       ys: np.ndarray, row_kept: np.ndarray) -> None:
+    """The receding horizon's guess for the next QP, written into ``xs`` and ``ys``: the
+    primal ``x`` and dual ``y`` moved one block ahead. ``row_kept`` is 1.0 where a row has
+    a successor (``qp.successor_row >= 0``) and 0.0 elsewhere, precomputed by the
+    caller; a variable or row without a successor starts at 0."""
+    np.take(x, qp.successor_z, out=xs)  # -1 (no successor) reads the last entry ...
+    xs *= qp.z_ratio  # ... which its ratio 0 clears
+    np.take(y, qp.successor_row, out=ys)
+    ys *= row_kept
 
 
 class OsqpBackend:
@@ -66,10 +78,7 @@ class OsqpBackend:
         self._us = np.zeros(m)
         self._qp = qp
         self._A_scaled = sp.csc_matrix(sp.diags(D) @ qp.A)
-        self._sz = qp.successor_z
-        self._sr = qp.successor_row
-        self._ratio = qp.z_ratio
-        self._has_r = (self._sr >= 0).astype(float)
+        self._row_kept = (qp.successor_row >= 0).astype(float)
         nz = qp.P.shape[0]
         self._xs = np.zeros(nz)
         self._ys = np.zeros(m)
@@ -94,13 +103,8 @@ class OsqpBackend:
     def _shift(self) -> None:
         """Warm start of the next solve: this answer moved one block ahead."""
         sol = self._core.solution
-        x, y = sol.x, sol.y
-        xs, ys = self._xs, self._ys
-        np.take(x, self._sz, out=xs)
-        xs *= self._ratio
-        np.take(y, self._sr, out=ys)
-        ys *= self._has_r
-        self._core.warm_start(xs, ys)
+        shifted_warm_start(self._qp, sol.x, sol.y, self._xs, self._ys, self._row_kept)
+        self._core.warm_start(self._xs, self._ys)
 
     def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
         core = self._core

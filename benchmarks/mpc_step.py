@@ -188,15 +188,27 @@ def _vectors(mm: Any, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return mm.q_x @ x0, mm.l0 - b, mm.u0 - b
 
 
+def dense_qp(mm: Any) -> tuple[np.ndarray, np.ndarray]:
+    """The full symmetric Hessian and the row matrix of the condensed QP, dense and
+    C-contiguous (what DAQP takes; ``mm.P`` holds the upper triangle only)."""
+    P = mm.P.toarray()
+    return (np.ascontiguousarray(P + np.triu(P, 1).T),
+            np.ascontiguousarray(mm.A.toarray()))
+
+
+def first_move_error(mm: Any, z: np.ndarray, exact: np.ndarray, rate: float) -> float:
+    """Difference of the first segment velocities of two answers, relative to the rate
+    limit ``rate`` [rad/s]."""
+    return abs(mm.accel.v_u * float(mm.plan_z[0] @ (z - exact))) / rate
+
+
 def daqp_floor(mm: Any, states: list[np.ndarray], repeats: int, timing: Timing,
                dt_s: float) -> None:
     """Persistent ``daqp.Model``: ``update(f, bupper, blower)`` + ``solve()`` on the
     captured QPs (the vectors are formed outside the timed region)."""
     import daqp
 
-    P = mm.P.toarray()
-    H = np.ascontiguousarray(P + np.triu(P, 1).T)
-    A = np.ascontiguousarray(mm.A.toarray())
+    H, A = dense_qp(mm)
     vecs = [_vectors(mm, x) for x in states]
     clock = time.perf_counter_ns
     for _ in range(repeats):
@@ -218,9 +230,7 @@ def osqp_accuracy(mm: Any, cap: _Capture, rate: float, stride: int) -> dict[str,
     relative to the rate limit; iteration-cap hits."""
     import daqp
 
-    P = mm.P.toarray()
-    H = np.ascontiguousarray(P + np.triu(P, 1).T)
-    A = np.ascontiguousarray(mm.A.toarray())
+    H, A = dense_qp(mm)
     errs = []
     for i in range(0, len(cap.x0), stride):
         z = cap.z[i]
@@ -231,7 +241,7 @@ def osqp_accuracy(mm: Any, cap: _Capture, rate: float, stride: int) -> dict[str,
                                        np.zeros(A.shape[0], dtype=np.int32))
         if flag != 1:
             continue
-        errs.append(abs(mm.accel.v_u * float(mm.plan_z[0] @ (z - exact))) / rate)
+        errs.append(first_move_error(mm, z, exact, rate))
     e = np.asarray(errs) if errs else np.zeros(1)
     max_iter = cap.algo.params["max_iter"]
     return {"cap_hits": float(sum(it >= max_iter for it in cap.iterations)),

@@ -47,9 +47,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from mpc_step import _Capture, _vectors  # noqa: E402
+from mpc_step import _Capture, _vectors, dense_qp, first_move_error  # noqa: E402
 
-from algorithms.mpc_osqp import MPCOsqp  # noqa: E402
+from algorithms.mpc_osqp import MPCOsqp, shifted_warm_start  # noqa: E402
 from benchmark import CueingProblem, load_dataset, simulate  # noqa: E402
 from benchmark.datasets import builtin_datasets  # noqa: E402
 from benchmark.provenance import machine_info, package_versions  # noqa: E402
@@ -87,13 +87,10 @@ def measure(problem: CueingProblem, name: str, n_hard: int, hard_iter: int) -> d
     simulate(problem, algo, load_dataset(name))
     mm = algo.mpc
     settings = dict(algo.backend._settings)  # type: ignore[attr-defined]
-    P = mm.P.toarray()
-    H = np.ascontiguousarray(P + np.triu(P, 1).T)
-    A = np.ascontiguousarray(mm.A.toarray())
+    H, A = dense_qp(mm)
     Hinv = np.linalg.inv(H)
     m = A.shape[0]
-    succ_z, succ_r, ratio = mm.successor_z, mm.successor_row, mm.z_ratio
-    has_r = succ_r >= 0
+    row_kept = (mm.successor_row >= 0).astype(float)
     iters = np.asarray(cap.iterations)
     K = len(cap.x0)
     zs: list[np.ndarray | None] = []
@@ -117,7 +114,9 @@ def measure(problem: CueingProblem, name: str, n_hard: int, hard_iter: int) -> d
         zp, yp = zs[k - 1], ys[k - 1]
         if zp is None or yp is None:
             return None
-        return zp[np.maximum(succ_z, 0)] * ratio, np.where(has_r, yp[np.maximum(succ_r, 0)], 0.0)
+        xs, ys_ = np.empty_like(zp), np.empty_like(yp)
+        shifted_warm_start(mm, zp, yp, xs, ys_, row_kept)  # mpc_osqp's own warm start
+        return xs, ys_
 
     changes = np.full(K, -1)
     for k in range(1, K):
@@ -165,8 +164,7 @@ def measure(problem: CueingProblem, name: str, n_hard: int, hard_iter: int) -> d
         pol = _fresh_result(mm, settings, q, lo, up, zsh, ysh, eps_abs=1e-3, eps_rel=1e-3,
                             polishing=True, polish_refine_iter=3)
         cols["polish"].append(int(pol.info.iter))
-        err = abs(mm.accel.v_u * float(mm.plan_z[0] @ (pol.x - z))) / rate
-        cols["polish_exact"].append(float(err <= 1e-6))
+        cols["polish_exact"].append(float(first_move_error(mm, pol.x, z, rate) <= 1e-6))
 
     def cond(ks: list[int]) -> float:
         vals = []
