@@ -47,6 +47,7 @@ import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -513,6 +514,7 @@ def run_all(args: argparse.Namespace) -> dict[str, Any]:
             out["default_run"] = (time.perf_counter() - t0, res.returncode, load0,
                                   load_per_core())
             log(f"default run: {out['default_run'][0]:.1f} s, exit {res.returncode}")
+    out["machine"] = machine_info()  # at the end of the measurement (kept by --save-raw)
     return out
 
 
@@ -522,7 +524,7 @@ def _ok(flag: bool) -> str:
 
 
 def write_report(out: dict[str, Any], args: argparse.Namespace, wall_s: float) -> str:
-    mach = machine_info()
+    mach = out.get("machine") or machine_info()
     rows, floor, stub = out["rows"], out["floor"], out["stub"]
     names = out["datasets"]
     all_loads = [x for t in [*rows.values(), *floor.values(), *stub.values()]
@@ -751,7 +753,9 @@ CAUSES: dict[str, str] = {
         "step."),
     "per-step work outside the solver": (
         "about a dozen numpy calls of 0.1-2 us each, measured one by one on step_8 "
-        "(`default`): the answer check 3.1 us (copying state and answer into one buffer 0.6, "
+        "(`default`; in the closed loop, with the caches the solver leaves, the check takes "
+        "3.8 us and the feedback correction 1.5 us): the answer check 3.1 us (copying "
+        "state and answer into one buffer 0.6, "
         "one 203 x 61 product for command, first acceleration and every constraint row 1.8,"
         " abs and argmax 0.55), the history update and drive target 2.2 us, the feedback "
         "correction of the state history 1.5 us (the stub with `feedback = false` takes "
@@ -795,12 +799,13 @@ CAUSES: dict[str, str] = {
     "mpc_osqp at 1 kHz: sensed_nrmse": "the same QP as mpc_daqp: the same causes.",
     "mpc_daqp at 1 kHz: p99": "not established (met in the run of record).",
     "mpc_casadi (daqp) at 1 kHz: p99": (
-        "the CasADi conic call around the same DAQP solve costs 25-50 us more than mpc_daqp at the"
-        " median (45-74 us against 21-22 us at 1 kHz in the run of record) and widens the tail; "
-        "qpOASES, CasADi's classic plugin, is slower still (step_10 at 1 kHz: median / p99 180 / "
-        "323 us against 67 / 155 us with daqp, `cuebench run --preset realtime --param "
-        "mpc_casadi.qp_solver=qpoases`); not investigated further: mpc_daqp is the "
-        "real-time path."),
+        "the CasADi conic call around the same DAQP solve costs about 20-50 us more than "
+        "mpc_daqp at the median (40-69 us against 20-21 us at 1 kHz in the run of record) "
+        "and widens the tail; its deadline misses came from CasADi 3.8's "
+        "`FunctionBuffer.stats()` (a 2.5-4.5 ms stall every 8,531 calls), which is now read"
+        " only after a failed solve; qpOASES, CasADi's classic plugin, is slower (step_10 at"
+        " 1 kHz: median / p99 180 / 323 us against 67 / 155 us with daqp, `cuebench run "
+        "--preset realtime --param mpc_casadi.qp_solver=qpoases`)."),
     "mpc_casadi_nl: sensed_nrmse": (
         "IPOPT, the reference, itself fails on steps of these trajectories (no success "
         "reported; max_iter = 1000 still leaves 51 of 1800 on the C172 doublet), so it is "
@@ -849,6 +854,9 @@ def main() -> None:
     if args.render is not None:
         with args.render.open("rb") as fh:
             out, wall_s, argv = pickle.load(fh)
+        if "machine" not in out:  # saved before the measurement kept its machine record:
+            out["machine"] = {**machine_info(), "date": datetime.fromtimestamp(  # the file's
+                args.render.stat().st_mtime, UTC).isoformat(timespec="seconds")}  # save time
         target = args.out
         args = parser.parse_args(argv)  # the measuring run's options, for the report
         args.out = target

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -78,8 +79,6 @@ def sgm(values: list[float]) -> float:
 def main() -> None:
     t0 = time.perf_counter()
     names = [d.name for d in builtin_datasets()]
-    from concurrent.futures import ProcessPoolExecutor
-
     with ProcessPoolExecutor(2) as pool:
         rows = list(pool.map(_dataset_row, names))
     L = ["# The 1 kHz MPC and the disk quantisation", "",
