@@ -8,7 +8,7 @@ python3 -m pip install -q --upgrade build twine check-wheel-contents
 rm -rf dist
 python3 -m build -q --outdir dist . >/dev/null
 # W009 (several top-level packages) is by design: the brief fixes benchmark/ and algorithms/
-# as top-level packages; the datasets ship as cueing_bench_datasets.
+# as top-level packages; the datasets ship as cueing_bench.datasets.
 check-wheel-contents --ignore W009 dist/*.whl
 twine check --strict dist/*
 # (the listing is read whole: `grep -q` closing the pipe early fails tar under pipefail)

@@ -8,7 +8,7 @@ at the control period and run with the command lead of SPEC section 3.
 With a preload (SPEC 11.6) the filter's output is the deviation from the neutral angle.
 On the four-flap seat one filter per channel (designed on the channel's equivalent flap,
 whose static map ``m / (r k)`` is the channel's) feeds the channel clip, allocation stage
-and flap clip of :mod:`algorithms._seat`; each channel's anti-windup acts when its own
+and flap clip of :mod:`cueing_bench.algorithms.seat_allocation`; each channel's anti-windup acts when its own
 channel clip acted (it cannot see the flap clip, where the channels share a flap).
 """
 
@@ -18,12 +18,11 @@ from typing import Any, ClassVar
 
 import control as ct
 import numpy as np
-
-from algorithms._seat import SeatAllocation
-from benchmark import CueingAlgorithm, CueingProblem
-from benchmark.algorithm import Tunable
-from benchmark.filters import HISTORY_PERIODS, LeadFilter
-from benchmark.seat import CHANNELS, MIX
+from cueing_bench.algorithms.seat_allocation import SeatAllocation
+from cueing_bench.model.filters import HISTORY_PERIODS, LeadFilter
+from cueing_bench.model.problem import CueingProblem
+from cueing_bench.model.seat import CHANNELS, MIX
+from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable
 
 __all__ = ["ClassicalWashout"]
 

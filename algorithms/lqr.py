@@ -9,7 +9,7 @@ plain state update that returns the command one ``command_lead_s`` ahead.
 The filter's states are deviations from the neutral angle (the preload, SPEC 11.6): the
 design is around the preloaded operating point, and ``r1`` weighs the distance from it.
 On the four-flap seat one filter per channel (designed on the channel's equivalent flap)
-feeds the allocation stage and clip of :mod:`algorithms._seat`, with each channel's
+feeds the allocation stage and clip of :mod:`cueing_bench.algorithms.seat_allocation`, with each channel's
 feedback in channel coordinates.
 """
 
@@ -19,14 +19,13 @@ from typing import Any, ClassVar
 
 import control as ct
 import numpy as np
-
-from algorithms._seat import SeatAllocation
-from benchmark import CueingAlgorithm, CueingProblem
-from benchmark.algorithm import Tunable
-from benchmark.errors import ConfigError
-from benchmark.exact import foh_blocks
-from benchmark.filters import LeadFilter
-from benchmark.seat import CHANNELS, MIX
+from cueing_bench.algorithms.seat_allocation import SeatAllocation
+from cueing_bench.errors import ConfigError
+from cueing_bench.model.exact import foh_blocks
+from cueing_bench.model.filters import LeadFilter
+from cueing_bench.model.problem import CueingProblem
+from cueing_bench.model.seat import CHANNELS, MIX
+from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable
 
 __all__ = ["DESIGN_DEFAULTS", "DESIGN_TUNABLE", "LQRWashout", "design_lqr",
            "read_design_params"]
@@ -81,7 +80,7 @@ def read_design_params(algo: CueingAlgorithm) -> dict[str, Any]:
 
 def design_lqr(design_model: Any, Q: float, r1: float, r2: float, R: float
                ) -> dict[str, Any]:
-    """Solve the LQR of the optimal washout on a :class:`~benchmark.problem.DesignModel`.
+    """Solve the LQR of the optimal washout on a :class:`~cueing_bench.model.problem.DesignModel`.
 
     Parameters
     ----------

@@ -1,12 +1,12 @@
 """Linear MPC cueing through CasADi's QP interface ``casadi.conic`` (SPEC section 5).
 
-The QP of :mod:`algorithms._mpc_qp` is handed to ``casadi.conic`` once (its Hessian and
+The QP of :mod:`cueing_bench.algorithms.mpc.qp` is handed to ``casadi.conic`` once (its Hessian and
 row matrix are constants of the built solver); per step only the numeric vectors change
 and the previous primal and dual answer warm-start the next. The plugin is a parameter:
 ``daqp`` (default: the dense active-set solver), ``qpoases`` (CasADi's classic choice),
 ``osqp``, ``proxqp`` (``hpipm`` needs an optimal-control structure this dense QP does not
 have; ``qrqp`` hits its iteration cap on it). The nonlinear CasADi MPC is its own algorithm,
-:mod:`algorithms.mpc_casadi_nl`.
+:mod:`cueing_bench.algorithms.mpc_casadi_nl`.
 """
 
 from __future__ import annotations
@@ -17,10 +17,9 @@ from typing import Any, ClassVar
 import casadi
 import numpy as np
 import scipy.sparse as sp
-
-from algorithms._mpc import LinearMPC
-from algorithms._mpc_backend import QPData, QPResult, quiet_c_stdout
-from benchmark.errors import ConfigError
+from cueing_bench.algorithms.mpc.backend import QPData, QPResult, quiet_c_stdout
+from cueing_bench.algorithms.mpc.linear import LinearMPC
+from cueing_bench.errors import ConfigError
 
 __all__ = ["PLUGINS", "CasadiConicBackend", "MPCCasadi"]
 
@@ -164,7 +163,7 @@ class MPCCasadi(LinearMPC):
         Iteration cap of the plugin (None: 1000 active-set iterations for ``daqp`` and
         ``qpoases``, 4000 for ``osqp``, 10000 for ``proxqp``); hitting it is a solver
         failure.
-    (plus the common MPC parameters of :class:`algorithms._mpc.LinearMPC`)
+    (plus the common MPC parameters of :class:`cueing_bench.algorithms.mpc.linear.LinearMPC`)
     """
 
     defaults: ClassVar[dict[str, Any]] = {

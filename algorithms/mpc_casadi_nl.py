@@ -9,7 +9,7 @@ The prediction keeps what the linear MPC leaves out (SPEC section 5):
   of the disk travel) and the flap angle is the design view's cam of it.
 
 The flap moves linearly over each period as the servo moves it (the ``segment`` model
-of :mod:`algorithms._mpc_model`): the seat force is affine in time between its
+of :mod:`cueing_bench.algorithms.mpc.model`): the seat force is affine in time between its
 (floored) end values and the perception states are discretised exactly for it
 (first-order hold); the demand is held within a period and, with ``decay``, decays by
 ``exp(-gamma dt)`` from period to period. Stage cost ``Q e^2 + r1 theta^2 + r2 v^2 + R
@@ -54,16 +54,14 @@ from typing import Any, ClassVar
 import casadi
 import daqp
 import numpy as np
+from cueing_bench.algorithms.lqr import DESIGN_DEFAULTS, DESIGN_TUNABLE, read_design_params
+from cueing_bench.algorithms.mpc.backend import quiet_c_stdout
+from cueing_bench.algorithms.mpc.model import flap_model, terminal_lqr
+from cueing_bench.errors import ConfigError
+from cueing_bench.model.exact import foh_blocks
+from cueing_bench.model.filters import HISTORY_PERIODS
+from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable
 from numpy.typing import NDArray
-
-from algorithms._mpc_backend import quiet_c_stdout
-from algorithms._mpc_model import flap_model, terminal_lqr
-from algorithms.lqr import DESIGN_DEFAULTS, DESIGN_TUNABLE, read_design_params
-from benchmark import CueingAlgorithm
-from benchmark.algorithm import Tunable
-from benchmark.errors import ConfigError
-from benchmark.exact import foh_blocks
-from benchmark.filters import HISTORY_PERIODS
 
 __all__ = ["MPCCasadiNL"]
 
@@ -349,6 +347,7 @@ class MPCCasadiNL(CueingAlgorithm):
             with quiet_c_stdout():
                 self._nlp = casadi.nlpsol("cueing_nmpc", "ipopt", nlp, opts)
         self.needs_preview = self.params["prediction"] == "preview"
+        self.preview_steps = int(self.params["horizon"]) if self.needs_preview else 0
         # history ring: [x_p; theta; v_prev; d] at t_i and the segment velocity v_i
         H = HISTORY_PERIODS
         self._XH = np.zeros((H, npc + 3))

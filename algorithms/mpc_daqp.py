@@ -1,6 +1,6 @@
 """Linear MPC cueing solved by DAQP directly (a persistent ``daqp.Model``), SPEC section 5.
 
-The condensed QP of :mod:`algorithms._mpc_qp` is set up once in a ``daqp.Model`` (the
+The condensed QP of :mod:`cueing_bench.algorithms.mpc.qp` is set up once in a ``daqp.Model`` (the
 dense dual active-set solver: factorisation of the Hessian and the least-distance form of
 the rows computed once). Each step only calls ``update(f, bupper, blower)`` and
 ``solve()``: the working set of the previous solve is kept, so a step whose active set
@@ -15,10 +15,9 @@ from typing import Any, ClassVar
 
 import daqp
 import numpy as np
-
-from algorithms._mpc import LinearMPC
-from algorithms._mpc_backend import QPData, QPResult
-from benchmark.errors import ConfigError
+from cueing_bench.algorithms.mpc.backend import QPData, QPResult
+from cueing_bench.algorithms.mpc.linear import LinearMPC
+from cueing_bench.errors import ConfigError
 
 __all__ = ["DaqpBackend", "MPCDaqp"]
 
@@ -100,7 +99,7 @@ class MPCDaqp(LinearMPC):
     iter_limit : int
         DAQP active-set iterations per solve (default 1000); hitting it is a solver
         failure.
-    (plus the common MPC parameters of :class:`algorithms._mpc.LinearMPC`; the form is
+    (plus the common MPC parameters of :class:`cueing_bench.algorithms.mpc.linear.LinearMPC`; the form is
     always ``condensed``)
     """
 

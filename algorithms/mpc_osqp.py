@@ -1,6 +1,6 @@
 """Linear MPC cueing solved by OSQP directly (osqp-python 1.x), SPEC section 5.
 
-The QP (see :mod:`algorithms._mpc_qp`) is built once; each step only calls
+The QP (see :mod:`cueing_bench.algorithms.mpc.qp`) is built once; each step only calls
 ``update(q=..., l=..., u=...)`` and ``solve()`` and checks ``info.status_val``: anything
 but *solved* counts as a solver failure and the step falls back to the previous plan's
 next move.
@@ -13,10 +13,9 @@ from typing import Any, ClassVar
 import numpy as np
 import osqp
 import scipy.sparse as sp
-
-from algorithms._mpc import LinearMPC
-from algorithms._mpc_backend import QPData, QPResult
-from benchmark.errors import ConfigError
+from cueing_bench.algorithms.mpc.backend import QPData, QPResult
+from cueing_bench.algorithms.mpc.linear import LinearMPC
+from cueing_bench.errors import ConfigError
 
 __all__ = ["MPCOsqp", "OsqpBackend", "shifted_warm_start"]
 
@@ -150,7 +149,7 @@ class MPCOsqp(LinearMPC):
         Equilibrate the rows in the Hessian's metric before OSQP's own scaling (default
         False: measured, it saves a third of the iterations at 100 Hz but doubles them
         on the blocked 1 kHz QP and loosens its feasibility), see :class:`OsqpBackend`.
-    (plus the common MPC parameters of :class:`algorithms._mpc.LinearMPC`; here
+    (plus the common MPC parameters of :class:`cueing_bench.algorithms.mpc.linear.LinearMPC`; here
     ``variables='auto'`` means ``contact`` when the contact rows are on: measured on
     every built-in dataset, ADMM needs far fewer iterations with them, see
     ``reports/benchmarks/mpc_step.md``)

@@ -1,6 +1,6 @@
 """Linear MPC cueing through any QP solver that ``qpsolvers`` knows (SPEC section 5).
 
-The QP of :mod:`algorithms._mpc_qp` is handed to ``qpsolvers.solve_problem`` with the
+The QP of :mod:`cueing_bench.algorithms.mpc.qp` is handed to ``qpsolvers.solve_problem`` with the
 backend named by ``solver`` (``daqp``, ``clarabel``, ``osqp``, ``proxqp``, ``highs``, ...
 whatever is installed). Dense solvers get dense matrices and sparse ones CSC, both built
 once; ``Solution.found`` and the base class's feasibility check decide whether a step
@@ -15,10 +15,9 @@ from typing import Any, ClassVar
 import numpy as np
 import qpsolvers
 import scipy.sparse as sp
-
-from algorithms._mpc import LinearMPC
-from algorithms._mpc_backend import QPData, QPResult
-from benchmark.errors import ConfigError
+from cueing_bench.algorithms.mpc.backend import QPData, QPResult
+from cueing_bench.algorithms.mpc.linear import LinearMPC
+from cueing_bench.errors import ConfigError
 
 __all__ = ["MPCQpsolvers", "QpsolversBackend"]
 
@@ -85,7 +84,7 @@ class MPCQpsolvers(LinearMPC):
         qpsolvers backend (default ``daqp``); must be installed.
     solver_options : dict
         Extra keyword arguments for the backend (tolerances, iteration caps).
-    (plus the common MPC parameters of :class:`algorithms._mpc.LinearMPC`)
+    (plus the common MPC parameters of :class:`cueing_bench.algorithms.mpc.linear.LinearMPC`)
     """
 
     defaults: ClassVar[dict[str, Any]] = {

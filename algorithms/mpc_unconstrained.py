@@ -2,7 +2,7 @@
 
 SPEC 11.2: the DARE gain of the (unblocked) segment model at ``dt_s``, which is the
 terminal gain of the MPCs at their defaults, run on the same discretisation and the same
-state handling (:class:`algorithms._mpc.LinearMPC`: feedback, history, command lead) with
+state handling (:class:`cueing_bench.algorithms.mpc.linear.LinearMPC`: feedback, history, command lead) with
 the plan's pre-stabilised decision fixed at zero, i.e. ``v = -K x``. It is one row away
 from the MPCs: the difference between the two is what the constraints buy.
 """
@@ -12,9 +12,8 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
-
-from algorithms._mpc import LinearMPC
-from algorithms._mpc_backend import QPData, QPResult
+from cueing_bench.algorithms.mpc.backend import QPData, QPResult
+from cueing_bench.algorithms.mpc.linear import LinearMPC
 
 __all__ = ["MPCUnconstrained"]
 
@@ -56,13 +55,13 @@ class MPCUnconstrained(LinearMPC):
         the MPCs do.
     drive_target : bool
         Command the quantum level whose limited motion ends nearest to the planned angle
-        (default True), the MPCs' command interface (:mod:`algorithms._mpc_command`).
+        (default True), the MPCs' command interface (:mod:`cueing_bench.algorithms.mpc.command`).
     """
 
     defaults: ClassVar[dict[str, Any]] = {k: v for k, v in LinearMPC.defaults.items()
                                           if k not in _QP_ONLY}
     #: no QP to couple the channels in: on the four-flap seat it runs per channel
-    #: (benchmark.per_channel.PerChannel: allocation and clip), like before
+    #: (cueing_bench.sim.per_channel.PerChannel: allocation and clip), like before
     channels: ClassVar[tuple[str, ...]] = ("heave",)
     seat_switch: ClassVar[str | None] = None
 

@@ -11,9 +11,8 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
-
-from benchmark import CueingAlgorithm
-from benchmark.seat import CHANNELS, FLAP_NAMES
+from cueing_bench.model.seat import CHANNELS, FLAP_NAMES
+from cueing_bench.sim.algorithm import CueingAlgorithm
 
 __all__ = ["NoCue"]
 

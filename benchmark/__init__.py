@@ -1,9 +1,16 @@
 """cueing-bench: an open benchmark suite for G-seat force cueing algorithms.
 
-Public API (SPEC section 10): :func:`get_perception`, :class:`CueingProblem`,
-:class:`CueingAlgorithm`, :func:`get_algorithm`, :func:`load_dataset`, :func:`simulate`,
-:func:`run`. The names are imported on first use, so ``import benchmark`` (and the
-command line's start) stays light.
+Public API (SPEC sections 10 and 12.8), imported from ``cueing_bench``:
+:func:`get_perception`, :class:`CueingProblem`, :class:`CueingAlgorithm`, :class:`Tunable`,
+:class:`PerceptionModel`, :func:`get_algorithm`, :func:`load_dataset`, :class:`Dataset`,
+:func:`simulate`, :func:`run`, :func:`check_algorithm` and the error classes. The names
+are imported on first use, so ``import cueing_bench`` (and the command line's start)
+stays light.
+
+The package is layered (the import-linter contract in ``pyproject.toml``, lowest first):
+``registry``/``errors``/``units``/``tomlfile`` < ``model`` < ``data`` < ``sim`` <
+``algorithms`` < ``scoring`` < ``results`` < ``report`` < ``runs`` < ``cli``. This facade
+is for users and plugins; no module of the package imports it.
 """
 
 from __future__ import annotations
@@ -13,23 +20,47 @@ from importlib import metadata as _metadata
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # pragma: no cover
-    from benchmark.algorithm import CueingAlgorithm
-    from benchmark.closed_loop import simulate
-    from benchmark.dataset import Dataset
-    from benchmark.errors import (
+    from cueing_bench.data.catalog import load_dataset
+    from cueing_bench.data.dataset import Dataset
+    from cueing_bench.errors import (
         AlgorithmError,
         ConfigError,
         CueingBenchError,
         DatasetError,
         ResultsError,
     )
-    from benchmark.perception import PerceptionModel, get_perception
-    from benchmark.problem import CueingProblem
+    from cueing_bench.model.perception import PerceptionModel, get_perception
+    from cueing_bench.model.problem import CueingProblem
+    from cueing_bench.runs.runner import run
+    from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable
+    from cueing_bench.sim.algorithm_registry import get_algorithm
+    from cueing_bench.sim.checker import check_algorithm
+    from cueing_bench.sim.loop import simulate
 
 try:  # one version string: the installed distribution's (pyproject.toml)
     __version__: str = _metadata.version("cueing-bench")
 except _metadata.PackageNotFoundError:  # pragma: no cover - a bare source tree
     __version__ = "0+unknown"
+
+#: Public name -> the module that defines it (imported on first use).
+_LAZY: dict[str, str] = {
+    "AlgorithmError": "cueing_bench.errors",
+    "ConfigError": "cueing_bench.errors",
+    "CueingBenchError": "cueing_bench.errors",
+    "DatasetError": "cueing_bench.errors",
+    "ResultsError": "cueing_bench.errors",
+    "PerceptionModel": "cueing_bench.model.perception",
+    "get_perception": "cueing_bench.model.perception",
+    "CueingProblem": "cueing_bench.model.problem",
+    "Dataset": "cueing_bench.data.dataset",
+    "load_dataset": "cueing_bench.data.catalog",
+    "CueingAlgorithm": "cueing_bench.sim.algorithm",
+    "Tunable": "cueing_bench.sim.algorithm",
+    "get_algorithm": "cueing_bench.sim.algorithm_registry",
+    "check_algorithm": "cueing_bench.sim.checker",
+    "simulate": "cueing_bench.sim.loop",
+    "run": "cueing_bench.runs.runner",
+}
 
 __all__ = [
     "AlgorithmError",
@@ -41,6 +72,7 @@ __all__ = [
     "DatasetError",
     "PerceptionModel",
     "ResultsError",
+    "Tunable",
     "__version__",
     "check_algorithm",
     "get_algorithm",
@@ -50,25 +82,11 @@ __all__ = [
     "simulate",
 ]
 
-_LAZY = {
-    "CueingAlgorithm": "benchmark.algorithm",
-    "Dataset": "benchmark.dataset",
-    "AlgorithmError": "benchmark.errors",
-    "ConfigError": "benchmark.errors",
-    "CueingBenchError": "benchmark.errors",
-    "DatasetError": "benchmark.errors",
-    "ResultsError": "benchmark.errors",
-    "PerceptionModel": "benchmark.perception",
-    "get_perception": "benchmark.perception",
-    "CueingProblem": "benchmark.problem",
-    "simulate": "benchmark.closed_loop",
-}
-
 
 def __getattr__(name: str) -> Any:
     module = _LAZY.get(name)
     if module is None:
-        raise AttributeError(f"module 'benchmark' has no attribute {name!r}")
+        raise AttributeError(f"module 'cueing_bench' has no attribute {name!r}")
     value = getattr(importlib.import_module(module), name)
     globals()[name] = value
     return value
@@ -76,32 +94,3 @@ def __getattr__(name: str) -> Any:
 
 def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_LAZY))
-
-
-def get_algorithm(name: str) -> type[CueingAlgorithm]:
-    """Return the algorithm class registered as ``name`` or given as ``"module:Class"``."""
-    from benchmark.registry import get_algorithm as _get
-
-    return _get(name)
-
-
-def load_dataset(name_or_path: str, **kwargs: Any) -> Dataset:
-    """Load a built-in dataset by name, or a CSV/Parquet file by path."""
-    from benchmark.datasets import load_dataset as _load
-
-    return _load(name_or_path, **kwargs)
-
-
-def run(*args: Any, **kwargs: Any) -> Any:
-    """Run algorithms x datasets and write a results directory (what ``cuebench run`` does)."""
-    from benchmark.runner import run as _run
-
-    return _run(*args, **kwargs)
-
-
-def check_algorithm(cls: Any, **kwargs: Any) -> Any:
-    """Check an algorithm class against the interface contract (see
-    :func:`benchmark.checker.check_algorithm`)."""
-    from benchmark.checker import check_algorithm as _check
-
-    return _check(cls, **kwargs)

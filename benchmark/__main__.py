@@ -2,6 +2,6 @@
 
 import sys
 
-from benchmark._entry import main
+from cueing_bench._entry import main
 
 sys.exit(main())

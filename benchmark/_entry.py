@@ -31,9 +31,9 @@ def _leave(code: int) -> None:
 
 
 def main() -> int:
-    """Run ``cuebench`` (``benchmark.cli.main``) and return its exit code."""
+    """Run ``cuebench`` (``cueing_bench.cli.main``) and return its exit code."""
     try:
-        from benchmark.cli import main as cli_main
+        from cueing_bench.cli import main as cli_main
 
         code = cli_main()
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # done: a late Ctrl-C changes nothing

@@ -13,7 +13,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from benchmark.errors import ConfigError, CueingBenchError, RunInterrupted
+from cueing_bench.errors import ConfigError, CueingBenchError, RunInterrupted
 
 __all__ = ["main"]
 
@@ -26,7 +26,7 @@ def _kv(text: str, option: str) -> tuple[str, str]:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from benchmark.provenance import code_version
+    from cueing_bench.results.provenance import code_version
 
     p = argparse.ArgumentParser(
         prog="cuebench",
@@ -145,9 +145,9 @@ def _spec_file_options(p: argparse.ArgumentParser) -> None:
 
 
 def _cmd_list() -> int:
-    from benchmark.datasets import builtin_datasets
-    from benchmark.problem import PRESETS
-    from benchmark.registry import available_algorithms, get_algorithm
+    from cueing_bench.data.catalog import builtin_datasets
+    from cueing_bench.model.problem import PRESETS
+    from cueing_bench.sim.algorithm_registry import available_algorithms, get_algorithm
 
     print("Algorithms:")
     for spec in available_algorithms():
@@ -164,7 +164,7 @@ def _cmd_list() -> int:
 
 
 def _print_datasets(infos: list[Any]) -> None:
-    from benchmark.datasets import load_dataset
+    from cueing_bench.data.catalog import load_dataset
 
     print(f"  {'name':<34} {'kind':<10} {'duration':>9} {'rate':>9} {'peak':>11}  source")
     for info in infos:
@@ -175,14 +175,14 @@ def _print_datasets(infos: list[Any]) -> None:
 
 
 def _cmd_datasets() -> int:
-    from benchmark.datasets import builtin_datasets
+    from cueing_bench.data.catalog import builtin_datasets
 
     _print_datasets(builtin_datasets())
     return 0
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from benchmark.runner import RunConfig, parse_value, run
+    from cueing_bench.runs.runner import RunConfig, parse_value, run
 
     cfg = RunConfig.from_toml(args.config) if args.config else RunConfig()
     if args.preset is not None:
@@ -245,7 +245,7 @@ def _apply_run_options(cfg: Any, args: argparse.Namespace) -> None:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from benchmark.sweep import SweepSpec, run_sweep
+    from cueing_bench.runs.sweep import SweepSpec, run_sweep
 
     spec = SweepSpec.from_toml(args.spec)
     _apply_run_options(spec.run, args)
@@ -258,7 +258,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from benchmark.tune import TuneSpec, run_tune
+    from cueing_bench.runs.tune import TuneSpec, run_tune
 
     spec = TuneSpec.from_toml(args.spec)
     _apply_run_options(spec.run, args)
@@ -272,9 +272,9 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 
 def _cmd_design(args: argparse.Namespace) -> int:
-    from benchmark.problem import CueingProblem
-    from benchmark.registry import get_algorithm
-    from benchmark.runner import parse_value
+    from cueing_bench.model.problem import CueingProblem
+    from cueing_bench.runs.runner import parse_value
+    from cueing_bench.sim.algorithm_registry import get_algorithm
 
     overrides = {}
     for item in args.problem:
@@ -303,7 +303,7 @@ def _one_line(exc: BaseException) -> str:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from benchmark.report import build_report
+    from cueing_bench.report.build import build_report
 
     formats = tuple(f.strip().lower() for f in args.figure_format.split(",") if f.strip())
     out = build_report(Path(args.dir), figure_formats=formats)
@@ -312,7 +312,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from benchmark.compare import compare_dirs, read_tolerances
+    from cueing_bench.report.compare import compare_dirs, read_tolerances
 
     tolerances = read_tolerances(Path(args.tolerances)) if args.tolerances else None
     return compare_dirs(Path(args.baseline), Path(args.current), output=args.output,
@@ -320,7 +320,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_baseline(args: argparse.Namespace) -> int:
-    from benchmark.compare import update_baseline
+    from cueing_bench.report.compare import update_baseline
 
     prev = update_baseline(Path(args.source), Path(args.to), keep=args.keep)
     print(f"baseline updated in {args.to}"
@@ -329,7 +329,7 @@ def _cmd_baseline(args: argparse.Namespace) -> int:
 
 
 def _cmd_cite() -> int:
-    from benchmark.citation import bibtex
+    from cueing_bench.report.citation import bibtex
 
     print(bibtex())
     return 0
@@ -359,7 +359,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "tune":
             return _cmd_tune(args)
         if args.command == "check":
-            from benchmark.checker import check_algorithm
+            from cueing_bench.sim.checker import check_algorithm
 
             report = check_algorithm(args.algorithm, raise_on_failure=False)
             print(report.summary())
@@ -379,7 +379,7 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into head & co.
         return 0
     except KeyboardInterrupt:
-        from benchmark._entry import INTERRUPTED, INTERRUPTED_MESSAGE
+        from cueing_bench._entry import INTERRUPTED, INTERRUPTED_MESSAGE
 
         print(f"cuebench {args.command}: {INTERRUPTED_MESSAGE}", file=sys.stderr)
         return INTERRUPTED

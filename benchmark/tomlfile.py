@@ -6,7 +6,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from benchmark.errors import CueingBenchError
+from cueing_bench.errors import CueingBenchError
 
 __all__ = ["read_toml"]
 

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import pytest
+from cueing_bench import CueingProblem, Dataset
 from helpers import make_step
-
-from benchmark import CueingProblem, Dataset
 
 
 @pytest.fixture

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-
-from benchmark import Dataset
+from cueing_bench import Dataset
 
 
 def make_step(amplitude_mps2: float = 2.0, step_time_s: float = 1.0, duration_s: float = 10.0,
@@ -18,7 +17,7 @@ def make_step(amplitude_mps2: float = 2.0, step_time_s: float = 1.0, duration_s:
 
 def flaky_osqp_class():
     """An mpc_osqp whose iteration cap is forced to 1 on every ``fail_every``-th step."""
-    from algorithms.mpc_osqp import MPCOsqp
+    from cueing_bench.algorithms.mpc_osqp import MPCOsqp
 
     class FlakyOsqp(MPCOsqp):
         defaults = {**MPCOsqp.defaults, "fail_every": 50}

@@ -1,4 +1,4 @@
-"""benchmark.check_algorithm: every registered algorithm passes, each rule catches its
+"""cueing_bench.check_algorithm: every registered algorithm passes, each rule catches its
 purpose-built broken plugin."""
 
 from __future__ import annotations
@@ -7,10 +7,9 @@ import subprocess
 import sys
 
 import pytest
-
-from benchmark import check_algorithm
-from benchmark.checker import AlgorithmCheckError
-from benchmark.registry import available_algorithms
+from cueing_bench import check_algorithm
+from cueing_bench.sim.algorithm_registry import available_algorithms
+from cueing_bench.sim.checker import AlgorithmCheckError
 
 
 @pytest.mark.parametrize("name", [s.name for s in available_algorithms()])
@@ -41,9 +40,9 @@ def test_each_rule_catches_its_broken_plugin(cls, rule) -> None:
 
 def test_the_good_plugin_passes_and_the_cli_says_so() -> None:
     assert check_algorithm("cueing_bench_dummy.broken:Good").ok
-    ok = subprocess.run([sys.executable, "-m", "benchmark", "check",
+    ok = subprocess.run([sys.executable, "-m", "cueing_bench", "check",
                          "cueing_bench_dummy.broken:Good"], capture_output=True, text=True)
     assert ok.returncode == 0 and "OK" in ok.stdout
-    bad = subprocess.run([sys.executable, "-m", "benchmark", "check",
+    bad = subprocess.run([sys.executable, "-m", "cueing_bench", "check",
                           "cueing_bench_dummy.broken:Noisy"], capture_output=True, text=True)
     assert bad.returncode == 1 and "deterministic" in bad.stdout

@@ -16,9 +16,9 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
-from benchmark.metrics import QUALITY_COLUMNS  # noqa: E402
-from benchmark.results import read_results  # noqa: E402
-from benchmark.runner import RunConfig, run  # noqa: E402
+from cueing_bench.results.table import read_results  # noqa: E402
+from cueing_bench.runs.runner import RunConfig, run  # noqa: E402
+from cueing_bench.scoring.metrics import QUALITY_COLUMNS  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
@@ -28,7 +28,7 @@ ROWS = dict(algorithms=["lqr", "classical", "mpc_unconstrained"],
 
 
 def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "benchmark", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "cueing_bench", *args], capture_output=True,
                           text=True, cwd=cwd, timeout=600)
 
 
@@ -53,7 +53,7 @@ def test_a_dask_run_equals_a_local_run_bit_for_bit(tmp_path) -> None:
 
 SLOW_PLUGIN = '''
 import os, time
-from benchmark import CueingAlgorithm
+from cueing_bench import CueingAlgorithm
 
 class Slow(CueingAlgorithm):
     """Busy-waits 3 ms per step: a row of thesis_step takes about 3 s."""

@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-
-from benchmark import DatasetError, load_dataset
-from benchmark.datasets import builtin_datasets
-from benchmark.units import G0_MPS2
+from cueing_bench import DatasetError, load_dataset
+from cueing_bench.data.catalog import builtin_datasets
+from cueing_bench.units import G0_MPS2
 
 GOOD = "t,fx,fy,fz\n0,0,0,-9.80665\n0.01,0,0,-9.9\n0.02,0,0,-10.0\n0.03,0.1,0,-10.1\n"
 
@@ -107,7 +106,7 @@ def test_every_builtin_loads_without_jsbsim(monkeypatch) -> None:
 
 
 def test_step_resampling_holds_and_trajectory_interpolates() -> None:
-    from benchmark.dataset import Dataset
+    from cueing_bench.data.dataset import Dataset
 
     t = np.array([0.0, 0.1, 0.2])
     step = Dataset.from_heave_demand("s", t, [0.0, 1.0, 1.0], kind="step")
@@ -139,7 +138,7 @@ def test_regenerating_jsbsim_reproduces_committed_files(tmp_path) -> None:
     import subprocess
     import sys
 
-    from benchmark.datasets import datasets_dir
+    from cueing_bench.data.catalog import datasets_dir
 
     spec = importlib.util.find_spec("jsbsim")
     assert spec is not None
@@ -183,7 +182,7 @@ def test_default_run_stays_the_17_sets_of_turn_1() -> None:
 
 @pytest.mark.parametrize("info", _flight_infos(), ids=lambda d: d.name)
 def test_flight_csv_provenance_and_honest_window(info) -> None:
-    from benchmark.datasets import datasets_dir
+    from cueing_bench.data.catalog import datasets_dir
 
     path = datasets_dir() / info.entry["file"]
     header = {}

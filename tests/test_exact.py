@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from benchmark import CueingProblem
-from benchmark.closed_loop import sensed_seat_from_theta
-from benchmark.exact import AffineSegments, affine_response, hold_segments
+from cueing_bench import CueingProblem
+from cueing_bench.model.exact import AffineSegments, affine_response, hold_segments
+from cueing_bench.sim.loop import sensed_seat_from_theta
 
 
 def test_first_order_hold_step_is_analytic() -> None:
@@ -62,7 +61,7 @@ def test_sensed_seat_matches_20x_finer_grid(preset: str) -> None:
 
 def test_fractional_delay_matches_whole_sample_shift() -> None:
     # delay of 2.5 samples evaluated exactly equals the response sampled half-way
-    from benchmark.perception import PerceptionModel
+    from cueing_bench.model.perception import PerceptionModel
 
     h = 0.01
     base = PerceptionModel("p", (1.0, 0.0), (1.0, 5.0, 40.0), 0.0)
@@ -70,7 +69,7 @@ def test_fractional_delay_matches_whole_sample_shift() -> None:
     t = np.arange(400) * h
     u = np.sin(3 * t) + 0.5
     fine = PerceptionModel("p", (1.0, 0.0), (1.0, 5.0, 40.0), 0.0)
-    from benchmark.exact import linear_segments
+    from cueing_bench.model.exact import linear_segments
 
     y_del = delayed.sensed(linear_segments(u, h))
     # reference: undelayed response on a 2x grid, shifted by 5 half-samples

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from cueing_bench import CueingAlgorithm, CueingProblem, simulate
+from cueing_bench.algorithms.lqr import LQRWashout
+from cueing_bench.algorithms.mpc_osqp import MPCOsqp
+from cueing_bench.algorithms.mpc_unconstrained import MPCUnconstrained
+from cueing_bench.algorithms.none import NoCue
+from cueing_bench.scoring.metrics import sensed_nrmse
 from helpers import make_step
-
-from algorithms.lqr import LQRWashout
-from algorithms.mpc_osqp import MPCOsqp
-from algorithms.mpc_unconstrained import MPCUnconstrained
-from algorithms.none import NoCue
-from benchmark import CueingAlgorithm, CueingProblem, simulate
-from benchmark.metrics import sensed_nrmse
 
 
 class Recorder(CueingAlgorithm):
@@ -117,7 +116,7 @@ def test_twin_gain_is_the_mpc_terminal_gain(default_problem) -> None:
 
 
 def test_classical_anti_windup_follows_the_clipped_flap(default_problem) -> None:
-    from algorithms.classical import ClassicalWashout
+    from cueing_bench.algorithms.classical import ClassicalWashout
 
     ds = make_step(12.0)  # the static cue exceeds the angle limit: the command is clipped
     plain = ClassicalWashout(default_problem, feedback=False)

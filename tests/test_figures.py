@@ -12,11 +12,10 @@ from pathlib import Path
 import matplotlib.text
 import numpy as np
 import pytest
-
-from benchmark.figures import iter_figures
-from benchmark.leaderboard import build_leaderboard
-from benchmark.results import read_meta, read_results
-from benchmark.runner import RunConfig, run
+from cueing_bench.report.figures import iter_figures
+from cueing_bench.report.leaderboard import build_leaderboard
+from cueing_bench.results.table import read_meta, read_results
+from cueing_bench.runs.runner import RunConfig, run
 
 
 @pytest.fixture(scope="module")
@@ -110,8 +109,7 @@ def test_identical_curves_are_drawn_once_and_the_target_stays_visible(fig_run) -
 
 def test_flap_rate_is_in_degrees_per_second_like_the_angle(fig_run) -> None:
     import pandas as pd
-
-    from benchmark.figures import timeseries_path
+    from cueing_bench.report.figures import timeseries_path
 
     item = next(i for i in _items(fig_run) if i.name == "flap_step_8mps2")
     a1, a2 = item.figure.axes[:2]
@@ -138,7 +136,7 @@ def test_heatmap_colour_bar_label_is_inside(fig_run) -> None:
 
 def test_figure_formats_svg_and_pdf(fig_run, tmp_path) -> None:
     out = _small_copy(fig_run, tmp_path / "run", keep=None)
-    proc = subprocess.run([sys.executable, "-m", "benchmark", "report", str(out),
+    proc = subprocess.run([sys.executable, "-m", "cueing_bench", "report", str(out),
                            "--figure-format", "png,svg,pdf"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     for stem in ("heatmap_sensed_nrmse", "bode_lqr", "critical_difference"):
@@ -146,10 +144,10 @@ def test_figure_formats_svg_and_pdf(fig_run, tmp_path) -> None:
         assert (out / "figures" / f"{stem}.pdf").read_bytes()[:5] == b"%PDF-"
         assert b"<svg" in (out / "figures" / f"{stem}.svg").read_bytes()[:2000]
     svg1 = (out / "figures" / "heatmap_sensed_nrmse.svg").read_bytes()
-    assert subprocess.run([sys.executable, "-m", "benchmark", "report", str(out),
+    assert subprocess.run([sys.executable, "-m", "cueing_bench", "report", str(out),
                            "--figure-format", "svg"], capture_output=True).returncode == 0
     assert (out / "figures" / "heatmap_sensed_nrmse.svg").read_bytes() == svg1  # no dates
     assert not (out / "figures" / "heatmap_sensed_nrmse.pdf").exists()  # not asked again
-    bad = subprocess.run([sys.executable, "-m", "benchmark", "report", str(out),
+    bad = subprocess.run([sys.executable, "-m", "cueing_bench", "report", str(out),
                           "--figure-format", "gif"], capture_output=True, text=True)
     assert bad.returncode == 2 and "gif" in bad.stderr and "Traceback" not in bad.stderr

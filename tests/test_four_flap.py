@@ -7,18 +7,17 @@ import math
 
 import numpy as np
 import pytest
+from cueing_bench import ConfigError, CueingAlgorithm, CueingProblem
+from cueing_bench.data.dataset import Dataset
+from cueing_bench.model.seat import CHANNELS, FLAP_NAMES, MIX, UNMIX, flap_column
+from cueing_bench.scoring.metrics import pooled_sensed_nrmse, score
+from cueing_bench.sim.algorithm_registry import get_algorithm
+from cueing_bench.sim.loop import run_closed_loop
+from cueing_bench.sim.per_channel import ChannelSupportError, PerChannel, build_algorithm
+from cueing_bench.sim.warmup import warm_up
+from cueing_bench.units import DEG, G0_MPS2
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from benchmark import ConfigError, CueingAlgorithm, CueingProblem
-from benchmark.closed_loop import run_closed_loop
-from benchmark.dataset import Dataset
-from benchmark.metrics import pooled_sensed_nrmse, score
-from benchmark.per_channel import ChannelSupportError, PerChannel, build_algorithm
-from benchmark.registry import get_algorithm
-from benchmark.seat import CHANNELS, FLAP_NAMES, MIX, UNMIX, flap_column
-from benchmark.units import DEG, G0_MPS2
-from benchmark.warmup import warm_up
 
 
 def _dataset(fx: float, fy: float, u_z: float, duration_s: float = 12.0,
@@ -316,7 +315,7 @@ def test_heave_only_plugin_is_skipped_with_a_message() -> None:
 
 
 def test_skipped_row_status(tmp_path) -> None:
-    from benchmark.runner import run
+    from cueing_bench.runs.runner import run
 
     summary = run(algorithms=["tests.test_four_flap:_HeaveOnly", "none"],
                   datasets=["thesis_step"], preset="four_flap", out=tmp_path,
@@ -359,7 +358,7 @@ def test_commands_stay_inside_every_flap_limit(levels, name: str, preload: float
 
 
 def test_shared_flap_limit_frac_by_hand() -> None:
-    from benchmark.metrics import shared_flap_limit_frac
+    from cueing_bench.scoring.metrics import shared_flap_limit_frac
 
     tm = 16.5 * DEG
     left = np.array([0.0, 0.1, tm, 0.1, 0.0])
@@ -370,7 +369,7 @@ def test_shared_flap_limit_frac_by_hand() -> None:
 
 
 def test_a_file_without_fx_fy_cues_heave_only(tmp_path) -> None:
-    from benchmark.datasets import load_file
+    from cueing_bench.data.catalog import load_file
 
     heave = tmp_path / "heave.csv"
     heave.write_text("t,fz\n0,-9.80665\n0.01,-10.8\n0.02,-10.8\n")
@@ -393,8 +392,8 @@ def test_the_mpc_designs_around_the_preload(preset: str) -> None:
     unloads the seat as the lqr does (before, its angle cost pulled the flap back to 0
     and its model saw the preload's static force: step_neg_2mps2 scored 1.82 on default
     and 2.78 on four_flap at 4 deg). Without a preload nothing changes."""
-    from algorithms.mpc_daqp import MPCDaqp
-    from benchmark.datasets import load_dataset
+    from cueing_bench.algorithms.mpc_daqp import MPCDaqp
+    from cueing_bench.data.catalog import load_dataset
 
     ds = load_dataset("step_neg_2mps2")
     out = {}

@@ -10,16 +10,15 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-
-from benchmark.errors import ResultsError
-from benchmark.leaderboard import (
+from cueing_bench.errors import ResultsError
+from cueing_bench.report.leaderboard import (
     build_leaderboard,
     current_leaderboard,
     leaderboard,
     load_leaderboard,
     shifted_geometric_mean,
 )
-from benchmark.results import RESULT_COLUMNS, SCHEMA_VERSION
+from cueing_bench.results.table import RESULT_COLUMNS, SCHEMA_VERSION
 
 SYN = ["thesis_step", "sine_2hz", "sine_1hz"]
 FLIGHT = ["jsbsim_c172_elevator_doublet", "jsbsim_f16_pullup_pushover"]
@@ -164,7 +163,7 @@ def test_committed_baseline_leaderboard_is_built_from_its_results() -> None:
 
 
 def test_report_of_two_problem_configurations_and_the_ablation_pointer(tmp_path) -> None:
-    from benchmark.report import build_report
+    from cueing_bench.report.build import build_report
 
     reports = tmp_path / "reports"
     d = reports / "run"

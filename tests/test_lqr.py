@@ -7,12 +7,11 @@ import sys
 
 import numpy as np
 import pytest
+from cueing_bench import ConfigError, CueingProblem, get_algorithm, simulate
+from cueing_bench.algorithms.classical import ClassicalWashout
+from cueing_bench.algorithms.lqr import LQRWashout
+from cueing_bench.scoring.metrics import step_response
 from helpers import make_step
-
-from algorithms.classical import ClassicalWashout
-from algorithms.lqr import LQRWashout
-from benchmark import ConfigError, CueingProblem, get_algorithm, simulate
-from benchmark.metrics import step_response
 
 POLES = {
     "default": [-3162.36, complex(-191.110, 191.432), complex(-191.110, -191.432), -6.66931,
@@ -79,7 +78,7 @@ def test_params_hash_changes_with_weights_and_is_stable() -> None:
     h1 = LQRWashout(prob).params_hash
     assert LQRWashout(prob, Q=1e6).params_hash != h1
     assert LQRWashout(prob).params_hash == h1
-    code = ("from benchmark import CueingProblem; from algorithms.lqr import LQRWashout; "
+    code = ("from benchmark import CueingProblem; from cueing_bench.algorithms.lqr import LQRWashout; "
             "print(LQRWashout(CueingProblem.from_preset('thesis')).params_hash)")
     other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                            check=True).stdout.strip()
@@ -121,7 +120,7 @@ def test_classical_onset_branch_and_limiter(thesis_problem) -> None:
 def test_thesis_figures_through_cuebench_run(tmp_path) -> None:
     import pandas as pd
 
-    proc = subprocess.run([sys.executable, "-m", "benchmark", "run", "--preset", "thesis",
+    proc = subprocess.run([sys.executable, "-m", "cueing_bench", "run", "--preset", "thesis",
                            "--algorithms", "lqr,classical", "--datasets", "thesis_step",
                            "--out", str(tmp_path), "--no-report"], capture_output=True,
                           text=True)
@@ -137,7 +136,7 @@ def test_thesis_figures_through_cuebench_run(tmp_path) -> None:
 def test_design_json_of_the_cli() -> None:
     import json
 
-    out = subprocess.run([sys.executable, "-m", "benchmark", "design", "lqr", "--preset",
+    out = subprocess.run([sys.executable, "-m", "cueing_bench", "design", "lqr", "--preset",
                           "thesis", "--json"], capture_output=True, text=True, check=True)
     design = json.loads(out.stdout)
     assert len(design["poles"]) == 5 and len(design["K"][0:6]) == 6

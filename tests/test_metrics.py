@@ -6,8 +6,7 @@ import math
 
 import numpy as np
 import pytest
-
-from benchmark import metrics as m
+from cueing_bench.scoring import metrics as m
 
 
 def test_rms_of_a_sine() -> None:
@@ -205,22 +204,21 @@ def test_cue_step_metrics_are_sign_aware() -> None:
 
 
 def _closed_loop():
-    """``run_closed_loop`` and ``sensed_seat_from_theta`` (``benchmark.closed_loop`` since
+    """``run_closed_loop`` and ``sensed_seat_from_theta`` (``cueing_bench.sim.loop`` since
     the module was renamed from ``benchmark.simulate``)."""
     import importlib
 
     try:
-        mod = importlib.import_module("benchmark.closed_loop")
+        mod = importlib.import_module("cueing_bench.sim.loop")
     except ImportError:
         mod = importlib.import_module("benchmark.simulate")
     return mod.run_closed_loop, mod.sensed_seat_from_theta
 
 
 def test_sensed_nrmse_alt_scores_on_the_other_perception_model(default_problem) -> None:
+    from cueing_bench import CueingProblem, get_algorithm
+    from cueing_bench.model.exact import hold_segments
     from helpers import make_step
-
-    from benchmark import CueingProblem, get_algorithm
-    from benchmark.exact import hold_segments
     run_closed_loop, sensed_seat_from_theta = _closed_loop()
 
     ds = make_step()
@@ -250,9 +248,8 @@ def test_sensed_nrmse_alt_scores_on_the_other_perception_model(default_problem) 
 
 def test_score_fills_every_computed_metric_and_blanks_step_metrics_elsewhere(
         default_problem) -> None:
+    from cueing_bench import get_algorithm
     from helpers import make_step
-
-    from benchmark import get_algorithm
     run_closed_loop, _ = _closed_loop()
 
     res = run_closed_loop(default_problem, get_algorithm("classical")(
@@ -275,7 +272,7 @@ def test_score_fills_every_computed_metric_and_blanks_step_metrics_elsewhere(
 
 
 def test_metric_records_define_columns_tolerances_and_docs() -> None:
-    from benchmark import compare
+    from cueing_bench.report import compare
 
     names = [x.name for x in m.METRICS]
     assert tuple(names) == m.QUALITY_COLUMNS + m.TIMING_COLUMNS

@@ -5,18 +5,17 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 import pytest
+from cueing_bench import CueingAlgorithm, CueingProblem, Dataset, load_dataset, simulate
+from cueing_bench.algorithms.lqr import LQRWashout
+from cueing_bench.algorithms.mpc_casadi import MPCCasadi
+from cueing_bench.algorithms.mpc_daqp import MPCDaqp
+from cueing_bench.algorithms.mpc_osqp import MPCOsqp
+from cueing_bench.algorithms.mpc_qp import MPCQpsolvers
+from cueing_bench.data.catalog import builtin_datasets
+from cueing_bench.results.table import read_results
+from cueing_bench.runs.runner import RunConfig, run
+from cueing_bench.scoring.metrics import sensed_nrmse
 from helpers import make_step
-
-from algorithms.lqr import LQRWashout
-from algorithms.mpc_casadi import MPCCasadi
-from algorithms.mpc_daqp import MPCDaqp
-from algorithms.mpc_osqp import MPCOsqp
-from algorithms.mpc_qp import MPCQpsolvers
-from benchmark import CueingAlgorithm, CueingProblem, Dataset, load_dataset, simulate
-from benchmark.datasets import builtin_datasets
-from benchmark.metrics import sensed_nrmse
-from benchmark.results import read_results
-from benchmark.runner import RunConfig, run
 
 Q_Z = np.diag([5.5e6, 1.25e4, 1e3])
 R_U = 1e-4
@@ -124,7 +123,7 @@ def test_segment_model_equals_its_own_dlqr(unconstrained) -> None:
 
 def test_segment_model_is_the_exact_discretisation() -> None:
     """One period of the segment model equals the plant + exact perception evaluation."""
-    from benchmark.exact import AffineSegments, affine_response
+    from cueing_bench.model.exact import AffineSegments, affine_response
 
     prob = CueingProblem.from_preset("default", theta_ddot_max=None, quantize=False)
     fm = MPCOsqp(prob).mpc.model
@@ -289,7 +288,7 @@ def test_contact_rows_fix_the_unloading_step(default_problem_module) -> None:
     """step_neg_2mps2: without the contact rows the MPC plans a fast retraction whose
     negative force the seat floors at 0 and scores worse than no cue (measured 1.084);
     with them it equals the unconstrained twin and the feedback LQR (0.920)."""
-    from algorithms.mpc_unconstrained import MPCUnconstrained
+    from cueing_bench.algorithms.mpc_unconstrained import MPCUnconstrained
 
     prob = default_problem_module
     ds = load_dataset("step_neg_2mps2")

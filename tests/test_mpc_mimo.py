@@ -8,21 +8,20 @@ import casadi
 import daqp
 import numpy as np
 import pytest
-
-from algorithms._mpc import FEAS_TOL
-from algorithms._mpc_mimo import MIMOMatrices
-from algorithms.mpc_casadi import MPCCasadi
-from algorithms.mpc_daqp import MPCDaqp
-from algorithms.mpc_osqp import MPCOsqp
-from algorithms.mpc_qp import MPCQpsolvers
-from benchmark import ConfigError, CueingProblem
-from benchmark.closed_loop import run_closed_loop
-from benchmark.dataset import Dataset
-from benchmark.metrics import score
-from benchmark.per_channel import PerChannel, build_algorithm
-from benchmark.registry import get_algorithm
-from benchmark.seat import CHANNELS, FLAP_NAMES, MIX
-from benchmark.units import G0_MPS2
+from cueing_bench import ConfigError, CueingProblem
+from cueing_bench.algorithms.mpc.linear import FEAS_TOL
+from cueing_bench.algorithms.mpc.mimo import MIMOMatrices
+from cueing_bench.algorithms.mpc_casadi import MPCCasadi
+from cueing_bench.algorithms.mpc_daqp import MPCDaqp
+from cueing_bench.algorithms.mpc_osqp import MPCOsqp
+from cueing_bench.algorithms.mpc_qp import MPCQpsolvers
+from cueing_bench.data.dataset import Dataset
+from cueing_bench.model.seat import CHANNELS, FLAP_NAMES, MIX
+from cueing_bench.scoring.metrics import score
+from cueing_bench.sim.algorithm_registry import get_algorithm
+from cueing_bench.sim.loop import run_closed_loop
+from cueing_bench.sim.per_channel import PerChannel, build_algorithm
+from cueing_bench.units import G0_MPS2
 
 
 def _scores(res) -> dict[str, float]:

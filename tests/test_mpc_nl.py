@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from algorithms.mpc_casadi_nl import MPCCasadiNL
-from benchmark import CueingProblem, load_dataset, simulate
-from benchmark.metrics import sensed_nrmse
+from cueing_bench import CueingProblem, load_dataset, simulate
+from cueing_bench.algorithms.mpc_casadi_nl import MPCCasadiNL
+from cueing_bench.scoring.metrics import sensed_nrmse
 
 HORIZON = 12  # small: the compiled linearisation is cached per horizon and problem
 
@@ -96,7 +95,7 @@ def test_nonlinear_model_needs_no_contact_rows(problem_nl) -> None:
 
 
 def test_unknown_solver_is_a_config_error(problem_nl) -> None:
-    from benchmark.errors import ConfigError
+    from cueing_bench.errors import ConfigError
 
     with pytest.raises(ConfigError, match="solver"):
         MPCCasadiNL(problem_nl, solver="snopt")

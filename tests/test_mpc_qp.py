@@ -9,16 +9,15 @@ import casadi
 import numpy as np
 import pytest
 import qpsolvers
-
-from algorithms._mpc import FEAS_TOL
-from algorithms._mpc_command import DriveTarget
-from algorithms._mpc_model import accel_form, block_model, flap_model, terminal_lqr
-from algorithms._mpc_qp import build_mpc, contact_time_s
-from algorithms.mpc_casadi import PLUGINS, MPCCasadi
-from algorithms.mpc_daqp import MPCDaqp
-from algorithms.mpc_osqp import MPCOsqp
-from algorithms.mpc_qp import MPCQpsolvers
-from benchmark import CueingProblem
+from cueing_bench import CueingProblem
+from cueing_bench.algorithms.mpc.command import DriveTarget
+from cueing_bench.algorithms.mpc.linear import FEAS_TOL
+from cueing_bench.algorithms.mpc.model import accel_form, block_model, flap_model, terminal_lqr
+from cueing_bench.algorithms.mpc.qp import build_mpc, contact_time_s
+from cueing_bench.algorithms.mpc_casadi import PLUGINS, MPCCasadi
+from cueing_bench.algorithms.mpc_daqp import MPCDaqp
+from cueing_bench.algorithms.mpc_osqp import MPCOsqp
+from cueing_bench.algorithms.mpc_qp import MPCQpsolvers
 
 WEIGHTS = {"Q": 5.5e6, "r1": 1.25e4, "r2": 1e3, "R": 1e-4, "gamma": None, "pade_order": None}
 

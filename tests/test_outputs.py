@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def _cli(*args: str, **kw) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "benchmark", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "cueing_bench", *args], capture_output=True,
                           text=True, **kw)
 
 
@@ -31,11 +31,11 @@ def _cff() -> dict:
 
 
 def test_one_version_string() -> None:
-    import benchmark
-    from benchmark.provenance import suite_version
+    import cueing_bench
+    from cueing_bench.results.provenance import suite_version
 
     version = _pyproject()["project"]["version"]
-    assert benchmark.__version__ == importlib.metadata.version("cueing-bench") == version
+    assert cueing_bench.__version__ == importlib.metadata.version("cueing-bench") == version
     assert suite_version() == version
     literal = re.compile(r"__version__\s*=\s*[\"']\d+\.\d+")
     for path in (ROOT / "benchmark").glob("*.py"):
@@ -68,7 +68,7 @@ def test_license_classifiers_and_project_urls() -> None:
                for c in project["classifiers"])
     assert {"Homepage", "Repository", "Documentation", "Issues"} <= set(project["urls"])
     assert project["urls"]["Repository"] == _cff()["repository-code"]
-    from benchmark.citation import REPOSITORY_URL
+    from cueing_bench.report.citation import REPOSITORY_URL
 
     assert project["urls"]["Repository"] == REPOSITORY_URL
     meta = importlib.metadata.metadata("cueing-bench")
@@ -76,10 +76,10 @@ def test_license_classifiers_and_project_urls() -> None:
 
 
 def test_readme_metrics_table_and_docs_page_are_generated_from_the_records() -> None:
-    from benchmark import metrics
-    from benchmark.docgen import README_END, README_START, main
+    from cueing_bench.report.docgen import README_END, README_START, main
+    from cueing_bench.scoring import metrics
 
-    assert main(["--check"]) == 0, "run python -m benchmark.docgen"
+    assert main(["--check"]) == 0, "run python -m cueing_bench.report.docgen"
     readme = (ROOT / "README.md").read_text()
     table = readme.split(README_START, 1)[1].split(README_END, 1)[0]
     names = re.findall(r"^\| `([a-z0-9_]+)` \|", table, flags=re.M)
@@ -91,7 +91,7 @@ def test_readme_metrics_table_and_docs_page_are_generated_from_the_records() -> 
 
 
 def test_docgen_check_fails_on_a_stale_table(tmp_path, monkeypatch) -> None:
-    import benchmark.docgen as docgen
+    import cueing_bench.report.docgen as docgen
 
     fake = tmp_path / "repo"
     (fake / "docs").mkdir(parents=True)
@@ -129,8 +129,7 @@ def _workflow() -> dict:
 
 def test_workflow_example_writes_the_summary_and_fails_on_regression(tmp_path) -> None:
     import pandas as pd
-
-    from benchmark.runner import RunConfig, run
+    from cueing_bench.runs.runner import RunConfig, run
 
     wf = _workflow()
     steps = wf["jobs"]["gate"]["steps"]

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from benchmark import ConfigError, get_perception
-from benchmark.perception import available_perception_models
+from cueing_bench import ConfigError, get_perception
+from cueing_bench.model.perception import available_perception_models
 
 # SPEC section 2 reference table |P(j 2 pi f)|
 REFERENCE = {

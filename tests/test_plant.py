@@ -6,13 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from cueing_bench import AlgorithmError, ConfigError, CueingAlgorithm, CueingProblem, simulate
+from cueing_bench.data.dataset import Dataset
+from cueing_bench.model.plant import DISK_STEP_DEG, CamMap, CushionParams, SeatConfig
+from cueing_bench.units import DEG
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from benchmark import AlgorithmError, ConfigError, CueingAlgorithm, CueingProblem, simulate
-from benchmark.dataset import Dataset
-from benchmark.plant import DISK_STEP_DEG, CamMap, CushionParams, SeatConfig
-from benchmark.units import DEG
 
 commands = st.lists(st.one_of(
     st.floats(min_value=-1e6, max_value=1e6, allow_nan=False),
@@ -132,6 +131,6 @@ def test_seat_configs() -> None:
     four = SeatConfig.thesis_four_flap()
     assert len(four.flaps) == 4 and four.channels() == ["heave", "surge"]
     with pytest.raises(ConfigError, match="channel"):
-        from benchmark.plant import Flap
+        from cueing_bench.model.plant import Flap
 
         Flap("x", "sway")

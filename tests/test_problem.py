@@ -5,8 +5,7 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 import pytest
-
-from benchmark import ConfigError, CueingProblem
+from cueing_bench import ConfigError, CueingProblem
 
 
 def _sorted(p: np.ndarray) -> np.ndarray:
@@ -104,8 +103,8 @@ def test_design_overrides_change_the_design_view_only() -> None:
 
 
 def test_quantum_at_motor_is_finer_by_the_gear_ratio() -> None:
-    from benchmark.plant import MOTOR_PER_DISK
-    from benchmark.units import DEG
+    from cueing_bench.model.plant import MOTOR_PER_DISK
+    from cueing_bench.units import DEG
 
     disk = CueingProblem.from_preset("default").plant
     motor = CueingProblem.from_preset("default", quantum_at="motor").plant

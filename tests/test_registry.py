@@ -9,13 +9,13 @@ from importlib import metadata
 
 import numpy as np
 import pytest
+from cueing_bench import AlgorithmError, ConfigError, CueingProblem, get_algorithm, simulate
+from cueing_bench.sim import algorithm_registry as registry
 from helpers import make_step
-
-from benchmark import AlgorithmError, ConfigError, CueingProblem, get_algorithm, registry, simulate
 
 
 def test_dummy_plugin_is_listed_with_its_package() -> None:
-    out = subprocess.run([sys.executable, "-m", "benchmark", "list"], capture_output=True,
+    out = subprocess.run([sys.executable, "-m", "cueing_bench", "list"], capture_output=True,
                          text=True, check=True).stdout
     line = next(ln for ln in out.splitlines() if "dummy_static" in ln)
     assert "cueing-bench-dummy" in line
@@ -47,7 +47,7 @@ def test_module_class_string_without_installation(tmp_path, monkeypatch) -> None
 
 
 def test_bad_targets_are_clear_errors() -> None:
-    with pytest.raises(AlgorithmError, match="not a subclass of benchmark.CueingAlgorithm"):
+    with pytest.raises(AlgorithmError, match="not a subclass of cueing_bench.CueingAlgorithm"):
         get_algorithm("cueing_bench_dummy.faulty:NotAnAlgorithm")
     with pytest.raises(AlgorithmError, match="cannot import module 'no_such_mod'"):
         get_algorithm("no_such_mod:X")
@@ -58,8 +58,9 @@ def test_bad_targets_are_clear_errors() -> None:
 
 
 def test_failing_plugin_import_is_a_warning_naming_it(monkeypatch) -> None:
-    monkeypatch.setitem(registry._REGISTRY, "broken_plugin",
-                        registry.AlgorithmSpec("broken_plugin", "no_such_pkg.mod:Algo", "evil"))
+    registry.ALGORITHMS.specs()  # the entry points are read
+    monkeypatch.setitem(registry.ALGORITHMS._specs, "broken_plugin",
+                        registry.EntrySpec("broken_plugin", "no_such_pkg.mod:Algo", "evil"))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         names = [s.name for s in registry.loadable_algorithms()]
@@ -68,10 +69,11 @@ def test_failing_plugin_import_is_a_warning_naming_it(monkeypatch) -> None:
 
 
 def test_duplicate_registration_warns(monkeypatch) -> None:
-    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
-    with pytest.warns(registry.PluginWarning, match="already registered"):
+    registry.ALGORITHMS.specs()
+    monkeypatch.setattr(registry.ALGORITHMS, "_specs", dict(registry.ALGORITHMS._specs))
+    with pytest.warns(registry.PluginWarning, match="duplicates the one from cueing-bench"):
         registry.register("lqr", "cueing_bench_dummy:StaticGain", "someone")
-    assert registry._REGISTRY["lqr"].entry_point == "algorithms.lqr:LQRWashout"
+    assert registry.ALGORITHMS.spec("lqr").target == "cueing_bench.algorithms.lqr:LQRWashout"
 
 
 def test_builtins_use_the_same_entry_point_group() -> None:

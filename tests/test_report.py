@@ -14,13 +14,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
-from benchmark.leaderboard import shifted_geometric_mean
-from benchmark.runner import RunConfig, run
+from cueing_bench.report.leaderboard import shifted_geometric_mean
+from cueing_bench.runs.runner import RunConfig, run
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "benchmark", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "cueing_bench", *args], capture_output=True,
                           text=True)
 
 
@@ -132,7 +131,7 @@ def test_committed_baseline_matches_the_ci_config() -> None:
     import tomllib
 
     cfg = tomllib.loads((root / "reports" / "ci.toml").read_text())
-    from benchmark.results import row_label
+    from cueing_bench.results.table import row_label
 
     keys = {(r["dataset"], row_label(r["algorithm"], r["variant"])) for r in lb["rows"]}
     assert keys == {(d, a) for d in cfg["datasets"] for a in cfg["algorithms"]}
@@ -235,7 +234,7 @@ def test_report_escapes_user_text_in_markdown_and_html(run_dir, tmp_path) -> Non
     assert "<img src=x" not in page and "<script>alert" not in page
     assert "&lt;img src=x onerror=alert(1)&gt;" in md
     assert "&lt;script&gt;alert(2)&lt;/script&gt;" in page
-    from benchmark.escape import html_escape, md_escape
+    from cueing_bench.report.escape import html_escape, md_escape
 
     assert md_escape(name) in md and md_escape(message) in md
     assert html_escape(name) in page and html_escape(message) in page
@@ -348,7 +347,7 @@ def test_baseline_is_atomic_keeps_the_previous_one_and_rebuilds_the_leaderboard(
 
 def test_baseline_failure_mid_way_leaves_the_target_untouched(run_dir, tmp_path,
                                                               monkeypatch) -> None:
-    from benchmark import compare
+    from cueing_bench.report import compare
 
     target = tmp_path / "baseline"
     compare.update_baseline(run_dir, target)
@@ -381,8 +380,8 @@ def test_report_regenerates_a_stale_leaderboard(run_dir, tmp_path) -> None:
     stored = next(r for r in lb["rows"] if r["dataset"] == row["dataset"]
                   and r["algorithm"] == row["algorithm"])
     assert stored["sensed_nrmse"] == pytest.approx(0.9)
-    from benchmark.errors import ResultsError
-    from benchmark.leaderboard import load_leaderboard
+    from cueing_bench.errors import ResultsError
+    from cueing_bench.report.leaderboard import load_leaderboard
 
     assert load_leaderboard(d)["results_hash"] == lb["results_hash"]
     stale = _variant(run_dir, tmp_path, "stale2", lambda rows: rows[0].update(sensed_nrmse=2))
@@ -414,10 +413,10 @@ def test_importing_and_drawing_changes_no_matplotlib_state(run_dir, tmp_path) ->
         matplotlib.use("svg")
         matplotlib.rcParams["axes.grid"] = False
         before = dict(matplotlib.rcParams)
-        import benchmark.figures, benchmark.report
+        import cueing_bench.report.figures, cueing_bench.report.build
         assert matplotlib.get_backend() == "svg", matplotlib.get_backend()
         assert dict(matplotlib.rcParams) == before, "rcParams changed by the import"
-        benchmark.report.build_report(Path(sys.argv[1]))
+        cueing_bench.report.build.build_report(Path(sys.argv[1]))
         assert matplotlib.get_backend() == "svg", matplotlib.get_backend()
         changed = {k for k in before if matplotlib.rcParams[k] != before[k]}
         assert not changed, sorted(changed)

@@ -9,19 +9,18 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
-
-from benchmark import CueingProblem
-from benchmark.closed_loop import sensed_seat_from_theta
-from benchmark.metrics import QUALITY_COLUMNS
-from benchmark.results import RESULT_COLUMNS, SCHEMA_VERSION, read_results
-from benchmark.runner import RunConfig, run
+from cueing_bench import CueingProblem
+from cueing_bench.results.table import RESULT_COLUMNS, SCHEMA_VERSION, read_results
+from cueing_bench.runs.runner import RunConfig, run
+from cueing_bench.scoring.metrics import QUALITY_COLUMNS
+from cueing_bench.sim.loop import sensed_seat_from_theta
 
 FAST = dict(algorithms=["lqr", "classical"], datasets=["thesis_step", "sine_2hz"],
             report=False, progress=False)
 
 
 def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "benchmark", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "cueing_bench", *args], capture_output=True,
                           text=True, cwd=cwd)
 
 

@@ -8,8 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import scipy.stats
-
-from benchmark import stats
+from cueing_bench.scoring import stats
 
 
 def test_tied_ranks_share_places_within_the_tolerance() -> None:

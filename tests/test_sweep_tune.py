@@ -11,14 +11,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
-from benchmark import CueingProblem
-from benchmark.leaderboard import shifted_geometric_mean
-from benchmark.results import read_results
+from cueing_bench import CueingProblem
+from cueing_bench.report.leaderboard import shifted_geometric_mean
+from cueing_bench.results.table import read_results
 
 
 def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "benchmark", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "cueing_bench", *args], capture_output=True,
                           text=True, cwd=cwd, timeout=900)
 
 
@@ -94,7 +93,7 @@ def test_sweep_writes_figures_and_resumes(sweep_dir) -> None:
 
 
 def test_pareto_front_is_the_non_dominated_set() -> None:
-    from benchmark.sweep_report import pareto_front
+    from cueing_bench.report.sweep import pareto_front
 
     x = np.array([1.0, 2.0, 3.0, 1.5, 2.5])
     y = np.array([5.0, 3.0, 1.0, 6.0, 3.5])

@@ -16,19 +16,18 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
-from benchmark import CueingProblem
-from benchmark.lock import locked
-from benchmark.metrics import QUALITY_COLUMNS
-from benchmark.results import SCHEMA_VERSION, read_results
-from benchmark.runner import RunConfig, run
+from cueing_bench import CueingProblem
+from cueing_bench.results.lock import locked
+from cueing_bench.results.table import SCHEMA_VERSION, read_results
+from cueing_bench.runs.runner import RunConfig, run
+from cueing_bench.scoring.metrics import QUALITY_COLUMNS
 
 FAST = dict(algorithms=["lqr", "classical"], datasets=["thesis_step", "sine_2hz"],
             report=False, progress=False)
 
 
 def _cli(*args: str, cwd=None, env=None, exe=None) -> subprocess.CompletedProcess:
-    cmd = [exe] if exe else [sys.executable, "-m", "benchmark"]
+    cmd = [exe] if exe else [sys.executable, "-m", "cueing_bench"]
     return subprocess.run([*cmd, *args], capture_output=True, text=True, cwd=cwd, env=env,
                           timeout=600)
 
@@ -57,7 +56,7 @@ def test_compare_sees_a_regression_after_a_no_report_run(tmp_path) -> None:
 
 
 PLUGIN = '''
-from benchmark import CueingAlgorithm
+from cueing_bench import CueingAlgorithm
 
 class Gain(CueingAlgorithm):
     """A static gain, {what}."""
@@ -89,16 +88,17 @@ def test_rerun_recomputes_a_row_whose_code_changed(tmp_path) -> None:
 
 
 def test_code_hash_covers_the_project_modules_an_algorithm_uses() -> None:
-    from algorithms.mpc_osqp import MPCOsqp
-    from benchmark.provenance import _closure
+    from cueing_bench.algorithms.mpc_osqp import MPCOsqp
+    from cueing_bench.results.provenance import _closure
 
-    mods = _closure([MPCOsqp.__module__], exclude=("benchmark",))
-    assert "algorithms._mpc" in mods and "algorithms.lqr" in mods
-    assert not any(m.startswith("benchmark") for m in mods)
+    mods = _closure([MPCOsqp.__module__])
+    assert "cueing_bench.algorithms.mpc.linear" in mods and "cueing_bench.algorithms.lqr" in mods
+    # the harness (the rest of cueing_bench) is hashed once, not per algorithm
+    assert all(m.startswith("cueing_bench.algorithms.") for m in mods)
 
 
 def test_no_commit_is_recorded_outside_this_projects_repository(tmp_path) -> None:
-    from benchmark.provenance import git_info_at
+    from cueing_bench.results.provenance import git_info_at
 
     user = tmp_path / "user_repo"
     user.mkdir()
@@ -121,7 +121,7 @@ def test_rows_of_different_problems_are_kept_apart(tmp_path) -> None:
     h_plain = CueingProblem.from_preset("default").problem_hash
     h_noq = CueingProblem.from_preset("default", quantize=False).problem_hash
     assert set(res["problem_hash"]) == {h_plain, h_noq}
-    from benchmark.report import build_report
+    from cueing_bench.report.build import build_report
 
     build_report(tmp_path)
     lb = json.loads((tmp_path / "leaderboard.json").read_text())
@@ -182,7 +182,7 @@ def test_a_version_1_table_is_migrated_without_losing_rows(tmp_path) -> None:
 
 
 def test_a_version_2_table_gains_the_later_metrics_and_keeps_its_rows(tmp_path) -> None:
-    from benchmark.results import ADDED_COLUMNS
+    from cueing_bench.results.table import ADDED_COLUMNS
 
     run(RunConfig(out=tmp_path, **FAST))
     frame = pd.read_csv(tmp_path / "results.csv").drop(columns=list(ADDED_COLUMNS[3]))
@@ -206,11 +206,11 @@ def test_a_second_run_into_a_locked_directory_exits_2_naming_the_holder(tmp_path
 
 def test_two_concurrent_runs_never_lose_rows(tmp_path) -> None:
     out = tmp_path / "out"
-    a = subprocess.Popen([sys.executable, "-m", "benchmark", "run", "--algorithms", "lqr",
+    a = subprocess.Popen([sys.executable, "-m", "cueing_bench", "run", "--algorithms", "lqr",
                           "--datasets", "thesis_step,sine_2hz", "--out", str(out),
                           "--no-report"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True)
-    b = subprocess.Popen([sys.executable, "-m", "benchmark", "run", "--algorithms",
+    b = subprocess.Popen([sys.executable, "-m", "cueing_bench", "run", "--algorithms",
                           "classical", "--datasets", "thesis_step,sine_2hz", "--out",
                           str(out), "--no-report"], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
@@ -274,7 +274,7 @@ def test_sigint_at_random_moments_never_becomes_a_result(tmp_path, sigint_refere
     interrupted = 0
     for i in range(10):  # 20 SIGINTs over the two modes
         out = tmp_path / f"r{i}"
-        proc = subprocess.Popen([sys.executable, "-m", "benchmark", "run", *_SIGINT_RUN,
+        proc = subprocess.Popen([sys.executable, "-m", "cueing_bench", "run", *_SIGINT_RUN,
                                  "--out", str(out), "--jobs", str(jobs)],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         time.sleep(float(rng.uniform(0.5, 4.5)))
@@ -311,7 +311,7 @@ def test_sigint_at_random_moments_never_becomes_a_result(tmp_path, sigint_refere
 HANGS = '''
 import os, sys, time
 from pathlib import Path
-from benchmark import CueingAlgorithm
+from cueing_bench import CueingAlgorithm
 
 class HangsInStep(CueingAlgorithm):
     def step(self, demand, future=None):
@@ -373,7 +373,7 @@ def test_rows_are_isolated_from_hangs_and_exits(tmp_path, jobs) -> None:
 
 def test_a_plugin_that_mutates_its_problem_changes_nothing_outside(tmp_path) -> None:
     (tmp_path / "mutant.py").write_text(textwrap.dedent('''
-        from benchmark import CueingAlgorithm
+        from cueing_bench import CueingAlgorithm
 
         class Plain(CueingAlgorithm):
             def step(self, demand, future=None):
@@ -425,7 +425,7 @@ def test_a_device_is_not_a_dataset(tmp_path) -> None:
 
 
 def test_a_z_up_log_that_says_so_is_flipped(tmp_path) -> None:
-    from benchmark import load_dataset
+    from cueing_bench import load_dataset
 
     t = np.arange(0, 3, 0.01)
     fz_down = -9.80665 - np.sin(t)
@@ -499,7 +499,7 @@ def test_an_unwritable_out_is_refused_before_the_first_row(tmp_path) -> None:
 def test_a_full_disk_stops_the_run_saying_what_was_saved(tmp_path, monkeypatch) -> None:
     import errno
 
-    import benchmark.store as store
+    import cueing_bench.runs.store as store
 
     real = store.write_json
     calls = {"n": 0}
@@ -547,7 +547,7 @@ def test_file_names_from_names_stay_inside_the_out_directory(tmp_path) -> None:
 def test_output_files_follow_the_umask(tmp_path) -> None:
     for mask, mode in ((0o022, 0o644), (0o077, 0o600)):
         out = tmp_path / f"u{mask:o}"
-        code = (f"import os; os.umask({mask}); from benchmark.runner import run; "
+        code = (f"import os; os.umask({mask}); from cueing_bench.runs.runner import run; "
                 f"run(algorithms=['lqr'], datasets=['thesis_step'], out={str(out)!r}, "
                 "report=False, progress=False)")
         subprocess.run([sys.executable, "-c", code], check=True)
@@ -558,7 +558,7 @@ def test_output_files_follow_the_umask(tmp_path) -> None:
 def test_builtin_datasets_are_package_data() -> None:
     import importlib.resources
 
-    from benchmark.datasets import DATA_PACKAGE, datasets_dir
+    from cueing_bench.data.catalog import DATA_PACKAGE, datasets_dir
 
     res = importlib.resources.files(DATA_PACKAGE) / "manifest.toml"
     assert res.is_file()
@@ -579,7 +579,7 @@ def test_module_class_resolves_from_its_own_folder_with_the_console_script(tmp_p
 
 
 def test_version_option() -> None:
-    from benchmark.provenance import suite_version
+    from cueing_bench.results.provenance import suite_version
 
     proc = _cli("--version")
     assert proc.returncode == 0 and suite_version() in proc.stdout
@@ -601,8 +601,8 @@ class _CannedExecutor:
 @pytest.fixture(scope="module")
 def canned_rows(tmp_path_factory):
     """The FAST run's plan and every row's outcome, computed once (no executor)."""
-    from benchmark.planning import plan_run
-    from benchmark.tasks import compute_row
+    from cueing_bench.runs.planning import plan_run
+    from cueing_bench.runs.tasks import compute_row
 
     plan = plan_run(RunConfig(out=tmp_path_factory.mktemp("canned"), timeseries="none",
                               **FAST))
@@ -611,7 +611,7 @@ def canned_rows(tmp_path_factory):
 
 def test_rows_recorded_between_table_writes_reach_the_file_when_interrupted(
         tmp_path, monkeypatch, canned_rows) -> None:
-    import benchmark.store as store
+    import cueing_bench.runs.store as store
     plan, outcomes = canned_rows
     monkeypatch.setattr(store, "SAVE_INTERVAL_S", 1e9)  # only the first row is written
     writes = {"n": 0}
@@ -644,8 +644,8 @@ def test_a_failed_deferred_table_write_keeps_the_file_and_says_so(
         tmp_path, monkeypatch, canned_rows) -> None:
     import errno
 
-    import benchmark.store as store
-    from benchmark.errors import ResultsError
+    import cueing_bench.runs.store as store
+    from cueing_bench.errors import ResultsError
     plan, outcomes = canned_rows
     monkeypatch.setattr(store, "SAVE_INTERVAL_S", 1e9)
     real_save = store.ResultsTable.save
@@ -670,8 +670,8 @@ def test_a_failed_metadata_write_saves_the_rows_before_it_and_counts_them(
         tmp_path, monkeypatch, canned_rows) -> None:
     import errno
 
-    import benchmark.store as store
-    from benchmark.errors import ResultsError
+    import cueing_bench.runs.store as store
+    from cueing_bench.errors import ResultsError
     plan, outcomes = canned_rows
     monkeypatch.setattr(store, "SAVE_INTERVAL_S", 1e9)  # rows 2 and 3 wait in memory
     fresh = iter(range(10**6))  # every row's entry counts as changed: one write per row

@@ -4,8 +4,7 @@ import math
 import random
 
 import numpy as np
-
-from benchmark import CueingAlgorithm
+from cueing_bench import CueingAlgorithm
 
 
 class Good(CueingAlgorithm):

@@ -2,7 +2,7 @@
 
 import math
 
-from benchmark import CueingAlgorithm
+from cueing_bench import CueingAlgorithm
 
 
 class RaisesInStep(CueingAlgorithm):

@@ -1,0 +1,472 @@
+"""``report.md``, ``report.html``, ``leaderboard.json``, ``figures/`` and ``tables/`` of a
+results directory.
+
+qpbenchmark's report layout: a written summary, a header (date, suite version, git commit,
+CPU, package versions), the problem settings and algorithm parameters, one leaderboard per
+problem configuration (shifted geometric mean of ``sensed_nrmse``, best = 1.0, with
+bootstrap intervals, group scores, mean ranks and success rates), the aggregation
+sensitivity and rank tests, one titled table per metric, the figures, and known
+limitations. The report is built as a list of blocks rendered to both Markdown and one
+self-contained HTML file (figures embedded), from the results files alone, so
+``cuebench report DIR`` rebuilds it.
+
+User-provided text (dataset and algorithm names, messages, parameters) is escaped for
+each output: HTML and Markdown in ``report.md``, HTML in ``report.html``, LaTeX in
+``tables/*.tex``.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+from cueing_bench.report.escape import html_escape, md_escape
+from cueing_bench.report.figures import draw_all
+from cueing_bench.report.leaderboard import FAILURE_PENALTY, SHIFT, build_leaderboard
+from cueing_bench.report.tables import (
+    aggregation_frame,
+    fmt,
+    interval,
+    leaderboard_frame,
+    metric_frame,
+    write_latex_tables,
+)
+from cueing_bench.results.table import atomic_write, read_meta, read_results, row_label
+from cueing_bench.scoring.metrics import METRICS
+from cueing_bench.scoring.stats import BOOTSTRAP_RESAMPLES, TIE_RTOL
+
+__all__ = ["KNOWN_LIMITATIONS", "build_report", "md_escape", "metric_definitions"]
+
+KNOWN_LIMITATIONS = [
+    "The single-channel presets simulate one equivalent heave channel (the two seat-pan "
+    "flaps acting together); preset four_flap simulates the four flaps, with channels that "
+    "are linear combinations of the flap forces (lateral = (F_L - F_R)/2): no model of "
+    "pressure distribution under the pilot backs that choice.",
+    "The perception models are linear; the contact-loss floor and the cam map are the only "
+    "plant nonlinearities. No human-in-the-loop validation backs the scores.",
+    "Step times are comparable only between runs with --jobs 1 on the same machine; the "
+    "Python call overhead (5-20 us) is part of every algorithm's time.",
+    "The cam map is the stand-in u + 0.15 sin(pi u) unless a measured table is given.",
+    "Linear MPC with prediction='preview' minimises the design cost (which also weighs "
+    "flap angle and rate), not sensed_nrmse: it is an upper bound on that cost, not always "
+    "on sensed_nrmse.",
+    "The bootstrap intervals resample the datasets, which are a chosen set, not a random "
+    "sample of flights: read an interval as how much a score depends on which datasets "
+    "are in the set.",
+]
+
+
+@dataclass(frozen=True)
+class Text:
+    """User-provided text inside a report paragraph: always escaped, never markup."""
+
+    value: str
+
+
+#: A paragraph: trusted markup strings (``**bold**`` only) and :class:`Text` parts.
+Inline = tuple[str | Text, ...]
+Block = tuple[str, Any]
+
+def _md_inline(parts: Inline) -> str:
+    return "".join(md_escape(p.value) if isinstance(p, Text) else p for p in parts)
+
+
+def _html_inline(parts: Inline) -> str:
+    """HTML of a paragraph: ``**`` in the trusted parts toggles bold across parts (so
+    ``"**", Text(name), "**"`` makes a user's name bold); user text is escaped."""
+    out: list[str] = []
+    bold = False
+    for p in parts:
+        if isinstance(p, Text):
+            out.append(html_escape(p.value))
+            continue
+        for i, piece in enumerate(p.split("**")):
+            if i:
+                out.append("</strong>" if bold else "<strong>")
+                bold = not bold
+            out.append(html.escape(piece))
+    if bold:
+        out.append("</strong>")
+    return "".join(out)
+
+
+def _p(*parts: str | Text) -> Block:
+    return ("p", tuple(parts))
+
+
+def _table(frame: pd.DataFrame) -> Block:
+    return ("table", ([str(c) for c in frame.columns],
+                      [[str(v) for v in row] for row in frame.itertuples(index=False)]))
+
+
+def metric_definitions() -> list[Inline]:
+    """One paragraph per metric, from the :data:`~cueing_bench.scoring.metrics.METRICS` records."""
+    out: list[Inline] = []
+    for m in METRICS:
+        better = {"lower": "lower is better", "higher": "higher is better",
+                  "abs_lower": "closer to 0 is better", "none": "informative"}[m.better]
+        scope = "; step datasets only" if m.applies_to == "step" else ""
+        gate = m.describe_gate() if m.kind == "quality" else "timing, never gated"
+        out.append((f"**{m.name}** [{m.unit}; {better}; gate {gate}{scope}]: {m.doc}",))
+    return out
+
+
+def _ablation_sentence(out: Path) -> Inline | None:
+    """A pointer to the ablation study when ``reports/benchmarks/ablation.md`` sits beside
+    the results directory (``reports/<run>/../benchmarks/ablation.md``)."""
+    p = out.resolve().parent / "benchmarks" / "ablation.md"
+    if not p.is_file():
+        return None
+    try:
+        lines = p.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError):
+        return None
+    para = ""
+    for ln in lines:
+        s = ln.strip()
+        if not s:
+            if para:
+                break
+            continue
+        if s.startswith(("#", "|", "```", "<!--", "- ", "* ", "!")):
+            if para:
+                break
+            continue
+        para = f"{para} {s}".strip()
+    first = re.split(r"(?<=[.!?])\s", para, maxsplit=1)[0][:400] if para else ""
+    tail: tuple[str | Text, ...] = (": ", Text(first)) if first else (".",)
+    return ("The ablation study is in reports/benchmarks/ablation.md", *tail)
+
+
+def _best_sentence(entries: list[dict[str, Any]], group: str | None, n_datasets: int
+                   ) -> Inline | None:
+    """``Best on <group> N datasets: **label** with SGM x (95 % interval lo-hi)``; tied
+    leaders are all named."""
+    def part(e: dict[str, Any]) -> dict[str, Any]:
+        if group is None:
+            return {"rank": e.get("rank"), "sgm": e.get("sgm_sensed_nrmse"),
+                    "sgm_ci95": e.get("sgm_ci95")}
+        return e.get("groups", {}).get(group, {})
+
+    ranked = [e for e in entries if not e.get("reference") and part(e).get("rank") == 1]
+    if not ranked:
+        return None
+    first = part(ranked[0])
+    names: list[str | Text] = []
+    for i, e in enumerate(ranked):
+        if i:
+            names.append(" and " if i == len(ranked) - 1 else ", ")
+        names += ["**", Text(e["label"]), "**"]
+    tie = f" (tied within {100 * TIE_RTOL:g} %)" if len(ranked) > 1 else ""
+    extra = ""
+    if group is None:
+        corr = ", ".join(dict.fromkeys(fmt(e.get("median_sensed_corr"), 3) for e in ranked))
+        lag = ", ".join(dict.fromkeys(fmt(e.get("median_lag_s"), 3) for e in ranked))
+        extra = f"; median sensed_corr {corr}, median lag_s {lag} s"
+    where = "all" if group is None else group
+    return (f"Best on {where} {n_datasets} datasets: ", *names, tie,
+            f" with SGM sensed_nrmse {fmt(first.get('sgm'), 3)} (95 % bootstrap interval "
+            f"{interval(first.get('sgm_ci95'))}){extra}.")
+
+
+def _summary(lb: dict[str, Any], out: Path, multi: bool) -> list[Block]:
+    b: list[Block] = [("h2", "Summary")]
+    for info in lb.get("problems", []):
+        p_hash = info["problem_hash"]
+        entries = [e for e in lb["ranking"] if e["problem_hash"] == p_hash]
+        groups = info.get("datasets", {})
+        counts = ", ".join(f"{len(v)} {g}" for g, v in groups.items())
+        refs = info.get("references", [])
+        head: list[str | Text] = [f"Preset **{info['preset']}**"
+                                  + (f" (problem {p_hash[:8]})" if multi else "")
+                                  + f": {len(info.get('ranked', []))} algorithms ranked on "
+                                    f"{info['n_datasets']} datasets ({counts})"]
+        if refs:
+            head += ["; reference ", Text(", ".join(refs)), " shown, not ranked"]
+        head.append(".")
+        b.append(_p(*head))
+        lines: list[Inline] = []
+        for group in (None, *groups):
+            n = info["n_datasets"] if group is None else len(groups[group])
+            s = _best_sentence(entries, group, n)
+            if s:
+                lines.append(s)
+        fr = info.get("friedman") or {}
+        if fr.get("p_value") is not None:
+            verdict = "differ significantly" if fr["p_value"] < fr["alpha"] else (
+                "do not differ significantly")
+            lines.append((f"Friedman test over {fr['n_datasets']} datasets: chi2 = "
+                          f"{fmt(fr['statistic'], 3)}, p = {fmt(fr['p_value'], 2)}: the "
+                          f"algorithms' ranks {verdict} at alpha {fr['alpha']:g}; Nemenyi "
+                          f"critical difference {fmt(fr['critical_difference'], 3)} ranks.",))
+        elif info.get("ranked"):
+            lines.append(("No Friedman test: it needs at least 3 ranked algorithms on 2 "
+                          "datasets with some differences.",))
+        agg = info.get("aggregation") or []
+        if agg:
+            keys = ("rank_sgm", "rank_mean", "rank_median", "rank_mean_rank")
+            same = all(len({a[k] for k in keys}) == 1 for a in agg)
+            lines.append(("The ranking is the same under the geometric mean, the arithmetic "
+                          "mean, the median and the mean rank." if same else
+                          "The ranking depends on the average chosen: see the aggregation "
+                          "sensitivity table.",))
+        b.append(("list", lines))
+    abl = _ablation_sentence(out)
+    if abl:
+        b.append(("p", abl))
+    return b
+
+
+def _blocks(out: Path, results: pd.DataFrame, meta: dict[str, Any], lb: dict[str, Any],
+            figs: dict[str, Any], tex: list[str]) -> list[Block]:
+    b: list[Block] = []
+    problems = sorted(results["problem_hash"].unique())
+    multi = len(problems) > 1
+    git = meta.get("git", {}) or {}
+    machine = meta.get("machine", {}) or {}
+    b.append(("h1", "cueing-bench report"))
+    b += _summary(lb, out, multi)
+    b.append(("h2", "Run"))
+    b.append(("table", (["item", "value"], [
+        ["date", str(machine.get("date", "-"))],
+        ["suite version", str(meta.get("code_version", "-"))],
+        ["git commit", f"{git.get('commit') or '-'}" + (" (dirty)" if git.get("dirty") else "")],
+        ["CPU", f"{machine.get('cpu', '-')} ({machine.get('cores', '-')} cores)"],
+        ["OS / Python", f"{machine.get('os', '-')} / {machine.get('python', '-')}"],
+        ["jobs", str(meta.get("jobs", "-")) + " (timings comparable only at 1)"],
+        ["packages", ", ".join(f"{k} {v}" for k, v in
+                               (meta.get("packages", {}) or {}).items() if v)],
+    ])))
+    b.append(("h2", "Problem settings"))
+    for p_hash, prob in sorted((meta.get("problems", {}) or {}).items()):
+        if p_hash not in set(problems) or not isinstance(prob, dict):
+            continue
+        overrides = ", ".join(f"{k}={v}" for k, v in (prob.get("overrides", {}) or {}).items())
+        b.append(_p("Preset **", Text(str(prob.get("preset", "?"))), f"** (problem {p_hash[:8]}",
+                    *(("; ", Text(overrides)) if overrides else ()),
+                    "): control period dt = ", Text(str(prob.get("dt_s"))),
+                    " s, simulation period ", Text(str(prob.get("sim_dt_s"))), " s, servo ",
+                    Text(str(prob.get("servo"))), ", command lead ",
+                    Text(str(prob.get("command_lead_s"))), " s, perception ",
+                    Text(str(prob.get("perception"))), " (Pade ",
+                    Text(str(prob.get("pade_order"))), " for design), quantisation ",
+                    Text(str(prob.get("quantize"))), ", acceleration limit ",
+                    Text(str(prob.get("accel_max_radps2"))), " rad/s^2."))
+        b.append(("table", (["parameter", "value"], [[str(k), fmt(v)] for k, v in prob.items()
+                                                      if k not in ("seat", "true_seat")])))
+        seat = prob.get("true_seat") or prob.get("seat")
+        if isinstance(seat, dict):
+            b += _seat_blocks(seat, prob)
+    b.append(("h2", "Algorithms and parameters"))
+    rows = []
+    labels = set(results["label"])
+    for label, entry in sorted((meta.get("algorithms", {}) or {}).items()):
+        if label not in labels or not isinstance(entry, dict):
+            continue
+        for p_hash, pe in sorted((entry.get("problems", {}) or {}).items()):
+            params = ", ".join(f"{k}={fmt(v)}" for k, v in (pe.get("params", {}) or {}).items())
+            rows.append([label + (" (reference)" if entry.get("reference") else ""),
+                         p_hash[:8], str(pe.get("params_hash", "-")), params or "(none)"])
+    b.append(("table", (["algorithm", "problem", "params hash", "parameters"], rows)))
+
+    b.append(("h2", "Leaderboard"))
+    b.append(_p(f"Ranked by the shifted geometric mean (SGM, shift {SHIFT}) of sensed_nrmse "
+                "over the datasets, normalised so the best algorithm scores 1.0; a row that "
+                f"failed counts as {FAILURE_PENALTY:g} x the worst sensed_nrmse of its "
+                f"dataset. Intervals: 95 % percentile bootstrap over datasets "
+                f"({BOOTSTRAP_RESAMPLES} resamples, fixed seed). Scores within "
+                f"{100 * TIE_RTOL:g} % of each other tie and share a rank. Reference rows "
+                "(ref.) are shown but not normalised or ranked. Mean rank: over the "
+                "datasets, ties averaged (Friedman). Success: status ok and p99 step time "
+                "under the control period (the timing part is not gated in CI)."))
+    for p_hash in problems:
+        info = next(p for p in lb["problems"] if p["problem_hash"] == p_hash)
+        b.append(("h3", f"Preset {info['preset']}, problem {p_hash[:8]}"))
+        b.append(_table(leaderboard_frame(lb, p_hash)))
+        agg = aggregation_frame(lb, p_hash)
+        if not agg.empty:
+            b.append(_p("**Aggregation sensitivity**: each algorithm's rank under four "
+                        "averages of its scored sensed_nrmse values."))
+            b.append(_table(agg))
+        for name, caption in figs["problems"].get(p_hash, []):
+            if name.startswith(("scores_", "critical_difference", "heatmap_")):
+                b.append(("img", (name, caption)))
+    failed = results[results["status"] != "ok"]
+    if len(failed):
+        b.append(("h3", "Rows that are not ok"))
+        b.append(("table", (["dataset", "algorithm", "problem", "status", "message"],
+                            [[str(r.dataset), str(r.label), str(r.problem_hash)[:8],
+                              str(r.status), str(r.message)] for r in failed.itertuples()])))
+
+    b.append(("h2", "Metrics"))
+    b.append(("list", metric_definitions()))
+    for p_hash in problems:
+        for m in METRICS:
+            frame = metric_frame(results, m.name, p_hash)
+            if frame.empty:
+                continue
+            b.append(("h3", m.name + (f" (problem {p_hash[:8]})" if multi else "")))
+            b.append(_table(frame))
+
+    b.append(("h2", "Figures"))
+    if not figs["timeseries"]:
+        b.append(_p("This run was made with --timeseries none: the time-history figures "
+                    "(sensed pressure, error, flap angle/rate, responses, compute-time "
+                    "distribution) are skipped."))
+    for p_hash in problems:
+        for name, caption in figs["problems"].get(p_hash, []):
+            if name.startswith("step_time"):
+                b.append(("h3", caption))
+                b.append(("img", (name, caption)))
+    for name, caption in figs["run"]:
+        b.append(("h3", caption))
+        b.append(("img", (name, caption)))
+    for (p_hash, ds), items in figs["datasets"].items():
+        b.append(("h3", f"Dataset {ds}" + (f" (problem {p_hash[:8]})" if multi else "")))
+        for name, caption in items:
+            b.append(("img", (name, caption)))
+    if tex:
+        b.append(("h2", "LaTeX tables"))
+        b.append(_p("Booktabs tables (\\usepackage{booktabs}) of the leaderboard, the "
+                    "aggregation sensitivity and every metric are in tables/: ",
+                    Text(", ".join(tex)), "."))
+    b.append(("h2", "Known limitations"))
+    b.append(("list", [(x,) for x in KNOWN_LIMITATIONS]))
+    return b
+
+
+def _seat_blocks(seat: dict[str, Any], prob: dict[str, Any]) -> list[Block]:
+    """The four-flap seat of a problem: its flaps and its channels (SPEC 11.6)."""
+    preload = prob.get("preload_rad")
+    deg = f"{float(preload) * 180.0 / 3.141592653589793:g}" if preload is not None else "0"
+    out: list[Block] = [_p(
+        "**Four-flap seat** (SPEC 11.6): flap angle = neutral (preload ", Text(deg),
+        " deg) + the sum of its channels' commands (seat_left = heave + lateral, "
+        "seat_right = heave - lateral, backrest = surge); each flap is a section-3 plant "
+        "on its own cushion patch. The leaderboard ranks the pooled sensed_nrmse, "
+        "sqrt(sum RMS(e_c)^2 / sum RMS(y_a,c)^2), which also penalises cues on idle "
+        "channels; the unsuffixed columns are the heave channel's, the per-channel scores "
+        "are sensed_nrmse_heave, _lateral, _surge.")]
+    out.append(("table", (["flap", "mass [kg]", "k [N/m]", "c_s [N s/m]", "r [m/rad]",
+                           "theta_max [deg]"],
+                          [[str(f.get("name")), fmt(f.get("mass_kg")),
+                            fmt(f.get("stiffness_Npm")), fmt(f.get("damping_Nspm")),
+                            fmt(f.get("lever_m_per_rad")),
+                            fmt(float(f.get("theta_max_rad") or 0.0) * 180.0
+                                / 3.141592653589793)]
+                           for f in seat.get("flaps", [])])))
+    out.append(("table", (["channel", "flaps", "force", "target mass [kg]"],
+                          [[str(ch), ", ".join(map(str, c.get("flaps", []))),
+                            " + ".join(f"{w:g} F_{n}" for w, n in zip(
+                                c.get("force_weights", []),
+                                [f.get("name") for f in seat.get("flaps", [])],
+                                strict=False) if w),
+                            fmt(c.get("mass_kg"))]
+                           for ch, c in (seat.get("channels") or {}).items()])))
+    return out
+
+
+def _render_md(blocks: list[Block]) -> str:
+    lines: list[str] = []
+    for kind, val in blocks:
+        if kind in ("h1", "h2", "h3"):
+            lines += ["#" * int(kind[1]) + " " + md_escape(val), ""]
+        elif kind == "p":
+            lines += [_md_inline(val), ""]
+        elif kind == "list":
+            lines += [f"- {_md_inline(item)}" for item in val] + [""]
+        elif kind == "table":
+            head, rows = val
+            lines.append("| " + " | ".join(md_escape(h) for h in head) + " |")
+            lines.append("|" + "---|" * len(head))
+            for r in rows:
+                lines.append("| " + " | ".join(md_escape(c) for c in r) + " |")
+            lines.append("")
+        elif kind == "img":
+            name, caption = val
+            lines += [f"![{md_escape(caption)}](figures/{name})", ""]
+    return "\n".join(lines)
+
+
+def _td(text: str) -> str:
+    # short cells (numbers, intervals such as 0.0961-0.354) never wrap
+    cls = ' class="nw"' if len(text) <= 24 else ""
+    return f"<td{cls}>{html.escape(text)}</td>"
+
+
+def _render_html(blocks: list[Block], fig_dir: Path) -> str:
+    body: list[str] = []
+    for kind, val in blocks:
+        if kind in ("h1", "h2", "h3"):
+            body.append(f"<{kind}>{html.escape(val)}</{kind}>")
+        elif kind == "p":
+            body.append(f"<p>{_html_inline(val)}</p>")
+        elif kind == "list":
+            body.append("<ul>" + "".join(f"<li>{_html_inline(i)}</li>" for i in val) + "</ul>")
+        elif kind == "table":
+            head, rows = val
+            th = "".join(f"<th>{html.escape(h)}</th>" for h in head)
+            trs = "".join("<tr>" + "".join(_td(str(c)) for c in r) + "</tr>" for r in rows)
+            body.append(f"<table><thead><tr>{th}</tr></thead><tbody>{trs}</tbody></table>")
+        elif kind == "img":
+            name, caption = val
+            data = base64.b64encode((fig_dir / name).read_bytes()).decode()
+            body.append(f'<figure><img class="figure" alt="{html.escape(caption)}" '
+                        f'src="data:image/png;base64,{data}"><figcaption>'
+                        f"{html.escape(caption)}</figcaption></figure>")
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;"
+             "color:#222}table{border-collapse:collapse;margin:0.6em 0;font-size:0.85em;"
+             "display:block;overflow-x:auto;max-width:100%}"
+             "td,th{border:1px solid #bbb;padding:2px 6px;text-align:left}"
+             "th{background:#eee}img.figure{max-width:100%}figure{margin:1em 0}"
+             "figcaption{font-size:0.85em;color:#555}td.nw{white-space:nowrap}")
+    script = ("window.addEventListener('load',function(){var im=document.images,ok=0;"
+              "for(var i=0;i<im.length;i++){if(im[i].complete&&im[i].naturalWidth>0)ok++;}"
+              "document.body.setAttribute('data-images-loaded',ok+'/'+im.length);});")
+    return ("<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
+            "<title>cueing-bench report</title><style>" + style + "</style></head><body>"
+            + "\n".join(body) + "<script>" + script + "</script></body></html>\n")
+
+
+def build_report(out: Path, *, figure_formats: tuple[str, ...] = ("png",)) -> Path:
+    """(Re)build ``leaderboard.json``, figures, LaTeX tables, ``report.md`` and
+    ``report.html`` of a results directory.
+
+    Parameters
+    ----------
+    out : Path
+        The results directory.
+    figure_formats : tuple of str
+        Figure formats besides PNG (which is always written): ``svg``, ``pdf``.
+
+    Returns
+    -------
+    Path
+        ``out/report.md``.
+
+    Raises
+    ------
+    ResultsError
+        The directory has no (valid) results.
+    ConfigError
+        An unknown figure format.
+    """
+    out = Path(out)
+    meta = read_meta(out)
+    lb = build_leaderboard(out)  # writes leaderboard.json with the hash of results.csv
+    results = read_results(out, meta)
+    results = results.assign(label=[row_label(a, v) for a, v in
+                                    zip(results["algorithm"], results["variant"], strict=True)])
+    figs = draw_all(out, results, meta, lb, formats=tuple(figure_formats))
+    tex = write_latex_tables(out, results, lb)
+    blocks = _blocks(out, results, meta, lb, figs, tex)
+    md = _render_md(blocks)
+    page = _render_html(blocks, out / "figures")
+    atomic_write(out / "report.md", lambda p: p.write_text(md, encoding="utf-8"))
+    atomic_write(out / "report.html", lambda p: p.write_text(page, encoding="utf-8"))
+    return out / "report.md"

@@ -1,0 +1,134 @@
+"""``cuebench run``: every selected row computed, scored and stored; the parent writes.
+
+The guarantees (README, "What a run guarantees"):
+
+- The run is validated completely before anything is written (:mod:`cueing_bench.runs.planning`);
+  the output directory is probed for writing before the first row.
+- One run at a time per output directory: an exclusive lock (:mod:`cueing_bench.results.lock`).
+- ``results.csv`` is the source of record; a table that cannot be read is refused, never
+  replaced; older schemas are migrated.
+- A row is skipped only when its key and everything that determines it are unchanged:
+  dataset content, parameters and problem, the algorithm's code, the harness's code and
+  the numerical libraries (``code_hash``); ``--rerun`` forces it.
+- Rows run in worker processes (:mod:`cueing_bench.runs.executor`): a row that hangs is killed at
+  its budget (``timeout``), a worker that dies is retried once, then ``error``.
+- Each finished row is saved at once with atomic writes (time series, then the metadata,
+  then the table), so an interrupt or a crash keeps every finished row and nothing half
+  written (the table, the source of record, is written last); an interrupt discards the
+  rows in flight (never stored as results) and the run ends with exit code 130.
+- The exit code reflects the rows this invocation selected.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from cueing_bench.errors import ConfigError, RunInterrupted
+from cueing_bench.runs.config import RunConfig, parse_value
+from cueing_bench.runs.executor import Executor, LocalExecutor
+from cueing_bench.runs.planning import plan_run
+from cueing_bench.runs.store import ResultsDir, progress_printer
+
+__all__ = ["RunConfig", "RunInterrupted", "RunSummary", "make_executor", "parse_value", "run"]
+
+
+@dataclass
+class RunSummary:
+    """Outcome of :func:`run`."""
+
+    out: Path
+    n_rows: int
+    n_run: int
+    n_skipped: int
+    n_failed: int
+    elapsed_s: float
+
+    @property
+    def exit_code(self) -> int:
+        """0 when every selected row is ok, 1 otherwise (SPEC section 9)."""
+        return 0 if self.n_failed == 0 else 1
+
+
+def make_executor(cfg: RunConfig) -> Executor:
+    """The executor a run configuration asks for (``local`` or ``dask``)."""
+    if cfg.executor == "dask":
+        from cueing_bench.runs.dask_executor import DaskExecutor
+
+        return DaskExecutor(scheduler=cfg.scheduler, n_workers=cfg.dask_workers)
+    return LocalExecutor(jobs=cfg.jobs)
+
+
+def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
+    """Run the benchmark (what ``cuebench run`` does).
+
+    Parameters
+    ----------
+    config : RunConfig, optional
+        The run; keyword arguments override its attributes (e.g. ``algorithms=["lqr"]``).
+
+    Returns
+    -------
+    RunSummary
+        Counts and the exit code (0 all selected rows ok, 1 otherwise).
+
+    Raises
+    ------
+    CueingBenchError
+        Bad input or configuration (nothing is written then), a results directory that is
+        locked or unreadable, or a disk error while saving (the message says what was
+        saved).
+    RunInterrupted
+        Ctrl-C: the finished rows are saved, the rows in flight discarded.
+    """
+    cfg = config or RunConfig()
+    for key, value in kwargs.items():
+        if not hasattr(cfg, key) or key.startswith("_"):
+            raise ConfigError(f"run(): unknown option {key!r}")
+        if key == "out" and (not isinstance(value, (str, Path)) or not str(value).strip()):
+            raise ConfigError(f"run(): out must be a non-empty directory path, got {value!r}")
+        setattr(cfg, key, Path(value) if key == "out" else value)
+    start = time.perf_counter()
+    plan = plan_run(cfg)
+    executor = make_executor(cfg)
+    store = ResultsDir(Path(cfg.out))
+    try:
+        with _Closing(executor):
+            executor.prepare(plan.tasks)  # a cluster that cannot run them: exit 2, no files
+            with store:
+                store.describe_run(executor, jobs=cfg.jobs, timing_repeats=cfg.timing_repeats,
+                                   timeseries=cfg.timeseries, problems=[plan.problem],
+                                   datasets=plan.datasets, code_hashes=plan.code_hashes)
+                todo = store.pending(plan.tasks, cfg.rerun)
+                on_row, close_bar = progress_printer(len(todo), progress=cfg.progress,
+                                                     verbose=cfg.verbose)
+                try:
+                    store.compute(todo, executor, on_row=on_row)
+                finally:
+                    close_bar()
+                frame = store.frame([t.key for t in plan.tasks])  # this run's selection
+                if cfg.report:
+                    from cueing_bench.report.build import build_report
+
+                    build_report(store.out, figure_formats=tuple(
+                        f.strip() for f in cfg.figure_format.split(",")))
+    except KeyboardInterrupt:
+        raise RunInterrupted(store.out, store.saved, len(plan.tasks)) from None
+    n_failed = int((~frame["status"].isin(("ok", "skipped"))).sum())  # skipped: declared
+    return RunSummary(store.out, len(frame), len(todo), len(plan.tasks) - len(todo), n_failed,
+                      time.perf_counter() - start)
+
+
+class _Closing:
+    """Close an executor when the block ends."""
+
+    def __init__(self, executor: Executor) -> None:
+        self.executor = executor
+
+    def __enter__(self) -> Executor:
+        return self.executor
+
+    def __exit__(self, *exc: object) -> None:
+        self.executor.close()

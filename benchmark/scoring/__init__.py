@@ -1,0 +1,3 @@
+"""Scoring: the metric functions (pure functions of arrays), the signals of one run they
+read, the metric records with :func:`~cueing_bench.scoring.records.score`, and the
+statistics of the leaderboard (bootstrap, rank tests)."""

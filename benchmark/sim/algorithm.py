@@ -1,0 +1,280 @@
+"""The interface every cueing algorithm implements (built-in and plugins alike).
+
+A subclass declares its parameters with defaults in ``defaults`` (and their meaning, with
+units, in its docstring), does its offline work in :meth:`CueingAlgorithm.setup`, returns
+to neutral in :meth:`CueingAlgorithm.reset`, and maps one heave demand sample [m/s^2] to
+one flap command [rad] in :meth:`CueingAlgorithm.step`, called once per control period.
+
+Example
+-------
+>>> import numpy as np
+>>> from benchmark import CueingAlgorithm, CueingProblem
+>>> class Static(CueingAlgorithm):
+...     '''theta = gain * m u / (r k).'''
+...     defaults = {"gain": 1.0}
+...     def setup(self):
+...         c = self.problem.plant.cushion
+...         self._k = self.params["gain"] * c.mass_kg / (c.lever_m_per_rad * c.stiffness_Npm)
+...     def step(self, demand, future=None):
+...         return self._k * demand
+>>> Static(CueingProblem.from_preset("thesis")).step(2.0)  # doctest: +ELLIPSIS
+0.07
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any, ClassVar
+
+import numpy as np
+from cueing_bench.errors import ConfigError
+from cueing_bench.model.problem import CueingProblem
+from numpy.typing import NDArray
+
+__all__ = ["CueingAlgorithm", "Tunable", "params_hash"]
+
+
+@dataclass(frozen=True)
+class Tunable:
+    """A tunable parameter's search range, declared next to ``defaults``.
+
+    Either a numeric range ``[low, high]`` (``log``: sampled on a log scale; ``integer``:
+    whole numbers) or a tuple of ``choices``.
+    """
+
+    low: float | None = None
+    high: float | None = None
+    log: bool = False
+    integer: bool = False
+    choices: tuple[Any, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.choices is not None:
+            if not self.choices or self.low is not None or self.high is not None:
+                raise ConfigError("Tunable: give a non-empty tuple of choices or a range, "
+                                  "not both")
+            return
+        lo, hi = self.low, self.high
+        if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)) or lo >= hi:
+            raise ConfigError(f"Tunable: needs finite low < high, got {lo!r}, {hi!r}")
+        if self.log and lo <= 0:
+            raise ConfigError(f"Tunable: a log range needs low > 0, got {lo!r}")
+
+    def contains(self, other: Tunable) -> bool:
+        """True when ``other`` lies within this range (or its choices are a subset)."""
+        if self.choices is not None:
+            return other.choices is not None and set(other.choices) <= set(self.choices)
+        return (other.choices is None and other.low is not None and other.high is not None
+                and self.low is not None and self.high is not None
+                and self.low <= other.low and other.high <= self.high)
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in sorted(value.items())}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return repr(value)
+    return value
+
+
+def params_hash(name: str, params: Mapping[str, Any]) -> str:
+    """Stable short hash (16 hex digits) of an algorithm name and its parameters.
+
+    Identical parameters give identical hashes across processes and machines (canonical
+    JSON with sorted keys, ``repr`` of floats).
+    """
+    text = json.dumps({"algorithm": name, "params": _jsonable(params)}, sort_keys=True,
+                      separators=(",", ":"), default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+class CueingAlgorithm:
+    """Base class of all cueing algorithms.
+
+    Parameters
+    ----------
+    problem : CueingProblem
+        The shared plant, perception model and timing.
+    **params
+        Algorithm parameters; names not in the class's ``defaults`` raise
+        :class:`~cueing_bench.errors.ConfigError`.
+
+    Attributes
+    ----------
+    params : Mapping
+        The effective parameters (defaults updated with the given ones), read-only.
+    solver_failure_count : int
+        Control steps whose solver failed or hit a limit (model-predictive algorithms).
+    """
+
+    #: Parameter names and default values; subclasses override.
+    defaults: ClassVar[dict[str, Any]] = {}
+    #: True when ``step`` needs the next demand samples (offline upper bounds only); an
+    #: algorithm may set it per instance in ``setup()``.
+    needs_preview: bool = False
+    #: How many demand samples ahead ``step(demand, future)`` is given when
+    #: ``needs_preview`` is set (the harness reads this, never a parameter by name); an
+    #: algorithm sets it with ``needs_preview``, per instance in ``setup()``.
+    preview_steps: int = 0
+    #: Registered name (set by the registry; the class name otherwise).
+    name: ClassVar[str] = ""
+    #: Named parameter sets the default run adds beside the default one (SPEC 11.2), e.g.
+    #: ``{"open_loop": {"feedback": False}}``; rows are labelled ``name[variant]``.
+    variants: ClassVar[dict[str, dict[str, Any]]] = {}
+    #: False for algorithms too slow for the default run (they run when named).
+    in_default_run: ClassVar[bool] = True
+    #: True for a reference row (``none``): shown, but left out of the best = 1.0
+    #: normalisation and of rank tests (SPEC 11.2).
+    reference: ClassVar[bool] = False
+    #: Search ranges of the parameters ``cuebench tune`` may change (the others stay at
+    #: their defaults); every key must also be in ``defaults``.
+    tunable: ClassVar[dict[str, Tunable]] = {}
+    #: The channels one instance handles (SPEC 11.6). ``("heave",)``: a single-channel
+    #: algorithm (one demand in, one flap angle out); on a four-flap problem the harness
+    #: runs one instance per channel through :class:`cueing_bench.sim.per_channel.PerChannel`.
+    #: All of ``("surge", "lateral", "heave")``: it takes the four-flap interface itself
+    #: on a four-flap problem (``step([u_x, u_y, u_z])`` returns the four flap angles,
+    #: ``observe`` gets arrays) and the single-channel one on the other presets.
+    channels: ClassVar[tuple[str, ...]] = ("heave",)
+    #: False when a single-channel algorithm cannot cue the lateral and surge channels as
+    #: if each were a flap (e.g. it relies on heave-only knowledge): its rows on a
+    #: four-flap problem are then ``skipped`` with a message saying so.
+    per_channel: ClassVar[bool] = True
+    #: For an algorithm that handles the seat itself: the name of a boolean parameter
+    #: whose false value makes the harness run it per channel instead (the linear MPCs'
+    #: ``mimo``), so that both runs of one algorithm can be compared; None: no switch.
+    seat_switch: ClassVar[str | None] = None
+
+    def __init__(self, problem: CueingProblem, **params: Any) -> None:
+        if not isinstance(problem, CueingProblem):
+            raise ConfigError(f"{type(self).__name__}: the first argument must be a "
+                              f"CueingProblem, got {type(problem).__name__}")
+        unknown = sorted(set(params) - set(self.defaults))
+        if unknown:
+            allowed = ", ".join(sorted(self.defaults)) or "none"
+            raise ConfigError(f"{self.algorithm_name()}: unknown parameter(s) "
+                              f"{', '.join(unknown)}; allowed: {allowed}")
+        merged = dict(self.defaults)
+        merged.update(params)
+        self.problem = problem
+        self.params: Mapping[str, Any] = MappingProxyType(merged)
+        self.solver_failure_count = 0
+        self.setup()
+        self.reset()
+
+    @classmethod
+    def algorithm_name(cls) -> str:
+        """Registered name, or the class name for unregistered classes."""
+        return cls.name or cls.__name__
+
+    @property
+    def params_hash(self) -> str:
+        """Stable hash of the algorithm name and its effective parameters."""
+        return params_hash(self.algorithm_name(), self.params)
+
+    def setup(self) -> None:
+        """Offline work (filter design, QP construction); called once by ``__init__``."""
+
+    def reset(self) -> None:
+        """Return to the neutral state (flaps at their neutral angle
+        ``problem.neutral_rad``, the preload, filters at rest)."""
+
+    def observe(self, theta_rad: float, velocity_radps: float, age_periods: float) -> None:
+        """Receive the drive's position feedback; called right before each :meth:`step`.
+
+        The sample is the last *completed* servo segment: its end angle and its constant
+        velocity, i.e. the quantised, limited motion the plant really made (SPEC 11.1).
+        The base class ignores it, so an algorithm that only defines :meth:`step` works
+        unchanged.
+
+        Parameters
+        ----------
+        theta_rad : float
+            Flap angle [rad] at the end of that segment.
+        velocity_radps : float
+            Flap velocity [rad/s] over that segment.
+        age_periods : float
+            How many control periods before ``t_k`` the segment ended: 0 with an
+            interpolating servo, 1 with the ideal servo of ``thesis``, plus the problem's
+            ``feedback_delay_periods``. An algorithm brings the sample forward with the
+            commands it issued since. At the first step the sample is
+            ``(neutral angle, 0, 0)``.
+
+        Notes
+        -----
+        On a four-flap problem (an algorithm that handles every channel) ``theta_rad`` and
+        ``velocity_radps`` are arrays of the four flaps in
+        :data:`~cueing_bench.model.seat.FLAP_NAMES` order; the harness reuses them, so copy what
+        you keep.
+        """
+
+    def step(self, demand: float, future: NDArray[np.float64] | None = None) -> float:
+        """Map one demand sample to one flap command.
+
+        Parameters
+        ----------
+        demand : float
+            Heave demand ``u_a`` [m/s^2] at ``t_k`` (increment from 1 g, positive presses
+            the pilot into the seat).
+        future : ndarray, optional
+            The next demand samples on the control grid, only for ``needs_preview``.
+
+        Returns
+        -------
+        float
+            Flap angle [rad] wanted at ``t_k + problem.command_lead_s``.
+
+        Notes
+        -----
+        On a four-flap problem (an algorithm whose ``channels`` are all three) ``demand``
+        is the array ``[u_x, u_y, u_z]`` [m/s^2] (SPEC 11.6), ``future`` has shape (N, 3),
+        and the return value is the four absolute flap angles [rad] in
+        :data:`~cueing_bench.model.seat.FLAP_NAMES` order.
+        """
+        raise NotImplementedError
+
+    def design(self) -> dict[str, Any]:
+        """JSON-ready description of the offline design (for reports); empty by default."""
+        return {}
+
+    # helpers for subclasses -----------------------------------------------------
+    def _param_bool(self, name: str) -> bool:
+        """Read a true/false parameter, raising ``ConfigError`` that names it otherwise."""
+        value = self.params[name]
+        if not isinstance(value, bool):
+            raise ConfigError(f"{self.algorithm_name()}: parameter {name} must be true or "
+                              f"false, got {value!r}")
+        return value
+
+    def _param_float_or_none(self, name: str, **checks: Any) -> float | None:
+        """Like :meth:`_param_float`, but ``None`` is allowed and returned as is."""
+        if self.params[name] is None:
+            return None
+        return self._param_float(name, **checks)
+
+    def _param_float(self, name: str, *, minimum: float | None = None,
+                     strictly_positive: bool = False) -> float:
+        """Read a numeric parameter, raising ``ConfigError`` that names it when invalid."""
+        value = self.params[name]
+        try:
+            x = float(value)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{self.algorithm_name()}: parameter {name} must be a number, "
+                              f"got {value!r}") from None
+        if not math.isfinite(x):
+            raise ConfigError(f"{self.algorithm_name()}: parameter {name} must be finite")
+        if strictly_positive and x <= 0:
+            raise ConfigError(f"{self.algorithm_name()}: parameter {name} must be > 0, got {x}")
+        if minimum is not None and x < minimum:
+            raise ConfigError(f"{self.algorithm_name()}: parameter {name} must be >= "
+                              f"{minimum}, got {x}")
+        return x

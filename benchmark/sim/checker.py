@@ -1,0 +1,354 @@
+"""``check_algorithm``: does an algorithm class keep the interface contract?
+
+Gymnasium's ``check_env`` for cueing algorithms (SPEC sections 5 and 11.1). Plugin authors
+run it (``cuebench check my_pkg.mod:MyAlgo``) before submitting rows; the test suite runs
+it over every registered algorithm. Each rule is a small function that returns the
+problems it found; :func:`check_algorithm` runs them all and reports every failure.
+
+Rules
+-----
+``constructs``
+    It builds on every preset with its defaults.
+``rejects_unknown_parameters``
+    An unknown keyword parameter raises :class:`~cueing_bench.errors.ConfigError`.
+``documents_parameters``
+    Every key of ``defaults`` is named in the class docstring (or a base class's).
+``finite_commands``
+    ``step()`` returns a finite real number on a step and a sine demand, with the
+    harness's feedback samples.
+``deterministic``
+    Two runs (after ``reset()``, and on a fresh instance) give the same commands bit for
+    bit.
+``json_design``
+    ``design()`` returns a dict that ``json.dumps`` accepts as it is.
+``problem_untouched``
+    Construction and runs leave the problem it was given unchanged.
+``feedback_interface``
+    ``observe(theta_rad, velocity_radps, age_periods)`` accepts the harness's samples,
+    also with an older sample (``feedback_delay_periods = 2``), and returns None.
+``within_limits``
+    No command leaves the flap's (every flap's) angle limits, also with
+    ``preload_deg = 4`` (an algorithm that refuses the preload with a
+    :class:`~cueing_bench.errors.ConfigError` is listed as skipped there).
+
+On ``four_flap`` the algorithm is built as the harness builds it: itself when its
+``channels`` are all three, else one instance per channel
+(:class:`cueing_bench.sim.per_channel.PerChannel`); a class that declares ``per_channel = False``
+is skipped there (listed in :attr:`CheckReport.skipped`, not a failure).
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import math
+import pickle
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from cueing_bench.data.dataset import Dataset
+from cueing_bench.errors import AlgorithmError, ConfigError
+from cueing_bench.model.problem import PRESETS, CueingProblem
+from cueing_bench.model.seat import FLAP_NAMES, flap_column
+from cueing_bench.sim.algorithm import CueingAlgorithm
+from cueing_bench.sim.loop import run_closed_loop
+from cueing_bench.sim.per_channel import ChannelSupportError, build_algorithm
+from cueing_bench.units import G0_MPS2
+
+__all__ = ["RULES", "AlgorithmCheckError", "CheckReport", "check_algorithm"]
+
+
+class AlgorithmCheckError(AlgorithmError):
+    """An algorithm broke one or more rules of the contract (all are listed)."""
+
+
+@dataclass
+class CheckReport:
+    """Outcome of :func:`check_algorithm`: ``failures`` maps rule -> list of problems."""
+
+    algorithm: str
+    failures: dict[str, list[str]] = field(default_factory=dict)
+    passed: list[str] = field(default_factory=list)
+    skipped: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return not self.failures
+
+    def summary(self) -> str:
+        """One line per failed rule (or ``OK``)."""
+        if self.ok:
+            return f"{self.algorithm}: OK ({len(self.passed)} rules)"
+        return "\n".join(f"{self.algorithm}: {rule}: {'; '.join(msgs)}"
+                         for rule, msgs in self.failures.items())
+
+
+def _signals(problem: CueingProblem, duration_s: float) -> list[Dataset]:
+    h = problem.sim_dt_s
+    n = round(duration_s / h) + 1
+    t = np.arange(n) * h
+    step = np.where(t >= 0.2 * duration_s, 2.0, 0.0)
+    sine = 2.0 * np.sin(2 * np.pi * 1.5 * t)
+    if problem.seat is not None:  # every channel moves: surge step, lateral and heave sines
+        f_step = np.column_stack([step, -0.5 * step, -(G0_MPS2 + step)])
+        f_sine = np.column_stack([0.5 * sine, sine, -(G0_MPS2 + sine)])
+        tt = np.asarray(t, dtype=np.float64)
+        return [Dataset("check_step", tt, np.asarray(f_step, dtype=np.float64), kind="step",
+                        step_time_s=0.2 * duration_s),
+                Dataset("check_sine", tt, np.asarray(f_sine, dtype=np.float64))]
+    return [Dataset.from_heave_demand("check_step", t, step, kind="step",
+                                      step_time_s=0.2 * duration_s),
+            Dataset.from_heave_demand("check_sine", t, sine)]
+
+
+def _build(cls: type[CueingAlgorithm], prob: CueingProblem, **params: Any) -> CueingAlgorithm:
+    """The algorithm as the harness builds it (per channel on the seat where it must)."""
+    return build_algorithm(cls, prob.design_view(), **params)
+
+
+def _commands(problem: CueingProblem, algo: CueingAlgorithm, ds: Dataset) -> np.ndarray:
+    res = run_closed_loop(problem, algo, ds)
+    frame = res.frame
+    cols = ([flap_column("theta_cmd", f, "rad") for f in FLAP_NAMES]
+            if problem.seat is not None else ["theta_cmd_rad"])
+    return frame[cols].to_numpy()[::problem.steps_per_control]
+
+
+def _fingerprint(problem: CueingProblem) -> bytes:
+    return pickle.dumps(problem)
+
+
+class _Context:
+    """What the rules share: the class, its problems and one instance per preset."""
+
+    def __init__(self, cls: type[CueingAlgorithm], presets: tuple[str, ...],
+                 duration_s: float) -> None:
+        self.cls = cls
+        self.presets = presets
+        self.duration_s = duration_s
+        self.instances: dict[str, tuple[CueingProblem, CueingAlgorithm]] = {}
+        self.errors: dict[str, str] = {}
+        self.skipped: dict[str, str] = {}
+        for preset in presets:
+            prob = CueingProblem.from_preset(preset)
+            try:
+                self.instances[preset] = (prob, _build(cls, prob))
+            except ChannelSupportError as exc:  # declared: not a failure
+                self.skipped[preset] = str(exc)
+            except Exception as exc:
+                self.errors[preset] = f"{type(exc).__name__}: {exc}"
+
+
+def _constructs(ctx: _Context) -> list[str]:
+    return [f"fails to build on preset {p!r} with its defaults ({e})"
+            for p, e in ctx.errors.items()]
+
+
+def _rejects_unknown(ctx: _Context) -> list[str]:
+    prob = CueingProblem.from_preset("default")
+    try:
+        _build(ctx.cls, prob, __cuebench_no_such_parameter__=1)
+    except ConfigError:
+        return []
+    except Exception as exc:
+        return [f"an unknown parameter raised {type(exc).__name__}, not ConfigError"]
+    return ["accepts an unknown parameter silently"]
+
+
+def _documents(ctx: _Context) -> list[str]:
+    docs = " ".join(inspect.getdoc(c) or "" for c in ctx.cls.__mro__
+                    if issubclass(c, CueingAlgorithm))
+    return [f"parameter {k!r} is not described in the docstring" for k in ctx.cls.defaults
+            if k not in docs]
+
+
+def _finite(ctx: _Context) -> list[str]:
+    out = []
+    for preset, (prob, algo) in ctx.instances.items():
+        for ds in _signals(prob, ctx.duration_s):
+            try:
+                cmd = _commands(prob, algo, ds)
+            except AlgorithmError as exc:
+                out.append(f"{preset}/{ds.name}: {exc}")
+                continue
+            if not np.all(np.isfinite(cmd)):
+                out.append(f"{preset}/{ds.name}: non-finite command")
+        algo.reset()
+        if prob.seat is not None:
+            seat_step: Any = algo.step  # the four-flap interface: arrays
+            flaps = np.asarray(seat_step(np.zeros(3)), dtype=float)
+            if flaps.shape != (4,) or not np.all(np.isfinite(flaps)):
+                out.append(f"{preset}: step([0, 0, 0]) returned {flaps!r}, not 4 finite "
+                           "flap angles")
+            continue
+        sample = algo.step(0.0)
+        if isinstance(sample, bool) or not isinstance(sample, (int, float, np.floating)):
+            out.append(f"{preset}: step() returned {type(sample).__name__}, not a float")
+    return out
+
+
+def _within_limits(ctx: _Context) -> list[str]:
+    """The commands stay inside every flap's angle limits, also with a preload (SPEC 11.6:
+    the preload is the neutral angle; commands outside are counted as violations)."""
+    out = []
+    for preset, (prob, algo) in ctx.instances.items():
+        for label, problem, a in (("", prob, algo),
+                                  (" with preload_deg = 4",
+                                   CueingProblem.from_preset(preset, preload_deg=4.0), None)):
+            try:
+                try:
+                    a = a if a is not None else _build(ctx.cls, problem)
+                except ConfigError as exc:  # a declared refusal of the preload
+                    ctx.skipped[f"{preset}{label}"] = str(exc)
+                    continue
+                for ds in _signals(problem, ctx.duration_s):
+                    res = run_closed_loop(problem, a, ds)
+                    if res.command_violation_count:
+                        out.append(f"{preset}{label}/{ds.name}: {res.command_violation_count} "
+                                   "commands outside the angle limits")
+            except Exception as exc:
+                out.append(f"{preset}{label}: {type(exc).__name__}: {exc}")
+    return out
+
+
+def _deterministic(ctx: _Context) -> list[str]:
+    out = []
+    for preset, (prob, algo) in ctx.instances.items():
+        ds = _signals(prob, ctx.duration_s)[1]
+        try:
+            a = _commands(prob, algo, ds)
+            b = _commands(prob, algo, ds)  # reset() by the harness in between
+            c = _commands(prob, _build(ctx.cls, prob), ds)
+        except Exception as exc:
+            out.append(f"{preset}: {type(exc).__name__}: {exc}")
+            continue
+        if not np.array_equal(a, b, equal_nan=True):
+            out.append(f"{preset}: a second run after reset() gives other commands")
+        if not np.array_equal(a, c, equal_nan=True):
+            out.append(f"{preset}: a fresh instance gives other commands")
+    return out
+
+
+def _json_design(ctx: _Context) -> list[str]:
+    out = []
+    for preset, (_, algo) in ctx.instances.items():
+        try:
+            d = algo.design()
+        except Exception as exc:
+            out.append(f"{preset}: design() raised {type(exc).__name__}: {exc}")
+            continue
+        if not isinstance(d, dict):
+            out.append(f"{preset}: design() returned {type(d).__name__}, not a dict")
+            continue
+        try:
+            json.dumps(d, allow_nan=True)
+        except (TypeError, ValueError) as exc:
+            out.append(f"{preset}: design() is not JSON-serialisable ({exc})")
+    return out
+
+
+def _problem_untouched(ctx: _Context) -> list[str]:
+    out = []
+    for preset in ctx.presets:
+        prob = CueingProblem.from_preset(preset).design_view()
+        before = _fingerprint(prob)
+        try:
+            algo = build_algorithm(ctx.cls, prob)
+            _commands(prob, algo, _signals(prob, ctx.duration_s)[0])
+        except Exception:
+            continue  # reported by the other rules
+        if _fingerprint(prob) != before:
+            out.append(f"{preset}: the algorithm changed the problem it was given")
+    return out
+
+
+def _feedback(ctx: _Context) -> list[str]:
+    out = []
+    sig = inspect.signature(ctx.cls.observe)
+    try:
+        sig.bind(None, 0.0, 0.0, 0.0)
+    except TypeError:
+        return [f"observe{sig} does not take (theta_rad, velocity_radps, age_periods)"]
+    for preset, (prob, algo) in ctx.instances.items():
+        algo.reset()
+        zero: Any = np.zeros(len(FLAP_NAMES)) if prob.seat is not None else 0.0
+        try:
+            returned: object = algo.observe(zero, zero, 0.0)  # type: ignore[func-returns-value]
+            if returned is not None:
+                out.append(f"{preset}: observe() returned a value (it must return None)")
+        except Exception as exc:
+            out.append(f"{preset}: observe() raised {type(exc).__name__}: {exc}")
+    try:
+        old = CueingProblem.from_preset("default", feedback_delay_periods=2)
+        algo = _build(ctx.cls, old)
+        cmd = _commands(old, algo, _signals(old, ctx.duration_s)[0])
+        if not np.all(np.isfinite(cmd)):
+            out.append("feedback_delay_periods = 2: non-finite command")
+    except Exception as exc:
+        out.append(f"feedback_delay_periods = 2: {type(exc).__name__}: {exc}")
+    return out
+
+
+#: The rules, in the order they run.
+RULES: dict[str, Callable[[_Context], list[str]]] = {
+    "constructs": _constructs,
+    "rejects_unknown_parameters": _rejects_unknown,
+    "documents_parameters": _documents,
+    "finite_commands": _finite,
+    "deterministic": _deterministic,
+    "json_design": _json_design,
+    "problem_untouched": _problem_untouched,
+    "feedback_interface": _feedback,
+    "within_limits": _within_limits,
+}
+
+
+def check_algorithm(cls: type[CueingAlgorithm] | str, *, presets: tuple[str, ...] = PRESETS,
+                    duration_s: float = 1.0, raise_on_failure: bool = True) -> CheckReport:
+    """Check an algorithm class (or a registered name / ``module:Class``) against the
+    interface contract (the rules of this module).
+
+    Parameters
+    ----------
+    cls : type or str
+        The class, or a name for :func:`cueing_bench.get_algorithm`.
+    presets : tuple of str
+        Presets to build it on (default all).
+    duration_s : float
+        Length [s] of the test signals.
+    raise_on_failure : bool
+        Raise :class:`AlgorithmCheckError` listing every failure (default), else return
+        the report.
+
+    Raises
+    ------
+    AlgorithmCheckError
+        A rule failed (with ``raise_on_failure``).
+    """
+    if isinstance(cls, str):
+        from cueing_bench.sim.algorithm_registry import get_algorithm
+
+        cls = get_algorithm(cls)
+    if not (isinstance(cls, type) and issubclass(cls, CueingAlgorithm)):
+        raise AlgorithmCheckError(f"{cls!r} is not a CueingAlgorithm subclass")
+    if not (math.isfinite(duration_s) and duration_s > 0):
+        raise ConfigError(f"duration_s must be > 0, got {duration_s}")
+    ctx = _Context(cls, tuple(presets), duration_s)
+    report = CheckReport(cls.algorithm_name(), skipped=ctx.skipped)
+    for rule, fn in RULES.items():
+        if rule != "constructs" and not ctx.instances and rule not in (
+                "rejects_unknown_parameters", "documents_parameters", "feedback_interface"):
+            continue
+        try:
+            problems = fn(ctx)
+        except Exception as exc:  # a rule must report, not crash
+            problems = [f"check raised {type(exc).__name__}: {exc}"]
+        if problems:
+            report.failures[rule] = problems
+        else:
+            report.passed.append(rule)
+    if raise_on_failure and not report.ok:
+        raise AlgorithmCheckError(report.summary().replace("\n", " | "))
+    return report

@@ -1,0 +1,56 @@
+"""The unscored warm-up before t = 0 that brings the flaps to their preload (SPEC 11.6).
+
+With ``preload_deg > 0`` the harness ramps every flap from rest at 0 to the preload, within
+the plant's limits, and holds it: a linear command ramp over :data:`RAMP_S` seconds (at most
+16.5 deg / 2 s = 0.14 rad/s, far inside the rate and acceleration limits), then the hold,
+:data:`WARMUP_S` seconds in all. The drive holds its (quantised) target exactly, so the
+flap ends the warm-up at rest at ``plant.quantise_rad(preload)``; that angle is the run's
+neutral angle and its force the t = 0 reference of the scores. Algorithms see no demand
+during the warm-up and start (``reset()``) at the preload.
+"""
+
+from __future__ import annotations
+
+from cueing_bench.model.plant import FlapSimulator
+
+__all__ = ["RAMP_S", "WARMUP_S", "warm_up"]
+
+#: Length of the warm-up [s].
+WARMUP_S = 5.0
+#: Length of its ramp [s]; the rest holds the preload (the perception model's transient
+#: decays by a factor of about exp(-6 s^-1 x 3 s) = 1e-8 before t = 0).
+RAMP_S = 2.0
+
+
+def warm_up(sim: FlapSimulator, preload_rad: float, dt_s: float, *,
+            duration_s: float = WARMUP_S, ramp_s: float = RAMP_S) -> float:
+    """Drive ``sim`` from rest at 0 to rest at the preload; return the flap angle [rad].
+
+    Parameters
+    ----------
+    sim : FlapSimulator
+        The run's flap (reset to 0 first).
+    preload_rad : float
+        The preload (neutral angle) [rad]; 0 leaves the flap at rest at 0.
+    dt_s : float
+        Control period [s]: one command per period, through the plant's limits.
+    duration_s, ramp_s : float
+        Length of the warm-up and of its ramp [s].
+
+    Returns
+    -------
+    float
+        The angle the flap rests at [rad]: the quantised target the drive holds.
+    """
+    sim.reset(0.0)
+    if preload_rad == 0.0:
+        return 0.0
+    n = max(1, round(duration_s / dt_s))
+    n_ramp = max(1, min(n, round(ramp_s / dt_s)))
+    for k in range(n):
+        sim.advance(preload_rad * min(1.0, (k + 1) / n_ramp), dt_s)
+    held = min(sim.plant.quantise_rad(min(max(preload_rad, 0.0),
+                                          sim.plant.limits.theta_max_rad)),
+               sim.plant.limits.theta_max_rad)
+    sim.reset(held)  # at rest: the drive holds its target exactly (not within round-off)
+    return held
