@@ -8,8 +8,9 @@ at the control period and run with the command lead of SPEC section 3.
 With a preload (SPEC 11.6) the filter's output is the deviation from the neutral angle.
 On the four-flap seat one filter per channel (designed on the channel's equivalent flap,
 whose static map ``m / (r k)`` is the channel's) feeds the channel clip, allocation stage
-and flap clip of :mod:`cueing_bench.algorithms.seat_allocation`; each channel's anti-windup acts when its own
-channel clip acted (it cannot see the flap clip, where the channels share a flap).
+and flap clip of :class:`~cueing_bench.sim.allocation.SeatAllocation`; each channel's
+anti-windup acts when its own channel clip acted (it cannot see the flap clip, where the
+channels share a flap).
 """
 
 from __future__ import annotations
@@ -18,10 +19,10 @@ from typing import Any, ClassVar
 
 import control as ct
 import numpy as np
-from cueing_bench.algorithms.seat_allocation import SeatAllocation
+from cueing_bench.algorithms.seat_channels import SeatChannels
 from cueing_bench.model.filters import HISTORY_PERIODS, LeadFilter
 from cueing_bench.model.problem import CueingProblem
-from cueing_bench.model.seat import CHANNELS, MIX
+from cueing_bench.model.seat import CHANNELS
 from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable
 
 __all__ = ["ClassicalWashout"]
@@ -30,7 +31,7 @@ __all__ = ["ClassicalWashout"]
 _NO_SAMPLE = (0.0, 0.0, -1.0)
 
 
-class ClassicalWashout(CueingAlgorithm):
+class ClassicalWashout(SeatChannels, CueingAlgorithm):
     """Classical washout: scale, low-pass sustained cue, optional onset, static map, limiter.
 
     Parameters
@@ -87,27 +88,9 @@ class ClassicalWashout(CueingAlgorithm):
                      self._param_float("zeta_onset", strictly_positive=True))
         self._limit = bool(self.params["limit"])
         self._feedback = bool(self.params["feedback"]) and self._limit
-        self._neutral = self.problem.neutral_rad
-        self._seat = None if self.problem.seat is None else SeatAllocation(self.problem)
-        views = [self.problem] if self._seat is None else self._seat.views
-        self._cores = [_Channel(v, scale, w, zeta, onset) for v in views]
+        self._setup_channels(lambda v: _Channel(v, scale, w, zeta, onset))
         self.transfer_function = self._cores[-1].transfer_function  # heave's
         self._filter = self._cores[-1].filter  # heave's (tests read its state)
-        self._theta_max = self.problem.plant.limits.theta_max_rad
-        self._dev = np.zeros(len(self._cores))
-
-    def reset(self) -> None:
-        for c in self._cores:
-            c.reset()
-
-    def observe(self, theta_rad: Any, velocity_radps: Any, age_periods: float) -> None:
-        if self._seat is None:
-            self._cores[0].sample = (theta_rad - self._neutral, velocity_radps, age_periods)
-            return
-        seat = self._seat
-        seat.channel_sample(theta_rad, velocity_radps)
-        for i, c in enumerate(self._cores):
-            c.sample = (float(seat.theta_dev[i]), float(seat.velocity[i]), age_periods)
 
     def step(self, demand: Any, future: np.ndarray | None = None) -> Any:
         if self._seat is None:
@@ -129,10 +112,7 @@ class ClassicalWashout(CueingAlgorithm):
                 c.anti_windup()
             dev[i] = c.filter.step(float(demand[i]))
         if not self._limit:  # the flap angles of the allocation, unclipped
-            out = seat.flaps
-            np.dot(MIX, dev, out=out)
-            out += self._neutral
-            return out
+            return seat.place(dev)
         seat.clip_channels(dev)  # the channel's own limit: what its anti-windup knows
         for i, c in enumerate(self._cores):
             c.clipped[ks[i] % HISTORY_PERIODS] = bool(seat.channel_clipped[i])
@@ -141,10 +121,9 @@ class ClassicalWashout(CueingAlgorithm):
     def design(self) -> dict[str, Any]:
         tf = self.transfer_function
         if self._seat is not None:
-            return {"kind": "per_channel", "allocation": "theta = neutral + MIX @ channel "
-                    "deviation, clipped to each flap's limits", "feedback": self._feedback,
-                    "channels": {ch: _tf_design(c.transfer_function)
-                                 for ch, c in zip(CHANNELS, self._cores, strict=True)}}
+            return self._channels_design(
+                "theta = neutral + MIX @ channel deviation, clipped to each flap's limits",
+                lambda c: _tf_design(c.transfer_function), feedback=self._feedback)
         return {
             "kind": "transfer_function",
             "num": [float(v) for v in np.atleast_1d(tf.num[0][0])],

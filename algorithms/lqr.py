@@ -9,8 +9,8 @@ plain state update that returns the command one ``command_lead_s`` ahead.
 The filter's states are deviations from the neutral angle (the preload, SPEC 11.6): the
 design is around the preloaded operating point, and ``r1`` weighs the distance from it.
 On the four-flap seat one filter per channel (designed on the channel's equivalent flap)
-feeds the allocation stage and clip of :mod:`cueing_bench.algorithms.seat_allocation`, with each channel's
-feedback in channel coordinates.
+feeds the allocation stage and clip of :class:`~cueing_bench.sim.allocation.SeatAllocation`,
+with each channel's feedback in channel coordinates.
 """
 
 from __future__ import annotations
@@ -19,12 +19,12 @@ from typing import Any, ClassVar
 
 import control as ct
 import numpy as np
-from cueing_bench.algorithms.seat_allocation import SeatAllocation
+from cueing_bench.algorithms.seat_channels import SeatChannels
 from cueing_bench.errors import ConfigError
 from cueing_bench.model.exact import foh_blocks
 from cueing_bench.model.filters import LeadFilter
 from cueing_bench.model.problem import CueingProblem
-from cueing_bench.model.seat import CHANNELS, MIX
+from cueing_bench.model.seat import CHANNELS
 from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable
 
 __all__ = ["DESIGN_DEFAULTS", "DESIGN_TUNABLE", "LQRWashout", "design_lqr",
@@ -123,7 +123,7 @@ def design_lqr(design_model: Any, Q: float, r1: float, r2: float, R: float
     return {"K": K, "P": P, "filter": filt, "care_residual": float(np.linalg.norm(res) / scale)}
 
 
-class LQRWashout(CueingAlgorithm):
+class LQRWashout(SeatChannels, CueingAlgorithm):
     """LQR optimal washout filter from heave demand to flap angle.
 
     Parameters
@@ -159,10 +159,7 @@ class LQRWashout(CueingAlgorithm):
     def setup(self) -> None:
         p = read_design_params(self)
         self._feedback = self._param_bool("feedback")
-        self._neutral = self.problem.neutral_rad
-        self._seat = None if self.problem.seat is None else SeatAllocation(self.problem)
-        views = [self.problem] if self._seat is None else self._seat.views
-        self._cores = [_Channel(v, p, self._feedback) for v in views]
+        self._setup_channels(lambda v: _Channel(v, p, self._feedback))
         heave = self._cores[-1]
         self.K = heave.K
         self.care_solution = heave.care_solution
@@ -170,21 +167,6 @@ class LQRWashout(CueingAlgorithm):
         self.filter = heave.filter
         self.poles = heave.poles
         self.dc_gain = heave.dc_gain
-        self._theta_max = self.problem.plant.limits.theta_max_rad
-        self._dev = np.zeros(len(self._cores))
-
-    def reset(self) -> None:
-        for c in self._cores:
-            c.reset()
-
-    def observe(self, theta_rad: Any, velocity_radps: Any, age_periods: float) -> None:
-        if self._seat is None:
-            self._cores[0].sample = (theta_rad - self._neutral, velocity_radps, age_periods)
-            return
-        seat = self._seat
-        seat.channel_sample(theta_rad, velocity_radps)
-        for i, c in enumerate(self._cores):
-            c.sample = (float(seat.theta_dev[i]), float(seat.velocity[i]), age_periods)
 
     def step(self, demand: Any, future: np.ndarray | None = None) -> Any:
         if self._seat is None:
@@ -198,20 +180,15 @@ class LQRWashout(CueingAlgorithm):
             dev[i] = c.step(float(demand[i])) if self._feedback else c.lead.step(
                 float(demand[i]))
         if not self._feedback:  # the thesis's open loop: no clip
-            out = self._seat.flaps
-            np.dot(MIX, dev, out=out)
-            out += self._neutral
-            return out
+            return self._seat.place(dev)
         self._seat.clip_channels(dev)
         return self._seat.allocate(dev)
 
     def design(self) -> dict[str, Any]:
         if self._seat is not None:
-            return {"kind": "per_channel", "allocation": "theta = neutral + MIX @ channel "
-                    "deviation, clipped to each flap's limits (feedback only)",
-                    "feedback": self._feedback,
-                    "channels": {ch: c.summary() for ch, c in zip(CHANNELS, self._cores,
-                                                                  strict=True)}}
+            return self._channels_design(
+                "theta = neutral + MIX @ channel deviation, clipped to each flap's limits "
+                "(feedback only)", lambda c: c.summary(), feedback=self._feedback)
         tf = ct.ss2tf(self.filter)
         poles = sorted(self.poles, key=lambda p: (p.real, p.imag))
         return {

@@ -99,8 +99,8 @@ class MPCDaqp(LinearMPC):
     iter_limit : int
         DAQP active-set iterations per solve (default 1000); hitting it is a solver
         failure.
-    (plus the common MPC parameters of :class:`cueing_bench.algorithms.mpc.linear.LinearMPC`; the form is
-    always ``condensed``)
+    (plus the common MPC parameters of
+    :class:`cueing_bench.algorithms.mpc.linear.LinearMPC`; the form is always ``condensed``)
     """
 
     defaults: ClassVar[dict[str, Any]] = {

@@ -152,12 +152,12 @@ class MPCOsqp(LinearMPC):
     (plus the common MPC parameters of :class:`cueing_bench.algorithms.mpc.linear.LinearMPC`; here
     ``variables='auto'`` means ``contact`` when the contact rows are on: measured on
     every built-in dataset, ADMM needs far fewer iterations with them, see
-    ``reports/benchmarks/mpc_step.md``)
+    ``reports/studies/mpc_step.md``)
     """
 
     preferred_variables = "contact"
     #: the same QP as mpc_daqp at 13-78x its per-step time with the contact rows
-    #: (``reports/benchmarks/mpc_step.md``): runs when named, out of the default run,
+    #: (``reports/studies/mpc_step.md``): runs when named, out of the default run,
     #: which it alone would take past a minute
     in_default_run: ClassVar[bool] = False
 

@@ -2,9 +2,9 @@
 
 SPEC 11.2: the DARE gain of the (unblocked) segment model at ``dt_s``, which is the
 terminal gain of the MPCs at their defaults, run on the same discretisation and the same
-state handling (:class:`cueing_bench.algorithms.mpc.linear.LinearMPC`: feedback, history, command lead) with
-the plan's pre-stabilised decision fixed at zero, i.e. ``v = -K x``. It is one row away
-from the MPCs: the difference between the two is what the constraints buy.
+state handling (:class:`cueing_bench.algorithms.mpc.linear.LinearMPC`: feedback, history,
+command lead) with the plan's pre-stabilised decision fixed at zero, i.e. ``v = -K x``. It
+is one row away from the MPCs: the difference between the two is what the constraints buy.
 """
 
 from __future__ import annotations

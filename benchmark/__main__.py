@@ -1,4 +1,4 @@
-"""``python -m benchmark`` is ``cuebench``."""
+"""``python -m cueing_bench`` is ``cuebench``."""
 
 import sys
 

@@ -14,13 +14,9 @@ import os
 import signal
 import sys
 
-__all__ = ["INTERRUPTED", "INTERRUPTED_MESSAGE", "main"]
+from cueing_bench.errors import INTERRUPTED, INTERRUPTED_MESSAGE
 
-#: Exit code of an interrupted command (128 + SIGINT).
-INTERRUPTED = 130
-#: What an interrupt outside a run's rows says (files are complete: writes are atomic).
-INTERRUPTED_MESSAGE = ("interrupted; every file already written is complete (rerun to "
-                       "finish)")
+__all__ = ["main"]
 
 
 def _leave(code: int) -> None:

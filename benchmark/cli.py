@@ -1,4 +1,4 @@
-"""Command line: ``cuebench`` (also ``python -m benchmark``), SPEC section 9.
+"""Command line: ``cuebench`` (also ``python -m cueing_bench``), SPEC section 9.
 
 Exit codes: 0 every row ok; 1 the run finished but some rows failed (or ``compare``
 found a regression); 2 bad input or configuration, reported as one line on stderr.
@@ -13,7 +13,13 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from cueing_bench.errors import ConfigError, CueingBenchError, RunInterrupted
+from cueing_bench.errors import (
+    INTERRUPTED,
+    INTERRUPTED_MESSAGE,
+    ConfigError,
+    CueingBenchError,
+    RunInterrupted,
+)
 
 __all__ = ["main"]
 
@@ -379,8 +385,6 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into head & co.
         return 0
     except KeyboardInterrupt:
-        from cueing_bench._entry import INTERRUPTED, INTERRUPTED_MESSAGE
-
         print(f"cuebench {args.command}: {INTERRUPTED_MESSAGE}", file=sys.stderr)
         return INTERRUPTED
     parser.print_help()

@@ -8,6 +8,8 @@ can print it as one line and exit with code 2.
 from __future__ import annotations
 
 __all__ = [
+    "INTERRUPTED",
+    "INTERRUPTED_MESSAGE",
     "AlgorithmError",
     "ConfigError",
     "CueingBenchError",
@@ -50,3 +52,10 @@ class RunInterrupted(CueingBenchError):  # noqa: N818 (an outcome, not a fault)
                          f"({selected} selected); the rows in progress were discarded "
                          "(rerun to finish)")
         self.out, self.saved, self.selected = out, saved, selected
+
+
+#: Exit code of an interrupted command (128 + SIGINT).
+INTERRUPTED = 130
+#: What an interrupt outside a run's rows says (files are complete: writes are atomic).
+INTERRUPTED_MESSAGE = ("interrupted; every file already written is complete (rerun to "
+                       "finish)")

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The factorial ablation: feedback x constraint handling, nominal and under model error.
 
-    python benchmarks/ablation.py [--jobs 2]     # writes reports/benchmarks/ablation.md
+    python studies/ablation.py [--jobs 2]     # writes reports/studies/ablation.md
 
 Rows: ``none``; ``classical``, ``lqr``, the MPC's unconstrained twin ``mpc_unconstrained``
 and ``mpc_daqp`` (the QP every linear MPC backend solves; the fastest), each with the
@@ -173,7 +173,7 @@ def report(out: Path, md: Path) -> None:
     res = read_results(out)
     cam = out / "cam_mismatch.csv"
     lines = ["# Ablation: measured feedback and constraint handling", "",
-             "Command: `python benchmarks/ablation.py`; results directory "
+             "Command: `python studies/ablation.py`; results directory "
              f"`{out.relative_to(ROOT) if out.is_relative_to(ROOT) else out}` "
              f"(reproducible rows; rerun skips finished ones). Date "
              f"{time.strftime('%Y-%m-%d', time.gmtime())}. Cells: sensed_nrmse; SGM: "
@@ -247,13 +247,13 @@ def report(out: Path, md: Path) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description="factorial ablation (feedback x constraints)")
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--out", default=str(ROOT / "reports" / "benchmarks" / "ablation_run"))
+    ap.add_argument("--out", default=str(ROOT / "reports" / "studies" / "ablation_run"))
     ap.add_argument("--report-only", action="store_true")
     args = ap.parse_args()
     out = Path(args.out)
     if not args.report_only:
         run_all(out, args.jobs)
-    report(out, ROOT / "reports" / "benchmarks" / "ablation.md")
+    report(out, ROOT / "reports" / "studies" / "ablation.md")
 
 
 if __name__ == "__main__":

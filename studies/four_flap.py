@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """The four-flap seat (SPEC 11.6, issue 16): limits, MPC vs per-channel lqr, preload, run time.
 
-    python benchmarks/four_flap.py [--jobs 1] [--skip-timing]
-        # writes reports/benchmarks/four_flap.md (results in reports/benchmarks/four_flap/)
+    python studies/four_flap.py [--jobs 1] [--skip-timing]
+        # writes reports/studies/four_flap.md (results in reports/studies/four_flap/)
 
 Sections (every number is measured here, through the suite's own harness):
 
@@ -423,8 +423,8 @@ def main() -> int:
     ap.add_argument("--with-osqp", action="store_true",
                     help="also run mpc_osqp on four_flap (slow: OSQP on the MIMO QP)")
     args = ap.parse_args()
-    out = ROOT / "reports" / "benchmarks" / "four_flap"
-    md = ROOT / "reports" / "benchmarks" / "four_flap.md"
+    out = ROOT / "reports" / "studies" / "four_flap"
+    md = ROOT / "reports" / "studies" / "four_flap.md"
     all_sets = [d.name for d in builtin_datasets()]
     cmp_algos = [LQR, MPC, MPC_PC, "mpc_unconstrained", "classical", "none"]
     if args.with_osqp:
@@ -445,7 +445,7 @@ def main() -> int:
     compute(out, configs, args.jobs)
     res = read_results(out)
     lines = ["# The four-flap seat: limits, MIMO MPC vs per channel, preload, run time",
-             "", f"Command: `python benchmarks/four_flap.py`; started {started}; results "
+             "", f"Command: `python studies/four_flap.py`; started {started}; results "
              f"directory `{out.relative_to(ROOT)}` (reproducible rows; a rerun skips finished "
              f"ones). Load average at the start {load0[0]:.2f} / {load0[1]:.2f} / "
              f"{load0[2]:.2f} (2 cores).", ""]

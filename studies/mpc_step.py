@@ -25,12 +25,12 @@ those outside the default run), in the closed loop of ``cueing_bench.simulate``:
 - the load average around each timing block (two cores here; other processes share
   them unless the machine is idle).
 
-Writes ``reports/benchmarks/mpc_step.md``.
+Writes ``reports/studies/mpc_step.md``.
 
 Usage::
 
-    python benchmarks/mpc_step.py                       # everything, about 3 h
-    python benchmarks/mpc_step.py --repeats 1 --quick   # a few datasets, minutes
+    python studies/mpc_step.py                       # everything, about 3 h
+    python studies/mpc_step.py --repeats 1 --quick   # a few datasets, minutes
 """
 
 from __future__ import annotations
@@ -65,10 +65,10 @@ from cueing_bench.algorithms.mpc_unconstrained import MPCUnconstrained
 from cueing_bench.data.catalog import builtin_datasets
 from cueing_bench.model.filters import HISTORY_PERIODS
 from cueing_bench.results.provenance import machine_info, package_versions
-from cueing_bench.scoring.metrics import sensed_nrmse
+from cueing_bench.scoring.functions import sensed_nrmse
 
 ROOT = Path(__file__).resolve().parent.parent
-COMMAND = "python benchmarks/mpc_step.py"
+COMMAND = "python studies/mpc_step.py"
 QUICK_DATASETS = ("step_8mps2", "step_10mps2", "sine_2hz", "jsbsim_c172_elevator_doublet",
                   "jsbsim_ah1s_flight_test", "jsbsim_t38_turn_entry")
 
@@ -765,8 +765,8 @@ CAUSES: dict[str, str] = {
         "1.3 us for its two products). What is left is mostly the answer check the issue "
         "asks to keep and the feedback every algorithm receives."),
     "mpc_osqp: 0 cap hits": (
-        "measured, not the conditioning (`reports/benchmarks/osqp_conditioning.md`, every "
-        "dataset, `python benchmarks/osqp_conditioning.py`): from a QP's own exact primal "
+        "measured, not the conditioning (`reports/studies/osqp_conditioning.md`, every "
+        "dataset, `python studies/osqp_conditioning.py`): from a QP's own exact primal "
         "and dual OSQP stops after 5 iterations, so the QP is not badly scaled at its "
         "solution; the hundreds of iterations are ADMM's linear convergence through a change"
         " of the active set: they rise with the number of rows whose activity changed since "
@@ -787,7 +787,7 @@ CAUSES: dict[str, str] = {
     "mpc_osqp at 1 kHz": "as at 100 Hz (above): the same QP, ten times as many steps.",
     "mpc_daqp at 1 kHz: sensed_nrmse": (
         "two properties of the plant model, shown with and without in "
-        "`reports/benchmarks/realtime_quantisation.md`: the 0.1 deg disk quantisation (a "
+        "`reports/studies/realtime_quantisation.md`: the 0.1 deg disk quantisation (a "
         "disk step within one 1 ms period reads as about 1.7 rad/s; without it 22 of 27 "
         "datasets are within 5 %) and the acceleration limit between control segments "
         "(SPEC section 3), which lets the 100 Hz flap start a step at 1 rad/s at once "
@@ -843,7 +843,7 @@ def main() -> None:
                         help="comma-separated subset for the nonlinear MPC (default: step_8, "
                              "step_10 and every JSBSim set; IPOPT takes 20-60 ms a step)")
     parser.add_argument("--out", type=Path,
-                        default=ROOT / "reports" / "benchmarks" / "mpc_step.md")
+                        default=ROOT / "reports" / "studies" / "mpc_step.md")
     parser.add_argument("--save-raw", type=Path, default=None,
                         help="also pickle the measurements there (for --render)")
     parser.add_argument("--render", type=Path, default=None,

@@ -16,13 +16,13 @@ One closed loop (``cueing_bench.simulate``, preset ``default``) per (variant, da
 
 Reported: ``sensed_nrmse`` per variant, the ratio to the LQR, command violations, solver
 failures and the median / p99 of ``step()`` [us] (two processes share the two cores, so
-times here are for comparison within the table only; ``benchmarks/mpc_step.py`` is the
-timing benchmark). Writes ``reports/benchmarks/mpc_variants.md``.
+times here are for comparison within the table only; ``studies/mpc_step.py`` is the
+timing benchmark). Writes ``reports/studies/mpc_variants.md``.
 
 Usage::
 
-    python benchmarks/mpc_variants.py            # about 15 minutes on 2 cores
-    python benchmarks/mpc_variants.py --jobs 1   # one process
+    python studies/mpc_variants.py            # about 15 minutes on 2 cores
+    python studies/mpc_variants.py --jobs 1   # one process
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ import numpy as np
 from cueing_bench import CueingProblem, load_dataset, simulate
 from cueing_bench.data.catalog import builtin_datasets
 from cueing_bench.results.provenance import machine_info
-from cueing_bench.scoring.metrics import sensed_nrmse
+from cueing_bench.scoring.functions import sensed_nrmse
 from cueing_bench.sim.algorithm_registry import get_algorithm
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -73,7 +73,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     parser.add_argument("--out", type=Path,
-                        default=ROOT / "reports" / "benchmarks" / "mpc_variants.md")
+                        default=ROOT / "reports" / "studies" / "mpc_variants.md")
     args = parser.parse_args()
     datasets = [d.name for d in builtin_datasets()]  # also those outside the default run
     tasks = [(label, ds) for ds in datasets for label in VARIANTS]
@@ -92,8 +92,8 @@ def main() -> None:
     labels = list(VARIANTS)
     lines = [
         "# MPC design options vs the LQR (sensed_nrmse, preset `default`)", "",
-        "Rerun with: `python benchmarks/mpc_variants.py`.", "",
-        f"Measured by `python benchmarks/mpc_variants.py` on {mach.get('cpu', '?')}, "
+        "Rerun with: `python studies/mpc_variants.py`.", "",
+        f"Measured by `python studies/mpc_variants.py` on {mach.get('cpu', '?')}, "
         f"Python {mach.get('python', '?')}, {mach.get('date', '?')}, "
         f"{wall_s:.0f} s wall time.", "",
         "Each cell: sensed_nrmse (ratio to lqr of the same problem: the no-quantum columns "

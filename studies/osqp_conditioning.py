@@ -22,12 +22,12 @@ On every built-in dataset at ``default`` (100 Hz, N = 50, mpc_osqp's defaults):
 5. the condition number of the active rows in the Hessian's metric, ``A_act H^-1
    A_act'`` (the matrix ADMM's dual iteration works on), on hard and other steps.
 
-Writes ``reports/benchmarks/osqp_conditioning.md``.
+Writes ``reports/studies/osqp_conditioning.md``.
 
 Usage::
 
-    python benchmarks/osqp_conditioning.py            # every built-in dataset, minutes
-    python benchmarks/osqp_conditioning.py --datasets sine_5hz,step_10mps2
+    python studies/osqp_conditioning.py            # every built-in dataset, minutes
+    python studies/osqp_conditioning.py --datasets sine_5hz,step_10mps2
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ from scipy.stats import spearmanr
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT / "studies"))
 
 from cueing_bench import CueingProblem, load_dataset, simulate  # noqa: E402
 from cueing_bench.algorithms.mpc_osqp import MPCOsqp, shifted_warm_start  # noqa: E402
@@ -53,7 +53,7 @@ from cueing_bench.data.catalog import builtin_datasets  # noqa: E402
 from cueing_bench.results.provenance import machine_info, package_versions  # noqa: E402
 from mpc_step import _Capture, _vectors, dense_qp, first_move_error  # noqa: E402
 
-COMMAND = "python benchmarks/osqp_conditioning.py"
+COMMAND = "python studies/osqp_conditioning.py"
 RHOS = np.logspace(-3, 3, 13)
 ACTIVE_TOL = 1e-9
 
@@ -301,7 +301,7 @@ def main() -> None:
     parser.add_argument("--datasets", default="", help="comma-separated subset")
     parser.add_argument("--hard", type=int, default=40, help="hard steps re-solved per dataset")
     parser.add_argument("--hard-iter", type=int, default=100)
-    parser.add_argument("--out", default=str(ROOT / "reports/benchmarks/osqp_conditioning.md"))
+    parser.add_argument("--out", default=str(ROOT / "reports/studies/osqp_conditioning.md"))
     args = parser.parse_args()
     names = [d.name for d in builtin_datasets()]
     if args.datasets:

@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
 """How much of the 1 kHz MPC's score is the disk quantisation (issue 15's 5 % rule).
 
-    python benchmarks/realtime_quantisation.py
+    python studies/realtime_quantisation.py
 
-writes ``reports/benchmarks/realtime_quantisation.md``.
+writes ``reports/studies/realtime_quantisation.md``.
 
 For every built-in dataset: ``sensed_nrmse`` of ``mpc_daqp`` (the same QP as every linear
 MPC backend) and, as a peer with the same feedback, ``lqr``, at ``default`` (100 Hz) and
@@ -37,7 +37,7 @@ from cueing_bench.algorithms.lqr import LQRWashout  # noqa: E402
 from cueing_bench.algorithms.mpc_daqp import MPCDaqp  # noqa: E402
 from cueing_bench.data.catalog import builtin_datasets  # noqa: E402
 from cueing_bench.report.leaderboard import SHIFT  # noqa: E402
-from cueing_bench.scoring.metrics import sensed_nrmse  # noqa: E402
+from cueing_bench.scoring.functions import sensed_nrmse  # noqa: E402
 
 #: (preset, quantised, acceleration-limit factor)
 CASES = [("default", True, 1), ("default", False, 1), ("realtime", True, 1),
@@ -82,7 +82,7 @@ def main() -> None:
     with ProcessPoolExecutor(2) as pool:
         rows = list(pool.map(_dataset_row, names))
     L = ["# The 1 kHz MPC and the disk quantisation", "",
-         f"Measured by `python benchmarks/realtime_quantisation.py` "
+         f"Measured by `python studies/realtime_quantisation.py` "
          f"({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
          f"{time.perf_counter() - t0:.0f} s). `sensed_nrmse` of mpc_daqp (and of lqr with "
          f"the same feedback) at 100 Hz (`default`) and 1 kHz (`realtime`), with the 0.1 deg "
@@ -130,7 +130,7 @@ def main() -> None:
           "longer binds at the onsets and the two rates agree (the columns above): the "
           "gap is the plant model's coarser acceleration limit at 100 Hz, not the 1 kHz "
           "controller.", ""]
-    out = ROOT / "reports" / "benchmarks" / "realtime_quantisation.md"
+    out = ROOT / "reports" / "studies" / "realtime_quantisation.md"
     out.write_text("\n".join(L), encoding="utf-8")
     print(f"wrote {out}")
 

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Sweep throughput and scheduling overhead of the executors; the tune budget.
 
-    python benchmarks/sweep_scaling.py            # writes reports/benchmarks/sweep_scaling.md
-    python benchmarks/sweep_scaling.py --tune     # also times the default-split tune
+    python studies/sweep_scaling.py            # writes reports/studies/sweep_scaling.md
+    python studies/sweep_scaling.py --tune     # also times the default-split tune
 
 Measures, in one run on this machine:
 
@@ -95,13 +95,13 @@ def overhead(executor: object, n_rows: int) -> tuple[float, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tune", action="store_true", help="also time the default-split tune")
-    ap.add_argument("--out", default=str(ROOT / "reports" / "benchmarks" / "sweep_scaling.md"))
+    ap.add_argument("--out", default=str(ROOT / "reports" / "studies" / "sweep_scaling.md"))
     ap.add_argument("--repeats", type=int, default=3,
                     help="runs of each sweep configuration (medians are reported)")
     args = ap.parse_args()
     work = Path(tempfile.mkdtemp(prefix="sweep_scaling_"))
     lines = ["# Sweep scaling, scheduling overhead and the tune budget", "",
-             "Command: `python benchmarks/sweep_scaling.py" + (" --tune" if args.tune else "")
+             "Command: `python studies/sweep_scaling.py" + (" --tune" if args.tune else "")
              + f"`; machine: {os.cpu_count()} cores; "
              f"date {time.strftime('%Y-%m-%d %H:%M', time.gmtime())} UTC; "
              f"{args.repeats} runs of each configuration (interleaved), medians.", ""]

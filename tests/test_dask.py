@@ -163,7 +163,7 @@ def test_a_scheduler_that_does_not_answer_is_exit_2(tmp_path) -> None:
 def test_a_plugin_the_workers_cannot_import_is_exit_2_before_any_row(tmp_path) -> None:
     (tmp_path / "parent_only.py").write_text(
         "import multiprocessing\n"
-        "from benchmark import CueingAlgorithm\n"
+        "from cueing_bench import CueingAlgorithm\n"
         "if multiprocessing.parent_process() is not None:  # a dask worker process\n"
         "    raise ImportError('this module refuses dask workers')\n"
         "class Zero(CueingAlgorithm):\n"

@@ -9,7 +9,7 @@ from cueing_bench.algorithms.lqr import LQRWashout
 from cueing_bench.algorithms.mpc_osqp import MPCOsqp
 from cueing_bench.algorithms.mpc_unconstrained import MPCUnconstrained
 from cueing_bench.algorithms.none import NoCue
-from cueing_bench.scoring.metrics import sensed_nrmse
+from cueing_bench.scoring.functions import sensed_nrmse
 from helpers import make_step
 
 

@@ -10,7 +10,8 @@ import pytest
 from cueing_bench import ConfigError, CueingAlgorithm, CueingProblem
 from cueing_bench.data.dataset import Dataset
 from cueing_bench.model.seat import CHANNELS, FLAP_NAMES, MIX, UNMIX, flap_column
-from cueing_bench.scoring.metrics import pooled_sensed_nrmse, score
+from cueing_bench.scoring.functions import pooled_sensed_nrmse
+from cueing_bench.scoring.metrics import score
 from cueing_bench.sim.algorithm_registry import get_algorithm
 from cueing_bench.sim.loop import run_closed_loop
 from cueing_bench.sim.per_channel import ChannelSupportError, PerChannel, build_algorithm
@@ -358,7 +359,7 @@ def test_commands_stay_inside_every_flap_limit(levels, name: str, preload: float
 
 
 def test_shared_flap_limit_frac_by_hand() -> None:
-    from cueing_bench.scoring.metrics import shared_flap_limit_frac
+    from cueing_bench.scoring.functions import shared_flap_limit_frac
 
     tm = 16.5 * DEG
     left = np.array([0.0, 0.1, tm, 0.1, 0.0])

@@ -172,15 +172,15 @@ def test_report_of_two_problem_configurations_and_the_ablation_pointer(tmp_path)
     pd.DataFrame(rows, columns=list(RESULT_COLUMNS)).to_csv(d / "results.csv", index=False)
     (d / "results.meta.json").write_text(json.dumps(_meta("p1aaaaaaaaaaaaaa",
                                                           "p2bbbbbbbbbbbbbb")))
-    (reports / "benchmarks").mkdir()
-    (reports / "benchmarks" / "ablation.md").write_text(
+    (reports / "studies").mkdir()
+    (reports / "studies" / "ablation.md").write_text(
         "# Ablation\n\nFeedback explains most of the gap. The rest is constraints.\n")
     build_report(d)
     md = (d / "report.md").read_text()
     summary = md.split("## Summary", 1)[1].split("\n## ", 1)[0]
     assert summary.count("Preset **default** (problem p1aaaaaa)") == 1
     assert summary.count("Preset **default** (problem p2bbbbbb)") == 1
-    assert "The ablation study is in reports/benchmarks/ablation.md: Feedback explains most " \
+    assert "The ablation study is in reports/studies/ablation.md: Feedback explains most " \
            "of the gap." in summary
     assert "Best on flight 2 datasets: **classical**" in summary
     assert "**mpc_osqp** and **mpc_qp** (tied" in summary
@@ -193,6 +193,6 @@ def test_report_of_two_problem_configurations_and_the_ablation_pointer(tmp_path)
     for name in ("heatmap_sensed_nrmse__p1aaaaaa.png", "critical_difference__p2bbbbbb.png"):
         assert (d / "figures" / name).exists(), name
     # no ablation file: no sentence
-    (reports / "benchmarks" / "ablation.md").unlink()
+    (reports / "studies" / "ablation.md").unlink()
     build_report(d)
     assert "ablation" not in (d / "report.md").read_text().split("## Run", 1)[0]

@@ -10,7 +10,7 @@ import pytest
 from cueing_bench import ConfigError, CueingProblem, get_algorithm, simulate
 from cueing_bench.algorithms.classical import ClassicalWashout
 from cueing_bench.algorithms.lqr import LQRWashout
-from cueing_bench.scoring.metrics import step_response
+from cueing_bench.scoring.functions import step_response
 from helpers import make_step
 
 POLES = {
@@ -78,7 +78,8 @@ def test_params_hash_changes_with_weights_and_is_stable() -> None:
     h1 = LQRWashout(prob).params_hash
     assert LQRWashout(prob, Q=1e6).params_hash != h1
     assert LQRWashout(prob).params_hash == h1
-    code = ("from benchmark import CueingProblem; from cueing_bench.algorithms.lqr import LQRWashout; "
+    code = ("from cueing_bench import CueingProblem; "
+            "from cueing_bench.algorithms.lqr import LQRWashout; "
             "print(LQRWashout(CueingProblem.from_preset('thesis')).params_hash)")
     other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                            check=True).stdout.strip()

@@ -6,23 +6,25 @@ import math
 
 import numpy as np
 import pytest
+from cueing_bench.scoring import functions as fn
 from cueing_bench.scoring import metrics as m
+from cueing_bench.units import G0_MPS2
 
 
 def test_rms_of_a_sine() -> None:
     t = np.arange(100000) / 1000.0
     e = 3.0 * np.sin(2 * np.pi * 1.0 * t)
-    assert m.sensed_rmse(e) == pytest.approx(3.0 / math.sqrt(2), rel=1e-6)
-    assert m.sensed_nrmse(e, 2 * e) == pytest.approx(0.5, rel=1e-12)
-    assert math.isnan(m.sensed_nrmse(e, np.zeros_like(e)))
-    assert m.sensed_peak_error(-e) == pytest.approx(3.0, rel=1e-6)
+    assert fn.sensed_rmse(e) == pytest.approx(3.0 / math.sqrt(2), rel=1e-6)
+    assert fn.sensed_nrmse(e, 2 * e) == pytest.approx(0.5, rel=1e-12)
+    assert math.isnan(fn.sensed_nrmse(e, np.zeros_like(e)))
+    assert fn.sensed_peak_error(-e) == pytest.approx(3.0, rel=1e-6)
 
 
 def test_correlation_of_scaled_and_negated_signals() -> None:
     x = np.sin(np.linspace(0, 20, 5000))
-    assert m.sensed_corr(3 * x + 1, x) == pytest.approx(1.0)
-    assert m.sensed_corr(-x, x) == pytest.approx(-1.0)
-    assert math.isnan(m.sensed_corr(np.ones(10), np.arange(10.0)))
+    assert fn.sensed_corr(3 * x + 1, x) == pytest.approx(1.0)
+    assert fn.sensed_corr(-x, x) == pytest.approx(-1.0)
+    assert math.isnan(fn.sensed_corr(np.ones(10), np.arange(10.0)))
 
 
 @pytest.mark.parametrize("delay_s", [0.0, 0.137, 0.9, -0.25])
@@ -32,7 +34,7 @@ def test_lag_of_a_pure_delay(delay_s: float) -> None:
     base = np.convolve(rng.standard_normal(30000), np.ones(50) / 50, mode="same")
     k = round(delay_s / dt)
     delayed = np.roll(base, k)
-    assert m.lag_s(delayed, base, dt) == pytest.approx(delay_s, abs=1e-9)
+    assert fn.lag_s(delayed, base, dt) == pytest.approx(delay_s, abs=1e-9)
 
 
 def test_lag_search_window_is_respected() -> None:
@@ -40,7 +42,7 @@ def test_lag_search_window_is_respected() -> None:
     x = np.zeros(2000)
     x[100] = 1.0
     y = np.roll(x, 190)  # 1.9 s late: outside [-0.5, 1.5]
-    assert m.lag_s(y, x, dt) != pytest.approx(1.9)
+    assert fn.lag_s(y, x, dt) != pytest.approx(1.9)
 
 
 def test_false_cue_fraction_of_known_intervals() -> None:
@@ -48,18 +50,18 @@ def test_false_cue_fraction_of_known_intervals() -> None:
     ya = np.sin(2 * np.pi * t)            # max 1, threshold 0.05
     ys = ya.copy()
     ys[100:200] = -ys[100:200]            # 100 samples of opposite sign, all above threshold
-    assert m.false_cue_frac(ys, ya) == pytest.approx(0.1)
+    assert fn.false_cue_frac(ys, ya) == pytest.approx(0.1)
     ys2 = ya.copy()
     ys2[0:10] = -ys2[0:10]                # tiny near-zero values: below 5 % threshold
-    assert m.false_cue_frac(ys2, ya) == pytest.approx(np.sum(np.abs(ya[:10]) > 0.05) / ya.size)
+    assert fn.false_cue_frac(ys2, ya) == pytest.approx(np.sum(np.abs(ya[:10]) > 0.05) / ya.size)
 
 
 def test_peak_fraction_and_limit_activity() -> None:
-    assert m.peak_frac([0.1, -0.3, 0.2], 0.6) == pytest.approx(0.5)
-    assert math.isnan(m.peak_frac([1.0], None))
+    assert fn.peak_frac([0.1, -0.3, 0.2], 0.6) == pytest.approx(0.5)
+    assert math.isnan(fn.peak_frac([1.0], None))
     a = np.array([True, False, False, False])
     b = np.array([False, True, False, False])
-    assert m.limit_active_frac(a, b) == pytest.approx(0.5)
+    assert fn.limit_active_frac(a, b) == pytest.approx(0.5)
 
 
 def test_step_response_of_first_and_second_order() -> None:
@@ -67,7 +69,7 @@ def test_step_response_of_first_and_second_order() -> None:
     t = np.arange(0, 10, dt)
     tau = 0.5
     y = np.where(t >= 1.0, 1 - np.exp(-(t - 1.0) / tau), 0.0)
-    s = m.step_response(t, y, 1.0)
+    s = fn.step_response(t, y, 1.0)
     assert s["rise_time_s"] == pytest.approx(tau * math.log(9), abs=2 * dt)
     assert s["overshoot_frac"] == pytest.approx(0.0, abs=1e-12)
     # 2 % band of final value y(10) (not exactly 1)
@@ -81,15 +83,15 @@ def test_step_response_of_first_and_second_order() -> None:
     tt = np.clip(t - 1.0, 0, None)
     y2 = np.where(t >= 1.0, 1 - np.exp(-zeta * wn * tt) * (np.cos(wd * tt) + zeta * wn / wd
                                                           * np.sin(wd * tt)), 0.0)
-    s2 = m.step_response(t, y2, 1.0)
+    s2 = fn.step_response(t, y2, 1.0)
     assert s2["overshoot_frac"] == pytest.approx(math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2)),
                                                  rel=1e-3)
-    assert all(math.isnan(v) for v in m.step_response(t, -y, 1.0).values())
+    assert all(math.isnan(v) for v in fn.step_response(t, -y, 1.0).values())
 
 
 def test_step_timing_percentiles_and_deadline() -> None:
     ns = np.array([1000] * 98 + [20_000_000, 5000])
-    out = m.step_timing(ns, 0.01)
+    out = fn.step_timing(ns, 0.01)
     assert out["step_time_median_us"] == pytest.approx(1.0)
     assert out["step_time_max_us"] == pytest.approx(20000.0)
     assert out["deadline_miss_frac"] == pytest.approx(0.01)
@@ -109,7 +111,7 @@ def test_low_pass_is_the_zero_phase_butterworth_of_the_spec() -> None:
     t = _t(60.0)
     for f_hz in (0.1, 0.5, 2.0):
         x = np.sin(2 * np.pi * f_hz * t)
-        y = m.low_pass(x, DT)
+        y = fn.low_pass(x, DT)
         mid = slice(len(t) // 4, 3 * len(t) // 4)  # away from the edges
         # forward-backward 2nd-order Butterworth: |H|^2 = 1 / (1 + (f / fc)^4), no phase
         gain = 1.0 / (1.0 + (f_hz / 0.5) ** 4)
@@ -119,25 +121,25 @@ def test_low_pass_is_the_zero_phase_butterworth_of_the_spec() -> None:
 def test_sustained_force_nrmse_of_a_half_cue_and_of_pure_noise() -> None:
     t = _t()
     fv = 70 * 2.0 * (1 - np.cos(2 * np.pi * 0.05 * t))  # slow, sustained, from 0 at t = 0
-    assert m.sustained_force_nrmse(0.5 * fv, fv, DT) == pytest.approx(0.5, rel=1e-12)
-    assert m.sustained_force_nrmse(fv, fv, DT) == 0.0
+    assert fn.sustained_force_nrmse(0.5 * fv, fv, DT) == pytest.approx(0.5, rel=1e-12)
+    assert fn.sustained_force_nrmse(fv, fv, DT) == 0.0
     # a 5 Hz ripple on the seat (faded in and out, away from the filter's edges): LP keeps
     # 1/(1 + 10^4) of it
     fade = np.clip(np.minimum(t - 2.0, t[-1] - 2.0 - t) / 4.0, 0.0, 1.0)
     ripple = 30.0 * np.sin(2 * np.pi * 5.0 * t) * np.sin(0.5 * np.pi * fade) ** 2
-    lp_v = m.low_pass(fv, DT)
+    lp_v = fn.low_pass(fv, DT)
     expected = (math.sqrt(np.mean(ripple**2)) / (1 + 10.0**4)
                 / math.sqrt(np.mean(lp_v**2)))
-    assert m.sustained_force_nrmse(fv + ripple, fv, DT) == pytest.approx(expected, rel=0.05)
+    assert fn.sustained_force_nrmse(fv + ripple, fv, DT) == pytest.approx(expected, rel=0.05)
     # the seat's preload (its force at t = 0) does not count
-    assert m.sustained_force_nrmse(fv + 500.0, fv, DT) == pytest.approx(0.0, abs=1e-12)
+    assert fn.sustained_force_nrmse(fv + 500.0, fv, DT) == pytest.approx(0.0, abs=1e-12)
 
 
 def test_sustained_force_nrmse_is_empty_without_sustained_content() -> None:
     t = _t()
-    assert math.isnan(m.sustained_force_nrmse(np.ones_like(t), np.zeros_like(t), DT))
+    assert math.isnan(fn.sustained_force_nrmse(np.ones_like(t), np.zeros_like(t), DT))
     fast = 100.0 * np.sin(2 * np.pi * 5.0 * t)  # LP keeps 1e-4 of it: < 0.1 RMS
-    assert math.isnan(m.sustained_force_nrmse(np.zeros_like(t), fast, DT))
+    assert math.isnan(fn.sustained_force_nrmse(np.zeros_like(t), fast, DT))
 
 
 def test_perceptible_force_error_fraction_of_a_long_pulse() -> None:
@@ -145,14 +147,14 @@ def test_perceptible_force_error_fraction_of_a_long_pulse() -> None:
     # threshold is above it for exactly its own duration
     t = _t()
     mass = 70.0
-    thr = 0.1 * mass * m.G0_MPS2
+    thr = 0.1 * mass * G0_MPS2
     fv = np.zeros_like(t)
     fs = np.where((t >= 10.0) & (t < 22.0), 2.0 * thr, 0.0)
-    frac = m.perceptible_force_error_frac(fs, fv, DT, mass)
+    frac = fn.perceptible_force_error_frac(fs, fv, DT, mass)
     assert frac == pytest.approx(12.0 / t[-1], abs=3 / t.size)
-    assert m.perceptible_force_error_frac(fs * 0.45, fv, DT, mass) == 0.0  # never above
+    assert fn.perceptible_force_error_frac(fs * 0.45, fv, DT, mass) == 0.0  # never above
     # sign-blind: a seat that is short of the vehicle counts the same
-    assert m.perceptible_force_error_frac(fv, fs, DT, mass) == pytest.approx(frac)
+    assert fn.perceptible_force_error_frac(fv, fs, DT, mass) == pytest.approx(frac)
 
 
 def test_spurious_cue_fraction_counts_cues_the_vehicle_never_made() -> None:
@@ -162,9 +164,9 @@ def test_spurious_cue_fraction_counts_cues_the_vehicle_never_made() -> None:
     ys = np.full(n, 0.04)              # everywhere below the threshold
     ys[500:600] = -0.3                 # 100 samples felt while the vehicle is silent
     ys[:100] = 1.0                     # agreeing cue: not spurious
-    assert m.spurious_cue_frac(ys, ya) == pytest.approx(0.1)
-    assert m.false_cue_frac(ys, ya) == 0.0  # not opposite signs of two cues
-    assert math.isnan(m.spurious_cue_frac(ys, np.zeros(n)))
+    assert fn.spurious_cue_frac(ys, ya) == pytest.approx(0.1)
+    assert fn.false_cue_frac(ys, ya) == 0.0  # not opposite signs of two cues
+    assert math.isnan(fn.spurious_cue_frac(ys, np.zeros(n)))
 
 
 def _step_forces(delay_s: float = 0.0, gain: float = 1.0, amplitude_N: float = 140.0,
@@ -177,49 +179,37 @@ def _step_forces(delay_s: float = 0.0, gain: float = 1.0, amplitude_N: float = 1
 
 def test_cue_rise_time_and_overshoot_of_ideal_late_and_strong_seats() -> None:
     t, fs, fv = _step_forces()
-    ideal = m.cue_step_response(t, fs, fv, DT, 2.0)
+    ideal = fn.cue_step_response(t, fs, fv, DT, 2.0)
     assert ideal == {"cue_rise_time_s": 0.0, "cue_overshoot_frac": 0.0}
     t, fs, fv = _step_forces(delay_s=0.25)
-    late = m.cue_step_response(t, fs, fv, DT, 2.0)  # LP is time-invariant
+    late = fn.cue_step_response(t, fs, fv, DT, 2.0)  # LP is time-invariant
     assert late["cue_rise_time_s"] == pytest.approx(0.25, abs=1.5 * DT)
     assert late["cue_overshoot_frac"] == pytest.approx(0.0, abs=1e-9)
     t, fs, fv = _step_forces(gain=1.2)
-    strong = m.cue_step_response(t, fs, fv, DT, 2.0)
+    strong = fn.cue_step_response(t, fs, fv, DT, 2.0)
     assert strong["cue_overshoot_frac"] == pytest.approx(0.2, rel=1e-9)
     assert strong["cue_rise_time_s"] < 0  # reaches 90 % of m du earlier
     t, fs, fv = _step_forces(gain=0.5)
-    weak = m.cue_step_response(t, fs, fv, DT, 2.0)
+    weak = fn.cue_step_response(t, fs, fv, DT, 2.0)
     assert math.isnan(weak["cue_rise_time_s"])  # never reaches 90 %
     assert weak["cue_overshoot_frac"] == 0.0
 
 
 def test_cue_step_metrics_are_sign_aware() -> None:
     t, fs, fv = _step_forces(gain=1.2, amplitude_N=-140.0)
-    neg = m.cue_step_response(t, fs, fv, DT, 2.0)
+    neg = fn.cue_step_response(t, fs, fv, DT, 2.0)
     assert neg["cue_overshoot_frac"] == pytest.approx(0.2, rel=1e-9)
     t, fs, fv = _step_forces(amplitude_N=-140.0)
-    assert m.cue_step_response(t, np.zeros_like(t), fv, DT, 2.0)["cue_overshoot_frac"] == 0.0
-    no_step = m.cue_step_response(t, fs, np.zeros_like(t), DT, 2.0)
+    assert fn.cue_step_response(t, np.zeros_like(t), fv, DT, 2.0)["cue_overshoot_frac"] == 0.0
+    no_step = fn.cue_step_response(t, fs, np.zeros_like(t), DT, 2.0)
     assert all(math.isnan(v) for v in no_step.values())
-
-
-def _closed_loop():
-    """``run_closed_loop`` and ``sensed_seat_from_theta`` (``cueing_bench.sim.loop`` since
-    the module was renamed from ``benchmark.simulate``)."""
-    import importlib
-
-    try:
-        mod = importlib.import_module("cueing_bench.sim.loop")
-    except ImportError:
-        mod = importlib.import_module("benchmark.simulate")
-    return mod.run_closed_loop, mod.sensed_seat_from_theta
 
 
 def test_sensed_nrmse_alt_scores_on_the_other_perception_model(default_problem) -> None:
     from cueing_bench import CueingProblem, get_algorithm
     from cueing_bench.model.exact import hold_segments
+    from cueing_bench.sim.loop import run_closed_loop, sensed_seat_from_theta
     from helpers import make_step
-    run_closed_loop, sensed_seat_from_theta = _closed_loop()
 
     ds = make_step()
     res = run_closed_loop(default_problem, get_algorithm("lqr")(default_problem.design_view()),
@@ -231,7 +221,7 @@ def test_sensed_nrmse_alt_scores_on_the_other_perception_model(default_problem) 
     y_s = sensed_seat_from_theta(alt, res.frame["theta_rad"].to_numpy())
     y_a = alt.perception.sensed(hold_segments(res.frame["force_vehicle_N"].to_numpy(),
                                               alt.sim_dt_s))
-    assert row["sensed_nrmse_alt"] == pytest.approx(m.sensed_nrmse(y_s - y_a, y_a), rel=1e-9)
+    assert row["sensed_nrmse_alt"] == pytest.approx(fn.sensed_nrmse(y_s - y_a, y_a), rel=1e-9)
     assert row["sensed_nrmse_alt"] != pytest.approx(row["sensed_nrmse"], rel=1e-3)
     # no cue at all scores exactly 1 under either model
     none = run_closed_loop(default_problem,
@@ -249,8 +239,8 @@ def test_sensed_nrmse_alt_scores_on_the_other_perception_model(default_problem) 
 def test_score_fills_every_computed_metric_and_blanks_step_metrics_elsewhere(
         default_problem) -> None:
     from cueing_bench import get_algorithm
+    from cueing_bench.sim.loop import run_closed_loop
     from helpers import make_step
-    run_closed_loop, _ = _closed_loop()
 
     res = run_closed_loop(default_problem, get_algorithm("classical")(
         default_problem.design_view()), make_step())

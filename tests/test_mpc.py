@@ -14,7 +14,7 @@ from cueing_bench.algorithms.mpc_qp import MPCQpsolvers
 from cueing_bench.data.catalog import builtin_datasets
 from cueing_bench.results.table import read_results
 from cueing_bench.runs.runner import RunConfig, run
-from cueing_bench.scoring.metrics import sensed_nrmse
+from cueing_bench.scoring.functions import sensed_nrmse
 from helpers import make_step
 
 Q_Z = np.diag([5.5e6, 1.25e4, 1e3])
@@ -237,7 +237,7 @@ def test_contact_rows_agree_across_forms_and_backends(model) -> None:
 
 def _limit_datasets() -> list[str]:
     # the default run's sets; the MPC on the newer trajectories (in_default_run = false)
-    # is measured by benchmarks/mpc_step.py and the ablation
+    # is measured by studies/mpc_step.py and the ablation
     names = [d.name for d in builtin_datasets(default_run_only=True)]
     return ["step_8mps2", "step_10mps2", *(n for n in names if n.startswith("jsbsim_"))]
 

@@ -329,7 +329,7 @@ def test_mimo_trades_heave_and_lateral_off_on_a_shared_pan_flap() -> None:
     mimo = _run(p, ds)
     per = _run(p, ds, mimo=False)
     assert mimo["solver_failures"] == 0
-    # the shared limit binds for both rows (above the 1 % of benchmarks/four_flap.py)
+    # the shared limit binds for both rows (above the 1 % of studies/four_flap.py)
     assert per["shared_flap_limit_frac"] > 0.01 and mimo["shared_flap_limit_frac"] > 0.01
     assert mimo["sensed_nrmse"] <= per["sensed_nrmse"]
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from cueing_bench import CueingProblem, load_dataset, simulate
 from cueing_bench.algorithms.mpc_casadi_nl import MPCCasadiNL
-from cueing_bench.scoring.metrics import sensed_nrmse
+from cueing_bench.scoring.functions import sensed_nrmse
 
 HORIZON = 12  # small: the compiled linearisation is cached per horizon and problem
 

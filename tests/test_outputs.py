@@ -84,7 +84,7 @@ def test_readme_metrics_table_and_docs_page_are_generated_from_the_records() -> 
     table = readme.split(README_START, 1)[1].split(README_END, 1)[0]
     names = re.findall(r"^\| `([a-z0-9_]+)` \|", table, flags=re.M)
     assert names == [m.name for m in metrics.METRICS]
-    assert "To add a metric" in readme and "benchmark/metrics.py" in readme
+    assert "To add a metric" in readme and "benchmark/scoring/metrics.py" in readme
     page = (ROOT / "docs" / "metrics.md").read_text()
     for m in metrics.METRICS:
         assert f"### `{m.name}`" in page and m.doc in page

@@ -35,7 +35,7 @@ def test_dummy_plugin_runs_like_a_builtin() -> None:
 
 def test_module_class_string_without_installation(tmp_path, monkeypatch) -> None:
     (tmp_path / "my_cueing.py").write_text(
-        "from benchmark import CueingAlgorithm\n"
+        "from cueing_bench import CueingAlgorithm\n"
         "class Zero(CueingAlgorithm):\n"
         "    def step(self, demand, future=None):\n"
         "        return 0.0\n")

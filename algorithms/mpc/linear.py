@@ -129,7 +129,7 @@ class LinearMPC(CueingAlgorithm):
         3's floor) instead of counting on negative forces the seat cannot make (a fast
         retraction the seat floors at 0 N). It also forbids planning a retraction faster
         than the cushion follows, which would be harmless when the wanted force is 0
-        anyway (``reports/benchmarks/mpc_variants.md`` measures both).
+        anyway (``reports/studies/mpc_variants.md`` measures both).
     """
 
     defaults: ClassVar[dict[str, Any]] = {
@@ -297,6 +297,7 @@ class LinearMPC(CueingAlgorithm):
                               "wrapper's job (cueing_bench.sim.per_channel.build_algorithm)")
         opts = self.qp_options()
         self._feedback = self._param_bool("feedback")
+        self._param_bool("drive_target")  # checked here; SeatMPC reads it
         self.needs_preview = False
         self.preview_steps = 0
         try:

@@ -1,7 +1,7 @@
 """The linear MPCs on the four-flap seat: one MIMO QP over the three channels (SPEC 11.6).
 
-On a four-flap problem a :class:`~cueing_bench.algorithms.mpc.linear.LinearMPC` (parameter ``mimo``, default
-True) solves one QP per step over all three channels instead of one per channel:
+On a four-flap problem a :class:`~cueing_bench.algorithms.mpc.linear.LinearMPC` (parameter
+``mimo``, default True) solves one QP per step over all three channels instead of one per channel:
 
 - **Model**: the three channel prediction models stacked block-diagonally, each built on
   its channel view (:meth:`~cueing_bench.model.problem.CueingProblem.channel_problem`: the
@@ -46,12 +46,14 @@ and clip), the comparison row.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from types import SimpleNamespace
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 import scipy.sparse as sp
+from cueing_bench.algorithms.mpc.backend import QPBackend, QPResult
 from cueing_bench.algorithms.mpc.command import DriveTarget
 from cueing_bench.algorithms.mpc.constraints import ConstraintFamily, constraint_families
 from cueing_bench.algorithms.mpc.qp import (
@@ -66,13 +68,26 @@ from cueing_bench.algorithms.mpc.qp import (
 )
 from cueing_bench.errors import ConfigError
 from cueing_bench.model.filters import HISTORY_PERIODS
+from cueing_bench.model.problem import CueingProblem
 from cueing_bench.model.seat import CHANNELS, FLAP_NAMES, MIX, UNMIX
 from numpy.typing import NDArray
 
-if TYPE_CHECKING:
-    from cueing_bench.algorithms.mpc.linear import LinearMPC
+__all__ = ["MIMOMatrices", "SeatMPC", "SeatMPCOwner", "build_mimo_mpc"]
 
-__all__ = ["MIMOMatrices", "SeatMPC", "build_mimo_mpc"]
+
+class SeatMPCOwner(Protocol):
+    """What :class:`SeatMPC` needs of the algorithm that owns it (the linear MPC; this
+    module does not import it): the problem, the parameters, the backend, the failure
+    counter the harness reads, and the owner's current solve function (looked up each
+    step, so a study that swaps it is obeyed)."""
+
+    problem: CueingProblem
+    params: Mapping[str, Any]
+    backend: QPBackend
+    solver_failure_count: int
+
+    def _solve(self, q: Array, lower: Array, upper: Array) -> QPResult:
+        """Solve the QP for these vectors."""
 
 Array = NDArray[np.float64]
 
@@ -340,15 +355,15 @@ class SeatMPC:
 
     Parameters
     ----------
-    algo : LinearMPC
-        The algorithm (its backend, ``_solve``, feedback flag and failure counter).
+    algo : SeatMPCOwner
+        The algorithm (its backend, ``_solve``, parameters and failure counter).
     mm : MIMOMatrices
         The QP.
     feas_tol : float
         Largest accepted bound violation of an answer (scaled units).
     """
 
-    def __init__(self, algo: LinearMPC, mm: MIMOMatrices, feas_tol: float) -> None:
+    def __init__(self, algo: SeatMPCOwner, mm: MIMOMatrices, feas_tol: float) -> None:
         self.algo = algo
         self.mm = mm
         problem = algo.problem
@@ -418,11 +433,11 @@ class SeatMPC:
                                                     command_lead_s=problem.command_lead_s))
                         for flap in seat.flaps]
         self._targets = [d.target for d in self._drives]
-        self._use_drive = algo._param_bool("drive_target") and all(
+        self._use_drive = bool(algo.params["drive_target"]) and all(
             d.active for d in self._drives)
         self._a_max = [problem.channel_problem(ch).plant.limits.accel_max_radps2
                        for ch in CHANNELS]
-        self._feedback = algo._param_bool("feedback")
+        self._feedback = bool(algo.params["feedback"])
         self.reset()
 
     # ------------------------------------------------------------------ online

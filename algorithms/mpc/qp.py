@@ -6,9 +6,10 @@
 
 - ``condensed`` (default): the decision is the deviation ``w_i`` of each block's flap
   acceleration from the finite-horizon LQR, ``a_i = -K_i X_i + w_i``
-  (:func:`cueing_bench.algorithms.mpc.model.block_model`). For the ``decay`` prediction this makes the
-  Hessian exactly diagonal (completing the square of the Riccati recursion); each ``w_i``
-  is scaled to a unit Hessian diagonal. Rows are dense in ``z`` (N columns).
+  (:func:`cueing_bench.algorithms.mpc.model.block_model`). For the ``decay`` prediction
+  this makes the Hessian exactly diagonal (completing the square of the Riccati
+  recursion); each ``w_i`` is scaled to a unit Hessian diagonal. Rows are dense in ``z``
+  (N columns).
 - ``sparse`` (OSQP's MPC example): ``z = [xs_1..xs_N, as_0..as_(N-1)]`` with the states
   scaled by their peak over the LQR step response and the accelerations by the
   acceleration limit; the dynamics are equality rows; O(1) entries per constraint row.

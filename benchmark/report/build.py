@@ -117,9 +117,9 @@ def metric_definitions() -> list[Inline]:
 
 
 def _ablation_sentence(out: Path) -> Inline | None:
-    """A pointer to the ablation study when ``reports/benchmarks/ablation.md`` sits beside
-    the results directory (``reports/<run>/../benchmarks/ablation.md``)."""
-    p = out.resolve().parent / "benchmarks" / "ablation.md"
+    """A pointer to the ablation study when ``reports/studies/ablation.md`` sits beside
+    the results directory (``reports/<run>/../studies/ablation.md``)."""
+    p = out.resolve().parent / "studies" / "ablation.md"
     if not p.is_file():
         return None
     try:
@@ -140,7 +140,7 @@ def _ablation_sentence(out: Path) -> Inline | None:
         para = f"{para} {s}".strip()
     first = re.split(r"(?<=[.!?])\s", para, maxsplit=1)[0][:400] if para else ""
     tail: tuple[str | Text, ...] = (": ", Text(first)) if first else (".",)
-    return ("The ablation study is in reports/benchmarks/ablation.md", *tail)
+    return ("The ablation study is in reports/studies/ablation.md", *tail)
 
 
 def _best_sentence(entries: list[dict[str, Any]], group: str | None, n_datasets: int

@@ -17,7 +17,7 @@ from cueing_bench.scoring.metrics import METRICS, metrics_markdown_table
 
 __all__ = ["README_END", "README_START", "main", "metrics_page", "readme_with_table"]
 
-README_START = ("<!-- metrics:start (generated from benchmark/metrics.py by "
+README_START = ("<!-- metrics:start (generated from benchmark/scoring/metrics.py by "
                 "python -m cueing_bench.report.docgen; edit the records there) -->")
 README_END = "<!-- metrics:end -->"
 
@@ -42,11 +42,11 @@ def metrics_page() -> str:
     lines = [
         "# Metrics",
         "",
-        "<!-- generated from benchmark/metrics.py by python -m cueing_bench.report.docgen: do not "
-        "edit -->",
+        "<!-- generated from benchmark/scoring/metrics.py by python -m "
+        "cueing_bench.report.docgen: do not edit -->",
         "",
         "Every column of `results.csv` that measures something is one `Metric` record in",
-        "`benchmark/metrics.py`: the function that computes it, its unit, which direction "
+        "`benchmark/scoring/metrics.py`: the function that computes it, its unit, which direction "
         "is",
         "better, its default gate tolerance in `cuebench compare`, one line of "
         "documentation",
@@ -70,12 +70,15 @@ def metrics_page() -> str:
         "",
         "## Adding a metric",
         "",
-        "1. Write the function in `benchmark/metrics.py` (a pure function of arrays, with a",
+        "1. Write the function in `benchmark/scoring/functions.py` (a pure function of "
+        "arrays, with a",
         "   numpydoc docstring giving its formula and unit) and an analytic test in",
-        "   `tests/test_metrics.py`.",
-        "2. Add a `Metric(...)` record to `METRICS`: name, unit, better direction, doc line,",
+        "   `tests/scoring/`.",
+        "2. Add a `Metric(...)` record to `METRICS` in `benchmark/scoring/metrics.py`: name, "
+        "unit, better direction, doc line,",
         "   `compute` (a function of `RunSignals`), gate tolerance (or none), datasets.",
-        "3. Run `python -m cueing_bench.report.docgen` to regenerate this page and the README table.",
+        "3. Run `python -m cueing_bench.report.docgen` to regenerate this page and the README "
+        "table.",
         "",
         "The results column, the report's definition and table, the LaTeX table and the",
         "gate follow from the record.",
@@ -85,7 +88,8 @@ def metrics_page() -> str:
     ]
     for m in METRICS:
         gate = m.describe_gate() if m.kind == "quality" else "timing: shown, never gated"
-        source = "the harness, during the loop" if m.compute is None else "cueing_bench.scoring.metrics"
+        source = ("the harness, during the loop" if m.compute is None
+                  else "cueing_bench.scoring.metrics")
         lines += [f"### `{m.name}`", "",
                   f"{m.doc}.", "",
                   f"- unit: {m.unit}",

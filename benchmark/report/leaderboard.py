@@ -13,8 +13,8 @@ counts rows that are ``ok`` and whose p99 step time is within the control period
 Statistics (:mod:`cueing_bench.scoring.stats`): a seeded 95 % percentile bootstrap over datasets of
 each score; separate scores for the ``synthetic`` and ``flight`` dataset groups; mean
 ranks with the Friedman test and Nemenyi post-hoc p-values; the ranking under four
-averages. Scores within :data:`~cueing_bench.scoring.stats.TIE_RTOL` of each other are ties and share
-a rank.
+averages. Scores within :data:`~cueing_bench.scoring.stats.TIE_RTOL` of each other are ties
+and share a rank.
 
 ``leaderboard.json`` is derived from ``results.csv`` and records the SHA-256 of the table
 it was built from (``results_hash``); :func:`load_leaderboard` refuses a stale one and

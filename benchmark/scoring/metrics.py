@@ -1,7 +1,4 @@
-"""Scoring metrics (SPEC sections 6 and 11.5): pure functions of arrays, and one record each.
-
-``y_a``, ``y_s`` are the sensed pressure of the vehicle and the seat force (perception
-model units), ``e = y_s - y_a``, all on the ``sim_dt_s`` grid.
+"""Scoring metrics (SPEC sections 6 and 11.5): one record per results column, and ``score``.
 
 Every column of the results table that measures something is described by exactly one
 :class:`Metric` record in :data:`METRICS`: the function that computes it, its unit, which
@@ -10,10 +7,10 @@ applies to. The results columns (:data:`QUALITY_COLUMNS`, :data:`TIMING_COLUMNS`
 report's definitions, the tolerances of ``cuebench compare``, the documentation site and
 the README's metrics table are all derived from these records.
 
-**Adding a metric** is one place: write its function here (numpydoc docstring with the
-formula and unit, an analytic test in ``tests/test_metrics.py``), add a :class:`Metric`
-to :data:`METRICS`, then run ``python -m cueing_bench.report.docgen`` to regenerate the README table
-and ``docs/metrics.md`` (a test fails until you do).
+**Adding a metric**: write its function in :mod:`cueing_bench.scoring.functions` (numpydoc
+docstring with the formula and unit, an analytic test in ``tests/scoring/``), add a
+:class:`Metric` to :data:`METRICS` here, then run ``python -m cueing_bench.report.docgen``
+to regenerate the README table and ``docs/metrics.md`` (a test fails until you do).
 """
 
 from __future__ import annotations
@@ -21,494 +18,43 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from functools import cached_property
 from typing import Any
 
 import numpy as np
-import scipy.signal
-from cueing_bench.errors import ConfigError
-from cueing_bench.model.exact import hold_segments
-from cueing_bench.model.perception import PerceptionModel, get_perception
-from cueing_bench.model.plant import CushionParams
-from cueing_bench.model.seat import channel_column, flap_column
-from cueing_bench.model.seat_pressure import patch_sensed
-from cueing_bench.units import G0_MPS2
+from cueing_bench.model.seat import flap_column
+from cueing_bench.scoring.functions import (
+    false_cue_frac,
+    lag_s,
+    limit_active_frac,
+    peak_frac,
+    perceptible_force_error_frac,
+    pooled_sensed_nrmse,
+    sensed_corr,
+    sensed_nrmse,
+    sensed_peak_error,
+    sensed_rmse,
+    shared_flap_limit_frac,
+    spurious_cue_frac,
+    sustained_force_nrmse,
+)
+from cueing_bench.scoring.signals import RunSignals
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "BETTER",
-    "LP_CUTOFF_HZ",
     "METRICS",
     "QUALITY_COLUMNS",
     "TIMING_COLUMNS",
     "GateTolerance",
     "Metric",
-    "RunSignals",
-    "cue_step_response",
-    "false_cue_frac",
     "get_metric",
-    "lag_s",
-    "limit_active_frac",
-    "low_pass",
     "metrics_markdown_table",
-    "peak_frac",
-    "perceptible_force_error_frac",
-    "pooled_sensed_nrmse",
     "score",
-    "sensed_corr",
-    "sensed_nrmse",
-    "sensed_peak_error",
-    "sensed_rmse",
-    "shared_flap_limit_frac",
-    "spurious_cue_frac",
-    "step_response",
-    "step_timing",
-    "sustained_force_nrmse",
 ]
 
-#: Cut-off [Hz] of the sustained-force low-pass LP (SPEC 11.5).
-LP_CUTOFF_HZ = 0.5
-#: Threshold of false and spurious cues: this fraction of ``max |y_a|`` (SPEC section 6).
-CUE_THRESHOLD_FRAC = 0.05
-#: Perceptible force difference: this fraction of the static seat load ``m g0`` (SPEC 11.5).
-WEBER_FRAC = 0.10
-#: Window [s] after the step time of the cue step metrics (SPEC 11.5).
-CUE_WINDOW_S = 5.0
+
 #: Allowed values of :attr:`Metric.better`.
 BETTER = ("lower", "higher", "abs_lower", "none")
-
-
-def _f(x: ArrayLike) -> NDArray[np.float64]:
-    return np.asarray(x, dtype=float)
-
-
-# ---------------------------------------------------------------------- sensed pressure
-def sensed_rmse(e: ArrayLike) -> float:
-    """RMS of the sensed error, ``sqrt(mean(e^2))`` (perception model units)."""
-    e = _f(e)
-    return float(np.sqrt(np.mean(e * e)))
-
-
-def sensed_nrmse(e: ArrayLike, y_a: ArrayLike) -> float:
-    """``RMS(e) / RMS(y_a)`` (dimensionless); NaN when the vehicle signal is zero."""
-    ya = _f(y_a)
-    denom = float(np.sqrt(np.mean(ya * ya)))
-    return sensed_rmse(e) / denom if denom > 0 else math.nan
-
-
-def pooled_sensed_nrmse(errors: list[ArrayLike], vehicles: list[ArrayLike]) -> float:
-    """Pooled score of several channels (SPEC 11.6, dimensionless):
-    ``sqrt(sum_c RMS(e_c)^2 / sum_c RMS(y_a,c)^2)``.
-
-    A channel whose vehicle signal is zero still adds its error, so cues on an idle
-    channel are penalised. NaN when every vehicle signal is zero.
-    """
-    num = sum(float(np.mean(_f(e) ** 2)) for e in errors)
-    den = sum(float(np.mean(_f(y) ** 2)) for y in vehicles)
-    return math.sqrt(num / den) if den > 0 else math.nan
-
-
-def sensed_peak_error(e: ArrayLike) -> float:
-    """``max |e|`` (perception model units)."""
-    return float(np.max(np.abs(_f(e))))
-
-
-def sensed_corr(y_s: ArrayLike, y_a: ArrayLike) -> float:
-    """Pearson correlation of ``y_s`` and ``y_a`` (NaN when either is constant)."""
-    ys, ya = _f(y_s), _f(y_a)
-    if np.std(ys) == 0 or np.std(ya) == 0:
-        return math.nan
-    return float(np.corrcoef(ys, ya)[0, 1])
-
-
-def lag_s(y_s: ArrayLike, y_a: ArrayLike, dt_s: float, *, min_lag_s: float = -0.5,
-          max_lag_s: float = 1.5) -> float:
-    """Lag [s] maximising the cross-correlation ``sum_n y_s[n + k] y_a[n]`` over
-    ``k dt_s`` in ``[min_lag_s, max_lag_s]``; positive means the seat is late.
-    NaN when either signal is identically zero."""
-    ys, ya = _f(y_s), _f(y_a)
-    if not np.any(ys) or not np.any(ya):
-        return math.nan
-    xc = scipy.signal.correlate(ys, ya, mode="full", method="fft")
-    lags = scipy.signal.correlation_lags(ys.size, ya.size, mode="full")
-    lo = math.ceil(min_lag_s / dt_s - 1e-9)
-    hi = math.floor(max_lag_s / dt_s + 1e-9)
-    sel = (lags >= lo) & (lags <= hi)
-    return float(lags[sel][np.argmax(xc[sel])] * dt_s)
-
-
-def false_cue_frac(y_s: ArrayLike, y_a: ArrayLike, *,
-                   threshold_frac: float = CUE_THRESHOLD_FRAC) -> float:
-    """Fraction of all samples where ``y_s`` and ``y_a`` have opposite signs while both
-    exceed ``threshold_frac * max|y_a|`` in magnitude (dimensionless)."""
-    ys, ya = _f(y_s), _f(y_a)
-    thr = threshold_frac * float(np.max(np.abs(ya))) if ya.size else 0.0
-    if thr == 0.0:
-        return 0.0
-    bad = (np.sign(ys) * np.sign(ya) < 0) & (np.abs(ys) > thr) & (np.abs(ya) > thr)
-    return float(np.mean(bad))
-
-
-def spurious_cue_frac(y_s: ArrayLike, y_a: ArrayLike, *,
-                      threshold_frac: float = CUE_THRESHOLD_FRAC) -> float:
-    """Fraction of all samples where ``|y_s|`` exceeds ``threshold_frac * max|y_a|`` while
-    ``|y_a|`` does not: a cue the vehicle never made (SPEC 11.5; dimensionless).
-
-    NaN when ``max |y_a| = 0``.
-    """
-    ys, ya = _f(y_s), _f(y_a)
-    peak = float(np.max(np.abs(ya))) if ya.size else 0.0
-    if peak == 0.0:
-        return math.nan
-    thr = threshold_frac * peak
-    return float(np.mean((np.abs(ys) > thr) & (np.abs(ya) <= thr)))
-
-
-# ---------------------------------------------------------------------- sustained force
-def low_pass(x: ArrayLike, sim_dt_s: float, *, cutoff_hz: float = LP_CUTOFF_HZ
-             ) -> NDArray[np.float64]:
-    """LP of SPEC 11.5: ``scipy.signal.sosfiltfilt`` of a 2nd-order Butterworth low-pass at
-    ``cutoff_hz`` (zero phase, odd padding), sampled every ``sim_dt_s`` seconds.
-
-    Parameters
-    ----------
-    x : array_like
-        Signal (any unit; the result has the same unit).
-    sim_dt_s : float
-        Sample period [s].
-    cutoff_hz : float
-        Cut-off frequency [Hz] of each pass (the forward-backward magnitude is
-        ``1 / (1 + (f / cutoff_hz)^4)``).
-    """
-    xv = _f(x)
-    sos = scipy.signal.butter(2, cutoff_hz, btype="low", output="sos", fs=1.0 / sim_dt_s)
-    padlen = min(3 * (2 * len(sos) + 1), max(xv.size - 1, 0))
-    if xv.size < 2:
-        return xv.copy()
-    return np.asarray(scipy.signal.sosfiltfilt(sos, xv, padtype="odd", padlen=padlen))
-
-
-def _relative(x: ArrayLike) -> NDArray[np.float64]:
-    xv = _f(x)
-    return xv - xv[0] if xv.size else xv
-
-
-def sustained_force_nrmse(force_seat_N: ArrayLike, force_vehicle_N: ArrayLike,
-                          sim_dt_s: float) -> float:
-    """``RMS(LP(F_seat) - LP(F_vehicle)) / RMS(LP(F_vehicle))`` (dimensionless, SPEC 11.5).
-
-    Forces are taken relative to their value at t = 0; LP is :func:`low_pass`. How well the
-    seat reproduces the sustained force, independent of the perception model.
-
-    Returns
-    -------
-    float
-        NaN when ``RMS(F_vehicle) = 0`` or ``RMS(LP(F_vehicle)) < 0.1 RMS(F_vehicle)`` (a
-        signal without sustained content).
-    """
-    fs, fv = _relative(force_seat_N), _relative(force_vehicle_N)
-    rms_v = float(np.sqrt(np.mean(fv * fv))) if fv.size else 0.0
-    if rms_v == 0.0:
-        return math.nan
-    lp_v = low_pass(fv, sim_dt_s)
-    rms_lp_v = float(np.sqrt(np.mean(lp_v * lp_v)))
-    if rms_lp_v < 0.1 * rms_v:
-        return math.nan
-    d = low_pass(fs, sim_dt_s) - lp_v
-    return float(np.sqrt(np.mean(d * d)) / rms_lp_v)
-
-
-def perceptible_force_error_frac(force_seat_N: ArrayLike, force_vehicle_N: ArrayLike,
-                                 sim_dt_s: float, mass_kg: float, *,
-                                 weber_frac: float = WEBER_FRAC) -> float:
-    """Fraction of samples where ``|LP(F_seat) - LP(F_vehicle)|`` exceeds ``weber_frac``
-    of the static seat load ``m g0`` (dimensionless, SPEC 11.5).
-
-    The pressure difference threshold under the ischial tuberosities is a 10-14 % Weber
-    fraction (Goossens et al., Ergonomics 2005). Forces relative to t = 0.
-    """
-    d = low_pass(_relative(force_seat_N), sim_dt_s) - low_pass(_relative(force_vehicle_N),
-                                                                sim_dt_s)
-    if d.size == 0:
-        return math.nan
-    return float(np.mean(np.abs(d) > weber_frac * mass_kg * G0_MPS2))
-
-
-def cue_step_response(t_s: ArrayLike, force_seat_N: ArrayLike, force_vehicle_N: ArrayLike,
-                      sim_dt_s: float, step_time_s: float, *,
-                      window_s: float = CUE_WINDOW_S) -> dict[str, float]:
-    """Rise-time difference and overshoot of the low-passed force step (SPEC 11.5).
-
-    In the window ``[step_time_s, step_time_s + window_s]``, with ``dF = LP(F) - F_pre``
-    (``F_pre`` the force at the last sample before the step; forces relative to t = 0)
-    and ``s`` the sign of the vehicle's force step ``m du``:
-
-    - ``cue_rise_time_s`` [s]: the first time ``s dF_seat`` reaches 90 % of ``|m du|``
-      minus the first time ``s dF_vehicle`` does (0 for an ideal seat; NaN when the seat
-      never reaches it in the window);
-    - ``cue_overshoot_frac``: ``max(0, max(s dF_seat) / max(s dF_vehicle) - 1)``.
-
-    Both NaN without a step (``du = 0`` or no sample before or after ``step_time_s``).
-    """
-    nan = {"cue_rise_time_s": math.nan, "cue_overshoot_frac": math.nan}
-    t = _f(t_s)
-    fs, fv = _relative(force_seat_N), _relative(force_vehicle_N)
-    before = np.flatnonzero(t < step_time_s - 1e-12)
-    after = np.flatnonzero(t >= step_time_s - 1e-12)
-    if before.size == 0 or after.size == 0:
-        return nan
-    i_pre, i_step = int(before[-1]), int(after[0])
-    jump = float(fv[i_step] - fv[i_pre])  # m du: the vehicle force is m u exactly
-    if jump == 0.0:
-        return nan
-    sign = math.copysign(1.0, jump)
-    win = (t >= step_time_s - 1e-12) & (t <= step_time_s + window_s + 1e-12)
-    tw = t[win]
-    d_seat = sign * (low_pass(fs, sim_dt_s) - fs[i_pre])[win]
-    d_veh = sign * (low_pass(fv, sim_dt_s) - fv[i_pre])[win]
-    target = 0.9 * abs(jump)
-    hit_s, hit_v = np.flatnonzero(d_seat >= target), np.flatnonzero(d_veh >= target)
-    rise = (float(tw[hit_s[0]] - tw[hit_v[0]]) if hit_s.size and hit_v.size else math.nan)
-    peak_v = float(np.max(d_veh))
-    overshoot = max(0.0, float(np.max(d_seat)) / peak_v - 1.0) if peak_v > 0 else math.nan
-    return {"cue_rise_time_s": rise, "cue_overshoot_frac": overshoot}
-
-
-# ---------------------------------------------------------------------- actuator
-def peak_frac(x: ArrayLike, limit: float | None) -> float:
-    """``max |x| / limit`` (dimensionless); NaN when there is no limit."""
-    if limit is None or limit <= 0:
-        return math.nan
-    x = _f(x)
-    return float(np.max(np.abs(x)) / limit) if x.size else 0.0
-
-
-def limit_active_frac(*flags: ArrayLike) -> float:
-    """Fraction of samples where any of the given boolean limit flags is set."""
-    any_flag = np.zeros(np.asarray(flags[0]).shape, dtype=bool)
-    for f in flags:
-        any_flag |= np.asarray(f, dtype=bool)
-    return float(np.mean(any_flag)) if any_flag.size else 0.0
-
-
-def step_response(t_s: ArrayLike, theta_rad: ArrayLike, step_time_s: float, *,
-                  band_frac: float = 0.02) -> dict[str, float]:
-    """Rise, overshoot and settling of ``theta`` after a step at ``step_time_s``.
-
-    With ``final = theta(t_end)``: ``rise_time_s`` is the time from the first sample at or
-    above 10 % of ``final`` to the first at or above 90 % (after the step);
-    ``overshoot_frac = max(0, (max theta - final) / final)``; ``settling_time_s`` is the
-    time after the step at which theta enters the ``band_frac`` band around ``final`` for
-    the last time (0 when it never leaves). All NaN when ``final`` is not positive.
-    """
-    t, th = _f(t_s), _f(theta_rad)
-    nan = {"rise_time_s": math.nan, "overshoot_frac": math.nan, "settling_time_s": math.nan}
-    after = t >= step_time_s - 1e-12
-    if not np.any(after):
-        return nan
-    ta, tha = t[after], th[after]
-    final = float(th[-1])
-    if not final > 0:
-        return nan
-    i10 = np.flatnonzero(tha >= 0.1 * final)
-    i90 = np.flatnonzero(tha >= 0.9 * final)
-    rise = float(ta[i90[0]] - ta[i10[0]]) if i10.size and i90.size else math.nan
-    overshoot = max(0.0, (float(np.max(tha)) - final) / final)
-    outside = np.flatnonzero(np.abs(tha - final) > band_frac * abs(final))
-    if outside.size == 0:
-        settling = 0.0
-    elif outside[-1] + 1 < ta.size:
-        settling = float(ta[outside[-1] + 1] - step_time_s)
-    else:
-        settling = math.nan
-    return {"rise_time_s": rise, "overshoot_frac": overshoot, "settling_time_s": settling}
-
-
-def step_timing(step_time_ns: ArrayLike, dt_s: float) -> dict[str, float]:
-    """Median, 99th percentile and maximum wall time of ``step()`` [us], and the fraction
-    of steps slower than the control period ``dt_s`` (``deadline_miss_frac``)."""
-    ns = _f(step_time_ns)
-    if ns.size == 0:
-        return {"step_time_median_us": math.nan, "step_time_p99_us": math.nan,
-                "step_time_max_us": math.nan, "deadline_miss_frac": math.nan}
-    us = ns / 1e3
-    return {
-        "step_time_median_us": float(np.median(us)),
-        "step_time_p99_us": float(np.percentile(us, 99)),
-        "step_time_max_us": float(np.max(us)),
-        "deadline_miss_frac": float(np.mean(ns > dt_s * 1e9)),
-    }
-
-
-# ---------------------------------------------------------------------- one run's signals
-@dataclass(frozen=True)
-class RunSignals:
-    """The arrays and constants of one closed-loop run that the metrics are computed from.
-
-    Build it with :meth:`from_frame` from a time-series frame (``simulate`` output or a
-    stored ``timeseries/*`` file) and the problem description stored in
-    ``results.meta.json`` (``CueingProblem.describe()``), so any row can be re-scored from
-    its files.
-    """
-
-    frame: Any
-    problem: Mapping[str, Any]
-    kind: str
-    step_time_s: float | None
-    step_time_ns: NDArray[np.float64]
-
-    @classmethod
-    def from_frame(cls, frame: Any, problem: Mapping[str, Any], *, kind: str,
-                   step_time_s: float | None, step_time_ns: ArrayLike) -> RunSignals:
-        """Bundle a frame (a DataFrame or a mapping of column name to array) with its
-        problem description."""
-        return cls(frame, problem, kind, step_time_s, _f(step_time_ns))
-
-    def col(self, name: str) -> NDArray[np.float64]:
-        """A frame column as a float array."""
-        return _f(self.frame[name])
-
-    @property
-    def plant(self) -> Mapping[str, Any]:
-        """Description of the simulated (true) plant: ``problem["true_plant"]`` when the
-        design view differs from it (SPEC 11.3), else the problem itself."""
-        true = self.problem.get("true_plant")
-        return true if isinstance(true, Mapping) else self.problem
-
-    @property
-    def seat(self) -> Mapping[str, Any] | None:
-        """Description of the simulated four-flap seat (SPEC 11.6), None for one channel."""
-        for key in ("true_seat", "seat"):
-            v = self.problem.get(key)
-            if isinstance(v, Mapping):
-                return v
-        return None
-
-    @property
-    def is_seat(self) -> bool:
-        """A four-flap run (per-channel and per-flap columns)."""
-        return self.seat is not None
-
-    def channel(self, base: str, channel: str) -> NDArray[np.float64]:
-        """A channel's column (``base`` for heave, see :func:`cueing_bench.model.seat.channel_column`)."""
-        return self.col(channel_column(base, channel))
-
-    def has_channel(self, channel: str) -> bool:
-        """Whether the run has signals of ``channel``: all three on the seat, the problem's
-        one channel (``heave``) otherwise."""
-        if self.is_seat:
-            return True
-        return channel == str(self.problem.get("channel", "heave"))
-
-    def flaps_of(self, channel: str) -> list[str]:
-        """Names of the flaps of a channel of the seat."""
-        seat = self.seat
-        assert seat is not None
-        return list(seat["channels"][channel]["flaps"])
-
-    def neutral_rad(self, flap: str | None = None) -> float:
-        """The run's neutral (preload) angle [rad] of a flap (the single flap: None), from
-        the ``theta_neutral*`` column the closed loop writes with a preload; 0 without."""
-        name = "theta_neutral_rad" if flap is None else flap_column("theta_neutral", flap,
-                                                                     "rad")
-        if name in _columns(self.frame):
-            return float(_f(self.frame[name])[0])
-        return 0.0
-
-    @property
-    def sim_dt_s(self) -> float:
-        """Simulation period [s]."""
-        return float(self.problem["sim_dt_s"])
-
-    @property
-    def dt_s(self) -> float:
-        """Control period [s]."""
-        return float(self.problem["dt_s"])
-
-    @property
-    def is_step(self) -> bool:
-        """A step dataset with a step time (the step metrics apply)."""
-        return self.kind == "step" and self.step_time_s is not None
-
-    @cached_property
-    def theta_step(self) -> dict[str, float]:
-        """:func:`step_response` of the flap angle."""
-        assert self.step_time_s is not None
-        return step_response(self.col("t_s"), self.col("theta_rad"), self.step_time_s)
-
-    @cached_property
-    def cue_step(self) -> dict[str, float]:
-        """:func:`cue_step_response` of the forces."""
-        assert self.step_time_s is not None
-        return cue_step_response(self.col("t_s"), self.col("force_seat_N"),
-                                 self.col("force_vehicle_N"), self.sim_dt_s,
-                                 self.step_time_s)
-
-    @cached_property
-    def timing(self) -> dict[str, float]:
-        """:func:`step_timing` of the step wall times."""
-        return step_timing(self.step_time_ns, self.dt_s)
-
-    def alternative_perception(self) -> PerceptionModel | None:
-        """The perception model the run is cross-scored with (``sensed_nrmse_alt``): the
-        one the run's model declares as its ``alternative``; None when it declares none
-        or is not registered here."""
-        try:
-            other = get_perception(str(self.problem.get("perception"))).alternative
-            return None if other is None else get_perception(other)
-        except ConfigError:
-            return None
-
-    def sensed_alt(self) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
-        """``(y_s, y_a)`` under the other built-in perception model (None for a plugin one).
-
-        Exact, as in SPEC section 6: the vehicle force held over each sample, the seat
-        force ``r (k theta + c_s theta_dot)`` affine inside each sample (theta linear,
-        theta_dot the frame's finite difference), floored at zero exactly.
-        """
-        model = self.alternative_perception()
-        if model is None:
-            return None
-        h = self.sim_dt_s
-        y_s = patch_sensed(model, _cushion(self.plant), self.col("theta_rad"),
-                           self.col("theta_dot_radps"), h, self.neutral_rad())
-        y_a = model.sensed(hold_segments(self.col("force_vehicle_N"), h))
-        return y_s, y_a
-
-    def sensed_alt_seat(self) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]] | None:
-        """``(y_s, y_a)`` of each channel of the seat under the other built-in perception
-        model: each patch's force floored exactly on its own, the channel's the weighted
-        sum (None for a plugin model)."""
-        model = self.alternative_perception()
-        seat = self.seat
-        if model is None or seat is None:
-            return None
-        h = self.sim_dt_s
-        patch = {}
-        for fl in seat["flaps"]:
-            name = str(fl["name"])
-            patch[name] = patch_sensed(
-                model, _cushion(fl), self.col(flap_column("theta", name, "rad")),
-                self.col(flap_column("theta_dot", name, "radps")), h, self.neutral_rad(name))
-        out = []
-        for ch, spec in seat["channels"].items():
-            w = spec["force_weights"]
-            y_s = sum(float(wi) * patch[str(fl["name"])]
-                      for wi, fl in zip(w, seat["flaps"], strict=True) if wi != 0.0)
-            y_a = model.sensed(hold_segments(self.channel("force_vehicle_N", str(ch)), h))
-            out.append((_f(y_s), y_a))
-        return out
-
-
-def _columns(frame: Any) -> Any:
-    return frame.columns if hasattr(frame, "columns") else frame.keys()
-
-
-def _cushion(p: Mapping[str, Any]) -> CushionParams:
-    """The cushion patch of a plant or flap description (``problem.describe()``)."""
-    return CushionParams(mass_kg=float(p["mass_kg"]), stiffness_Npm=float(p["stiffness_Npm"]),
-                         damping_Nspm=float(p["damping_Nspm"]),
-                         lever_m_per_rad=float(p["lever_m_per_rad"]))
 
 
 def _sensed_nrmse_alt(s: RunSignals) -> float:
@@ -574,29 +120,6 @@ def _limit_active_surge(s: RunSignals) -> float:
     flags = [s.frame[flap_column(f"limit_{kind}", fl)] for fl in s.flaps_of("surge")
              for kind in ("angle", "rate", "accel")]
     return limit_active_frac(*flags)
-
-
-#: A flap within this distance [rad] of an angle limit is at it (shared_flap_limit_frac).
-AT_LIMIT_RAD = 1e-6
-#: Pan flaps differing by more than this [rad] (0.05 deg) carry a lateral cue.
-LATERAL_ON_RAD = 0.05 * math.pi / 180.0
-
-
-def shared_flap_limit_frac(theta_left_rad: ArrayLike, theta_right_rad: ArrayLike,
-                           theta_max_rad: float) -> float:
-    """Fraction of samples where a pan flap is at an angle limit (within
-    :data:`AT_LIMIT_RAD` of 0 or ``theta_max_rad``) while the two pan flaps differ by more
-    than :data:`LATERAL_ON_RAD` (dimensionless): the heave and lateral channels then
-    compete for one flap's range (SPEC 11.6)."""
-    left, right = _f(theta_left_rad), _f(theta_right_rad)
-    if left.size == 0:
-        return math.nan
-
-    def at(x: NDArray[np.float64]) -> NDArray[np.bool_]:
-        return (x <= AT_LIMIT_RAD) | (x >= theta_max_rad - AT_LIMIT_RAD)
-
-    shared = (at(left) | at(right)) & (np.abs(left - right) > LATERAL_ON_RAD)
-    return float(np.mean(shared))
 
 
 def _shared_limit(s: RunSignals) -> float:

@@ -8,7 +8,7 @@ one flap command [rad] in :meth:`CueingAlgorithm.step`, called once per control 
 Example
 -------
 >>> import numpy as np
->>> from benchmark import CueingAlgorithm, CueingProblem
+>>> from cueing_bench import CueingAlgorithm, CueingProblem
 >>> class Static(CueingAlgorithm):
 ...     '''theta = gain * m u / (r k).'''
 ...     defaults = {"gain": 1.0}

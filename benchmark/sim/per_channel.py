@@ -33,8 +33,9 @@ from typing import Any, ClassVar
 import numpy as np
 from cueing_bench.errors import CueingBenchError
 from cueing_bench.model.problem import CueingProblem
-from cueing_bench.model.seat import CHANNELS, FLAP_NAMES, MIX, UNMIX
+from cueing_bench.model.seat import CHANNELS
 from cueing_bench.sim.algorithm import CueingAlgorithm
+from cueing_bench.sim.allocation import SeatAllocation
 from numpy.typing import NDArray
 
 __all__ = ["ChannelSupportError", "PerChannel", "build_algorithm", "handles_seat",
@@ -112,18 +113,15 @@ class PerChannel(CueingAlgorithm):
         if problem.seat is None:
             raise CueingBenchError("PerChannel needs a four-flap problem")
         self.problem = problem
-        self.instances = [self.inner(problem.channel_problem(ch), **params) for ch in CHANNELS]
+        self._seat = SeatAllocation(problem)
+        self.instances = [self.inner(view, **params) for view in self._seat.views]
         self.params = self.instances[0].params
         self.needs_preview = any(a.needs_preview for a in self.instances)
         self.preview_steps = max(int(a.preview_steps) for a in self.instances)
-        seat = problem.seat
         self._neutral = problem.neutral_rad
-        self._theta_max = seat.theta_max_rad.copy()
         self._ch = np.zeros(len(CHANNELS))
         self._dev = np.zeros(len(CHANNELS))
-        self._flaps = np.zeros(len(FLAP_NAMES))
         self._obs_theta = np.zeros(len(CHANNELS))
-        self._obs_v = np.zeros(len(CHANNELS))
         self.reset()
 
     @property  # type: ignore[override]
@@ -141,12 +139,11 @@ class PerChannel(CueingAlgorithm):
             a.reset()
 
     def observe(self, theta_rad: Any, velocity_radps: Any, age_periods: float) -> None:
+        seat = self._seat
+        seat.channel_sample(theta_rad, velocity_radps)
         th = self._obs_theta
-        v = self._obs_v
-        np.subtract(theta_rad, self._neutral, out=self._flaps)
-        np.dot(UNMIX, self._flaps, out=th)
-        th += self._neutral
-        np.dot(UNMIX, velocity_radps, out=v)
+        np.add(seat.theta_dev, self._neutral, out=th)  # each channel's absolute angle
+        v = seat.velocity
         for i, a in enumerate(self.instances):
             a.observe(float(th[i]), float(v[i]), age_periods)
 
@@ -159,11 +156,7 @@ class PerChannel(CueingAlgorithm):
             else:
                 ch[i] = a.step(float(demand[i]))
         np.subtract(ch, self._neutral, out=self._dev)
-        out = self._flaps
-        np.dot(MIX, self._dev, out=out)
-        out += self._neutral
-        np.clip(out, 0.0, self._theta_max, out=out)
-        return out
+        return self._seat.allocate(self._dev)
 
     def design(self) -> dict[str, Any]:
         return {"kind": "per_channel", "allocation": "theta = neutral + MIX @ channel "

@@ -1,15 +1,15 @@
-"""Allocation and clip of the built-in per-channel algorithms on the four-flap seat.
+"""Allocation and clip of per-channel commands on the four-flap seat (SPEC 11.6).
 
-SPEC 11.6: classical and lqr run one filter per channel (designed on that channel's
-equivalent flap, :meth:`~cueing_bench.model.problem.CueingProblem.channel_problem`), clip each
-channel's command to that channel's own range (:meth:`SeatAllocation.clip_channels`: what
-the filter's limit and anti-windup know), then an allocation stage turns the channel
-deviations ``[s, l, h]`` (from the neutral angle) into the four absolute flap angles
-``neutral + MIX @ [s, l, h]`` and clips each flap to its limits. The filters cannot see
-that heave and lateral share the pan flaps: only the last clip does. Feedback (SPEC 11.1)
-goes back in channel coordinates: ``UNMIX @ (theta - neutral)`` and ``UNMIX @ velocity``,
-so each filter sees the motion its channel really made. Preallocated arrays only:
-:meth:`SeatAllocation.allocate` and :meth:`SeatAllocation.channel_sample` allocate nothing.
+One home for the rule ``theta = clip(neutral + MIX @ deviation)`` and its inverse, the
+feedback in channel coordinates ``UNMIX @ (theta - neutral)``, ``UNMIX @ velocity``. The
+harness's per-channel wrapper (:class:`~cueing_bench.sim.per_channel.PerChannel`) and the
+built-in per-channel algorithms (classical, lqr) use it: each channel command is a
+deviation from the neutral angle (the preload), the allocation turns the channel
+deviations ``[s, l, h]`` into four absolute flap angles and clips each flap to its limits.
+The channels cannot see that heave and lateral share the pan flaps: only the last clip
+does. An algorithm may first clip each channel to that channel's own range
+(:meth:`SeatAllocation.clip_channels`: what its limit and anti-windup know).
+Preallocated arrays only: the per-step methods allocate nothing.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from cueing_bench.model.seat import CHANNELS, FLAP_NAMES, MIX, UNMIX
 from numpy.typing import NDArray
 
 __all__ = ["SeatAllocation"]
+
 
 class SeatAllocation:
     """Channel views, allocation and clip of a four-flap problem.
@@ -37,8 +38,8 @@ class SeatAllocation:
         The single-channel view of each channel, in demand order (:data:`CHANNELS`).
     flaps : ndarray, shape (4,)
         The last allocated flap angles [rad] (reused: copy what you keep).
-    clipped : ndarray of bool, shape (3,)
-        Whether the clip changed a flap of each channel in the last allocation.
+    channel_clipped : ndarray of bool, shape (3,)
+        Whether :meth:`clip_channels` changed each channel in its last call.
     theta_dev, velocity : ndarray, shape (3,)
         The last feedback sample in channel coordinates (deviation from neutral [rad],
         velocity [rad/s]).
@@ -53,13 +54,7 @@ class SeatAllocation:
         self.theta_max_rad = seat.theta_max_rad.copy()
         self._mix = np.ascontiguousarray(MIX)
         self._unmix = np.ascontiguousarray(UNMIX)
-        # (3, 4): channel j moves flap i
-        self._members = np.ascontiguousarray((np.abs(MIX) > 0).T.astype(float))
         self.flaps = np.zeros(len(FLAP_NAMES))
-        self._raw = np.zeros(len(FLAP_NAMES))
-        self._diff = np.zeros(len(FLAP_NAMES))
-        self._count = np.zeros(len(CHANNELS))
-        self.clipped = np.zeros(len(CHANNELS), dtype=bool)
         self.theta_dev = np.zeros(len(CHANNELS))
         self.velocity = np.zeros(len(CHANNELS))
         self._dev = np.zeros(len(FLAP_NAMES))
@@ -76,18 +71,18 @@ class SeatAllocation:
         """The four flaps at the neutral angle (a new array)."""
         return np.full(len(FLAP_NAMES), self.neutral_rad)
 
-    def allocate(self, deviation: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``clip(neutral + MIX @ deviation)`` into :attr:`flaps`; sets :attr:`clipped`."""
-        raw = self._raw
-        np.dot(self._mix, deviation, out=raw)
-        raw += self.neutral_rad
+    def place(self, deviation: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``neutral + MIX @ deviation`` into :attr:`flaps`, unclipped (an open loop that
+        leaves the limits to the plant)."""
         out = self.flaps
-        np.clip(raw, 0.0, self.theta_max_rad, out=out)
-        d = self._diff
-        np.subtract(out, raw, out=d)
-        np.abs(d, out=d)
-        np.dot(self._members, d, out=self._count)
-        np.greater(self._count, 0.0, out=self.clipped)
+        np.dot(self._mix, deviation, out=out)
+        out += self.neutral_rad
+        return out
+
+    def allocate(self, deviation: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``clip(neutral + MIX @ deviation, 0, theta_max)`` into :attr:`flaps`."""
+        out = self.place(deviation)
+        np.clip(out, 0.0, self.theta_max_rad, out=out)
         return out
 
     def clip_channels(self, deviation: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -100,8 +95,8 @@ class SeatAllocation:
         return deviation
 
     def channel_sample(self, theta_rad: Any, velocity_radps: Any) -> None:
-        """Store a four-flap feedback sample in channel coordinates (:attr:`theta_dev`,
-        :attr:`velocity`)."""
+        """Store a four-flap feedback sample in channel coordinates (:attr:`theta_dev`:
+        ``UNMIX @ (theta - neutral)``, :attr:`velocity`: ``UNMIX @ velocity``)."""
         np.subtract(theta_rad, self.neutral_rad, out=self._dev)
         np.dot(self._unmix, self._dev, out=self.theta_dev)
         np.dot(self._unmix, velocity_radps, out=self.velocity)
