@@ -20,7 +20,8 @@ from typing import Any, ClassVar
 import control as ct
 import numpy as np
 from cueing_bench.algorithms.seat_channels import SeatChannels
-from cueing_bench.model.filters import HISTORY_PERIODS, LeadFilter
+from cueing_bench.model.filters import LeadFilter
+from cueing_bench.model.history import HISTORY_PERIODS
 from cueing_bench.model.problem import CueingProblem
 from cueing_bench.model.seat import CHANNELS
 from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable

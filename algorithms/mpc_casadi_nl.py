@@ -59,7 +59,7 @@ from cueing_bench.algorithms.mpc.backend import quiet_c_stdout
 from cueing_bench.algorithms.mpc.model import flap_model, terminal_lqr
 from cueing_bench.errors import ConfigError
 from cueing_bench.model.exact import foh_blocks
-from cueing_bench.model.filters import HISTORY_PERIODS
+from cueing_bench.model.history import HISTORY_PERIODS, FeedbackHistory
 from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable
 from numpy.typing import NDArray
 
@@ -348,19 +348,18 @@ class MPCCasadiNL(CueingAlgorithm):
                 self._nlp = casadi.nlpsol("cueing_nmpc", "ipopt", nlp, opts)
         self.needs_preview = self.params["prediction"] == "preview"
         self.preview_steps = int(self.params["horizon"]) if self.needs_preview else 0
-        # history ring: [x_p; theta; v_prev; d] at t_i and the segment velocity v_i
-        H = HISTORY_PERIODS
-        self._XH = np.zeros((H, npc + 3))
-        self._VH = np.zeros(H)
+        # history rows: the state [x_p; theta; v_prev; d] at t_i, then the segment
+        # velocity v_i over [t_i, t_(i+1)]
+        self._hist = FeedbackHistory(npc + 4, npc + 3)
+        self._rows = self._hist.rows[0]
+        self._xrows = self._hist.states[0]
 
     # ------------------------------------------------------------------ online
     def reset(self) -> None:
-        self._XH.fill(0.0)
-        self._XH[:, :self._npc] = self._xp_rest
-        self._VH.fill(0.0)
+        self._hist.reset()
+        self._hist.data[0, :, :self._npc] = self._xp_rest
         self._step_index = 0
         self._fb_theta = 0.0
-        self._fb_age = -1.0
         self._s.fill(0.0)
         self._s_guess.fill(0.0)
         self._plan_age = self._N
@@ -370,7 +369,7 @@ class MPCCasadiNL(CueingAlgorithm):
     def observe(self, theta_rad: float, velocity_radps: float, age_periods: float) -> None:
         if self._feedback:
             self._fb_theta = theta_rad
-            self._fb_age = age_periods
+            self._hist.hold(age_periods)
 
     def _soft(self, f: float) -> float:
         """The model's smoothed floor ``(g + sqrt(g^2 + w^2)) / 2``, ``g = f + 5 w`` [N]."""
@@ -394,26 +393,21 @@ class MPCCasadiNL(CueingAlgorithm):
     def _apply_feedback(self, k: int) -> None:
         """The sample ends the segment of ``v_(s-1)``, ``s = k - age``: that segment
         becomes the measured one and ``x_s .. x_k`` are replayed."""
+        s = self._hist.take(k)
+        if s is None:  # no sample, or x_(s-1) has left the ring
+            return
         theta_m = self._fb_theta
-        s = k - round(self._fb_age)
-        self._fb_age = -1.0
-        H = HISTORY_PERIODS
-        if s < 1 or s <= k - H + 1:  # x_(s-1) must still be in the ring
-            return
         npc = self._npc
-        XH, VH = self._XH, self._VH
-        x_prev = XH[(s - 1) % H]
-        v = (theta_m - float(x_prev[npc])) / self._dt
-        if v == VH[(s - 1) % H]:
+        prev = self._rows[(s - 1) % HISTORY_PERIODS]
+        v = (theta_m - float(prev[npc])) / self._dt
+        if v == prev[npc + 3]:
             return
-        VH[(s - 1) % H] = v
-        for j in range(s - 1, k):
-            nxt = XH[(j + 1) % H]
-            d = nxt[npc + 2]
-            self._advance(XH[j % H], float(VH[j % H]), nxt)
-            nxt[npc + 2] = d
-            if j == s - 1:
-                nxt[npc] = theta_m
+        prev[npc + 3] = v
+        self._hist.replay(0, s, k, theta_m, npc, npc + 2, self._advance_row)
+
+    def _advance_row(self, row: Array, out: Array) -> None:
+        """:meth:`_advance` of a history row (its state under its own segment velocity)."""
+        self._advance(row, float(row[self._npc + 3]), out)
 
     def solve_nlp(self, par: Array, guess: Array) -> tuple[bool, Array]:
         """One RTI step (``solver='rti'``) or a converged IPOPT solve from ``guess``.
@@ -481,10 +475,10 @@ class MPCCasadiNL(CueingAlgorithm):
     def step(self, demand: float, future: Array | None = None) -> float:
         k = self._step_index
         H = HISTORY_PERIODS
-        if self._fb_age >= 0.0:
+        if self._hist.pending_age >= 0.0:
             self._apply_feedback(k)
         npc, N = self._npc, self._N
-        x = self._XH[k % H]
+        x = self._xrows[k % H]
         x[npc + 2] = demand
         par = self._par
         par[:npc + 2] = x[:npc + 2]
@@ -515,8 +509,8 @@ class MPCCasadiNL(CueingAlgorithm):
         theta_cmd = th_m + tau * v_m
         # advance the model with the planned first segment
         v0 = (float(theta_plan[0]) - th0) / self._dt
-        self._VH[k % H] = v0
-        nxt = self._XH[(k + 1) % H]
+        self._rows[k % H][npc + 3] = v0
+        nxt = self._xrows[(k + 1) % H]
         self._advance(x, v0, nxt)
         nxt[npc + 2] = demand
         self._step_index = k + 1

@@ -63,7 +63,7 @@ from cueing_bench.algorithms.mpc_osqp import MPCOsqp
 from cueing_bench.algorithms.mpc_qp import MPCQpsolvers
 from cueing_bench.algorithms.mpc_unconstrained import MPCUnconstrained
 from cueing_bench.data.catalog import builtin_datasets
-from cueing_bench.model.filters import HISTORY_PERIODS
+from cueing_bench.model.history import HISTORY_PERIODS
 from cueing_bench.results.provenance import machine_info, package_versions
 from cueing_bench.scoring.functions import sensed_nrmse
 

@@ -20,6 +20,7 @@ exact.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, ClassVar
 
@@ -38,7 +39,7 @@ from cueing_bench.algorithms.mpc.qp import (
     contact_time_s,
 )
 from cueing_bench.errors import ConfigError
-from cueing_bench.model.filters import HISTORY_PERIODS
+from cueing_bench.model.history import HISTORY_PERIODS, FeedbackHistory
 from cueing_bench.model.seat import CHANNELS
 from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable
 from numpy.typing import NDArray
@@ -218,11 +219,10 @@ class LinearMPC(CueingAlgorithm):
         nz = mm.P.shape[0]
         # History ring: row i holds [x_i; a_i; 1] (x_i at t_i, a_i over [t_i, t_(i+1)],
         # a constant 1 so that affine maps of the state are one product).
-        H = HISTORY_PERIODS
-        self._XH = np.zeros((H, n + 2))
-        self._XH[:, n + 1] = 1.0
-        self._rows = [self._XH[i] for i in range(H)]
-        self._xrows = [self._XH[i, :n] for i in range(H)]
+        self._hist = FeedbackHistory(n + 2, n)
+        self._hist.data[0, :, n + 1] = 1.0
+        self._rows = self._hist.rows[0]
+        self._xrows = self._hist.states[0]
         # fused per-step update, one product: [q; l; u] = Mrow @ [x0; a; 1] (q = q_x x0,
         # l = l0 - b_x x0, u = u0 - b_x x0)
         Mx = np.vstack([-mm.q_x, mm.b_x, mm.b_x])
@@ -265,6 +265,8 @@ class LinearMPC(CueingAlgorithm):
         # per-period hold model in acceleration form, [A | B | 0] on the rows [x; a; 1]
         self._Ahb = np.ascontiguousarray(np.hstack([af.A_hold, af.B[:, None],
                                                     np.zeros((n, 1))]))
+        # x_(j+1) = Ahb @ [x_j; a_j; 1]: the replay's step (hold model)
+        self._advance = functools.partial(np.dot, self._Ahb)
         self._A_hold, self._B = af.A_hold, af.B
         self._i_theta, self._i_demand = fm.i_theta, fm.i_demand
         self._b_theta = float(af.B[fm.i_theta])
@@ -397,10 +399,9 @@ class LinearMPC(CueingAlgorithm):
 
     # ------------------------------------------------------------------ online
     def reset(self) -> None:
-        self._XH[:, :-1] = 0.0
+        self._hist.reset(slice(None, -1))  # the constant 1 stays
         self._step_index = 0
         self._fb_theta = 0.0
-        self._fb_age = -1.0
         self._buf.fill(0.0)
         self._plan_buf.fill(0.0)
         self._plan_age = self._periods
@@ -411,7 +412,7 @@ class LinearMPC(CueingAlgorithm):
     def observe(self, theta_rad: float, velocity_radps: float, age_periods: float) -> None:
         if self._feedback:
             self._fb_theta = theta_rad - self._neutral
-            self._fb_age = age_periods
+            self._hist.hold(age_periods)
 
     def _apply_feedback(self, k: int) -> None:
         """Correct the state history with the feedback sample.
@@ -420,35 +421,23 @@ class LinearMPC(CueingAlgorithm):
         is corrected so that the model's angle at ``t_s`` is the measured one (the
         segment velocity becomes the measured one), then ``x_s .. x_k`` are recomputed
         with the inputs issued since (hold model)."""
-        theta_m = self._fb_theta
-        s = k - round(self._fb_age)
-        self._fb_age = -1.0
-        H = HISTORY_PERIODS
-        if s < 1 or s <= k - H + 1:  # x_(s-1) must still be in the ring
+        s = self._hist.take(k)
+        if s is None:  # no sample, or x_(s-1) has left the ring
             return
-        i_th = self._i_theta
-        rows, xrows, i_d, Ahb = self._rows, self._xrows, self._i_demand, self._Ahb
-        xs = xrows[s % H]
-        err = theta_m - xs.item(i_th)
+        theta_m = self._fb_theta
+        xs = self._xrows[s % HISTORY_PERIODS]
+        err = theta_m - xs.item(self._i_theta)
         if err == 0.0:
             return
-        prev = rows[(s - 1) % H]
+        prev = self._rows[(s - 1) % HISTORY_PERIODS]
         prev[self._n] = prev.item(self._n) + err / self._b_theta
-        d = xs.item(i_d)
-        np.dot(Ahb, prev, out=xs)
-        xs[i_d] = d  # the demand that step saw (overwritten at k)
-        xs[i_th] = theta_m  # exact, whatever the round-off
-        for j in range(s, k):
-            nxt = xrows[(j + 1) % H]
-            d = nxt.item(i_d)
-            np.dot(Ahb, rows[j % H], out=nxt)
-            nxt[i_d] = d
+        self._hist.replay(0, s, k, theta_m, self._i_theta, self._i_demand, self._advance)
 
     def current_state(self, demand: float) -> Array:
         """Bring in the pending feedback sample and the demand; the history row
         ``[x_k; a; 1]`` of this step (a view)."""
         k = self._step_index
-        if self._fb_age >= 0.0:
+        if self._hist.pending_age >= 0.0:
             self._apply_feedback(k)
         row = self._rows[k % HISTORY_PERIODS]
         row[self._i_demand] = demand

@@ -45,6 +45,7 @@ and clip), the comparison row.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -67,7 +68,7 @@ from cueing_bench.algorithms.mpc.qp import (
     prediction_maps,
 )
 from cueing_bench.errors import ConfigError
-from cueing_bench.model.filters import HISTORY_PERIODS
+from cueing_bench.model.history import HISTORY_PERIODS, FeedbackHistory
 from cueing_bench.model.problem import CueingProblem
 from cueing_bench.model.seat import CHANNELS, FLAP_NAMES, MIX, UNMIX
 from numpy.typing import NDArray
@@ -373,11 +374,10 @@ class SeatMPC:
         nc, n = len(CHANNELS), mm.n
         self._nc, self._n = nc, n
         nx = nc * n
-        H = HISTORY_PERIODS
-        self._XH = np.zeros((nc, H, n + 2))
-        self._XH[:, :, n + 1] = 1.0
-        self._rows = [[self._XH[c, i] for i in range(H)] for c in range(nc)]
-        self._xrows = [[self._XH[c, i, :n] for i in range(H)] for c in range(nc)]
+        self._hist = FeedbackHistory(n + 2, n, channels=nc)  # rows [x_i; a_i; 1]
+        self._hist.data[:, :, n + 1] = 1.0
+        self._rows = self._hist.rows
+        self._xrows = self._hist.states
         m = mm.A.shape[0]
         nz = mm.P.shape[0]
         # [q; l] = Mrow @ [xs; 1]
@@ -410,6 +410,7 @@ class SeatMPC:
         self._Ahb = [np.ascontiguousarray(np.hstack([d.accel.A_hold, d.accel.B[:, None],
                                                      np.zeros((n, 1))]))
                      for d in mm.designs]
+        self._advance = [functools.partial(np.dot, a) for a in self._Ahb]  # the replay's step
         fm = mm.designs[0].model
         self._i_theta, self._i_demand = fm.i_theta, fm.i_demand
         self._b_theta = [float(d.accel.B[fm.i_theta]) for d in mm.designs]
@@ -443,9 +444,8 @@ class SeatMPC:
     # ------------------------------------------------------------------ online
     def reset(self) -> None:
         """Channel states at rest, no feedback pending, a fresh solver."""
-        self._XH[:, :, :-1] = 0.0
+        self._hist.reset(slice(None, -1))  # the constant 1 stays
         self._step_index = 0
-        self._fb_age = -1.0
         self._buf.fill(0.0)
         self._plan_buf.fill(0.0)
         self._plan_age = self._periods
@@ -458,36 +458,29 @@ class SeatMPC:
             dev = self._fl_dev
             np.subtract(theta_rad, self._neutral, out=dev)
             np.dot(self._unmix, dev, out=self._fb_theta)  # channel deviations
-            self._fb_age = age_periods
+            self._hist.hold(age_periods)
 
     def _apply_feedback(self, k: int) -> None:
         """Correct each channel's state history with its feedback angle (as
         :meth:`cueing_bench.algorithms.mpc.linear.LinearMPC._apply_feedback` does for one flap)."""
-        s = k - round(self._fb_age)
-        self._fb_age = -1.0
-        H = HISTORY_PERIODS
-        if s < 1 or s <= k - H + 1:  # x_(s-1) must still be in the ring
+        s = self._hist.take(k)
+        if s is None:  # no sample, or x_(s-1) has left the ring
             return
-        i_th, i_d = self._i_theta, self._i_demand
+        H = HISTORY_PERIODS
+        i_th = self._i_theta
         for c in range(self._nc):
-            rows, xrows, Ahb = self._rows[c], self._xrows[c], self._Ahb[c]
+            rows = self._rows[c]
             theta_m = float(self._fb_theta[c])
             err = theta_m - float(rows[s % H][i_th])
             if err == 0.0:
                 continue
             rows[(s - 1) % H][self._n] += err / self._b_theta[c]
-            for j in range(s - 1, k):
-                nxt = xrows[(j + 1) % H]
-                d = nxt[i_d]
-                np.dot(Ahb, rows[j % H], out=nxt)
-                nxt[i_d] = d
-                if j == s - 1:
-                    nxt[i_th] = theta_m
+            self._hist.replay(c, s, k, theta_m, i_th, self._i_demand, self._advance[c])
 
     def step(self, demand: Any, future: Array | None = None) -> Array:
         """The four flap commands for ``demand = [u_x, u_y, u_z]`` (a reused array)."""
         k = self._step_index
-        if self._fb_age >= 0.0:
+        if self._hist.pending_age >= 0.0:
             self._apply_feedback(k)
         H = HISTORY_PERIODS
         n = self._n

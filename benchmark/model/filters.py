@@ -13,12 +13,10 @@ from __future__ import annotations
 
 import control as ct
 import numpy as np
+from cueing_bench.model.history import HISTORY_PERIODS
 from numpy.typing import NDArray
 
-__all__ = ["HISTORY_PERIODS", "LeadFilter"]
-
-#: Periods of state/input history kept (the oldest feedback sample a filter can use).
-HISTORY_PERIODS = 64
+__all__ = ["LeadFilter"]
 
 
 class LeadFilter:
