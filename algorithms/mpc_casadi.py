@@ -17,8 +17,9 @@ from typing import Any, ClassVar
 import casadi
 import numpy as np
 import scipy.sparse as sp
-from cueing_bench.algorithms.mpc.backend import QPData, QPResult, quiet_c_stdout
+from cueing_bench.algorithms.mpc.backend import QPResult, quiet_c_stdout
 from cueing_bench.algorithms.mpc.linear import LinearMPC
+from cueing_bench.algorithms.mpc.qp import QPData
 from cueing_bench.errors import ConfigError
 
 __all__ = ["PLUGINS", "CasadiConicBackend", "MPCCasadi"]

@@ -54,7 +54,7 @@ from typing import Any, ClassVar
 import casadi
 import daqp
 import numpy as np
-from cueing_bench.algorithms.lqr import DESIGN_DEFAULTS, DESIGN_TUNABLE, read_design_params
+from cueing_bench.algorithms.design import DESIGN_DEFAULTS, DESIGN_TUNABLE, read_design_params
 from cueing_bench.algorithms.mpc.backend import quiet_c_stdout
 from cueing_bench.algorithms.mpc.model import flap_model, terminal_lqr
 from cueing_bench.errors import ConfigError

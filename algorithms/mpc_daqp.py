@@ -15,8 +15,9 @@ from typing import Any, ClassVar
 
 import daqp
 import numpy as np
-from cueing_bench.algorithms.mpc.backend import QPData, QPResult
+from cueing_bench.algorithms.mpc.backend import QPResult
 from cueing_bench.algorithms.mpc.linear import LinearMPC
+from cueing_bench.algorithms.mpc.qp import QPData
 from cueing_bench.errors import ConfigError
 
 __all__ = ["DaqpBackend", "MPCDaqp"]

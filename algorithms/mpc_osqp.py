@@ -13,8 +13,9 @@ from typing import Any, ClassVar
 import numpy as np
 import osqp
 import scipy.sparse as sp
-from cueing_bench.algorithms.mpc.backend import QPData, QPResult
+from cueing_bench.algorithms.mpc.backend import QPResult
 from cueing_bench.algorithms.mpc.linear import LinearMPC
+from cueing_bench.algorithms.mpc.qp import QPData
 from cueing_bench.errors import ConfigError
 
 __all__ = ["MPCOsqp", "OsqpBackend", "shifted_warm_start"]

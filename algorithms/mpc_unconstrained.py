@@ -12,8 +12,9 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
-from cueing_bench.algorithms.mpc.backend import QPData, QPResult
+from cueing_bench.algorithms.mpc.backend import QPResult
 from cueing_bench.algorithms.mpc.linear import LinearMPC
+from cueing_bench.algorithms.mpc.qp import QPData
 
 __all__ = ["MPCUnconstrained"]
 

@@ -1,7 +1,7 @@
 """The interface between the linear cueing MPC and a QP solver (qpsolvers' idiom).
 
 A backend is a small object built once per algorithm instance: :meth:`QPBackend.setup`
-receives the QP data (:class:`~cueing_bench.algorithms.mpc.qp.MPCMatrices`), :meth:`QPBackend.solve`
+receives the QP data (:class:`~cueing_bench.algorithms.mpc.qp.QPData`), :meth:`QPBackend.solve`
 takes the per-step vectors and answers with a :class:`QPResult` (like
 ``qpsolvers.Solution``: found, x, plus the iteration count and a status text),
 :meth:`QPBackend.reset` forgets warm-start information. One backend module per solver:
@@ -22,25 +22,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
-    import scipy.sparse as sp
+    from cueing_bench.algorithms.mpc.qp import QPData
 
-__all__ = ["QPBackend", "QPData", "QPResult", "quiet_c_stdout"]
+__all__ = ["QPBackend", "QPResult", "quiet_c_stdout"]
 
 Array = NDArray[np.float64]
-
-
-class QPData(Protocol):
-    """What a backend reads of the QP: :class:`~cueing_bench.algorithms.mpc.qp.MPCMatrices` (one
-    flap) or :class:`~cueing_bench.algorithms.mpc.mimo.MIMOMatrices` (the four-flap seat)."""
-
-    form: str
-    P: sp.csc_matrix
-    A: sp.csc_matrix
-    l0: Array
-    u0: Array
-    successor_z: NDArray[np.int64]
-    successor_row: NDArray[np.int64]
-    z_ratio: Array
 
 
 class QPResult:

@@ -25,7 +25,7 @@ import math
 from typing import Any, ClassVar
 
 import numpy as np
-from cueing_bench.algorithms.lqr import DESIGN_DEFAULTS, DESIGN_TUNABLE, read_design_params
+from cueing_bench.algorithms.design import DESIGN_DEFAULTS, DESIGN_TUNABLE, read_design_params
 from cueing_bench.algorithms.mpc.backend import QPBackend, QPResult, quiet_c_stdout
 from cueing_bench.algorithms.mpc.command import DriveTarget
 from cueing_bench.algorithms.mpc.constraints import ConstraintFamily, constraint_families

@@ -59,6 +59,7 @@ from cueing_bench.algorithms.mpc.command import DriveTarget
 from cueing_bench.algorithms.mpc.constraints import ConstraintFamily, constraint_families
 from cueing_bench.algorithms.mpc.qp import (
     ChannelDesign,
+    QPData,
     _accel_scale,
     _lead_coefficients,
     _row_successors,
@@ -93,43 +94,20 @@ class SeatMPCOwner(Protocol):
 Array = NDArray[np.float64]
 
 
-@dataclass
-class MIMOMatrices:
-    """The MIMO QP ``min 1/2 z'Pz + q'z, l <= Az <= u`` of the four-flap seat.
+@dataclass(kw_only=True)
+class MIMOMatrices(QPData):
+    """The MIMO QP of the four-flap seat (the shared fields: :class:`QPData`).
 
     Stacked state ``xs = [x_surge; x_lateral; x_heave]`` (``n`` states per channel, the
     channel's demand included), ``z = [z_surge; z_lateral; z_heave]`` (``N`` scaled
-    decision variables per channel). Per step ``q = q_x xs``, ``l, u = l0, u0 - b_x xs``.
-    ``lead_x @ xs + lead_z @ z + lead_c`` are the four absolute flap angles at the command
-    lead; ``plan_x[c] @ xs + plan_z[c] @ z`` channel ``c``'s planned acceleration of each
-    block. The field names the backends read (``form``, ``P``, ``A``, ``l0``, ``u0``,
-    ``successor_z``, ``successor_row``, ``z_ratio``) mean what they mean in
-    :class:`~cueing_bench.algorithms.mpc.qp.MPCMatrices`.
+    decision variables per channel). ``lead_x @ xs + lead_z @ z + lead_c`` are the four
+    absolute flap angles at the command lead; ``plan_x[c] @ xs + plan_z[c] @ z`` channel
+    ``c``'s planned acceleration of each block.
     """
 
     designs: tuple[ChannelDesign, ...]
-    n: int
-    horizon: int
-    form: str
-    P: sp.csc_matrix
-    A: sp.csc_matrix
-    q_x: Array
-    l0: Array
-    u0: Array
-    b_x: Array
-    lead_x: Array
-    lead_z: Array
     lead_c: Array
-    plan_x: Array
-    plan_z: Array
-    period_block: NDArray[np.int64]
-    successor_z: NDArray[np.int64]
-    successor_row: NDArray[np.int64]
-    z_ratio: Array
-    cost_scale: float
-    var_scale: Array
     flap_offset: Array
-    n_rows: dict[str, int]
     families: list[list[ConstraintFamily]]
     stated_flaps: tuple[str, ...] = ()
 

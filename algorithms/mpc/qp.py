@@ -41,8 +41,8 @@ from cueing_bench.algorithms.mpc.model import (
 from cueing_bench.errors import ConfigError
 from numpy.typing import NDArray
 
-__all__ = ["FORMS", "PREDICTIONS", "VARIABLES", "ChannelDesign", "MPCMatrices", "build_mpc",
-           "channel_design", "family_rows", "horizon_cost", "prediction_maps"]
+__all__ = ["FORMS", "PREDICTIONS", "VARIABLES", "ChannelDesign", "MPCMatrices", "QPData",
+           "build_mpc", "channel_design", "family_rows", "horizon_cost", "prediction_maps"]
 
 Array = NDArray[np.float64]
 PREDICTIONS = ("hold", "decay", "preview")
@@ -50,48 +50,60 @@ FORMS = ("condensed", "sparse")
 VARIABLES = ("lqr", "contact")
 
 
-@dataclass
-class MPCMatrices:
-    """Everything the online part needs, in scaled coordinates (see the module docstring).
-
-    Besides the QP data: ``lead_x, lead_z, lead_d`` give the flap angle at the command's
-    time ``t_k + command_lead_s``; ``plan_x, plan_z, plan_d`` the planned acceleration of
-    each block; ``period_block`` the block of each period of the horizon;
+@dataclass(kw_only=True)
+class QPData:
+    """The QP ``min 1/2 z'Pz + q'z, l <= Az <= u`` an MPC solves each step, in scaled
+    coordinates: the fields every form shares and the backends read. Per step
+    ``q = q_x x``, ``l, u = l0, u0 - b_x x`` (plus the demand terms of a preview);
+    ``lead_x @ x + lead_z @ z`` is the flap angle at the command's time
+    ``t_k + command_lead_s``, ``plan_x @ x + plan_z @ z`` the planned acceleration of each
+    block; ``period_block`` the block of each period of the horizon;
     ``successor_z``/``successor_row`` the index one block later of each variable/row (-1:
     none), for a warm start from the shifted plan; ``z_ratio`` the factor of that shift
-    for the variables (scale of the successor over the own one).
+    for the variables (scale of the successor over the own one); ``n_rows`` the rows of
+    each constraint family. One flap: :class:`MPCMatrices`; the four-flap seat:
+    :class:`~cueing_bench.algorithms.mpc.mimo.MIMOMatrices`.
     """
 
-    model: FlapModel
-    accel: AccelForm
-    blocks: BlockModel
     n: int
     horizon: int
     form: str
     P: sp.csc_matrix
     A: sp.csc_matrix
     q_x: Array
-    q_d: Array
     l0: Array
     u0: Array
     b_x: Array
-    b_d: Array
     lead_x: Array
     lead_z: Array
-    lead_d: Array
     plan_x: Array
     plan_z: Array
-    plan_d: Array
     period_block: NDArray[np.int64]
     successor_z: NDArray[np.int64]
     successor_row: NDArray[np.int64]
     z_ratio: Array
-    K: Array
-    P_terminal: Array
     cost_scale: float
     var_scale: Array
-    state_scale: Array
     n_rows: dict[str, int]
+
+
+@dataclass(kw_only=True)
+class MPCMatrices(QPData):
+    """The QP of one flap, with everything else the online part needs (see the module
+    docstring and :class:`QPData`): the models, the demand terms (``q_d``, ``b_d``,
+    ``lead_d``, ``plan_d``: the preview's), the terminal LQR and the state scale.
+    """
+
+    model: FlapModel
+    accel: AccelForm
+    blocks: BlockModel
+    q_d: Array
+    b_d: Array
+    lead_d: Array
+    plan_d: Array
+    K: Array
+    P_terminal: Array
+    state_scale: Array
     families: list[ConstraintFamily]
 
     @property
