@@ -42,21 +42,11 @@ class MPCUnconstrained(LinearMPC):
 
     Parameters
     ----------
-    model : str
-        ``segment`` (default) or ``zoh``, as for the MPCs.
-    Q, r1, r2, R : float
-        Cost weights as for ``lqr`` (sensed error, theta [1/rad^2], flap rate
-        [s^2/rad^2], flap acceleration [s^4/rad^2]).
-    gamma_radps : float or None
-        Shaping-filter break frequency [rad/s]; None = the problem's.
-    pade_order : int or None
-        Pade order of the perception delay; None = the problem's.
-    feedback : bool
-        Take the drive's position feedback as the initial flap state (default True), as
-        the MPCs do.
-    drive_target : bool
-        Command the quantum level whose limited motion ends nearest to the planned angle
-        (default True), the MPCs' command interface (:mod:`cueing_bench.algorithms.mpc.command`).
+    model, Q, r1, r2, R, gamma_radps, pade_order, feedback, drive_target
+        As for the MPCs (:class:`~cueing_bench.algorithms.mpc.linear.LinearMPC`): the
+        prediction model, the cost weights, the design model's options, the drive's
+        position feedback (default True) and the command interface of
+        :mod:`cueing_bench.algorithms.mpc.command` (default True).
     """
 
     defaults: ClassVar[dict[str, Any]] = {k: v for k, v in LinearMPC.defaults.items()

@@ -42,9 +42,8 @@ from cueing_bench.report.leaderboard import SHIFT  # noqa: E402
 from cueing_bench.results.table import read_results, row_label  # noqa: E402
 from cueing_bench.runs.config import RunConfig  # noqa: E402
 from cueing_bench.runs.planning import plan_run  # noqa: E402
-from cueing_bench.runs.runner import make_executor  # noqa: E402
-from cueing_bench.runs.store import ResultsDir, progress_printer  # noqa: E402
-from cueing_bench.scoring.stats import bootstrap_sgm  # noqa: E402
+from cueing_bench.runs.runner import run_plans  # noqa: E402
+from cueing_bench.scoring.stats import bootstrap_sgm, paired_sgm_ratio  # noqa: E402
 
 OFF = "no_feedback"
 ROWS = [("none", None), ("classical", OFF), ("classical", None), ("lqr", "open_loop"),
@@ -94,25 +93,7 @@ def run_all(out: Path, jobs: int) -> None:
                         algorithms=[row_label(a, v or "default") for a, v in ROWS if v != OFF],
                         variants=variants, timeseries="none", report=False, jobs=jobs)
         plans.append(plan_run(cfg))
-    tasks = [t for p in plans for t in p.tasks]
-    executor = make_executor(RunConfig(jobs=jobs))
-    try:
-        with ResultsDir(out) as store:
-            hashes: dict[str, str] = {}
-            for p in plans:
-                hashes.update(p.code_hashes)
-            store.describe_run(executor, jobs=jobs, timing_repeats=1, timeseries="none",
-                               problems=[p.problem for p in plans],
-                               datasets=plans[0].datasets, code_hashes=hashes)
-            todo = store.pending(tasks)
-            on_row, close = progress_printer(len(todo), progress=True, verbose=False)
-            try:
-                store.compute(todo, executor, on_row=on_row)
-            finally:
-                close()
-    finally:
-        executor.close()
-    return None
+    run_plans(plans, out, jobs=jobs)
 
 
 def matrix(res: pd.DataFrame, p_hash: str) -> pd.DataFrame:
@@ -127,20 +108,8 @@ def matrix(res: pd.DataFrame, p_hash: str) -> pd.DataFrame:
 def paired_ratios(m: pd.DataFrame, pairs: list[tuple[str, str]]) -> list[tuple[float, float,
                                                                                float]]:
     """SGM(a) / SGM(b) and its paired bootstrap interval for each pair."""
-    values = np.log(m.to_numpy(dtype=float) + SHIFT)
-    idx = {lb: i for i, lb in enumerate(m.index)}
-    n = values.shape[1]
-    rng = np.random.default_rng(SEED)
-    picks = rng.integers(0, n, size=(RESAMPLES, n))
-    out = []
-    for a, b in pairs:
-        la, lb = values[idx[a]], values[idx[b]]
-        ratio = (math.exp(la.mean()) - SHIFT) / (math.exp(lb.mean()) - SHIFT)
-        boot = (np.exp(la[picks].mean(axis=1)) - SHIFT) / (np.exp(lb[picks].mean(axis=1))
-                                                           - SHIFT)
-        lo, hi = np.percentile(boot, [2.5, 97.5])
-        out.append((ratio, float(lo), float(hi)))
-    return out
+    return [paired_sgm_ratio(m.loc[a].to_numpy(dtype=float), m.loc[b].to_numpy(dtype=float),
+                             shift=SHIFT, resamples=RESAMPLES, seed=SEED) for a, b in pairs]
 
 
 def figure(summary: pd.DataFrame, path: Path) -> None:

@@ -50,9 +50,8 @@ from cueing_bench.report.leaderboard import SHIFT  # noqa: E402
 from cueing_bench.results.table import read_results, row_label  # noqa: E402
 from cueing_bench.runs.config import RunConfig  # noqa: E402
 from cueing_bench.runs.planning import plan_run  # noqa: E402
-from cueing_bench.runs.runner import make_executor  # noqa: E402
-from cueing_bench.runs.store import ResultsDir, progress_printer  # noqa: E402
-from cueing_bench.scoring.stats import bootstrap_sgm  # noqa: E402
+from cueing_bench.runs.runner import run_plans  # noqa: E402
+from cueing_bench.scoring.stats import bootstrap_sgm, paired_sgm_ratio  # noqa: E402
 from cueing_bench.sim.algorithm_registry import get_algorithm, loadable_algorithms  # noqa: E402
 from cueing_bench.sim.loop import run_closed_loop  # noqa: E402
 from cueing_bench.sim.per_channel import build_algorithm  # noqa: E402
@@ -97,26 +96,7 @@ def label_params(label: str) -> tuple[str, dict[str, object]]:
 
 def compute(out: Path, configs: list[RunConfig], jobs: int) -> None:
     """Compute every row of ``configs`` into one results directory (reruns skip)."""
-    plans = [plan_run(c) for c in configs]
-    tasks = [t for p in plans for t in p.tasks]
-    executor = make_executor(RunConfig(jobs=jobs))
-    try:
-        with ResultsDir(out) as store:
-            hashes: dict[str, str] = {}
-            for p in plans:
-                hashes.update(p.code_hashes)
-            datasets = {d[0]: d for p in plans for d in p.datasets}
-            store.describe_run(executor, jobs=jobs, timing_repeats=1, timeseries="none",
-                               problems=[p.problem for p in plans],
-                               datasets=list(datasets.values()), code_hashes=hashes)
-            todo = store.pending(tasks)
-            on_row, close = progress_printer(len(todo), progress=True, verbose=False)
-            try:
-                store.compute(todo, executor, on_row=on_row)
-            finally:
-                close()
-    finally:
-        executor.close()
+    run_plans([plan_run(c) for c in configs], out, jobs=jobs)
 
 
 def _cfg(out: Path, preset: str, problem: dict[str, object], datasets: list[str],
@@ -185,21 +165,13 @@ def limits_section(n_runs: int) -> list[str]:
 
 
 # ---------------------------------------------------------------------- 2. MPC vs lqr
-def _sgm(values: np.ndarray) -> float:
-    return math.exp(float(np.log(values + SHIFT).mean())) - SHIFT
-
-
 def paired_ratio(m: pd.DataFrame, num: str, den: str) -> tuple[float, float, float, int]:
     """SGM(num) / SGM(den) over the datasets with its paired 95 % bootstrap interval, and
     on how many datasets ``den`` is better (lower)."""
     a = m.loc[num].to_numpy(dtype=float)
     b = m.loc[den].to_numpy(dtype=float)
-    rng = np.random.default_rng(SEED)
-    picks = rng.integers(0, a.size, size=(RESAMPLES, a.size))
-    la, lb = np.log(a + SHIFT), np.log(b + SHIFT)
-    bs = (np.exp(la[picks].mean(axis=1)) - SHIFT) / (np.exp(lb[picks].mean(axis=1)) - SHIFT)
-    lo, hi = np.percentile(bs, [2.5, 97.5])
-    return _sgm(a) / _sgm(b), float(lo), float(hi), int(np.sum(b < a))
+    ratio, lo, hi = paired_sgm_ratio(a, b, shift=SHIFT, resamples=RESAMPLES, seed=SEED)
+    return ratio, lo, hi, int(np.sum(b < a))
 
 
 def comparison_section(res: pd.DataFrame, datasets: list[str]) -> list[str]:

@@ -22,6 +22,7 @@ The guarantees (README, "What a run guarantees"):
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,10 +30,12 @@ from typing import Any
 from cueing_bench.errors import ConfigError, RunInterrupted
 from cueing_bench.runs.config import RunConfig, parse_value
 from cueing_bench.runs.executor import Executor, LocalExecutor
-from cueing_bench.runs.planning import plan_run
+from cueing_bench.runs.planning import RunPlan, plan_run
 from cueing_bench.runs.store import ResultsDir, progress_printer
+from cueing_bench.runs.tasks import RowTask
 
-__all__ = ["RunConfig", "RunInterrupted", "RunSummary", "make_executor", "parse_value", "run"]
+__all__ = ["RunConfig", "RunInterrupted", "RunSummary", "make_executor", "parse_value", "run",
+           "run_plans"]
 
 
 @dataclass
@@ -98,16 +101,9 @@ def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
         with _Closing(executor):
             executor.prepare(plan.tasks)  # a cluster that cannot run them: exit 2, no files
             with store:
-                store.describe_run(executor, jobs=cfg.jobs, timing_repeats=cfg.timing_repeats,
-                                   timeseries=cfg.timeseries, problems=[plan.problem],
-                                   datasets=plan.datasets, code_hashes=plan.code_hashes)
-                todo = store.pending(plan.tasks, cfg.rerun)
-                on_row, close_bar = progress_printer(len(todo), progress=cfg.progress,
-                                                     verbose=cfg.verbose)
-                try:
-                    store.compute(todo, executor, on_row=on_row)
-                finally:
-                    close_bar()
+                todo = _compute(store, executor, [plan], jobs=cfg.jobs,
+                                timing_repeats=cfg.timing_repeats, timeseries=cfg.timeseries,
+                                rerun=cfg.rerun, progress=cfg.progress, verbose=cfg.verbose)
                 frame = store.frame([t.key for t in plan.tasks])  # this run's selection
                 if cfg.report:
                     from cueing_bench.report.build import build_report
@@ -119,6 +115,63 @@ def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
     n_failed = int((~frame["status"].isin(("ok", "skipped"))).sum())  # skipped: declared
     return RunSummary(store.out, len(frame), len(todo), len(plan.tasks) - len(todo), n_failed,
                       time.perf_counter() - start)
+
+
+def _compute(store: ResultsDir, executor: Executor, plans: Sequence[RunPlan], *, jobs: int,
+             timing_repeats: int, timeseries: str, rerun: bool, progress: bool,
+             verbose: bool) -> list[RowTask]:
+    """Describe the run in an open store and compute its pending rows; the rows computed."""
+    hashes: dict[str, str] = {}
+    datasets: dict[str, Any] = {}
+    for p in plans:
+        hashes.update(p.code_hashes)
+        datasets.update({d[0]: d for d in p.datasets})
+    store.describe_run(executor, jobs=jobs, timing_repeats=timing_repeats,
+                       timeseries=timeseries, problems=[p.problem for p in plans],
+                       datasets=list(datasets.values()), code_hashes=hashes)
+    todo = store.pending([t for p in plans for t in p.tasks], rerun)
+    on_row, close_bar = progress_printer(len(todo), progress=progress, verbose=verbose)
+    try:
+        store.compute(todo, executor, on_row=on_row)
+    finally:
+        close_bar()
+    return todo
+
+
+def run_plans(plans: Sequence[RunPlan], out: str | Path, *, jobs: int = 1,
+              rerun: bool = False, progress: bool = True) -> int:
+    """Compute the rows of several planned runs into one results directory.
+
+    What a study does that compares problems (one plan per problem, e.g. nominal and
+    model-error conditions): the rows of every plan, in one store, described as one run
+    (no time series, one timing repeat, no report). :func:`run` is the one-plan case.
+
+    Parameters
+    ----------
+    plans : sequence of RunPlan
+        From :func:`cueing_bench.runs.planning.plan_run`.
+    out : str or Path
+        The results directory.
+    jobs : int
+        Worker processes.
+    rerun : bool
+        Recompute rows that are up to date.
+    progress : bool
+        Show the progress line.
+
+    Returns
+    -------
+    int
+        Rows computed (the others were up to date).
+    """
+    executor = LocalExecutor(jobs=jobs)
+    try:
+        with ResultsDir(Path(out)) as store:
+            todo = _compute(store, executor, plans, jobs=jobs, timing_repeats=1,
+                            timeseries="none", rerun=rerun, progress=progress, verbose=False)
+    finally:
+        executor.close()
+    return len(todo)
 
 
 class _Closing:

@@ -28,6 +28,7 @@ __all__ = [
     "complete_block",
     "friedman_nemenyi",
     "nemenyi_critical_difference",
+    "paired_sgm_ratio",
     "shifted_geometric_mean",
     "tie_groups",
     "tied_ranks",
@@ -52,6 +53,33 @@ def shifted_geometric_mean(values: Any, shift: float) -> float:
     if x.size == 0:
         return math.nan
     return float(np.exp(np.mean(np.log(x + shift))) - shift)
+
+
+def paired_sgm_ratio(a: Any, b: Any, *, shift: float, resamples: int, seed: int
+                     ) -> tuple[float, float, float]:
+    """``SGM(a) / SGM(b)`` of paired scores (one pair per dataset) and its paired
+    bootstrap interval at :data:`CONFIDENCE`.
+
+    ``SGM(x) = exp(mean(log(x + shift))) - shift``; the bootstrap draws the datasets with
+    replacement (``resamples`` draws from ``numpy.random.default_rng(seed)``), the same
+    draw for both, so the interval is that of the ratio, not of two independent means.
+
+    Raises
+    ------
+    ValueError
+        ``a`` and ``b`` are not two 1-D arrays of the same, non-zero length.
+    """
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if x.ndim != 1 or x.shape != y.shape or x.size == 0:
+        raise ValueError(f"paired_sgm_ratio needs two 1-D arrays of one length, got shapes "
+                         f"{x.shape} and {y.shape}")
+    lx, ly = np.log(x + shift), np.log(y + shift)
+    ratio = (math.exp(lx.mean()) - shift) / (math.exp(ly.mean()) - shift)
+    picks = np.random.default_rng(seed).integers(0, x.size, size=(resamples, x.size))
+    boot = (np.exp(lx[picks].mean(axis=1)) - shift) / (np.exp(ly[picks].mean(axis=1)) - shift)
+    tail = round(50.0 * (1.0 - CONFIDENCE), 10)  # 2.5 [%] at 95 %
+    lo, hi = np.percentile(boot, [tail, 100.0 - tail])
+    return ratio, float(lo), float(hi)
 
 
 def tie_groups(values: Any, *, rtol: float = TIE_RTOL) -> np.ndarray:
