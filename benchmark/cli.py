@@ -152,7 +152,7 @@ def _spec_file_options(p: argparse.ArgumentParser) -> None:
 
 def _cmd_list() -> int:
     from cueing_bench.data.catalog import builtin_datasets
-    from cueing_bench.model.problem import PRESETS
+    from cueing_bench.model.overrides import PRESETS
     from cueing_bench.sim.algorithm_registry import available_algorithms, get_algorithm
 
     print("Algorithms:")
@@ -163,6 +163,19 @@ def _cmd_list() -> int:
             print(f"  {spec.name:<14} [{spec.package}]  {doc}")
         except CueingBenchError as exc:
             print(f"  {spec.name:<14} [{spec.package}]  (cannot load: {exc})")
+    from cueing_bench.data.generators import GENERATORS
+    from cueing_bench.model.perception import PERCEPTION_MODELS
+
+    for title, reg in (("Perception models", PERCEPTION_MODELS),
+                       ("Signal generators", GENERATORS)):
+        print(f"\n{title}:")
+        for spec in reg.specs():
+            try:
+                obj = reg.get(spec.name)
+                doc = (obj.__doc__ or "").strip().splitlines()[0] if obj.__doc__ else ""
+                print(f"  {spec.name:<18} [{spec.package}]  {doc}")
+            except CueingBenchError as exc:
+                print(f"  {spec.name:<18} [{spec.package}]  (cannot load: {exc})")
     print("\nDatasets:")
     _print_datasets(builtin_datasets())
     print("\nPresets: " + ", ".join(PRESETS))

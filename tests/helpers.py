@@ -2,8 +2,43 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 from cueing_bench import Dataset
+
+#: A small, fast run (two algorithms, two datasets, no report).
+FAST = dict(algorithms=["lqr", "classical"], datasets=["thesis_step", "sine_2hz"],
+            report=False, progress=False)
+
+
+def run_cli(*args: str, cwd=None, env=None, exe=None) -> subprocess.CompletedProcess:
+    """Run ``python -m cueing_bench ARGS`` (or ``exe ARGS``) and capture its output."""
+    cmd = [exe] if exe else [sys.executable, "-m", "cueing_bench"]
+    return subprocess.run([*cmd, *args], capture_output=True, text=True, cwd=cwd, env=env,
+                          timeout=600)
+
+
+def assert_one_line_error(proc: subprocess.CompletedProcess, pattern: str) -> None:
+    """Exit 2, no traceback, and a last line ``cuebench ...`` containing ``pattern``."""
+    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert lines and pattern in lines[-1], proc.stderr
+    assert lines[-1].startswith("cuebench"), proc.stderr
+
+
+#: A plugin module's text (format it with ``what`` and ``gain``).
+PLUGIN = '''
+from cueing_bench import CueingAlgorithm
+
+class Gain(CueingAlgorithm):
+    """A static gain, {what}."""
+
+    def step(self, demand, future=None):
+        return {gain} * max(demand, 0.0)
+'''
 
 
 def make_step(amplitude_mps2: float = 2.0, step_time_s: float = 1.0, duration_s: float = 10.0,
@@ -49,9 +84,6 @@ def flaky_osqp_class():
                     self._solver.update_settings(max_iter=self.params["max_iter"])
 
     return FlakyOsqp
-
-
-
 
 
 def __getattr__(name):

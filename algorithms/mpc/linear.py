@@ -317,7 +317,7 @@ class LinearMPC(CueingAlgorithm):
         self.seat_mpc = seat
         self._l, self._u = seat._l, seat._u  # the current bounds (check_answer)
         # the online part is the seat's (bound once: no dispatch in the timed step)
-        self.observe = seat.observe  # type: ignore[method-assign,assignment]
+        self.observe = seat.observe  # type: ignore[method-assign]
         self.step = seat.step  # type: ignore[method-assign,assignment]
         self.reset = seat.reset  # type: ignore[method-assign]
         self.design = seat.design  # type: ignore[method-assign]

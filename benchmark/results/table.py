@@ -180,7 +180,7 @@ def write_json(path: Path, data: Any) -> None:
 def _problem_hash_v1(preset: str, meta: Mapping[str, Any] | None) -> str:
     """The problem hash of a version-1 row: its preset with the overrides the meta
     recorded for that preset (v1 tables held one problem per preset)."""
-    from cueing_bench.model.problem import problem_hash
+    from cueing_bench.model.overrides import problem_hash
 
     overrides: Mapping[str, Any] = {}
     if meta:

@@ -89,7 +89,7 @@ def _setup_plugin() -> Any:
     future (a worker restarted at a row's budget starts pinned and warm too)."""
     from distributed.diagnostics.plugin import WorkerPlugin
 
-    class CuebenchWorkerSetup(WorkerPlugin):  # type: ignore[misc]
+    class CuebenchWorkerSetup(WorkerPlugin):
         name = "cuebench-worker-setup"
 
         def setup(self, worker: Any) -> None:

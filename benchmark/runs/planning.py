@@ -16,7 +16,8 @@ from typing import Any
 from cueing_bench.data.catalog import builtin_datasets, load_dataset
 from cueing_bench.data.dataset import Dataset
 from cueing_bench.errors import ConfigError
-from cueing_bench.model.problem import PRESETS, CueingProblem
+from cueing_bench.model.overrides import PRESETS
+from cueing_bench.model.problem import CueingProblem
 from cueing_bench.results.provenance import algorithm_code_hash, code_version, row_code_hash
 from cueing_bench.results.table import DEFAULT_VARIANT, row_label
 from cueing_bench.runs.config import RunConfig

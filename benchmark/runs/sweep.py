@@ -306,7 +306,7 @@ def run_sweep(spec: SweepSpec, *, rerun: bool = False, progress: bool = True,
 def _sweep_json(spec: SweepSpec, plans: list[RunPlan]) -> dict[str, Any]:
     hash_of = {repr(sorted(p.problem.overrides.items())): p.problem.problem_hash
                for p in plans}
-    from cueing_bench.model.problem import canonical_overrides
+    from cueing_bench.model.overrides import canonical_overrides
 
     points = []
     for pt in spec.points:

@@ -50,7 +50,8 @@ from typing import Any
 import numpy as np
 from cueing_bench.data.dataset import Dataset
 from cueing_bench.errors import AlgorithmError, ConfigError
-from cueing_bench.model.problem import PRESETS, CueingProblem
+from cueing_bench.model.overrides import PRESETS
+from cueing_bench.model.problem import CueingProblem
 from cueing_bench.model.seat import FLAP_NAMES, flap_column
 from cueing_bench.sim.algorithm import CueingAlgorithm
 from cueing_bench.sim.loop import run_closed_loop

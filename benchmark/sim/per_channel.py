@@ -124,7 +124,7 @@ class PerChannel(CueingAlgorithm):
         self._obs_theta = np.zeros(len(CHANNELS))
         self.reset()
 
-    @property  # type: ignore[override]
+    @property
     def solver_failure_count(self) -> int:
         """Failed solver steps of all channel instances."""
         return sum(int(getattr(a, "solver_failure_count", 0)) for a in self.instances)

@@ -157,3 +157,23 @@ def test_console_script_help() -> None:
     assert proc.returncode == 0 and "run" in proc.stdout and "compare" in proc.stdout
     for sub in ("list", "run", "report", "design", "compare"):
         assert subprocess.run([exe, sub, "--help"], capture_output=True).returncode == 0
+
+
+def test_run_plans_stores_several_problems_in_one_directory(tmp_path) -> None:
+    from cueing_bench.runs.planning import plan_run
+    from cueing_bench.runs.runner import run_plans
+
+    cfgs = [RunConfig(algorithms=["lqr"], datasets=["thesis_step"], problem=p,
+                      timeseries="none", report=False, progress=False)
+            for p in ({}, {"quantize": False})]
+    plans = [plan_run(c) for c in cfgs]
+    assert run_plans(plans, tmp_path, progress=False) == 2
+    assert run_plans(plans, tmp_path, progress=False) == 0  # up to date
+    table = read_results(tmp_path)
+    assert sorted(table["problem_hash"]) == sorted(p.problem.problem_hash for p in plans)
+    one = run(RunConfig(algorithms=["lqr"], datasets=["thesis_step"], timeseries="none",
+                        report=False, progress=False, out=tmp_path / "single"))
+    assert one.n_failed == 0
+    single = read_results(tmp_path / "single").iloc[0]
+    same = table[table["problem_hash"] == single["problem_hash"]].iloc[0]
+    assert same["sensed_nrmse"] == single["sensed_nrmse"]

@@ -217,7 +217,7 @@ def test_first_move_matches_the_flap_level_qp(key, label, make, tol, mimo_states
     if key == "four_flap 1 kHz" and label == "mpc_osqp tight lqr-variables":
         request.applymarker(pytest.mark.xfail(strict=True, reason=(
             "OSQP on the blocked 1 kHz lqr-variable QP: measured, it does not converge "
-            "(as for one flap, tests/test_mpc_qp.py)")))
+            "(as for one flap, tests/algorithms/test_mpc_qp.py)")))
     problem, states = mimo_states[key]
     algo = make(problem.design_view())
     mm = algo.mpc

@@ -104,3 +104,32 @@ def test_aggregation_table_shows_a_ranking_that_depends_on_the_average() -> None
     assert t.loc["a", "mean_rank"] == pytest.approx(5 / 3)  # ranks 1, 2, 2
     assert t.loc["b", "mean_rank"] == pytest.approx(4 / 3)  # ranks 2, 1, 1
     assert t.loc["b", "rank_mean_rank"] == 1 and t.loc["c", "rank_mean_rank"] == 3
+
+
+def test_paired_sgm_ratio_of_proportional_scores_is_the_factor_exactly() -> None:
+    b = np.array([0.2, 0.5, 1.0, 3.0, 0.05])
+    ratio, lo, hi = stats.paired_sgm_ratio(1.7 * b, b, shift=0.0, resamples=500, seed=1)
+    assert ratio == pytest.approx(1.7, rel=1e-12)
+    assert lo == pytest.approx(1.7, rel=1e-12) and hi == pytest.approx(1.7, rel=1e-12)
+
+
+def test_paired_sgm_ratio_agrees_with_scipy_and_is_antisymmetric() -> None:
+    from scipy.stats import gmean
+
+    rng = np.random.default_rng(3)
+    a, b = rng.uniform(0.1, 2.0, 12), rng.uniform(0.1, 2.0, 12)
+    shift = 0.1
+    ratio, lo, hi = stats.paired_sgm_ratio(a, b, shift=shift, resamples=2000, seed=5)
+    expect = (gmean(a + shift) - shift) / (gmean(b + shift) - shift)
+    assert ratio == pytest.approx(expect, rel=1e-12)
+    assert lo < ratio < hi
+    inv, ilo, ihi = stats.paired_sgm_ratio(b, a, shift=shift, resamples=2000, seed=5)
+    assert inv == pytest.approx(1.0 / ratio, rel=1e-12)
+    # the same draws: the interval of b/a is that of a/b inverted (up to the percentile's
+    # interpolation between neighbouring draws)
+    assert ilo == pytest.approx(1.0 / hi, rel=1e-3) and ihi == pytest.approx(1.0 / lo, rel=1e-3)
+
+
+def test_paired_sgm_ratio_needs_paired_vectors() -> None:
+    with pytest.raises(ValueError, match="one length"):
+        stats.paired_sgm_ratio([1.0, 2.0], [1.0], shift=0.0, resamples=10, seed=0)

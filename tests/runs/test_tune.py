@@ -1,0 +1,123 @@
+"""cuebench tune (cueing_bench.runs.tune): equal budget, reproducible studies from a seed,
+resume, held-out scores, and bad files as one-line exit-2 errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from cueing_bench.report.leaderboard import shifted_geometric_mean
+from cueing_bench.results.table import read_results
+
+
+def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "cueing_bench", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=900)
+
+
+def _error(proc: subprocess.CompletedProcess, pattern: str) -> None:
+    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and pattern in lines[0], proc.stderr
+
+
+
+TUNE = """
+out = "{out}"
+algorithms = ["classical", "lqr"]
+trials = {trials}
+batch = 2
+seed = 7
+jobs = 2
+train = ["thesis_step", "sine_1hz", "jsbsim_c172_elevator_doublet"]
+test = ["jsbsim_737_rudder_kick", "step_8mps2"]
+[space.lqr]
+Q = {{ low = 1e5, high = 1e8 }}
+"""
+
+
+def _trial_params(out: Path) -> dict[str, list[dict]]:
+    import optuna
+
+    storage = f"sqlite:///{out / 'tune.db'}"
+    got = {}
+    for name in ("classical", "lqr"):
+        study = optuna.load_study(study_name=name, storage=storage)
+        got[name] = [t.params for t in study.trials]
+    return got
+
+
+@pytest.fixture(scope="module")
+def tune_dirs(tmp_path_factory) -> tuple[Path, Path, Path]:
+    pytest.importorskip("optuna")
+    d = tmp_path_factory.mktemp("tune")
+    a, b, c = d / "a", d / "b", d / "c"
+    for out, trials in ((a, 3), (b, 3), (c, 2)):
+        spec = d / f"{out.name}.toml"
+        spec.write_text(TUNE.format(out=out, trials=trials))
+        proc = _cli("tune", str(spec), "-q")
+        assert proc.returncode == 0, proc.stderr
+    # resume c from 2 to 3 trials
+    spec = d / "c.toml"
+    spec.write_text(TUNE.format(out=c, trials=3))
+    assert _cli("tune", str(spec), "-q").returncode == 0
+    return a, b, c
+
+
+def test_a_seed_reproduces_the_study_and_a_resume_continues_it(tune_dirs) -> None:
+    a, b, c = tune_dirs
+    pa, pb, pc = _trial_params(a), _trial_params(b), _trial_params(c)
+    assert pa == pb
+    assert pa == pc
+    assert all(len(v) == 3 for v in pa.values())  # the same budget for every algorithm
+    assert all(1e5 <= p["Q"] <= 1e8 for p in pa["lqr"])
+
+
+def test_tune_outputs_and_held_out_scores(tune_dirs) -> None:
+    a, _, _ = tune_dirs
+    summary = json.loads((a / "tune.json").read_text())
+    res = read_results(a)
+    for algo in ("classical", "lqr"):
+        tuned = res[(res["algorithm"] == algo) & (res["variant"] == "tuned")
+                    & res["dataset"].isin(["jsbsim_737_rudder_kick", "step_8mps2"])]
+        assert len(tuned) == 2
+        assert summary["summary"][algo]["tuned_test"] == pytest.approx(
+            shifted_geometric_mean(tuned["sensed_nrmse"]), rel=1e-9)
+        # the held-out sets were never used by a trial
+        trials = res[(res["algorithm"] == algo) & res["variant"].str.startswith("trial")]
+        assert not set(trials["dataset"]) & {"jsbsim_737_rudder_kick", "step_8mps2"}
+        assert trials["variant"].nunique() == 3
+    assert "default vs tuned" in (a / "tune.md").read_text()
+    run = _cli("run", "--config", str(a / "tuned.toml"), "--out", str(a / "again"),
+               "--no-report", "-q")
+    assert run.returncode == 0, run.stderr
+    again = read_results(a / "again")
+    lqr = again[(again["algorithm"] == "lqr") & (again["variant"] == "tuned")]
+    ref = res[(res["algorithm"] == "lqr") & (res["variant"] == "tuned")
+              & res["dataset"].isin(lqr["dataset"])]
+    assert np.allclose(np.sort(lqr["sensed_nrmse"]), np.sort(ref["sensed_nrmse"]), rtol=1e-12)
+
+
+@pytest.mark.parametrize("body, pattern", [
+    ('algorithms = ["lqr"]\n[space.lqr]\nQx = { low = 1, high = 2 }\n', "not a tunable"),
+    ('algorithms = ["lqr"]\n[space.lqr]\nQ = { low = 1, high = 1e12 }\n',
+     "outside the declared range"),
+    ('algorithms = ["lqr"]\ntrials = 0\n', "trials must be"),
+    ('algorithms = ["lqr"]\ntrain = []\n', "train must be a non-empty"),
+    ('algorithms = ["lqr"]\ntrain = ["thesis_step"]\ntest = ["thesis_step"]\n',
+     "in both train and test"),
+    ('algorithms = ["none"]\n', "declares no tunable"),
+    ('algorithms = ["lqr"]\nexecutor = "dask"\nscheduler = "tcp://127.0.0.1:9"\n'
+     'train = ["thesis_step"]\ntest = ["sine_2hz"]\ntrials = 1\n', "scheduler"),
+])
+def test_bad_tune_files_are_one_line_errors(tmp_path, body, pattern) -> None:
+    pytest.importorskip("optuna")
+    f = tmp_path / "bad.toml"
+    f.write_text(f'out = "{tmp_path / "out"}"\n' + body)
+    _error(_cli("tune", str(f)), pattern)
+    assert not (tmp_path / "out" / "results.csv").exists()
