@@ -33,7 +33,8 @@ plugins:
       default_handler: python
       handlers:
         python:
-          paths: [.]
+          # the installed package (cueing_bench; the strict editable tree in tox)
+          paths: []
           options:
             docstring_style: numpy
             show_source: false
@@ -44,6 +45,9 @@ plugins:
             separate_signature: true
             show_signature_annotations: true
             merge_init_into_class: true
+            # an algorithm documents its keyword parameters (``**params``) by name
+            docstring_options:
+              warn_unknown_params: false
 
 validation:
   omitted_files: warn
@@ -62,9 +66,14 @@ nav:
   - Metrics: metrics.md
   - Leaderboard and statistics: leaderboard.md
   - The CI gate: ci.md
+  - Architecture: architecture.md
   - Citing: citing.md
   - API reference:
       - Public API: api/index.md
-      - Metrics and statistics: api/metrics.md
-      - Results, leaderboard, reports: api/results.md
-      - Problem, plant, perception: api/problem.md
+      - "model: plant, seat, perception, problem": api/model.md
+      - "data: datasets and generators": api/data.md
+      - "sim: interface and closed loop": api/sim.md
+      - "algorithms: the built-ins": api/algorithms.md
+      - "scoring: metrics and statistics": api/scoring.md
+      - "results and report": api/results.md
+      - "runs: runs, executors, sweep, tune": api/runs.md

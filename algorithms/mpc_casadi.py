@@ -74,7 +74,7 @@ class CasadiConicBackend:
         nz, m = qp.P.shape[0], qp.A.shape[0]
         self._nz, self._m = nz, m
         # the solver's arguments and results as numpy arrays bound once (CasADi's buffer
-        # interface: no conversion per call; a keyword call costs ~5x more, measured)
+        # interface: no conversion per call, far cheaper than a keyword call)
         self._args = {"h": np.asarray(self._H.nonzeros(), dtype=float),
                       "g": np.zeros(nz), "a": np.asarray(self._A.nonzeros(), dtype=float),
                       "lba": qp.l0.copy(), "uba": qp.u0.copy(),
@@ -120,11 +120,11 @@ class CasadiConicBackend:
     def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
         """Solve; ``stats()`` is read only when the plugin reports a failure.
 
-        CasADi 3.8's ``FunctionBuffer.stats()`` costs 4.5 us, leaks 64 bytes per call
-        and stalls for 2.5-4.5 ms once every 8,531 calls (measured, the same call
-        indices in every process): at 1 kHz that alone made 1.3e-4 of the steps miss
-        their deadline. The plugins run with ``error_on_fail`` so that a failure raises
-        instead; ``iterations`` is then -1 (not read) on a successful step.
+        CasADi 3.8's ``FunctionBuffer.stats()`` leaks memory on every call and stalls
+        periodically; at 1 kHz that alone made steps miss their deadline (the figures:
+        ``reports/studies/mpc_step.md``, the CasADi 1 kHz section). The plugins run with
+        ``error_on_fail`` so that a failure raises instead; ``iterations`` is then -1 (not
+        read) on a successful step.
         """
         self._g[:] = q
         self._lba[:] = lower

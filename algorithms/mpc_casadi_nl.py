@@ -25,14 +25,13 @@ Solvers (parameter ``solver``):
   are the cost) and the constraints are linearised there by a CasADi function (generated
   C code compiled at setup when a C compiler is found, CasADi's interpreter otherwise)
   and the QP is solved by DAQP. A further step follows only while the last one moved the
-  plan by more than ``sqp_tol``, up to ``sqp_iterations`` (default 10). Measured: one or
-  two steps in 99.9 % of the periods of step_8 and 99.6 % of the 737 rudder kick, 85 %
-  of the F-16 pull-up (13 % reach the cap); the cap bounds the worst period (on five
-  datasets p99 up to 3.3 ms, slowest period 5.3 ms, within the 10 ms period). With
-  ``sqp_iterations = 1`` (the classic one-step RTI) the plan can stay in a poor local
-  optimum of this nonconvex problem for seconds: on the 737 rudder kick, where the heave
-  demand is negative and the seat can only push, one step per period settles on a lifted
-  flap (sensed_nrmse 2.93) that more steps leave (0.76, IPOPT 0.79).
+  plan by more than ``sqp_tol``, up to ``sqp_iterations`` (default 10): most periods take
+  one or two steps, and the cap bounds the worst period within the control period
+  (``reports/studies/mpc_step.md``, the nonlinear MPC's rows). With ``sqp_iterations =
+  1`` (the classic one-step RTI) the plan can stay in a poor local optimum of this
+  nonconvex problem for seconds: on the 737 rudder kick, where the heave demand is
+  negative and the seat can only push, one step per period settles on a lifted flap that
+  more steps leave (``reports/studies/mpc_variants.md``).
 - ``ipopt``: the same NLP solved to convergence by IPOPT each period (warm-started): the
   reference the real-time iteration is measured against, not real time.
 
@@ -129,8 +128,8 @@ class MPCCasadiNL(CueingAlgorithm):
         step is taken (default 1e-3).
     compile : bool
         Compile the RTI linearisation to C at setup when a C compiler is found (default
-        True; about 30 s the first time for a given problem and horizon, then taken from
-        the cache :data:`CACHE_DIR`); otherwise CasADi interprets it (about 3x slower).
+        True; slow the first time for a given problem and horizon, then taken from
+        the cache :data:`CACHE_DIR`); otherwise CasADi interprets it (slower).
     contact_smoothing_N : float
         Width ``w`` [N] of the smoothing of the contact-loss floor, ``(g + sqrt(g^2 +
         w^2)) / 2`` with ``g = F + 5 w`` (default 0.5): the kink sits just on the lift-off

@@ -91,8 +91,9 @@ class OsqpBackend:
         self._solver.setup(P=qp.P, q=np.zeros(qp.P.shape[0]), A=self._A_scaled,
                            l=qp.l0 * D, u=qp.u0 * D, warm_starting=self._mode != "none",
                            verbose=False, **self._settings)
-        # the low-level solver object: the Python wrapper's update()/solve() add ~40 us of
-        # argument checking per step (measured), the C calls below are the same solve
+        # the low-level solver object: the Python wrapper's update()/solve() add argument
+        # checking to every step (reports/studies/mpc_step.md); the C calls below are the
+        # same solve
         self._core = self._solver._solver
 
     def reset(self) -> None:
@@ -140,26 +141,26 @@ class MPCOsqp(LinearMPC):
     polish : bool
         OSQP solution polishing (default False).
     rho : float
-        Initial ADMM step size (default 1; adaptive: measured 0.1 .. 10 give the same
-        iteration counts).
+        Initial ADMM step size (default 1; adaptive, so the start matters little:
+        ``reports/studies/osqp_conditioning.md``).
     check_termination : int
         Iterations between convergence checks and rho updates (default 5).
     warm_start : str
         ``shifted`` (default), ``previous`` or ``none``, see :class:`OsqpBackend`.
     row_scaling : bool
         Equilibrate the rows in the Hessian's metric before OSQP's own scaling (default
-        False: measured, it saves a third of the iterations at 100 Hz but doubles them
-        on the blocked 1 kHz QP and loosens its feasibility), see :class:`OsqpBackend`.
+        False: it helps at 100 Hz but hurts the blocked 1 kHz QP and loosens its
+        feasibility, ``reports/studies/osqp_conditioning.md``), see :class:`OsqpBackend`.
     (plus the common MPC parameters of :class:`cueing_bench.algorithms.mpc.linear.LinearMPC`; here
-    ``variables='auto'`` means ``contact`` when the contact rows are on: measured on
-    every built-in dataset, ADMM needs far fewer iterations with them, see
+    ``variables='auto'`` means ``contact`` when the contact rows are on: on every
+    built-in dataset ADMM needs far fewer iterations with them, see
     ``reports/studies/mpc_step.md``)
     """
 
     preferred_variables = "contact"
-    #: the same QP as mpc_daqp at 13-78x its per-step time with the contact rows
-    #: (``reports/studies/mpc_step.md``): runs when named, out of the default run,
-    #: which it alone would take past a minute
+    #: the same QP as mpc_daqp at a multiple of its per-step time
+    #: (``reports/studies/mpc_step.md``): runs when named, out of the default run, whose
+    #: wall time it alone would dominate
     in_default_run: ClassVar[bool] = False
 
     defaults: ClassVar[dict[str, Any]] = {

@@ -352,7 +352,7 @@ def timing_section(tmp: Path, jobs: int = 1) -> list[str]:
             shutil.rmtree(d)
         load0 = os.getloadavg()[0]
         t0 = time.perf_counter()
-        cmd = [sys.executable, "-m", "benchmark", "run", "--preset", preset, "--algorithms",
+        cmd = [sys.executable, "-m", "cueing_bench", "run", "--preset", preset, "--algorithms",
                ",".join(algos), "--datasets", ",".join(datasets), "--jobs", str(jobs),
                "--timeseries", "none", "--no-report", "--out", str(d)]
         proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=False)

@@ -507,7 +507,7 @@ def run_all(args: argparse.Namespace) -> dict[str, Any]:
         with tempfile.TemporaryDirectory() as tmp:
             load0 = load_per_core()
             t0 = time.perf_counter()
-            res = subprocess.run([sys.executable, "-m", "benchmark", "run", "--jobs", "1",
+            res = subprocess.run([sys.executable, "-m", "cueing_bench", "run", "--jobs", "1",
                                   "--out", tmp, "-q"], capture_output=True, text=True,
                                  check=False)
             out["default_run"] = (time.perf_counter() - t0, res.returncode, load0,

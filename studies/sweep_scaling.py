@@ -182,7 +182,7 @@ def main() -> None:
         out = work / "tune"
         load = _load()
         t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-m", "benchmark", "tune",
+        proc = subprocess.run([sys.executable, "-m", "cueing_bench", "tune",
                                str(ROOT / "examples" / "tune_default.toml"), "--out", str(out),
                                "--jobs", "2", "-q"], capture_output=True, text=True)
         wall = time.perf_counter() - t0

@@ -227,8 +227,8 @@ class LinearMPC(CueingAlgorithm):
         # l = l0 - b_x x0, u = u0 - b_x x0)
         Mx = np.vstack([-mm.q_x, mm.b_x, mm.b_x])
         c0 = np.concatenate([np.zeros(nq), mm.l0, mm.u0])
-        # column-major: BLAS's product with this tall, narrow matrix is 25 % faster
-        # that way (measured, 452 x 11; the same for W either way)
+        # column-major: BLAS's product with this tall, narrow matrix is faster that way
+        # (reports/studies/mpc_step.md); W is the same either way
         self._Mrow = np.asfortranarray(np.hstack([-Mx, np.zeros((Mx.shape[0], 1)),
                                                   c0[:, None]]))
         self._Md = np.ascontiguousarray(np.vstack([-mm.q_d, mm.b_d, mm.b_d]))
@@ -330,12 +330,12 @@ class LinearMPC(CueingAlgorithm):
         """Bounds of the retry without the contact rows (see :meth:`_solve_checked`).
 
         The contact rows are a model-validity aid, not a limit of the seat. The measured
-        state of a quantised flap (a disk step within one 1 ms period reads as a velocity
-        of rad/s) can leave no plan that keeps the seat force non-negative within the
-        acceleration limit: the QP is infeasible (measured on realtime sine_1hz: 793 of
-        10001 steps). The retry drops the contact rows (bounds widened by
-        :data:`_RELAXED`) and restores ``theta >= 0`` on the knots where the contact rows
-        implied it (the angle rows' floor of one-period blocks).
+        state of a quantised flap (a disk step within one 1 ms period reads as a velocity of
+        rad/s) can leave no plan that keeps the seat force non-negative within the
+        acceleration limit: the QP is infeasible (on the ``realtime`` preset, see
+        ``reports/studies/realtime_quantisation.md``). The retry drops the contact rows
+        (bounds widened by :data:`_RELAXED`) and restores ``theta >= 0`` on the knots where
+        the contact rows implied it (the angle rows' floor of one-period blocks).
         """
         m = mm.A.shape[0]
         dl, du = np.zeros(m), np.zeros(m)

@@ -121,8 +121,8 @@ def flap_offset(neutral_rad: float) -> Array:
     """``theta_flap = MIX @ theta_channel + offset`` for channel angles that are
     deviations from the neutral angle (the preload): ``offset = neutral``. (With absolute
     channel angles the models would see the preload's static force and their angle cost
-    would pull every flap back to 0: measured, step_neg_2mps2 at preload 4 deg scored
-    2.78 that way.)"""
+    would pull every flap back to 0; ``reports/studies/four_flap.md``, the preload
+    section.)"""
     return np.full(MIX.shape[0], float(neutral_rad))
 
 

@@ -187,14 +187,15 @@ class CamMap:
         f.setflags(write=False)
         object.__setattr__(self, "disk_deg", d)
         object.__setattr__(self, "flap_deg", f)
-        # plain lists for scalar look-ups in the closed loop (np.interp on a scalar costs
-        # ~5 us; bisect on a list ~0.5 us)
+        # plain lists for scalar look-ups in the closed loop (bisect on a list is about an
+        # order of magnitude cheaper than np.interp on a scalar)
         object.__setattr__(self, "_d", d.tolist())
         object.__setattr__(self, "_f", f.tolist())
 
     def __deepcopy__(self, memo: dict[int, Any]) -> CamMap:
-        """The map itself: it is immutable (frozen, read-only tables), and copying its
-        27k-point tables made every deep copy of a problem cost ~30 ms."""
+        """The map itself: it is immutable (frozen, read-only tables), and copying a
+        measured table of tens of thousands of points would dominate every deep copy of
+        a problem."""
         return self
 
     @classmethod

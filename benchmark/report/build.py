@@ -50,7 +50,7 @@ KNOWN_LIMITATIONS = [
     "The perception models are linear; the contact-loss floor and the cam map are the only "
     "plant nonlinearities. No human-in-the-loop validation backs the scores.",
     "Step times are comparable only between runs with --jobs 1 on the same machine; the "
-    "Python call overhead (5-20 us) is part of every algorithm's time.",
+    "Python call overhead is part of every algorithm's time (reports/studies/mpc_step.md).",
     "The cam map is the stand-in u + 0.15 sin(pi u) unless a measured table is given.",
     "Linear MPC with prediction='preview' minimises the design cost (which also weighs "
     "flap angle and rate), not sensed_nrmse: it is an upper bound on that cost, not always "

@@ -11,8 +11,9 @@ is recorded as ``error`` (``distributed.scheduler.allowed-failures = 1`` and
 settings, which should be the same). Workers pin
 BLAS to one thread and import the suite when they start (a ``WorkerPlugin``). The local
 cluster's workers run without dask's ``MALLOC_TRIM_THRESHOLD_`` and without its
-statistical profiler: with either a row takes about a quarter longer than in a local
-worker (measured), so workers of an existing cluster should be started the same way.
+statistical profiler: with either a row runs markedly slower than in a local worker
+(``reports/studies/sweep_scaling.md``), so workers of an existing cluster should be
+started the same way.
 Plugins reach the workers through the parent's import path (a shared
 file system) or, for a single-module ``module:Class`` plugin, an upload of its file; a
 plugin the workers cannot import stops the run (exit 2) before any row runs.
@@ -157,8 +158,8 @@ class DaskExecutor:
                                   # scheduler: a worker never holds two rows at once
                                   "distributed.scheduler.worker-saturation": 1.0,
                                   "distributed.worker.daemon": False,
-                                  # the statistical profiler samples every thread each
-                                  # 10 ms: it slows a Python-heavy row by a third
+                                  # the statistical profiler samples every thread: it
+                                  # slows a Python-heavy row (sweep_scaling.md)
                                   "distributed.worker.profile.enabled": False,
                                   # not dask's MALLOC_TRIM_THRESHOLD_=65536: it turns off
                                   # glibc's adaptive mmap threshold and makes the numpy

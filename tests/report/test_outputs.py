@@ -38,7 +38,7 @@ def test_one_version_string() -> None:
     assert cueing_bench.__version__ == importlib.metadata.version("cueing-bench") == version
     assert suite_version() == version
     literal = re.compile(r"__version__\s*=\s*[\"']\d+\.\d+")
-    for path in (ROOT / "benchmark").glob("*.py"):
+    for path in (ROOT / "benchmark").rglob("*.py"):
         assert not literal.search(path.read_text()), f"{path}: a second version string"
 
 
@@ -111,8 +111,11 @@ def test_documentation_builds_with_warnings_as_errors(tmp_path) -> None:
                            str(tmp_path / "site")], cwd=ROOT, capture_output=True, text=True,
                           env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    api = (tmp_path / "site" / "api" / "metrics" / "index.html").read_text()
+    api = (tmp_path / "site" / "api" / "scoring" / "index.html").read_text()
     assert "sustained_force_nrmse" in api and "bootstrap_sgm" in api
+    assert "paired_sgm_ratio" in api
+    arch = (tmp_path / "site" / "architecture" / "index.html").read_text()
+    assert "import-linter" in arch and "cueing_bench.algorithms" in arch
     assert "GITHUB_STEP_SUMMARY" in (tmp_path / "site" / "ci" / "index.html").read_text()
 
 
