@@ -55,3 +55,26 @@ def test_no_module_is_longer_than_the_limit() -> None:
 
 def test_the_registry_imports_nothing_of_the_project(graph) -> None:
     assert graph.find_modules_directly_imported_by(f"{PACKAGE}.registry") == set()
+
+
+def test_the_public_names_import_from_the_top_as_the_docs_show() -> None:
+    import re
+
+    root = Path(__file__).resolve().parents[1]
+    for name in cueing_bench.__all__:
+        assert getattr(cueing_bench, name) is not None, name
+    # every `from cueing_bench import ...` line of the README and the docs resolves
+    texts = [root / "README.md", *sorted((root / "docs").glob("*.md"))]
+    seen = set()
+    for path in texts:
+        for names in re.findall(r"^\s*from cueing_bench import ([\w, ]+)$",
+                                path.read_text(encoding="utf-8"), flags=re.M):
+            for n in (x.strip() for x in names.split(",")):
+                assert hasattr(cueing_bench, n), f"{path.name}: {n}"
+                seen.add(n)
+    assert {"CueingAlgorithm", "CueingProblem", "get_algorithm", "load_dataset", "simulate",
+            "get_perception"} <= seen
+    for n in ("CueingAlgorithm", "CueingProblem", "Tunable", "get_perception",
+              "get_algorithm", "load_dataset", "simulate", "run", "PerceptionModel",
+              "Dataset", "check_algorithm"):
+        assert n in cueing_bench.__all__, n
