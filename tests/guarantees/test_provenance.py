@@ -18,7 +18,7 @@ def test_no_commit_is_recorded_outside_this_projects_repository(tmp_path) -> Non
                     "commit", "-q", "--allow-empty", "-m", "x"], check=True)
     assert git_info_at(user)["commit"] is None
     # this project's own checkout: a commit, when it is one
-    here = Path(__file__).resolve().parent.parent
+    here = Path(__file__).resolve().parents[2]
     if (here / ".git").exists():
         assert git_info_at(here)["commit"]
 

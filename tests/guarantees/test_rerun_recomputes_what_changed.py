@@ -37,7 +37,8 @@ def test_code_hash_covers_the_project_modules_an_algorithm_uses() -> None:
     from cueing_bench.results.provenance import _closure
 
     mods = _closure([MPCOsqp.__module__])
-    assert "cueing_bench.algorithms.mpc.linear" in mods and "cueing_bench.algorithms.lqr" in mods
+    assert {"cueing_bench.algorithms.mpc.linear", "cueing_bench.algorithms.mpc.qp",
+            "cueing_bench.algorithms.design"} <= set(mods)
     # the harness (the rest of cueing_bench) is hashed once, not per algorithm
     assert all(m.startswith("cueing_bench.algorithms.") for m in mods)
 

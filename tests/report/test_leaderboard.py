@@ -158,7 +158,7 @@ def test_a_leaderboard_without_a_hash_is_stale(tmp_path) -> None:
 
 
 def test_committed_baseline_leaderboard_is_built_from_its_results() -> None:
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     load_leaderboard(root / "reports" / "baseline")  # raises when stale
 
 

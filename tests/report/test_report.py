@@ -126,7 +126,7 @@ def test_compare_gate(run_dir, tmp_path) -> None:
 
 
 def test_committed_baseline_matches_the_ci_config() -> None:
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     lb = json.loads((root / "reports" / "baseline" / "leaderboard.json").read_text())
     import tomllib
 

@@ -318,14 +318,14 @@ def test_heave_only_plugin_is_skipped_with_a_message() -> None:
 def test_skipped_row_status(tmp_path) -> None:
     from cueing_bench.runs.runner import run
 
-    summary = run(algorithms=["tests.test_four_flap:_HeaveOnly", "none"],
+    summary = run(algorithms=["tests.sim.test_four_flap:_HeaveOnly", "none"],
                   datasets=["thesis_step"], preset="four_flap", out=tmp_path,
                   report=False, timeseries="none", progress=False)
     import pandas as pd
 
     rows = pd.read_csv(tmp_path / "results.csv")
     st_ = dict(zip(rows["algorithm"], rows["status"], strict=True))
-    assert st_["tests.test_four_flap:_HeaveOnly"] == "skipped"
+    assert st_["tests.sim.test_four_flap:_HeaveOnly"] == "skipped"
     msg = rows.set_index("algorithm").loc["none", "message"]
     assert "cues heave only" in msg
     assert summary.exit_code == 0
