@@ -17,7 +17,7 @@ def run_cli(*args: str, cwd=None, env=None, exe=None) -> subprocess.CompletedPro
     """Run ``python -m cueing_bench ARGS`` (or ``exe ARGS``) and capture its output."""
     cmd = [exe] if exe else [sys.executable, "-m", "cueing_bench"]
     return subprocess.run([*cmd, *args], capture_output=True, text=True, cwd=cwd, env=env,
-                          timeout=600)
+                          timeout=900)
 
 
 def assert_one_line_error(proc: subprocess.CompletedProcess, pattern: str) -> None:
@@ -27,6 +27,14 @@ def assert_one_line_error(proc: subprocess.CompletedProcess, pattern: str) -> No
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
     assert lines and pattern in lines[-1], proc.stderr
     assert lines[-1].startswith("cuebench"), proc.stderr
+
+
+def assert_only_line_error(proc: subprocess.CompletedProcess, pattern: str) -> None:
+    """Exit 2, no traceback, and stderr is exactly one line containing ``pattern``."""
+    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and pattern in lines[0], proc.stderr
 
 
 #: A plugin module's text (format it with ``what`` and ``gain``).

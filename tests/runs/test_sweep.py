@@ -5,8 +5,6 @@ a two-worker cluster, and bad files as one-line exit-2 errors."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,20 +13,7 @@ import pytest
 from cueing_bench import CueingProblem
 from cueing_bench.report.leaderboard import shifted_geometric_mean
 from cueing_bench.results.table import read_results
-
-
-def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cueing_bench", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=900)
-
-
-def _error(proc: subprocess.CompletedProcess, pattern: str) -> None:
-    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
-    assert "Traceback" not in proc.stderr
-    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and pattern in lines[0], proc.stderr
-
-
+from helpers import assert_only_line_error, run_cli
 
 SWEEP = """
 out = "{out}"
@@ -49,7 +34,7 @@ def sweep_dir(tmp_path_factory) -> Path:
     d = tmp_path_factory.mktemp("sweep")
     spec = d / "sweep.toml"
     spec.write_text(SWEEP.format(out=d / "out"))
-    proc = _cli("sweep", str(spec), "--jobs", "2", "-q")
+    proc = run_cli("sweep", str(spec), "--jobs", "2", "-q")
     assert proc.returncode == 0, proc.stderr
     assert "8 points, 24 rows" in proc.stdout
     return d
@@ -90,7 +75,7 @@ def test_sweep_writes_figures_and_resumes(sweep_dir) -> None:
             "sweep_classical_omega_radps.png", "pareto_classical.png"} <= figs
     md = (sweep_dir / "out" / "sweep.md").read_text()
     assert "Pareto" in md and "8 points" in md
-    again = _cli("sweep", str(sweep_dir / "sweep.toml"), "-q")
+    again = run_cli("sweep", str(sweep_dir / "sweep.toml"), "-q")
     assert again.returncode == 0 and "(0 run," in again.stdout
 
 
@@ -116,7 +101,7 @@ def test_pareto_front_is_the_non_dominated_set() -> None:
 def test_bad_sweep_files_are_one_line_errors(tmp_path, body, pattern) -> None:
     f = tmp_path / "bad.toml"
     f.write_text(f'out = "{tmp_path / "out"}"\n' + body)
-    _error(_cli("sweep", str(f)), pattern)
+    assert_only_line_error(run_cli("sweep", str(f)), pattern)
     assert not (tmp_path / "out").exists()
 
 
@@ -124,7 +109,7 @@ def test_sweep_on_a_two_worker_local_cluster_equals_the_local_sweep(sweep_dir, t
     pytest.importorskip("distributed")
     spec = tmp_path / "sweep.toml"
     spec.write_text(SWEEP.format(out=tmp_path / "out"))
-    proc = _cli("sweep", str(spec), "--executor", "dask", "--dask-workers", "2", "-q")
+    proc = run_cli("sweep", str(spec), "--executor", "dask", "--dask-workers", "2", "-q")
     assert proc.returncode == 0, proc.stderr
     a = read_results(sweep_dir / "out").sort_values(["algorithm", "variant", "problem_hash",
                                                      "dataset"]).reset_index(drop=True)

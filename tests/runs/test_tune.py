@@ -4,28 +4,13 @@ resume, held-out scores, and bad files as one-line exit-2 errors."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from cueing_bench.report.leaderboard import shifted_geometric_mean
 from cueing_bench.results.table import read_results
-
-
-def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cueing_bench", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=900)
-
-
-def _error(proc: subprocess.CompletedProcess, pattern: str) -> None:
-    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
-    assert "Traceback" not in proc.stderr
-    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and pattern in lines[0], proc.stderr
-
-
+from helpers import assert_only_line_error, run_cli
 
 TUNE = """
 out = "{out}"
@@ -60,12 +45,12 @@ def tune_dirs(tmp_path_factory) -> tuple[Path, Path, Path]:
     for out, trials in ((a, 3), (b, 3), (c, 2)):
         spec = d / f"{out.name}.toml"
         spec.write_text(TUNE.format(out=out, trials=trials))
-        proc = _cli("tune", str(spec), "-q")
+        proc = run_cli("tune", str(spec), "-q")
         assert proc.returncode == 0, proc.stderr
     # resume c from 2 to 3 trials
     spec = d / "c.toml"
     spec.write_text(TUNE.format(out=c, trials=3))
-    assert _cli("tune", str(spec), "-q").returncode == 0
+    assert run_cli("tune", str(spec), "-q").returncode == 0
     return a, b, c
 
 
@@ -93,7 +78,7 @@ def test_tune_outputs_and_held_out_scores(tune_dirs) -> None:
         assert not set(trials["dataset"]) & {"jsbsim_737_rudder_kick", "step_8mps2"}
         assert trials["variant"].nunique() == 3
     assert "default vs tuned" in (a / "tune.md").read_text()
-    run = _cli("run", "--config", str(a / "tuned.toml"), "--out", str(a / "again"),
+    run = run_cli("run", "--config", str(a / "tuned.toml"), "--out", str(a / "again"),
                "--no-report", "-q")
     assert run.returncode == 0, run.stderr
     again = read_results(a / "again")
@@ -119,5 +104,5 @@ def test_bad_tune_files_are_one_line_errors(tmp_path, body, pattern) -> None:
     pytest.importorskip("optuna")
     f = tmp_path / "bad.toml"
     f.write_text(f'out = "{tmp_path / "out"}"\n' + body)
-    _error(_cli("tune", str(f)), pattern)
+    assert_only_line_error(run_cli("tune", str(f)), pattern)
     assert not (tmp_path / "out" / "results.csv").exists()
