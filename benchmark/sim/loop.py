@@ -11,8 +11,8 @@ is applied exactly inside each sample period.
 from __future__ import annotations
 
 import gc
+import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -186,28 +186,6 @@ class FlapLayout:
         return x[0] if self.scalar else matrix[row] @ x
 
 
-def _command_reader(layout: FlapLayout, name: str) -> Callable[[Any, NDArray[np.float64]], None]:
-    """A function that writes one ``step()`` result into a row of flap commands (a
-    one-line :class:`AlgorithmError` when it is not a number, or not one per flap)."""
-    if layout.scalar:
-        def read_scalar(cmd: Any, row: NDArray[np.float64]) -> None:
-            try:
-                row[0] = float(cmd)
-            except (TypeError, ValueError):
-                raise AlgorithmError(f"{name}.step() returned {type(cmd).__name__}, "
-                                     "not a number") from None
-        return read_scalar
-    names = layout.flap_names or ()
-
-    def read_vector(cmd: Any, row: NDArray[np.float64]) -> None:
-        try:
-            row[:] = np.asarray(cmd, dtype=float).reshape(row.size)
-        except (TypeError, ValueError):
-            raise AlgorithmError(f"{name}.step() returned {cmd!r}, not {row.size} flap "
-                                 f"angles ({', '.join(names)})") from None
-    return read_vector
-
-
 def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Dataset,
                     *, reset: bool = True, budget_s: float | None = None) -> SimResult:
     """Run ``algorithm`` in closed loop with the (true) plant on ``dataset``.
@@ -304,8 +282,9 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     step: Any = algorithm.step
     observe: Any = algorithm.observe
     advances = [s.advance for s in servos]
+    advance_0 = advances[0]
+    hi_bad_0 = float(hi_bad[0])
     name = algorithm.algorithm_name()
-    read_command = _command_reader(layout, name)
     violations = 0
     fb_theta: Any
     fb_v: Any
@@ -354,11 +333,28 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
                 raise AlgorithmError(f"{name}.step() raised at t = {t[ctrl_idx[k]]:.4f} s: "
                                      f"{type(exc).__name__}: {exc}") from exc
             step_ns[k] = t1 - t0
+            if scalar:  # plain floats: no numpy between two timed steps
+                try:
+                    x = float(cmd)
+                except (TypeError, ValueError):
+                    raise AlgorithmError(f"{name}.step() returned {type(cmd).__name__}, "
+                                         "not a number") from None
+                if not math.isfinite(x):
+                    raise AlgorithmError(f"{name}.step() returned a non-finite command "
+                                         f"({x}) at t = {t[ctrl_idx[k]]:.4f} s")
+                if x < lo_bad or x > hi_bad_0:
+                    violations += 1
+                commands[k, 0] = x
+                theta_end[k, 0], velocity[k, 0], flags[k, 0] = advance_0(x, dt)
+                continue
             c = commands[k]
-            read_command(cmd, c)
+            try:
+                c[:] = np.asarray(cmd, dtype=float).reshape(nf)
+            except (TypeError, ValueError):
+                raise AlgorithmError(f"{name}.step() returned {cmd!r}, not {nf} flap angles "
+                                     f"({', '.join(layout.flap_names or ())})") from None
             if not np.all(np.isfinite(c)):
-                shown = c[0] if scalar else c
-                raise AlgorithmError(f"{name}.step() returned a non-finite command ({shown}) "
+                raise AlgorithmError(f"{name}.step() returned a non-finite command ({c}) "
                                      f"at t = {t[ctrl_idx[k]]:.4f} s")
             if np.any(c < lo_bad) or np.any(c > hi_bad):
                 violations += 1
