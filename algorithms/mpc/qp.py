@@ -352,8 +352,8 @@ def _condensed(fm: FlapModel, af: AccelForm, bm: BlockModel, fams: list[Constrai
     H = 2.0 * M[iv, iv]
     # The first block's variable in its natural unit (the acceleration limit; contact
     # variables are fractions of theta_max already), every other one scaled to the same
-    # Hessian diagonal (long blocks weigh far more: without it the blocked Hessian's
-    # condition number is ~1e9); the cost divided by that diagonal: P has a unit diagonal
+    # Hessian diagonal (long blocks weigh far more: without it the blocked Hessian is
+    # badly conditioned); the cost divided by that diagonal: P has a unit diagonal
     s0 = 1.0 if bm.input_scale is not None else _accel_scale(fams)
     dH = np.diag(H)
     sv = s0 * np.sqrt(dH[0] / dH)

@@ -41,8 +41,8 @@ BOOTSTRAP_SEED = 20251214
 #: Level of the intervals.
 CONFIDENCE = 0.95
 #: Two values within this relative difference are a tie (rank and display). Well below
-#: every gate tolerance; identical algorithms solved by different backends agree to
-#: about 1e-7.
+#: every gate tolerance, well above the disagreement of one QP solved by different
+#: backends (tests/algorithms/test_mpc_qp.py).
 TIE_RTOL = 1e-4
 
 
