@@ -1,11 +1,14 @@
-"""Closed loop of one algorithm on one demand signal, with exact perception.
+"""The closed loop of one algorithm on one dataset, for any number of flaps, with exact
+perception.
 
-:func:`simulate` resamples the dataset to ``sim_dt_s``, calls ``step()`` once per control
-period (timing each call), moves the flap through the plant (limits, cam, quantisation,
-timing of SPEC section 3), computes the seat force, and evaluates the sensed pressure of
-vehicle and seat force exactly (SPEC section 6): the vehicle force is held over each
-sample, the flap moves linearly between samples, and the seat force's contact-loss floor
-is applied exactly inside each sample period.
+:func:`run_closed_loop` (and :func:`simulate`, its frame) resamples the dataset to
+``sim_dt_s``, calls ``step()`` once per control period (timing each call), moves each flap
+through its plant (limits, cam, quantisation, timing of SPEC section 3), computes each
+cushion patch's force, and evaluates the sensed pressure of vehicle and seat force exactly
+(SPEC section 6): the vehicle force is held over each sample, the flap moves linearly
+between samples, and each patch's contact-loss floor is applied exactly inside each
+sample period. One flap is the case n = 1 of :class:`FlapLayout`; the four-flap seat
+(SPEC 11.6) is n = 4 with three channels.
 """
 
 from __future__ import annotations
