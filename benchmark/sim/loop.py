@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import gc
 import math
+import operator
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -220,8 +221,9 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     Raises
     ------
     AlgorithmError
-        The algorithm returned a non-finite command (or not one per flap), or raised
-        (the cause is chained).
+        The algorithm returned a non-finite command (or not one per flap), raised (the
+        cause is chained), or sets ``needs_preview`` without a positive integer
+        ``preview_steps``.
     RowTimeoutError
         The run took longer than ``budget_s``.
 
@@ -263,7 +265,10 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     neutral = np.array([warm_up(s, problem.preload_rad, dt) for s in servos])  # unscored
     if reset:
         algorithm.reset()
-    preview_n = int(algorithm.preview_steps) if algorithm.needs_preview else 0
+    try:
+        preview_n = operator.index(algorithm.preview_steps) if algorithm.needs_preview else 0
+    except TypeError:
+        preview_n = 0
     if algorithm.needs_preview and preview_n < 1:
         raise AlgorithmError(f"{algorithm.algorithm_name()} sets needs_preview but declares "
                              f"preview_steps = {algorithm.preview_steps!r} (need >= 1)")

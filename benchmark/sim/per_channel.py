@@ -117,7 +117,9 @@ class PerChannel(CueingAlgorithm):
         self.instances = [self.inner(view, **params) for view in self._seat.views]
         self.params = self.instances[0].params
         self.needs_preview = any(a.needs_preview for a in self.instances)
-        self.preview_steps = max(int(a.preview_steps) for a in self.instances)
+        # the largest a channel declares (the loop checks it is a positive integer)
+        self.preview_steps = max((a.preview_steps for a in self.instances
+                                  if a.needs_preview), default=0)
         self._neutral = problem.neutral_rad
         self._ch = np.zeros(len(CHANNELS))
         self._dev = np.zeros(len(CHANNELS))

@@ -1,0 +1,46 @@
+"""Preview in the closed loop: an algorithm declares ``preview_steps`` and is given exactly
+that many future demand samples on the control grid; one that sets ``needs_preview``
+without a positive count is a one-line AlgorithmError (the harness reads no parameter by
+name)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from cueing_bench import CueingAlgorithm, CueingProblem
+from cueing_bench.errors import AlgorithmError
+from cueing_bench.sim.loop import run_closed_loop
+from helpers import make_step
+
+
+class _Recorder(CueingAlgorithm):
+    defaults = {"n": 3}
+
+    def setup(self) -> None:
+        self.needs_preview = True
+        self.preview_steps = self.params["n"]
+        self.seen: list[np.ndarray] = []
+
+    def step(self, demand, future=None):
+        self.seen.append(np.array(future))
+        return 0.0
+
+
+def test_the_future_is_the_next_preview_steps_demand_samples() -> None:
+    problem = CueingProblem.from_preset("default")
+    ds = make_step(duration_s=1.0)
+    algo = _Recorder(problem, n=4)
+    run_closed_loop(problem, algo, ds)
+    r = problem.steps_per_control
+    u = ds.resample(problem.sim_dt_s).heave_demand_mps2[::r]  # the control grid
+    padded = np.concatenate([u, np.full(4, u[-1])])
+    assert len(algo.seen) == u.size
+    for k, future in enumerate(algo.seen):
+        np.testing.assert_array_equal(future, padded[k + 1:k + 5])
+
+
+@pytest.mark.parametrize("n", [0, None, "3"])
+def test_needs_preview_without_a_count_is_one_line(n) -> None:
+    problem = CueingProblem.from_preset("default")
+    with pytest.raises(AlgorithmError, match="preview_steps"):
+        run_closed_loop(problem, _Recorder(problem, n=n), make_step(duration_s=0.5))
