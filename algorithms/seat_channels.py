@@ -11,23 +11,14 @@ coordinates; the algorithm writes the cores and its own ``step``.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from cueing_bench.model.problem import CueingProblem
 from cueing_bench.model.seat import CHANNELS
 from cueing_bench.sim.allocation import SeatAllocation
 
-__all__ = ["ChannelCore", "SeatChannels"]
-
-
-class ChannelCore(Protocol):
-    """One channel's online filter: reset, and the last feedback sample it was given."""
-
-    sample: tuple[float, float, float]
-
-    def reset(self) -> None:
-        """Back to rest (at the neutral angle)."""
+__all__ = ["SeatChannels"]
 
 
 class SeatChannels:

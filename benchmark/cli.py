@@ -152,30 +152,25 @@ def _spec_file_options(p: argparse.ArgumentParser) -> None:
 
 def _cmd_list() -> int:
     from cueing_bench.data.catalog import builtin_datasets
-    from cueing_bench.model.overrides import PRESETS
-    from cueing_bench.sim.algorithm_registry import available_algorithms, get_algorithm
-
-    print("Algorithms:")
-    for spec in available_algorithms():
-        try:
-            cls = get_algorithm(spec.name)
-            doc = (cls.__doc__ or "").strip().splitlines()[0] if cls.__doc__ else ""
-            print(f"  {spec.name:<14} [{spec.package}]  {doc}")
-        except CueingBenchError as exc:
-            print(f"  {spec.name:<14} [{spec.package}]  (cannot load: {exc})")
     from cueing_bench.data.generators import GENERATORS
+    from cueing_bench.model.overrides import PRESETS
     from cueing_bench.model.perception import PERCEPTION_MODELS
+    from cueing_bench.registry import Registry
+    from cueing_bench.sim.algorithm_registry import ALGORITHMS
 
-    for title, reg in (("Perception models", PERCEPTION_MODELS),
-                       ("Signal generators", GENERATORS)):
-        print(f"\n{title}:")
+    # each registry's entries with their package; one that cannot load says why
+    registries: tuple[tuple[str, Registry[Any], int], ...] = (
+        ("Algorithms", ALGORITHMS, 14), ("Perception models", PERCEPTION_MODELS, 18),
+        ("Signal generators", GENERATORS, 18))
+    for n, (title, reg, width) in enumerate(registries):
+        print(("\n" if n else "") + f"{title}:")
         for spec in reg.specs():
             try:
-                obj = reg.get(spec.name)
-                doc = (obj.__doc__ or "").strip().splitlines()[0] if obj.__doc__ else ""
-                print(f"  {spec.name:<18} [{spec.package}]  {doc}")
+                doc = (reg.get(spec.name).__doc__ or "").strip()
+                text = doc.splitlines()[0] if doc else ""
             except CueingBenchError as exc:
-                print(f"  {spec.name:<18} [{spec.package}]  (cannot load: {exc})")
+                text = f"(cannot load: {exc})"
+            print(f"  {spec.name:<{width}} [{spec.package}]  {text}")
     print("\nDatasets:")
     _print_datasets(builtin_datasets())
     print("\nPresets: " + ", ".join(PRESETS))
