@@ -1,9 +1,12 @@
 """Classical washout for the G-seat (the thesis's baseline, SPEC section 5).
 
-``theta = limit( m / (r k) * scale * [LP(s) + HP_onset(s)] u_a )`` with the sustained-cue
-low-pass ``LP = w^2 / (s^2 + 2 zeta w s + w^2)`` and the optional onset high-pass
-``HP = s^2 / (s^2 + 2 zeta_h w_h s + w_h^2)`` (thesis eq. 1.2), discretised exactly (ZOH)
-at the control period and run with the command lead of SPEC section 3.
+``theta = limit( m / (r k) * scale * gain * LL(s) [LP(s) + HP_onset(s)] u_a )`` with the
+sustained-cue low-pass ``LP = w^2 / (s^2 + 2 zeta w s + w^2)``, the optional onset
+high-pass ``HP = s^2 / (s^2 + 2 zeta_h w_h s + w_h^2)`` (thesis eq. 1.2) and the optional
+lead-lag stage ``LL = (1 + lead_s s) / (1 + lag_s s)`` (SPEC 12.4; the defaults ``gain =
+1``, ``lead_s = lag_s = 0`` leave section 5's filter), discretised exactly (ZOH) at the
+control period and run with the command lead of SPEC section 3. With a wide low-pass the
+lag stage makes the filter a first-order force follower ``gain / (1 + lag_s s)``.
 
 With a preload (SPEC 11.6) the filter's output is the deviation from the neutral angle.
 On the four-flap seat one filter per channel (designed on the channel's equivalent flap,
@@ -20,6 +23,7 @@ from typing import Any, ClassVar
 import control as ct
 import numpy as np
 from cueing_bench.algorithms.seat_channels import SeatChannels
+from cueing_bench.errors import ConfigError
 from cueing_bench.model.filters import LeadFilter
 from cueing_bench.model.history import HISTORY_PERIODS
 from cueing_bench.model.problem import CueingProblem
@@ -49,6 +53,12 @@ class ClassicalWashout(SeatChannels, CueingAlgorithm):
         Onset high-pass natural frequency ``w_h`` [rad/s], default 2.5.
     zeta_onset : float
         Onset high-pass damping ratio ``zeta_h``, default 1.
+    gain : float
+        Gain of the lead-lag stage (dimensionless), default 1 (SPEC 12.4).
+    lead_s : float
+        Lead time constant [s] of the lead-lag stage, default 0 (no lead).
+    lag_s : float
+        Lag time constant [s] of the lead-lag stage, default 0 (no lag).
     limit : bool
         Clip the command to the flap's angle limits, default True.
     feedback : bool
@@ -65,14 +75,22 @@ class ClassicalWashout(SeatChannels, CueingAlgorithm):
         "onset": False,
         "omega_onset_radps": 2.5,
         "zeta_onset": 1.0,
+        "gain": 1.0,
+        "lead_s": 0.0,
+        "lag_s": 0.0,
         "limit": True,
         "feedback": True,
     }
+    # wide enough for a first-order force follower: a low-pass far above the cushion's
+    # band (omega up to 2000 rad/s, beyond Nyquist at 100 Hz) with the lag stage
     tunable: ClassVar[dict[str, Tunable]] = {
-        "omega_radps": Tunable(0.5, 200.0, log=True),
-        "zeta": Tunable(0.2, 20.0, log=True),
+        "omega_radps": Tunable(0.5, 2000.0, log=True),
+        "zeta": Tunable(0.2, 50.0, log=True),
         "scale": Tunable(0.2, 3.0),
         "onset": Tunable(choices=(False, True)),
+        "gain": Tunable(0.5, 2.0),
+        "lead_s": Tunable(0.0, 1.0),
+        "lag_s": Tunable(0.0, 2.0),
     }
 
     channels: ClassVar[tuple[str, ...]] = CHANNELS
@@ -83,13 +101,19 @@ class ClassicalWashout(SeatChannels, CueingAlgorithm):
         zeta = self._param_float("zeta", strictly_positive=True)
         for flag in ("onset", "limit", "feedback"):
             self._param_bool(flag)
+        gain = self._param_float("gain")
+        lead_s, lag_s = self._param_float("lead_s"), self._param_float("lag_s")
+        if lead_s < 0 or lag_s < 0:
+            raise ConfigError(f"classical: lead_s and lag_s must be >= 0 [s], got lead_s = "
+                              f"{lead_s}, lag_s = {lag_s}")
         onset = None
         if self.params["onset"]:
             onset = (self._param_float("omega_onset_radps", strictly_positive=True),
                      self._param_float("zeta_onset", strictly_positive=True))
         self._limit = bool(self.params["limit"])
         self._feedback = bool(self.params["feedback"]) and self._limit
-        self._setup_channels(lambda v: _Channel(v, scale, w, zeta, onset))
+        self._setup_channels(lambda v: _Channel(v, scale * gain, w, zeta, onset,
+                                                (lead_s, lag_s)))
         self.transfer_function = self._cores[-1].transfer_function  # heave's
         self._filter = self._cores[-1].filter  # heave's (tests read its state)
 
@@ -147,13 +171,20 @@ class _Channel:
     its anti-windup on the drive's feedback, in deviations from the neutral angle."""
 
     def __init__(self, problem: CueingProblem, scale: float, w: float, zeta: float,
-                 onset: tuple[float, float] | None) -> None:
+                 onset: tuple[float, float] | None, lead_lag: tuple[float, float] = (0.0, 0.0)
+                 ) -> None:
         c = problem.plant.cushion
         static_rad_per_mps2 = c.mass_kg / (c.lever_m_per_rad * c.stiffness_Npm)
         tf = ct.tf([w * w], [1.0, 2.0 * zeta * w, w * w])
         if onset is not None:
             wh, zh = onset
             tf = tf + ct.tf([1.0, 0.0, 0.0], [1.0, 2.0 * zh * wh, wh * wh])
+        lead_s, lag_s = lead_lag
+        if lead_s or lag_s:
+            if onset is not None and lead_s > 0 and lag_s == 0:
+                raise ConfigError("classical: a lead (lead_s > 0) without a lag (lag_s = 0) "
+                                  "on the onset branch is improper; set lag_s > 0")
+            tf = tf * ct.tf([lead_s, 1.0], [lag_s, 1.0])
         self.transfer_function = tf * (scale * static_rad_per_mps2)
         sys = ct.ss(self.transfer_function)
         self.filter = LeadFilter(sys, problem.dt_s, problem.command_lead_s)

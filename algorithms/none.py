@@ -1,8 +1,9 @@
 """The no-cue reference (SPEC 11.2): the flaps hold their neutral angle.
 
-Its sensed error is the vehicle's sensed pressure itself, so ``sensed_nrmse = 1``
-exactly: the reference every row is read against (below 1 the seat helps, above it the
-seat makes the cue worse than no cue at all). With a preload (SPEC 11.6) it holds the
+Its sensed error is the vehicle's sensed pressure itself, so each pathway scores 1
+exactly where the vehicle's content is above its just-noticeable floor (SPEC 12.2): the
+reference every row is read against (below 1 the seat helps, above it the seat makes the
+cue worse than no cue at all). With a preload (SPEC 11.6) it holds the
 preload; on the four-flap seat it holds all four flaps there.
 """
 
@@ -19,7 +20,7 @@ __all__ = ["NoCue"]
 
 class NoCue(CueingAlgorithm):
     """No cue: every flap holds its neutral angle (the preload; the reference row,
-    ``sensed_nrmse = 1``)."""
+    ``cue_nrmse = 1`` where the record has more than one just-noticeable event)."""
 
     reference: ClassVar[bool] = True
     channels: ClassVar[tuple[str, ...]] = CHANNELS

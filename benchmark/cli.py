@@ -278,7 +278,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     _apply_run_options(spec.run, args)
     summary = run_tune(spec, progress=not args.quiet, verbose=bool(args.verbose))
     for algo, s in summary.held_out.items():
-        print(f"{algo}: held-out SGM sensed_nrmse {s['default_test']:.4g} (default) -> "
+        print(f"{algo}: held-out SGM cue_nrmse {s['default_test']:.4g} (default) -> "
               f"{s['tuned_test']:.4g} (tuned)")
     print(f"{summary.n_rows} rows in {summary.out} in {summary.elapsed_s:.1f} s; see "
           f"{summary.out / 'tune.md'} and {summary.out / 'tuned.toml'}")

@@ -7,19 +7,26 @@ Rows: ``none``; ``classical``, ``lqr``, the MPC's unconstrained twin ``mpc_uncon
 and ``mpc_daqp`` (the QP every linear MPC backend solves; the fastest), each with the
 measured feedback off and on (SPEC 11.1; ``lqr`` with it off is the thesis's open-loop
 filter, ``lqr[open_loop]``). Columns: the 17 datasets of the
-turn-1 default run and the shifted geometric mean (shift 0.01) of ``sensed_nrmse`` with a
-seeded 95 % bootstrap interval over datasets. Conditions: the nominal ``default`` preset;
+turn-1 default run (less those with nothing to cue, SPEC 12.2) and the shifted geometric
+mean (shift 0.01) of the headline ``cue_nrmse`` with a seeded 95 % bootstrap interval over
+datasets. Conditions: the nominal ``default`` preset;
 the design view mismatched with the (nominal) true plant: stiffness +-20 %, damping x0.5 and
 x2, a different cam map; quantisation off; the quantum at the motor shaft (SPEC 11.3).
 Everything runs through the suite's own harness (one results directory, variants and
 problem hashes), so every cell is a reproducible results row.
 
-The decomposition of the MPC's advantage over the thesis filter is on a log scale and
-paired over datasets (the same bootstrap resamples for every ratio)::
+The MPC's gain from feedback and constraint handling is a 2x2 factorial on the log SGM
+scale (``U``: mpc_unconstrained, ``C``: mpc_daqp, ``0``/``1``: feedback off/on), paired
+over datasets (the same bootstrap resamples for every quantity)::
 
-    lqr[open_loop] / mpc  =  (lqr[open_loop] / lqr)            feedback
-                           x (lqr / mpc_unconstrained)          model and discretisation
-                           x (mpc_unconstrained / mpc)          constraint handling
+    gap            = log U0 - log C1
+    feedback first : feedback = log U0 - log U1,  constraints = log U1 - log C1
+    constraints 1st: constraints = log U0 - log C0,  feedback = log C0 - log C1
+    interaction    = (log C0 - log C1) - (log U0 - log U1)
+    Shapley        : the mean of the two orders for each factor
+
+Attribution by one order alone depends on the order when the interaction is large; the
+Shapley average does not.
 """
 
 from __future__ import annotations
@@ -100,9 +107,48 @@ def matrix(res: pd.DataFrame, p_hash: str) -> pd.DataFrame:
     sel = res[res["problem_hash"] == p_hash].assign(
         label=lambda f: [row_label(a, v) for a, v in zip(f["algorithm"], f["variant"],
                                                          strict=True)])
-    m = sel.pivot_table(index="label", columns="dataset", values="sensed_nrmse",
+    idle = set(sel.loc[sel["nothing_to_cue"] == 1.0, "dataset"])
+    sel = sel[~sel["dataset"].isin(idle)]
+    m = sel.pivot_table(index="label", columns="dataset", values="cue_nrmse",
                         aggfunc="first")
     return m.loc[[lb for lb in labels() if lb in m.index]]
+
+
+FACTORIAL = ("gap (log U0 / C1)", "feedback, feedback first", "constraints, feedback first",
+             "constraints, constraints first", "feedback, constraints first",
+             "interaction", "feedback, Shapley", "constraints, Shapley")
+
+
+def _factorial_terms(u0: np.ndarray, u1: np.ndarray, c0: np.ndarray, c1: np.ndarray
+                     ) -> np.ndarray:
+    from cueing_bench.scoring.stats import shifted_geometric_mean as sgm
+
+    lu0, lu1, lc0, lc1 = (math.log(sgm(x, SHIFT) + SHIFT) for x in (u0, u1, c0, c1))
+    fb_a, con_a = lu0 - lu1, lu1 - lc1
+    con_b, fb_b = lu0 - lc0, lc0 - lc1
+    return np.array([lu0 - lc1, fb_a, con_a, con_b, fb_b, fb_b - fb_a,
+                     0.5 * (fb_a + fb_b), 0.5 * (con_a + con_b)])
+
+
+def factorial(m: pd.DataFrame) -> list[tuple[str, float, float, float]]:
+    """The 2x2 factorial of feedback x constraints (module docstring): each term on the
+    log scale of SGM + shift with its paired percentile bootstrap interval
+    (``scipy.stats.bootstrap``, datasets resampled together)."""
+    import scipy.stats
+
+    rows = [m.loc[lb].to_numpy(dtype=float) for lb in
+            ("mpc_unconstrained[no_feedback]", "mpc_unconstrained", "mpc_daqp[no_feedback]",
+             "mpc_daqp")]
+    point = _factorial_terms(*rows)
+    out = []
+    for i, name in enumerate(FACTORIAL):
+        res = scipy.stats.bootstrap(
+            rows, lambda *x, i=i: _factorial_terms(*x)[i], paired=True, vectorized=False,
+            n_resamples=RESAMPLES, method="percentile",
+            random_state=np.random.default_rng(SEED))
+        ci = res.confidence_interval
+        out.append((name, float(point[i]), float(ci.low), float(ci.high)))
+    return out
 
 
 def paired_ratios(m: pd.DataFrame, pairs: list[tuple[str, str]]) -> list[tuple[float, float,
@@ -130,7 +176,7 @@ def figure(summary: pd.DataFrame, path: Path) -> None:
                color=f"C{j}", alpha=0.9 if "[" not in lb else 0.45)
     ax.set_xticks(np.arange(len(conds)), conds, rotation=20, ha="right", fontsize=8)
     ax.set_yscale("log")
-    ax.set_ylabel("SGM sensed_nrmse over 17 datasets (95 % CI)")
+    ax.set_ylabel("SGM cue_nrmse over the default datasets (95 % CI)")
     ax.set_title("Ablation: feedback (light = off) x constraint handling, nominal and "
                  "under model error", fontsize=10)
     ax.legend(ncol=4, fontsize=7, loc="upper left")
@@ -145,15 +191,17 @@ def report(out: Path, md: Path) -> None:
              "Command: `python studies/ablation.py`; results directory "
              f"`{out.relative_to(ROOT) if out.is_relative_to(ROOT) else out}` "
              f"(reproducible rows; rerun skips finished ones). Date "
-             f"{time.strftime('%Y-%m-%d', time.gmtime())}. Cells: sensed_nrmse; SGM: "
-             f"shifted geometric mean (shift {SHIFT}) over the 17 datasets of the turn-1 "
-             f"default run, with a seeded ({SEED}) 95 % percentile bootstrap interval over "
-             f"datasets ({RESAMPLES} resamples). `[no_feedback]`: the same algorithm with "
-             "feedback = false; `lqr[open_loop]` is the thesis's filter.", ""]
+             f"{time.strftime('%Y-%m-%d', time.gmtime())}. Cells: cue_nrmse; SGM: "
+             f"shifted geometric mean (shift {SHIFT}) over the datasets of the turn-1 "
+             f"default run with something to cue, with a seeded ({SEED}) 95 % percentile "
+             f"bootstrap interval over datasets ({RESAMPLES} resamples). `[no_feedback]`: "
+             "the same algorithm with feedback = false; `lqr[open_loop]` is the thesis's "
+             "filter.", ""]
     from cueing_bench.model.problem import CueingProblem
 
     summary = []
     decomp = []
+    factorials: dict[str, list[tuple[str, float, float, float]]] = {}
     for name, overrides in conditions(cam):
         p_hash = CueingProblem.from_preset("default", **overrides).problem_hash
         m = matrix(res, p_hash)
@@ -181,6 +229,15 @@ def report(out: Path, md: Path) -> None:
             lines.append(f"| {a} / {b} | {r:.3f} [{lo:.3f}, {hi:.3f}] | "
                          + (f"{100 * share:.0f} %" if math.isfinite(share) else "-") + " |")
         decomp.append((name, ratios))
+        terms = factorial(m)
+        gap = terms[0][1]
+        lines += ["", "2x2 factorial of feedback x constraints (mpc_unconstrained / mpc_daqp, "
+                  "feedback off / on) on log(SGM + shift), paired bootstrap:", "",
+                  "| term | log value [95 % CI] | share of the gap |", "|---|---|---|"]
+        for tname, v, lo, hi in terms:
+            share = f"{100 * v / gap:.0f} %" if gap and tname != FACTORIAL[0] else "-"
+            lines.append(f"| {tname} | {v:.3f} [{lo:.3f}, {hi:.3f}] | {share} |")
+        factorials[name] = terms
         # where does the MPC lose to a simpler baseline with the same information?
         worse = [d for d in cols if m.loc["mpc_daqp", d] > 1.01 * min(
             m.loc["lqr", d], m.loc["mpc_unconstrained", d])]
@@ -198,16 +255,25 @@ def report(out: Path, md: Path) -> None:
         head.append(f"| {name} | " + " | ".join(f"{x[0]:.3f} [{x[1]:.3f}, {x[2]:.3f}]"
                                               for x in (r[0], r[1], r[2], r[3], r[4])) + " |")
     head += ["", f"![ablation]({fig.name})", ""]
-    nominal = dict(decomp).get("nominal")
-    if nominal is not None:  # the finding first (the run report quotes this sentence)
-        total = math.log(nominal[0][0])
-        fb, model, cons = (100 * math.log(nominal[i][0]) / total for i in (1, 2, 3))
+    nominal = factorials.get("nominal")
+    if nominal is not None:  # the finding first
+        t = {name: (v, lo, hi) for name, v, lo, hi in nominal}
+        gap = t[FACTORIAL[0]][0]
+
+        def pct(key: str) -> str:
+            v, lo, hi = t[key]
+            return f"{100 * v / gap:.0f} % [{100 * lo / gap:.0f}, {100 * hi / gap:.0f}]"
+
         lines[2:2] = [
-            f"Nominal, the MPC beats the thesis's open-loop filter by {nominal[0][0]:.2f}x "
-            f"[{nominal[0][1]:.2f}, {nominal[0][2]:.2f}] (SGM sensed_nrmse, 17 datasets); on "
-            f"the log scale {fb:.0f} % of that is the measured feedback, {cons:.0f} % "
-            f"constraint handling and {model:.0f} % the model and discretisation. The other "
-            "conditions below show how each part holds under model error.", ""]
+            f"Nominal, feedback and constraint handling together take the MPC's SGM "
+            f"cue_nrmse from its unconstrained open-loop twin down by a log gap of "
+            f"{gap:.3f} [{t[FACTORIAL[0]][1]:.3f}, {t[FACTORIAL[0]][2]:.3f}]. Attributed "
+            f"feedback first: feedback {pct(FACTORIAL[1])}, constraints "
+            f"{pct(FACTORIAL[2])} of the gap; constraints first: constraints "
+            f"{pct(FACTORIAL[3])}, feedback {pct(FACTORIAL[4])}; the interaction is "
+            f"{pct(FACTORIAL[5])}. Shapley average: feedback {pct(FACTORIAL[6])}, "
+            f"constraints {pct(FACTORIAL[7])} (shares of the point gap; intervals of each "
+            "term over the point gap).", ""]
     text = "\n".join(lines[:6] + head + lines[6:]) + "\n"  # the summary after the header
     md.write_text(text)
     print(f"wrote {md}")

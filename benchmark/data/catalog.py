@@ -9,7 +9,9 @@ same validation.
 CSV format (SPEC section 8): columns ``t`` [s] (strictly increasing, finite) and ``fz``
 (required), ``fx``, ``fy`` (default 0), optional ``fx_platform, fy_platform,
 fz_platform``; units ``m/s^2`` (default) or ``g`` (``# units: g``; level flight reads
-``fz = -1``). Validation (each a :class:`~cueing_bench.errors.DatasetError` naming the file,
+``fz = -1``). ``# trim_s: X`` drops the file's first X seconds (an initialisation
+transient, SPEC 12.1; a manifest entry may declare ``trim_s`` the same way) and re-zeroes
+the time. Validation (each a :class:`~cueing_bench.errors.DatasetError` naming the file,
 column and row): empty file, fewer than two rows, missing ``t`` or ``fz``, non-numeric,
 NaN or infinite cells, duplicate or decreasing time, a gap (a time step more than
 :data:`GAP_FACTOR` times the median step), unknown units, magnitudes above
@@ -18,6 +20,7 @@ NaN or infinite cells, duplicate or decreasing time, a gap (a time step more tha
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,6 +41,7 @@ __all__ = [
     "builtin_datasets",
     "datasets_dir",
     "load_dataset",
+    "trim",
 ]
 
 #: A time step larger than this multiple of the median step is a gap (an error).
@@ -170,11 +174,16 @@ def _load_builtin(info: DatasetInfo) -> Dataset:
     meta = {"source": info.source or "synthetic", "purpose": info.purpose}
     meta["group"] = info.group
     if "file" in entry:
-        ds = load_file(datasets_dir() / entry["file"], name=info.name)
+        path = datasets_dir() / entry["file"]
+        ds = load_file(path, name=info.name)
         meta.update(ds.metadata)
         meta["group"] = info.group
-        return Dataset(info.name, ds.t_s, ds.f_mps2, ds.platform_mps2, info.kind,
-                       entry.get("step_time_s"), meta)
+        ds = Dataset(info.name, ds.t_s, ds.f_mps2, ds.platform_mps2, info.kind,
+                     entry.get("step_time_s"), meta)
+        if "trim_s" in entry:  # the manifest declares the file's initialisation transient
+            ds = trim(ds, _trim_value(entry["trim_s"], f"manifest entry {info.name!r}"),
+                      str(path))
+        return ds
     gen = entry.pop("generator", None)
     if gen is None:
         raise DatasetError(f"manifest entry {info.name!r} has neither file nor generator")
@@ -364,4 +373,49 @@ def load_file(path: str | Path, name: str | None = None) -> Dataset:
     meta.setdefault("source", str(p))
     meta.setdefault("group", "file")
     ds_name = _check_name(name or meta.get("name", p.stem), p)
-    return Dataset(ds_name, t, force, platform, kind, step_time_s, meta)
+    trim_s = meta.pop("trim_s", None)
+    ds = Dataset(ds_name, t, force, platform, kind, step_time_s, meta)
+    if trim_s is not None:
+        ds = trim(ds, _trim_value(trim_s, f"{p}: metadata trim_s"), str(p))
+    return ds
+
+
+def _trim_value(raw: object, where: str) -> float:
+    try:
+        value = float(str(raw))
+    except ValueError:
+        raise DatasetError(f"{where} {raw!r} is not a number of seconds") from None
+    if not (math.isfinite(value) and value >= 0):
+        raise DatasetError(f"{where} must be a finite number of seconds >= 0, got {raw!r}")
+    return value
+
+
+def trim(ds: Dataset, trim_s: float, where: str) -> Dataset:
+    """``ds`` without its first ``trim_s`` seconds (SPEC 12.1: an initialisation
+    transient), re-zeroed so that the first kept sample is at t = 0; the step time moves
+    with it. The metadata records ``trim_s``.
+
+    Raises
+    ------
+    DatasetError
+        Fewer than two samples are left, or a step dataset's step falls inside the cut.
+    """
+    if trim_s == 0.0:
+        return ds
+    t0 = float(ds.t_s[0]) + trim_s
+    keep = ds.t_s >= t0 - 1e-9
+    if int(keep.sum()) < 2:
+        raise DatasetError(f"{where}: trim_s = {trim_s:g} s leaves fewer than two samples "
+                           f"(the record is {ds.t_s[-1] - ds.t_s[0]:.6g} s long)")
+    step = ds.step_time_s
+    if step is not None:
+        if step < t0:
+            raise DatasetError(f"{where}: trim_s = {trim_s:g} s cuts off the step at "
+                               f"{step:g} s")
+        step = step - t0
+    t = ds.t_s[keep] - t0
+    meta = {**ds.metadata, "trim_s": trim_s}
+    exact = None if ds.heave_exact_mps2 is None else ds.heave_exact_mps2[keep]
+    return Dataset(ds.name, t, ds.f_mps2[keep],
+                   None if ds.platform_mps2 is None else ds.platform_mps2[keep], ds.kind,
+                   step, meta, exact)

@@ -13,6 +13,12 @@ Built-in models (SPEC section 2), registered like plugins through the entry-poin
   (Cardullo, Stanco & Hosman 2010).
 - ``thesis_reduced``: ``3.289 s / (s^3 + 44.47 s^2 + 828.3 s + 15230)`` (thesis eq. 2.5,
   sign corrected), delay-free.
+- ``gum_1s``: ``9.8 s / ((s^2 + 12 s + 453)(s + 1)) e^{-0.05 s}``, the modified-Borah body
+  dynamics with Gum's 1 s receptor adaptation (SPEC 12.3): not a reduction of the default
+  model, so cross-scoring with it tests a sensitivity.
+
+Alternatives (SPEC 12.3): modified_borah -> gum_1s, thesis_reduced -> gum_1s,
+gum_1s -> modified_borah.
 """
 
 from __future__ import annotations
@@ -31,11 +37,14 @@ from cueing_bench.registry import Registry
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "BUILTIN_MODELS",
     "PERCEPTION_MODELS",
     "PerceptionModel",
     "available_perception_models",
     "get_perception",
+    "gum_1s",
     "modified_borah",
+    "scored_models",
     "thesis_reduced",
 ]
 
@@ -122,6 +131,32 @@ class PerceptionModel:
         g = np.polyval(self.num, s) / np.polyval(self.den, s)
         return np.asarray(g * np.exp(-s * self.delay_s))
 
+    @property
+    def dc_gain(self) -> float:
+        """``P(0)``: sensed pressure per newton of a constant force (0 for the built-in
+        models, which have a zero at DC)."""
+        return float(np.polyval(self.num, 0.0) / np.polyval(self.den, 0.0))
+
+    @property
+    def step_energy(self) -> float:
+        """``E = ||P(s)/s||_2^2``: the energy of the response to a unit force step (model
+        units squared x s per N^2, SPEC 12.2); ``inf`` when ``P(0) != 0``. The delay does
+        not change it. Computed with :func:`control.norm`."""
+        num = np.trim_zeros(np.asarray(self.num, dtype=float), "f")
+        if num[-1] != 0.0:
+            return math.inf
+        return float(ct.norm(ct.tf(list(num[:-1]), list(self.den)), p=2) ** 2)
+
+    def sensed_from_steady(self, force: AffineSegments, steady_N: float
+                           ) -> NDArray[np.float64]:
+        """:meth:`sensed` with the model at steady state for the constant force
+        ``steady_N`` before the first sample (SPEC 12.1): ``P(0) steady_N`` plus the
+        response from rest to ``force - steady_N`` (the model is linear)."""
+        if steady_N == 0.0:
+            return self.sensed(force)
+        rel = AffineSegments(force.start - steady_N, force.end - steady_N, force.h_s)
+        return self.sensed(rel) + self.dc_gain * steady_N
+
     def sensed(self, force: AffineSegments, *, floor_zero: bool = False,
                gain: float = 1.0) -> NDArray[np.float64]:
         """Exact sensed pressure on the sample grid for a piecewise-affine force.
@@ -180,7 +215,7 @@ def modified_borah(**params: float) -> PerceptionModel:
     den = np.polymul([1.0, 12.0, 453.0], [1.0, p])
     return PerceptionModel("modified_borah", (9.8, 0.0), tuple(float(c) for c in den),
                            delay_s, "Cardullo, Stanco & Hosman 2010 (modified Borah)",
-                           alternative="thesis_reduced")
+                           alternative="gum_1s")
 
 
 def thesis_reduced(**params: float) -> PerceptionModel:
@@ -188,7 +223,29 @@ def thesis_reduced(**params: float) -> PerceptionModel:
     _reject_unknown("thesis_reduced", params, set())
     return PerceptionModel("thesis_reduced", (3.289, 0.0), (1.0, 44.47, 828.3, 15230.0), 0.0,
                            "Nazzaro thesis eq. 2.5, order-3 reduction of the 10 ms model",
-                           alternative="modified_borah")
+                           alternative="gum_1s")
+
+
+def gum_1s(**params: float) -> PerceptionModel:
+    """Modified-Borah body dynamics with Gum's 1 s adaptation (SPEC 12.3):
+    ``9.8 s / ((s^2+12s+453)(s+1)) e^{-0.05 s}``.
+
+    Parameters
+    ----------
+    delay_s : float, optional
+        Central-nervous delay [s], default 0.05.
+    adaptation_s : float, optional
+        Receptor adaptation time constant [s], default 1 (Gum 1973).
+    """
+    _reject_unknown("gum_1s", params, {"delay_s", "adaptation_s"})
+    delay_s = float(params.get("delay_s", 0.05))
+    tau = float(params.get("adaptation_s", 1.0))
+    if not (math.isfinite(tau) and tau > 0):
+        raise ConfigError(f"perception 'gum_1s': adaptation_s must be > 0, got {tau}")
+    den = np.polymul([1.0, 12.0, 453.0], [1.0, 1.0 / tau])
+    return PerceptionModel("gum_1s", (9.8, 0.0), tuple(float(c) for c in den), delay_s,
+                           "modified-Borah body dynamics with Gum's 1 s adaptation (Gum "
+                           "1973; Cardullo, Stanco & Hosman 2010)", alternative="modified_borah")
 
 
 def _reject_unknown(name: str, params: dict[str, float], allowed: set[str]) -> None:
@@ -210,6 +267,28 @@ def _check(obj: Any, what: str) -> Callable[..., PerceptionModel]:
 PERCEPTION_MODELS: Registry[Callable[..., PerceptionModel]] = Registry(
     "perception model", PERCEPTION_GROUP, unknown_error=ConfigError, load_error=ConfigError,
     check=_check)
+
+
+#: The built-in models, each of which every run is also scored under (SPEC 12.3: the
+#: report's leaderboard under each model).
+BUILTIN_MODELS: tuple[str, ...] = ("modified_borah", "thesis_reduced", "gum_1s")
+
+
+def scored_models(model: PerceptionModel) -> tuple[PerceptionModel, ...]:
+    """The models a run on ``model`` is scored under besides ``model`` itself: its declared
+    ``alternative`` (when registered), then every built-in model (default parameters), each
+    once and never ``model``'s own name."""
+    names = [model.alternative] if model.alternative else []
+    names += [n for n in BUILTIN_MODELS if n not in names]
+    out = []
+    for n in names:
+        if n == model.name:
+            continue
+        try:
+            out.append(get_perception(n))
+        except ConfigError:  # a plugin's alternative that is not installed here
+            continue
+    return tuple(out)
 
 
 def available_perception_models() -> list[str]:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import bisect
 import csv
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,6 +38,7 @@ __all__ = [
     "FlapSimulator",
     "GSeatPlant",
     "SeatConfig",
+    "drive_target_rad",
 ]
 
 #: Flag bit: the command was clamped to the angle limits.
@@ -275,6 +277,19 @@ class CamMap:
         return math.floor(abs(disk) / DISK_STEP_DEG + 0.5)
 
 
+def drive_target_rad(theta_rad: float, drive_cam: CamMap, true_cam: CamMap,
+                     disk_quantum_deg: float | None) -> float:
+    """The flap angle [rad] a drive that inverts commands through ``drive_cam`` reaches
+    when ``true_cam`` moves the flap (SPEC 11.3): flap -> disk through ``drive_cam`` ->
+    rounded to the quantum (when given) -> flap through ``true_cam``."""
+    disk = drive_cam.flap_to_disk_deg(theta_rad / DEG)
+    if disk_quantum_deg is not None:
+        disk = math.copysign(math.floor(abs(disk) / disk_quantum_deg + 0.5)
+                             * disk_quantum_deg, disk)
+    disk = min(max(disk, 0.0), true_cam.disk_max_deg)
+    return true_cam.disk_to_flap_deg(disk) * DEG
+
+
 def _interp(x: float, xs: list[float], ys: list[float]) -> float:
     """Piecewise-linear interpolation of a scalar in increasing ``xs``, as np.interp."""
     if x <= xs[0]:
@@ -386,6 +401,10 @@ class GSeatPlant:
     quantum_at : str
         ``disk`` (the quantum is a cam-disk angle, default), ``motor`` (a motor-shaft
         angle, :data:`MOTOR_PER_DISK` times finer at the disk) or ``off``.
+    drive_cam : CamMap or None
+        The cam the drive inverts commands through when it is not ``cam`` (SPEC 11.3:
+        ``design.cam_csv``, the drive believes the design cam while ``cam`` moves the
+        flap); None: the drive knows the true cam.
     """
 
     cushion: CushionParams = field(default_factory=CushionParams)
@@ -393,6 +412,7 @@ class GSeatPlant:
     cam: CamMap = field(default_factory=CamMap.standin)
     quantum_deg: float = DISK_STEP_DEG
     quantum_at: str = "disk"
+    drive_cam: CamMap | None = None
 
     def __post_init__(self) -> None:
         if self.quantum_at not in QUANTUM_AT:
@@ -417,12 +437,25 @@ class GSeatPlant:
             self.quantum_deg / MOTOR_PER_DISK)
 
     def quantise_rad(self, theta_rad: float) -> float:
-        """The flap angle [rad] the drive reaches for a target: flap -> disk -> rounded
-        to the quantum (half away from zero) -> flap; unchanged without quantisation."""
+        """The flap angle [rad] the drive reaches for a target: flap -> disk (through the
+        drive's cam) -> rounded to the quantum (half away from zero) -> flap (through the
+        true cam); unchanged without quantisation and a mismatched drive cam."""
         q = self.disk_quantum_deg
+        if self.drive_cam is not None:
+            return drive_target_rad(theta_rad, self.drive_cam, self.cam, q)
         if q is None:
             return theta_rad
         return self.cam.quantise_rad(theta_rad, q)
+
+    def disk_level(self, theta_rad: float) -> float:
+        """The disk angle [deg] the drive commands for a flap target (through its cam,
+        rounded to the quantum): its quantum level."""
+        cam = self.drive_cam if self.drive_cam is not None else self.cam
+        disk = cam.flap_to_disk_deg(theta_rad / DEG)
+        q = self.disk_quantum_deg
+        if q is None:
+            return disk
+        return math.copysign(math.floor(abs(disk) / q + 0.5) * q, disk)
 
     def simulator(self) -> FlapSimulator:
         """A fresh simulator of this flap, at rest at ``theta = 0``."""
@@ -448,7 +481,14 @@ class FlapSimulator:
         self._rate = lim.rate_max_radps
         self._a_max = lim.accel_max_radps2
         self._q = plant.disk_quantum_deg
-        self._quantise = plant.cam.quantise_rad
+        self._quantise: Callable[[float, float], float] = plant.cam.quantise_rad
+        if plant.drive_cam is not None:  # SPEC 11.3: the drive inverts the design cam
+            drive, true, q = plant.drive_cam, plant.cam, plant.disk_quantum_deg
+            self._q = q if q is not None else 0.0  # the mapping runs without quantum too
+
+            def mismatched(theta: float, _q: float) -> float:
+                return drive_target_rad(theta, drive, true, q)
+            self._quantise = mismatched
         self.theta_rad = 0.0
         self.velocity_radps = 0.0
 

@@ -256,6 +256,8 @@ class CueingProblem:
             design_cam = (CamMap.from_csv(raw["design.cam_csv"]) if "cam_csv" in design_keys
                           else cam)
             plant = replace(true_plant, cushion=cushion(dvals), cam=design_cam)
+            if design_cam is not cam:  # the drive inverts commands through the design cam
+                true_plant = replace(true_plant, drive_cam=design_cam)
         seat = true_seat = None
         if name in SEAT_PRESETS:
             kw = dict(mass_back_kg=float(values["mass_back_kg"]),
@@ -439,6 +441,7 @@ def _plant_description(plant: GSeatPlant) -> dict[str, Any]:
         "quantum_deg": plant.quantum_deg,
         "quantum_at": plant.quantum_at,
         "cam": plant.cam.source,
+        **({"drive_cam": plant.drive_cam.source} if plant.drive_cam is not None else {}),
         "mass_kg": c.mass_kg,
         "stiffness_Npm": c.stiffness_Npm,
         "damping_Nspm": c.damping_Nspm,

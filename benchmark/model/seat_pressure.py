@@ -16,7 +16,13 @@ from cueing_bench.model.perception import PerceptionModel
 from cueing_bench.model.plant import CushionParams
 from numpy.typing import NDArray
 
-__all__ = ["flap_rate_radps", "patch_sensed", "sensed_relative"]
+__all__ = ["flap_rate_radps", "model_column", "patch_sensed", "sensed_relative"]
+
+
+def model_column(base: str, model: str) -> str:
+    """Time-series column of a sensed signal under another perception model than the
+    problem's (``sensed_seat``, ``gum_1s`` -> ``sensed_seat__gum_1s``)."""
+    return f"{base}__{model}"
 
 
 def flap_rate_radps(theta_rad: NDArray[np.float64], h_s: float) -> NDArray[np.float64]:

@@ -3,7 +3,7 @@ results directory.
 
 qpbenchmark's report layout: a written summary, a header (date, suite version, git commit,
 CPU, package versions), the problem settings and algorithm parameters, one leaderboard per
-problem configuration (shifted geometric mean of ``sensed_nrmse``, best = 1.0, with
+problem configuration (shifted geometric mean of ``cue_nrmse``, best = 1.0, with
 bootstrap intervals, group scores, mean ranks and success rates), the aggregation
 sensitivity and rank tests, one titled table per metric, the figures, and known
 limitations. The report is built as a list of blocks rendered to both Markdown and one
@@ -34,6 +34,8 @@ from cueing_bench.report.tables import (
     interval,
     leaderboard_frame,
     metric_frame,
+    pathway_frame,
+    sensitivity_frame,
     write_latex_tables,
 )
 from cueing_bench.results.table import atomic_write, read_meta, read_results, row_label
@@ -149,7 +151,7 @@ def _best_sentence(entries: list[dict[str, Any]], group: str | None, n_datasets:
     leaders are all named."""
     def part(e: dict[str, Any]) -> dict[str, Any]:
         if group is None:
-            return {"rank": e.get("rank"), "sgm": e.get("sgm_sensed_nrmse"),
+            return {"rank": e.get("rank"), "sgm": e.get("sgm_cue_nrmse"),
                     "sgm_ci95": e.get("sgm_ci95")}
         return e.get("groups", {}).get(group, {})
 
@@ -170,7 +172,7 @@ def _best_sentence(entries: list[dict[str, Any]], group: str | None, n_datasets:
         extra = f"; median sensed_corr {corr}, median lag_s {lag} s"
     where = "all" if group is None else group
     return (f"Best on {where} {n_datasets} datasets: ", *names, tie,
-            f" with SGM sensed_nrmse {fmt(first.get('sgm'), 3)} (95 % bootstrap interval "
+            f" with SGM cue_nrmse {fmt(first.get('sgm'), 3)} (95 % bootstrap interval "
             f"{interval(first.get('sgm_ci95'))}){extra}.")
 
 
@@ -275,9 +277,11 @@ def _blocks(out: Path, results: pd.DataFrame, meta: dict[str, Any], lb: dict[str
     b.append(("table", (["algorithm", "problem", "params hash", "parameters"], rows)))
 
     b.append(("h2", "Leaderboard"))
-    b.append(_p(f"Ranked by the shifted geometric mean (SGM, shift {SHIFT}) of sensed_nrmse "
-                "over the datasets, normalised so the best algorithm scores 1.0; a row that "
-                f"failed counts as {FAILURE_PENALTY:g} x the worst sensed_nrmse of its "
+    b.append(_p(f"Ranked by the shifted geometric mean (SGM, shift {SHIFT}) of cue_nrmse, "
+                "the RMS of the onset pathway (sensed_nrmse) and the sustained pathway "
+                "(sustained_force_nrmse), over the datasets with something to cue, "
+                "normalised so the best algorithm scores 1.0; a row that "
+                f"failed counts as {FAILURE_PENALTY:g} x the worst cue_nrmse of its "
                 f"dataset. Intervals: 95 % percentile bootstrap over datasets "
                 f"({BOOTSTRAP_RESAMPLES} resamples, fixed seed). Scores within "
                 f"{100 * TIE_RTOL:g} % of each other tie and share a rank. Reference rows "
@@ -288,10 +292,34 @@ def _blocks(out: Path, results: pd.DataFrame, meta: dict[str, Any], lb: dict[str
         info = next(p for p in lb["problems"] if p["problem_hash"] == p_hash)
         b.append(("h3", f"Preset {info['preset']}, problem {p_hash[:8]}"))
         b.append(_table(leaderboard_frame(lb, p_hash)))
+        idle = info.get("nothing_to_cue") or []
+        if idle:
+            b.append(_p("Left out of the scores, nothing to cue (both of the no-cue "
+                        "pathways below their just-noticeable floors): ",
+                        Text(", ".join(idle)), "."))
+        paths = pathway_frame(results, p_hash)
+        if not paths.empty:
+            b.append(_p("**Both pathways**: each algorithm's SGM of the onset pathway, of "
+                        "the sustained pathway and of the headline, over the same datasets "
+                        "(ok rows)."))
+            b.append(_table(paths))
+        for kind, text in (
+                ("weights", "**Weight sensitivity**: SGM (rank) of cue_nrmse_w = sqrt(("
+                 "sensed_nrmse^2 + w sustained_force_nrmse^2) / (1 + w)) for each weight w "
+                 "of the sustained pathway (w = 0: onset only, inf: sustained only), and "
+                 "Kendall's tau of each ranking against the headline (w = 1)."),
+                ("models", "**Perception-model sensitivity**: SGM (rank) of cue_nrmse with "
+                 "the onset pathway scored under each built-in perception model (the "
+                 "algorithms still design on the problem's model), and Kendall's tau "
+                 "against the headline.")):
+            frame = sensitivity_frame(lb, p_hash, kind)
+            if not frame.empty:
+                b.append(_p(text))
+                b.append(_table(frame))
         agg = aggregation_frame(lb, p_hash)
         if not agg.empty:
             b.append(_p("**Aggregation sensitivity**: each algorithm's rank under four "
-                        "averages of its scored sensed_nrmse values."))
+                        "averages of its scored cue_nrmse values."))
             b.append(_table(agg))
         for name, caption in figs["problems"].get(p_hash, []):
             if name.startswith(("scores_", "critical_difference", "heatmap_")):
@@ -348,9 +376,10 @@ def _seat_blocks(seat: dict[str, Any], prob: dict[str, Any]) -> list[Block]:
         "**Four-flap seat** (SPEC 11.6): flap angle = neutral (preload ", Text(deg),
         " deg) + the sum of its channels' commands (seat_left = heave + lateral, "
         "seat_right = heave - lateral, backrest = surge); each flap is a section-3 plant "
-        "on its own cushion patch. The leaderboard ranks the pooled sensed_nrmse, "
-        "sqrt(sum RMS(e_c)^2 / sum RMS(y_a,c)^2), which also penalises cues on idle "
-        "channels; the unsuffixed columns are the heave channel's, the per-channel scores "
+        "on its own cushion patch. The leaderboard ranks cue_nrmse from the pathways "
+        "pooled over the channels with something to cue, sqrt(sum RMS(e_c)^2 / sum "
+        "max(RMS(y_a,c), floor_c)^2), each channel with its own just-noticeable floors; "
+        "the other unsuffixed columns are the heave channel's, the per-channel scores "
         "are sensed_nrmse_heave, _lateral, _surge.")]
     out.append(("table", (["flap", "mass [kg]", "k [N/m]", "c_s [N s/m]", "r [m/rad]",
                            "theta_max [deg]"],

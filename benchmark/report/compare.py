@@ -66,7 +66,7 @@ def read_tolerances(path: Path, base: dict[str, Tolerance] | None = None
 
     The file holds one table per metric under ``tolerances``; every key is optional::
 
-        [tolerances.sensed_nrmse]
+        [tolerances.cue_nrmse]
         rel = 0.02          # relative tolerance (fraction of the baseline value)
         abs = 1e-9          # absolute tolerance (the metric's unit)
 

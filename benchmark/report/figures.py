@@ -3,7 +3,7 @@
 Everything is drawn from files (``results.csv``, ``results.meta.json``,
 ``timeseries/*``, and the leaderboard derived from them), never from live objects, so
 ``cuebench report DIR`` redraws the same figures. Per problem configuration: a heat map of
-``sensed_nrmse``, the scores with their bootstrap intervals per dataset group, the
+``cue_nrmse``, the scores with their bootstrap intervals per dataset group, the
 critical-difference diagram of the mean ranks, and the per-step compute time against the
 deadline. Per run: the Bode plot of every stored linear filter design. Per dataset:
 vehicle vs seat sensed pressure (thesis Fig. 3.2), sensed error (Fig. 3.4), flap angle and
@@ -279,17 +279,17 @@ def _heatmap(table: pd.DataFrame, title_suffix: str) -> Figure:
             v = values[i, j]
             ax.text(j, i, "-" if math.isnan(v) else f"{v:.3g}", ha="center", va="center",
                     fontsize=7, color="w" if not math.isnan(v) and data[i, j] > mid else "k")
-    fig.colorbar(im, ax=ax, label="log10 sensed_nrmse")
-    ax.set_title(f"sensed_nrmse per algorithm and dataset{title_suffix} (lower is better)")
+    fig.colorbar(im, ax=ax, label="log10 cue_nrmse")
+    ax.set_title(f"cue_nrmse per algorithm and dataset{title_suffix} (lower is better)")
     return fig
 
 
 def _intervals(entries: list[dict[str, Any]], groups: list[str], title_suffix: str
                ) -> Figure | None:
-    ranked = [e for e in entries if e.get("sgm_sensed_nrmse") is not None]
+    ranked = [e for e in entries if e.get("sgm_cue_nrmse") is not None]
     if not ranked:
         return None
-    ranked = sorted(ranked, key=lambda e: e["sgm_sensed_nrmse"])
+    ranked = sorted(ranked, key=lambda e: e["sgm_cue_nrmse"])
     panels = [("all", "all datasets")] + [(g, f"{g} datasets") for g in groups]
     fig = Figure(figsize=(7.5, 1.2 + 0.28 * len(ranked) * 1.0 + 0.4), layout="constrained")
     FigureCanvasAgg(fig)
@@ -299,7 +299,7 @@ def _intervals(entries: list[dict[str, Any]], groups: list[str], title_suffix: s
         drawn: list[float] = []
         for i, e in enumerate(ranked):
             if key == "all":
-                point, (lo, hi) = e["sgm_sensed_nrmse"], e["sgm_ci95"]
+                point, (lo, hi) = e["sgm_cue_nrmse"], e["sgm_ci95"]
             else:
                 g = e.get("groups", {}).get(key)
                 if not g:
@@ -314,7 +314,7 @@ def _intervals(entries: list[dict[str, Any]], groups: list[str], title_suffix: s
             ax.plot([point], [i], "o", color=color, ms=4)
             drawn.append(point)
         ax.set_title(name)
-        ax.set_xlabel("SGM sensed_nrmse")
+        ax.set_xlabel("SGM cue_nrmse")
         if drawn and min(drawn) > 0 and max(drawn) / min(drawn) > 10:
             ax.set_xscale("log")
             ax.xaxis.set_minor_formatter(NullFormatter())
@@ -437,11 +437,11 @@ def iter_figures(out: Path, results: pd.DataFrame, meta: dict[str, Any],
         suffix = f"__{p_hash[:8]}" if multi else ""
         title_suffix = f" (problem {p_hash[:8]})" if multi else ""
         prob = meta_problems.get(p_hash, {}) or {}
-        table = rows.pivot_table(index="dataset", columns="label", values="sensed_nrmse",
+        table = rows.pivot_table(index="dataset", columns="label", values="cue_nrmse",
                                  aggfunc="first", dropna=False)
         with _style():
             heat = _heatmap(table, title_suffix)
-        yield FigureItem(f"heatmap_sensed_nrmse{suffix}", f"sensed_nrmse heat map"
+        yield FigureItem(f"heatmap_cue_nrmse{suffix}", f"cue_nrmse heat map"
                          f"{title_suffix}", "problem", p_hash, "", heat)
         entries = [e for e in lb.get("ranking", []) if e.get("problem_hash") == p_hash]
         pinfo: dict[str, Any] = next(
@@ -450,7 +450,7 @@ def iter_figures(out: Path, results: pd.DataFrame, meta: dict[str, Any],
         with _style():
             fig = _intervals(entries, groups, title_suffix)
         if fig is not None:
-            yield FigureItem(f"scores_sensed_nrmse{suffix}", "scores with 95 % bootstrap "
+            yield FigureItem(f"scores_cue_nrmse{suffix}", "scores with 95 % bootstrap "
                              f"intervals per dataset group{title_suffix}", "problem", p_hash,
                              "", fig)
         with _style():

@@ -1,12 +1,15 @@
-"""Leaderboard: shifted geometric mean of ``sensed_nrmse`` with bootstrap intervals, group
-scores, ranks with ties, the Friedman test and the aggregation sensitivity.
+"""Leaderboard: shifted geometric mean of the headline ``cue_nrmse`` (SPEC 12.2) with
+bootstrap intervals, group scores, ranks with ties, the Friedman test, the aggregation
+sensitivity, and the ranking over the pathway weights and under each built-in perception
+model (Kendall's tau against the headline).
 
 qpbenchmark's idiom: each algorithm's score over the datasets is the shifted geometric mean
 ``exp(mean(log(x + shift))) - shift`` (shift 0.01, SPEC section 9), normalised so the best
 algorithm scores 1.0, one ranking per problem configuration (preset and problem hash). A
-row that is not ``ok`` (or has no defined ``sensed_nrmse``) counts with
-:data:`FAILURE_PENALTY` times the worst ``sensed_nrmse`` of its dataset, so failing cannot
-improve a score. Reference rows (``none``, meta ``reference: true``) are shown but left out
+row that is not ``ok`` (or has no defined ``cue_nrmse``) counts with
+:data:`FAILURE_PENALTY` times the worst ``cue_nrmse`` of its dataset, so failing cannot
+improve a score. A dataset with nothing to cue (``nothing_to_cue``, SPEC 12.2) is left out
+of the scores and listed. Reference rows (``none``, meta ``reference: true``) are shown but left out
 of the normalisation, of the ranks and of the rank tests (SPEC 11.2). The success rate
 counts rows that are ``ok`` and whose p99 step time is within the control period.
 
@@ -32,8 +35,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from cueing_bench.errors import ResultsError
+from cueing_bench.model.perception import BUILTIN_MODELS
 from cueing_bench.results.table import read_meta, read_results, row_label, write_json
-from cueing_bench.scoring.metrics import QUALITY_COLUMNS
+from cueing_bench.scoring.functions import cue_nrmse
+from cueing_bench.scoring.metrics import HEADLINE, QUALITY_COLUMNS
 from cueing_bench.scoring.stats import (
     BOOTSTRAP_RESAMPLES,
     BOOTSTRAP_SEED,
@@ -42,6 +47,7 @@ from cueing_bench.scoring.stats import (
     aggregation_table,
     bootstrap_sgm,
     friedman_nemenyi,
+    kendall_tau,
     tied_ranks,
 )
 from cueing_bench.scoring.stats import shifted_geometric_mean as _sgm
@@ -51,22 +57,27 @@ __all__ = [
     "FORMAT",
     "GROUPS",
     "SHIFT",
+    "WEIGHTS",
     "build_leaderboard",
     "current_leaderboard",
     "dataset_groups",
     "leaderboard",
     "load_leaderboard",
+    "nothing_to_cue",
     "results_hash",
     "score_matrix",
+    "sensitivity",
     "shifted_geometric_mean",
 ]
 
 #: Shift of the geometric mean (SPEC section 9).
 SHIFT = 0.01
-#: A failed row counts as this multiple of the worst sensed_nrmse of its dataset.
+#: A failed row counts as this multiple of the worst cue_nrmse of its dataset.
 FAILURE_PENALTY = 10.0
-#: Version of the ``leaderboard.json`` layout.
-FORMAT = 2
+#: Version of the ``leaderboard.json`` layout (3: ranked by cue_nrmse, sensitivity).
+FORMAT = 3
+#: Weights w of the sustained pathway in the sensitivity ranking (SPEC 12.2).
+WEIGHTS: tuple[float, ...] = (0.0, 0.25, 1.0, 4.0, math.inf)
 #: Dataset groups, in display order.
 GROUPS = ("synthetic", "flight")
 _FILE = "leaderboard.json"
@@ -113,26 +124,85 @@ def _labelled(results: pd.DataFrame) -> pd.DataFrame:
                                  zip(results["algorithm"], results["variant"], strict=True)])
 
 
-def score_matrix(table: pd.DataFrame, references: set[str]) -> pd.DataFrame:
+def nothing_to_cue(table: pd.DataFrame) -> list[str]:
+    """Datasets whose rows are marked ``nothing_to_cue`` (SPEC 12.2), sorted."""
+    if "nothing_to_cue" not in table.columns:
+        return []
+    flagged = table[pd.to_numeric(table["nothing_to_cue"], errors="coerce") == 1.0]
+    return sorted({str(d) for d in flagged["dataset"]})
+
+
+def score_matrix(table: pd.DataFrame, references: set[str], metric: str = HEADLINE
+                 ) -> pd.DataFrame:
     """Labels x datasets matrix of the values each label is scored with (one problem
-    configuration): ``sensed_nrmse`` of an ok row, else :data:`FAILURE_PENALTY` times the
-    worst ok non-reference ``sensed_nrmse`` of that dataset (1.0 when there is none)."""
+    configuration): ``metric`` (default the headline) of an ok row, else
+    :data:`FAILURE_PENALTY` times the worst ok non-reference value of that dataset (1.0
+    when there is none). Datasets with nothing to cue are left out."""
     table = _labelled(table)
+    idle = set(nothing_to_cue(table))
+    table = table[~table["dataset"].astype(str).isin(idle)]
     worst: dict[str, float] = {}
     for ds, grp in table.groupby("dataset"):
-        ok = grp[(grp["status"] == "ok") & grp["sensed_nrmse"].notna()
+        ok = grp[(grp["status"] == "ok") & grp[metric].notna()
                  & ~grp["label"].isin(references)]
-        worst[str(ds)] = float(ok["sensed_nrmse"].max()) if len(ok) else 1.0
+        worst[str(ds)] = float(ok[metric].max()) if len(ok) else 1.0
     cells: dict[str, dict[str, float]] = {}
     for rec in table.to_dict("records"):
-        nrmse: Any = rec["sensed_nrmse"]
-        good = rec["status"] == "ok" and not pd.isna(nrmse)
+        value: Any = rec[metric]
+        good = rec["status"] == "ok" and not pd.isna(value)
         cells.setdefault(str(rec["label"]), {})[str(rec["dataset"])] = (
-            float(nrmse) if good else FAILURE_PENALTY * worst[str(rec["dataset"])])
+            float(value) if good else FAILURE_PENALTY * worst[str(rec["dataset"])])
     labels = sorted(cells)
     datasets = sorted({d for row in cells.values() for d in row})
     return pd.DataFrame([[cells[lb].get(d, math.nan) for d in datasets] for lb in labels],
                         index=labels, columns=datasets, dtype=float)
+
+
+def _weighted(table: pd.DataFrame, w: float) -> pd.Series:
+    """``cue_nrmse_w`` of every row (SPEC 12.2) from its two pathway columns."""
+    return pd.Series([cue_nrmse(float(a), float(b), w) if pd.notna(a) and pd.notna(b)
+                      else math.nan for a, b in zip(table["sensed_nrmse"],
+                                                    table["sustained_force_nrmse"],
+                                                    strict=True)],
+                     index=table.index, dtype=float)
+
+
+def _sensitivity_entry(name: str, matrix: pd.DataFrame, ranked: list[str],
+                       headline: dict[str, float]) -> dict[str, Any]:
+    """One ranking of the sensitivity tables: each label's SGM, its rank, and Kendall's
+    tau of the ranking against the headline's."""
+    sgm = {lb: _sgm(matrix.loc[lb].dropna().to_numpy(), SHIFT) for lb in ranked}
+    ranks = dict(zip(ranked, tied_ranks([sgm[lb] for lb in ranked], method="min"),
+                     strict=True))
+    both = [lb for lb in ranked if math.isfinite(sgm[lb]) and lb in headline]
+    tau = (kendall_tau([sgm[lb] for lb in both], [headline[lb] for lb in both])
+           if len(both) >= 2 else None)
+    return {"name": name, "sgm": {lb: _num(v) for lb, v in sgm.items()},
+            "rank": {lb: int(r) for lb, r in ranks.items()}, "kendall_tau": _num(tau)}
+
+
+def sensitivity(table: pd.DataFrame, references: set[str]) -> dict[str, list[dict[str, Any]]]:
+    """The ranking of one problem configuration over the pathway weights ``w`` of
+    :data:`WEIGHTS` and under each built-in perception model (SPEC 12.2, 12.3), each with
+    Kendall's tau against the headline (w = 1 on the problem's model)."""
+    table = _labelled(table)
+    head = score_matrix(table, references)
+    ranked = [lb for lb in head.index if lb not in references]
+    if not ranked:
+        return {"weights": [], "models": []}
+    headline = {lb: _sgm(head.loc[lb].dropna().to_numpy(), SHIFT) for lb in ranked}
+    weights = []
+    for w in WEIGHTS:
+        m = score_matrix(table.assign(_w=_weighted(table, w)), references, "_w")
+        weights.append(_sensitivity_entry("inf" if math.isinf(w) else f"{w:g}", m, ranked,
+                                          headline))
+    models = []
+    for model in BUILTIN_MODELS:
+        col = f"cue_nrmse_{model}"
+        if col in table.columns and table[col].notna().any():
+            models.append(_sensitivity_entry(model, score_matrix(table, references, col),
+                                             ranked, headline))
+    return {"weights": weights, "models": models}
 
 
 def _pair(lo: Any, hi: Any) -> list[float | None]:
@@ -208,6 +278,7 @@ def leaderboard(results: pd.DataFrame, meta: dict[str, Any], *,
     problems: list[dict[str, Any]] = []
     for (preset, p_hash), table in results.groupby(["preset", "problem_hash"], sort=True):
         matrix = score_matrix(table, refs)
+        idle = nothing_to_cue(table)
         ranked = [lb for lb in matrix.index if lb not in refs]
         overall = _scores(matrix, ranked)
         by_group: dict[str, dict[str, dict[str, Any]]] = {}
@@ -234,7 +305,7 @@ def leaderboard(results: pd.DataFrame, meta: dict[str, Any], *,
                 "variant": str(grp["variant"].iloc[0]), "reference": lb in refs,
                 "rank": ov.get("rank"), "tied": ov.get("tied", False),
                 "score": ov.get("score"), "score_ci95": ov.get("score_ci95", [None, None]),
-                "sgm_sensed_nrmse": ov.get("sgm"),
+                "sgm_cue_nrmse": ov.get("sgm"),
                 "sgm_ci95": ov.get("sgm_ci95", [None, None]),
                 "groups": {g: by_group[g][lb] for g in by_group if lb in by_group[g]},
                 "mean_rank": (_num(tests["mean_rank"].get(lb)) if tests else None),
@@ -252,6 +323,7 @@ def leaderboard(results: pd.DataFrame, meta: dict[str, Any], *,
             "preset": str(preset), "problem_hash": str(p_hash), "dt_s": dt,
             "datasets": members, "n_datasets": int(matrix.shape[1]),
             "ranked": ranked, "references": sorted(set(matrix.index) & refs),
+            "nothing_to_cue": idle, "sensitivity": sensitivity(table, refs),
             "friedman": _clean_tests(tests),
             "aggregation": [] if agg is None else [
                 {"label": str(lb), **{k: _num(v) for k, v in row.items()}}
@@ -262,7 +334,7 @@ def leaderboard(results: pd.DataFrame, meta: dict[str, Any], *,
             "step_time_median_us", "step_time_p99_us"]
     rows = [{k: _clean(v) for k, v in rec.items()}
             for rec in results[keep].to_dict("records")]
-    return {"format": FORMAT, "results_hash": results_sha256, "metric": "sensed_nrmse",
+    return {"format": FORMAT, "results_hash": results_sha256, "metric": HEADLINE,
             "shift": SHIFT, "failure_penalty": FAILURE_PENALTY,
             "bootstrap": {"resamples": BOOTSTRAP_RESAMPLES, "seed": BOOTSTRAP_SEED,
                           "level": CONFIDENCE, "over": "datasets", "method": "percentile"},

@@ -1,7 +1,7 @@
 """Tables and figures of a sweep directory (``sweep.json`` + ``results.csv``).
 
 Per point (an algorithm's parameter set on one problem configuration): the shifted
-geometric mean of ``sensed_nrmse`` over all, synthetic and flight datasets (failed rows at
+geometric mean of ``cue_nrmse`` over all, synthetic and flight datasets (failed rows at
 the leaderboard's failure penalty) and the flap usage (mean ``rate_peak_frac`` and
 ``limit_active_frac``): ``sweep_points.csv``. Figures: the score against each swept key,
 per dataset group, one line per combination of the other keys; the Pareto front of the
@@ -51,8 +51,8 @@ def point_table(results: pd.DataFrame, meta: dict[str, Any], sweep: dict[str, An
     groups = {d: v.get("group", "file") for d, v in meta.get("datasets", {}).items()}
     res = results.assign(label=[row_label(a, v) for a, v in
                                 zip(results["algorithm"], results["variant"], strict=True)])
-    ok = res[(res["status"] == "ok") & res["sensed_nrmse"].notna()]
-    worst = ok.groupby("dataset")["sensed_nrmse"].max().to_dict()
+    ok = res[(res["status"] == "ok") & res["cue_nrmse"].notna()]
+    worst = ok.groupby("dataset")["cue_nrmse"].max().to_dict()
     rows = []
     for pt in sweep["points"]:
         sel = res[(res["label"] == pt["label"]) & (res["problem_hash"] == pt["problem_hash"])]
@@ -62,10 +62,10 @@ def point_table(results: pd.DataFrame, meta: dict[str, Any], sweep: dict[str, An
         rec.update({f"problem.{k}": v for k, v in pt["problem_swept"].items()})
         for group in _GROUPS:
             part = sel if group == "all" else sel[sel["dataset"].map(groups) == group]
-            vals = [float(r.sensed_nrmse) if r.status == "ok" and not pd.isna(r.sensed_nrmse)
+            vals = [float(r.cue_nrmse) if r.status == "ok" and not pd.isna(r.cue_nrmse)
                     else FAILURE_PENALTY * worst.get(r.dataset, 1.0)
                     for r in part.itertuples()]
-            rec[f"sgm_sensed_nrmse_{group}"] = shifted_geometric_mean(vals) if vals else math.nan
+            rec[f"sgm_cue_nrmse_{group}"] = shifted_geometric_mean(vals) if vals else math.nan
         rec["rate_peak_frac_mean"] = float(sel["rate_peak_frac"].mean())
         rec["limit_active_frac_mean"] = float(sel["limit_active_frac"].mean())
         rec["rows"] = len(sel)
@@ -102,7 +102,7 @@ def _key_figures(table: pd.DataFrame, algo: str, keys: list[str], fig_dir: Path
         axes = fig.subplots(1, 2, sharey=True)
         numeric = _numeric(table[key])
         for ax, group in zip(axes, ("synthetic", "flight"), strict=True):
-            col = f"sgm_sensed_nrmse_{group}"
+            col = f"sgm_cue_nrmse_{group}"
             combos = table.groupby(others, dropna=False) if others else [((), table)]
             for n, (combo, part) in enumerate(combos):
                 if n >= 10:
@@ -116,19 +116,19 @@ def _key_figures(table: pd.DataFrame, algo: str, keys: list[str], fig_dir: Path
                     table[key].astype(float).max() / table[key].astype(float).min() >= 20):
                 ax.set_xscale("log")
             ax.set(xlabel=key, title=f"{group} datasets")
-        axes[0].set_ylabel("SGM sensed_nrmse (lower is better)")
+        axes[0].set_ylabel("SGM cue_nrmse (lower is better)")
         if others or len(axes[0].lines) > 1:
             axes[1].legend(loc="best")
         fig.suptitle(f"{algo}: score against {key}", fontsize=10)
         name = _save(fig, fig_dir / f"sweep_{safe_slug(algo)}_{safe_slug(key)}.png")
-        out.append((name, f"{algo}: SGM sensed_nrmse against {key}"))
+        out.append((name, f"{algo}: SGM cue_nrmse against {key}"))
     return out
 
 
 def _pareto_figure(table: pd.DataFrame, algo: str, fig_dir: Path) -> tuple[str, str]:
     fig = Figure(figsize=(8.0, 3.4))
     axes = fig.subplots(1, 2, sharey=True)
-    y = table["sgm_sensed_nrmse_all"].to_numpy(dtype=float)
+    y = table["sgm_cue_nrmse_all"].to_numpy(dtype=float)
     for ax, col, xl in zip(axes, ("rate_peak_frac_mean", "limit_active_frac_mean"),
                            ("mean peak flap rate / limit", "mean fraction of samples "
                             "at a limit"), strict=True):
@@ -143,7 +143,7 @@ def _pareto_figure(table: pd.DataFrame, algo: str, fig_dir: Path) -> tuple[str, 
         ax.set(xlabel=xl)
         ax.ticklabel_format(axis="x", style="sci", scilimits=(-2, 3))
         ax.xaxis.set_major_locator(mpl.ticker.MaxNLocator(5))
-    axes[0].set_ylabel("SGM sensed_nrmse, all datasets")
+    axes[0].set_ylabel("SGM cue_nrmse, all datasets")
     axes[0].legend(loc="best")
     fig.suptitle(f"{algo}: cue error against flap usage", fontsize=10)
     name = _save(fig, fig_dir / f"pareto_{safe_slug(algo)}.png")
@@ -183,12 +183,12 @@ def build_sweep_report(out: Path) -> Path:
     lines = [f"# Sweep: {len(table)} points", "",
              f"Source: `{sweep.get('source', '-')}`, preset {sweep.get('preset', '-')}, "
              f"{len(sweep.get('datasets', []))} datasets. Score: shifted geometric mean "
-             f"(shift 0.01) of sensed_nrmse; a failed row counts as {FAILURE_PENALTY:g} x "
-             "the worst sensed_nrmse of its dataset in the sweep.", ""]
+             f"(shift 0.01) of cue_nrmse; a failed row counts as {FAILURE_PENALTY:g} x "
+             "the worst cue_nrmse of its dataset in the sweep.", ""]
     cols = [c for c in table.columns if c not in ("problem_hash",)]
     lines.append("| " + " | ".join(cols) + " |")
     lines.append("|" + "---|" * len(cols))
-    for rec in table.sort_values("sgm_sensed_nrmse_all").itertuples(index=False):
+    for rec in table.sort_values("sgm_cue_nrmse_all").itertuples(index=False):
         cells = [f"{v:.4g}" if isinstance(v, float) else str(v) for v in rec]
         keep = [c for c, name in zip(cells, table.columns, strict=True) if name in cols]
         lines.append("| " + " | ".join(x.replace("|", "/") for x in keep) + " |")

@@ -18,7 +18,7 @@ from cueing_bench.results.table import atomic_write, row_label
 from cueing_bench.scoring.metrics import METRICS, QUALITY_COLUMNS
 
 __all__ = ["aggregation_frame", "fmt", "interval", "leaderboard_frame", "metric_frame",
-           "write_latex_tables"]
+           "pathway_frame", "sensitivity_frame", "write_latex_tables"]
 
 
 def fmt(v: Any, digits: int = 4) -> str:
@@ -62,7 +62,7 @@ def leaderboard_frame(lb: dict[str, Any], problem_hash: str, *, full: bool = Tru
             continue
         row = {"rank": _rank_text(e), "algorithm": e["label"],
                "score": fmt(e.get("score")), "score 95 % CI": interval(e.get("score_ci95")),
-               "SGM sensed_nrmse": fmt(e.get("sgm_sensed_nrmse")),
+               "SGM cue_nrmse": fmt(e.get("sgm_cue_nrmse")),
                "SGM 95 % CI": interval(e.get("sgm_ci95"))}
         for g in groups:
             ge = e.get("groups", {}).get(g, {})
@@ -83,7 +83,7 @@ def leaderboard_frame(lb: dict[str, Any], problem_hash: str, *, full: bool = Tru
 def aggregation_frame(lb: dict[str, Any], problem_hash: str) -> pd.DataFrame:
     """How the ranking of one problem configuration depends on the average: each ranked
     label's shifted geometric mean, arithmetic mean, median and mean rank of the scored
-    ``sensed_nrmse`` values, each with the label's rank under it (ties shared)."""
+    ``cue_nrmse`` values, each with the label's rank under it (ties shared)."""
     info: dict[str, Any] = next(
         (p for p in lb.get("problems", []) if p.get("problem_hash") == problem_hash), {})
     rows = []
@@ -98,6 +98,55 @@ def aggregation_frame(lb: dict[str, Any], problem_hash: str) -> pd.DataFrame:
             "rank (mean rank)": fmt(_int(a.get("rank_mean_rank"))),
         })
     return pd.DataFrame(rows)
+
+
+def sensitivity_frame(lb: dict[str, Any], problem_hash: str, kind: str) -> pd.DataFrame:
+    """The ranking of one problem configuration over the pathway weights (``kind =
+    "weights"``: one column per ``w`` of ``cue_nrmse_w``) or under each built-in perception
+    model (``"models"``): each ranked label's SGM and rank, and a last row with Kendall's
+    tau of each ranking against the headline (SPEC 12.2, 12.3)."""
+    info: dict[str, Any] = next(
+        (p for p in lb.get("problems", []) if p.get("problem_hash") == problem_hash), {})
+    entries = (info.get("sensitivity") or {}).get(kind) or []
+    if not entries:
+        return pd.DataFrame()
+    head = "w = " if kind == "weights" else ""
+    weights = (info.get("sensitivity") or {}).get("weights", [])
+    order: dict[str, int] = next((e["rank"] for e in weights if e["name"] == "1"), {})
+    labels = sorted(entries[0]["sgm"], key=lambda lb_: (order.get(lb_) or math.inf, lb_))
+    rows = []
+    for lb_ in labels:
+        row = {"algorithm": lb_}
+        for e in entries:
+            row[f"{head}{e['name']}"] = f"{fmt(e['sgm'].get(lb_), 3)} ({e['rank'].get(lb_)})"
+        rows.append(row)
+    tau = {"algorithm": "Kendall's tau vs headline"}
+    for e in entries:
+        tau[f"{head}{e['name']}"] = fmt(e.get("kendall_tau"), 3)
+    rows.append(tau)
+    return pd.DataFrame(rows)
+
+
+def pathway_frame(results: pd.DataFrame, problem_hash: str) -> pd.DataFrame:
+    """Both pathways side by side for one problem configuration: each label's shifted
+    geometric mean (shift 0.01) of ``sensed_nrmse`` (onset), ``sustained_force_nrmse``
+    (sustained) and ``cue_nrmse`` over the ok rows of datasets with something to cue."""
+    from cueing_bench.report.leaderboard import SHIFT, nothing_to_cue, shifted_geometric_mean
+
+    rows = results[(results["problem_hash"] == problem_hash) & (results["status"] == "ok")]
+    rows = rows[~rows["dataset"].astype(str).isin(set(nothing_to_cue(rows)))]
+    if rows.empty:
+        return pd.DataFrame()
+    out = []
+    for label, grp in rows.groupby("label", sort=True):
+        out.append({"algorithm": str(label), **{
+            name: fmt(shifted_geometric_mean(grp[col].dropna().to_numpy(), SHIFT), 4)
+            for name, col in (("onset (sensed_nrmse)", "sensed_nrmse"),
+                              ("sustained (sustained_force_nrmse)", "sustained_force_nrmse"),
+                              ("headline (cue_nrmse)", "cue_nrmse"))},
+            "datasets": int(grp["cue_nrmse"].notna().sum())})
+    return pd.DataFrame(out).sort_values("headline (cue_nrmse)", key=lambda c: c.map(
+        lambda v: float(v) if v != "-" else math.inf))
 
 
 def _int(v: Any) -> int | None:

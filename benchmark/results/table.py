@@ -24,12 +24,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from cueing_bench.errors import ResultsError
+from cueing_bench.model.perception import BUILTIN_MODELS
 from cueing_bench.scoring.metrics import QUALITY_COLUMNS, TIMING_COLUMNS
 
 __all__ = [
     "DEFAULT_VARIANT",
     "ID_COLUMNS",
     "KEY",
+    "NOTE_COLUMNS",
     "RESULT_COLUMNS",
     "RUN_COLUMNS",
     "SCHEMA_VERSION",
@@ -49,8 +51,9 @@ __all__ = [
 #: Version of the ``results.csv`` layout: 1 rows keyed by dataset, algorithm, preset; 2
 #: the key of SPEC 11.4 with variant and problem hash, code hash and timing conditions;
 #: 3 the metrics of SPEC 11.5; 4 the per-channel metrics of the four-flap seat (SPEC 11.6)
-#: and the row status ``skipped``.
-SCHEMA_VERSION = 4
+#: and the row status ``skipped``; 5 the headline ``cue_nrmse`` of SPEC 12.2, its copies
+#: under each built-in perception model, ``nothing_to_cue`` and ``not_applicable``.
+SCHEMA_VERSION = 5
 #: Columns each schema version added to the previous one (a migration fills them empty;
 #: a table of the current version must hold every column, else it is refused).
 ADDED_COLUMNS: dict[int, tuple[str, ...]] = {
@@ -62,6 +65,8 @@ ADDED_COLUMNS: dict[int, tuple[str, ...]] = {
                     "false_cue_frac", "spurious_cue_frac", "sustained_force_nrmse")),
         "theta_peak_frac_surge", "rate_peak_frac_surge", "accel_peak_frac_surge",
         "limit_active_frac_surge", "shared_flap_limit_frac"),
+    5: ("cue_nrmse", *(f"cue_nrmse_{m}" for m in BUILTIN_MODELS), "nothing_to_cue",
+        "not_applicable"),
 }
 #: The variant name of an algorithm's own parameters (``--param`` edits it).
 DEFAULT_VARIANT = "default"
@@ -75,14 +80,18 @@ ID_COLUMNS: tuple[str, ...] = (
 RUN_COLUMNS: tuple[str, ...] = ("timing_repeats", "step_time_median_spread_us",
                                 "step_time_p99_spread_us", "load_avg_before",
                                 "load_avg_after", "loaded")
+#: Why a row's empty metric cells are empty: ``metric: reason`` pairs (SPEC 12.2).
+NOTE_COLUMNS: tuple[str, ...] = ("not_applicable",)
 #: Every column of ``results.csv``, in order.
-RESULT_COLUMNS: tuple[str, ...] = ID_COLUMNS + QUALITY_COLUMNS + TIMING_COLUMNS + RUN_COLUMNS
+RESULT_COLUMNS: tuple[str, ...] = (ID_COLUMNS + QUALITY_COLUMNS + NOTE_COLUMNS
+                                   + TIMING_COLUMNS + RUN_COLUMNS)
 #: The row key (SPEC 11.4).
 KEY: tuple[str, ...] = ("dataset", "algorithm", "variant", "preset", "problem_hash")
 #: Row statuses (SPEC section 6).
 STATUSES: tuple[str, ...] = ("ok", "error", "solver_failure", "timeout", "skipped")
 _TEXT_COLUMNS = ("dataset", "algorithm", "variant", "preset", "problem_hash", "params_hash",
-                 "status", "message", "code_version", "code_hash", "dataset_hash")
+                 "status", "message", "code_version", "code_hash", "dataset_hash",
+                 "not_applicable")
 _V1_ID = ("dataset", "algorithm", "preset", "params_hash", "status", "message",
           "code_version", "dataset_hash")
 
@@ -253,6 +262,7 @@ def read_results(path: Path, meta: Mapping[str, Any] | None = None) -> pd.DataFr
         raise ResultsError(f"{p}: unreadable results table, missing column(s) "
                            f"{', '.join(missing)}; fix or move it away")
     frame["message"] = frame["message"].fillna("")
+    frame["not_applicable"] = frame["not_applicable"].fillna("").astype(str)
     for col in ("code_hash", "code_version", "params_hash", "dataset_hash"):
         frame[col] = frame[col].fillna("")
     for col in KEY:

@@ -4,8 +4,8 @@ Every algorithm gets the same number of trials (default 50) of a seeded Optuna T
 sampler over the parameters it declares ``tunable`` (bounds and scale, or choices), on the
 training datasets; its best parameters are then scored, beside its defaults, on held-out
 datasets it never saw. The objective is the leaderboard's: the shifted geometric mean
-(shift 0.01) of ``sensed_nrmse`` over the training sets, a failed row counting as the
-failure penalty (10) times the worst default ``sensed_nrmse`` of its dataset (the default
+(shift 0.01) of ``cue_nrmse`` over the training sets, a failed row counting as the
+failure penalty (10) times the worst default ``cue_nrmse`` of its dataset (the default
 rows of every tuned algorithm and ``none``, computed first).
 
 Trials run on the run executors (local processes or Dask) in fixed-order batches of
@@ -53,7 +53,7 @@ from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable
 from cueing_bench.sim.algorithm_registry import get_algorithm
 from cueing_bench.tomlfile import read_toml
 
-__all__ = ["TuneSpec", "TuneSummary", "run_tune", "sgm_interval"]
+__all__ = ["EDGE_FRAC", "TuneSpec", "TuneSummary", "at_bound", "run_tune", "sgm_interval"]
 
 _RUN_KEYS = ("out", "preset", "problem", "jobs", "executor", "scheduler", "dask_workers",
              "budget_s", "timeseries")
@@ -202,6 +202,29 @@ class TuneSpec:
                    spaces, {k: dict(v) for k, v in params.items()}, boot)
 
 
+#: A tuned value within this fraction of its range from a bound is flagged in tune.md.
+EDGE_FRAC = 0.02
+
+
+def at_bound(value: Any, space: Tunable, frac: float = EDGE_FRAC) -> bool:
+    """Whether a tuned numeric value ends within ``frac`` of its range from a bound
+    (measured in log space where the range is logarithmic); False for choices."""
+    if space.choices is not None or isinstance(value, bool) or space.low is None \
+            or space.high is None:
+        return False
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return False
+    lo, hi = space.low, space.high
+    if space.log:
+        if v <= 0:
+            return True
+        v, lo, hi = math.log(v), math.log(lo), math.log(hi)
+    pos = (v - lo) / (hi - lo)
+    return pos <= frac or pos >= 1.0 - frac
+
+
 def _suggest(trial: Any, space: dict[str, Tunable]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for key, t in space.items():
@@ -263,9 +286,9 @@ class _Tuner:
         for t in tasks:
             row = self.store.table.find(t.key)
             good = (row is not None and row["status"] == "ok"
-                    and row.get("sensed_nrmse") is not None
-                    and not math.isnan(float(row["sensed_nrmse"])))
-            vals.append(float(row["sensed_nrmse"]) if good and row is not None
+                    and row.get("cue_nrmse") is not None
+                    and not math.isnan(float(row["cue_nrmse"])))
+            vals.append(float(row["cue_nrmse"]) if good and row is not None
                         else FAILURE_PENALTY * self.penalty_ref.get(t.dataset, 1.0))
         return shifted_geometric_mean(vals)
 
@@ -310,7 +333,7 @@ def run_tune(spec: TuneSpec, *, progress: bool = True, verbose: bool = False) ->
             tuner.compute(defaults_train, "defaults")
             for t in defaults_train.tasks:
                 row = store.table.find(t.key)
-                value = None if row is None else row.get("sensed_nrmse")
+                value = None if row is None else row.get("cue_nrmse")
                 if row is not None and row["status"] == "ok" and value is not None and (
                         math.isfinite(float(value))):
                     tuner.penalty_ref[t.dataset] = max(tuner.penalty_ref.get(t.dataset, 1.0),
@@ -377,8 +400,8 @@ def _group_scores(tuner: _Tuner, plan: RunPlan, variant: str, algo: str) -> list
         if t.algorithm != algo or t.variant != variant:
             continue
         row = tuner.store.table.find(t.key)
-        ok = row is not None and row["status"] == "ok" and row.get("sensed_nrmse") is not None
-        vals.append(float(row["sensed_nrmse"]) if ok and row is not None
+        ok = row is not None and row["status"] == "ok" and row.get("cue_nrmse") is not None
+        vals.append(float(row["cue_nrmse"]) if ok and row is not None
                     else FAILURE_PENALTY * tuner.penalty_ref.get(t.dataset, 1.0))
     return vals
 
@@ -391,7 +414,7 @@ def _write_outputs(spec: TuneSpec, tuner: _Tuner, held: RunPlan, train_tuned: Ru
     lines = ["# Tuning: default vs tuned parameters", "",
              f"Equal budget: {spec.trials} trials per algorithm (Optuna TPE, seed {spec.seed},"
              f" batches of {spec.batch or _workers(spec)}), objective the shifted geometric "
-             f"mean of sensed_nrmse over {len(spec.train)} training datasets; held out: "
+             f"mean of cue_nrmse over {len(spec.train)} training datasets; held out: "
              f"{len(spec.test)} datasets never seen while tuning ({', '.join(spec.test)}). "
              f"Intervals: seeded bootstrap (95 %, {spec.bootstrap} resamples) over datasets.",
              "", "## Held-out datasets", "",
@@ -417,10 +440,19 @@ def _write_outputs(spec: TuneSpec, tuner: _Tuner, held: RunPlan, train_tuned: Ru
         s = summary[algo]
         lines.append(f"| {algo} | {s['default_train']:.4g} | {s['tuned_train']:.4g} |")
     lines += ["", "## Best parameters", ""]
+    edge: list[str] = []
     for algo in spec.algorithms:
         lines.append(f"- **{algo}**: " + ", ".join(f"{k} = {v:.6g}" if isinstance(v, float)
                                                   else f"{k} = {v}"
                                                   for k, v in best[algo].items()))
+        space = spec.spaces.get(algo, {})
+        edge += [f"{algo}.{k} = {v:.6g} is within {100 * EDGE_FRAC:g} % of its range "
+                 f"[{space[k].low:g}, {space[k].high:g}]{' (log scale)' if space[k].log else ''}"
+                 for k, v in best[algo].items() if k in space and at_bound(v, space[k])]
+    if edge:
+        lines += ["", "## Values at a bound", "", "A tuned value this close to a bound of "
+                  "its range may want a wider range (or marks a degenerate optimum):", ""]
+        lines += [f"- {e}" for e in edge]
     text = "\n".join(lines) + "\n"
     atomic_write(out / "tune.md", lambda p: p.write_text(text, encoding="utf-8"))
     write_json(out / "tune.json", {"best": best, "summary": summary, "train": spec.train,

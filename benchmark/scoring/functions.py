@@ -21,17 +21,23 @@ __all__ = [
     "CUE_WINDOW_S",
     "LATERAL_ON_RAD",
     "LP_CUTOFF_HZ",
+    "LP_PAD_CUTOFF_PERIODS",
+    "MIN_STEP_RAD",
     "WEBER_FRAC",
     "as_array",
+    "cue_nrmse",
     "cue_step_response",
     "false_cue_frac",
+    "jnd_force_N",
     "lag_s",
     "limit_active_frac",
     "low_pass",
     "peak_frac",
     "perceptible_force_error_frac",
     "pooled_sensed_nrmse",
+    "rms",
     "sensed_corr",
+    "sensed_floor",
     "sensed_nrmse",
     "sensed_peak_error",
     "sensed_rmse",
@@ -40,11 +46,14 @@ __all__ = [
     "step_response",
     "step_timing",
     "sustained_force_nrmse",
+    "sustained_rms_N",
 ]
 
 
 #: Cut-off [Hz] of the sustained-force low-pass LP (SPEC 11.5).
 LP_CUTOFF_HZ = 0.5
+#: Odd padding of LP at each end, in periods of the cut-off (3 s at 0.5 Hz).
+LP_PAD_CUTOFF_PERIODS = 1.5
 #: Threshold of false and spurious cues: this fraction of ``max |y_a|`` (SPEC section 6).
 CUE_THRESHOLD_FRAC = 0.05
 #: Perceptible force difference: this fraction of the static seat load ``m g0`` (SPEC 11.5).
@@ -65,23 +74,60 @@ def sensed_rmse(e: ArrayLike) -> float:
     return float(np.sqrt(np.mean(e * e)))
 
 
-def sensed_nrmse(e: ArrayLike, y_a: ArrayLike) -> float:
-    """``RMS(e) / RMS(y_a)`` (dimensionless); NaN when the vehicle signal is zero."""
-    ya = as_array(y_a)
-    denom = float(np.sqrt(np.mean(ya * ya)))
-    return sensed_rmse(e) / denom if denom > 0 else math.nan
+def rms(x: ArrayLike) -> float:
+    """``sqrt(mean(x^2))`` (the unit of ``x``; 0 for an empty array)."""
+    xv = as_array(x)
+    return float(np.sqrt(np.mean(xv * xv))) if xv.size else 0.0
 
 
-def pooled_sensed_nrmse(errors: list[ArrayLike], vehicles: list[ArrayLike]) -> float:
-    """Pooled score of several channels (SPEC 11.6, dimensionless):
-    ``sqrt(sum_c RMS(e_c)^2 / sum_c RMS(y_a,c)^2)``.
+def jnd_force_N(mass_kg: float, *, weber_frac: float = WEBER_FRAC) -> float:
+    """Just-noticeable force change ``F_jnd = weber_frac m g0`` [N] (SPEC 12.2: 68.65 N for
+    m = 70 kg)."""
+    return weber_frac * mass_kg * G0_MPS2
 
-    A channel whose vehicle signal is zero still adds its error, so cues on an idle
-    channel are penalised. NaN when every vehicle signal is zero.
+
+def sensed_floor(step_energy: float, dc_gain: float, jnd_N: float, duration_s: float
+                 ) -> float:
+    """Floor of the onset pathway's denominator (SPEC 12.2, perception model units):
+    ``F_jnd sqrt(E / T)``, the RMS over the record of one just-noticeable step's response,
+    with ``E = ||P(s)/s||^2`` (:attr:`~cueing_bench.model.perception.PerceptionModel.step_energy`);
+    ``|P(0)| F_jnd`` for a model with ``P(0) != 0`` (``E`` infinite)."""
+    if math.isinf(step_energy):
+        return abs(dc_gain) * jnd_N
+    return jnd_N * math.sqrt(step_energy / duration_s)
+
+
+def sensed_nrmse(e: ArrayLike, y_a: ArrayLike, floor: float = 0.0) -> float:
+    """Onset pathway ``RMS(e) / max(RMS(y_a), floor)`` (dimensionless, SPEC 12.2).
+
+    With the floor of :func:`sensed_floor`, a record whose no-cue error is less than one
+    just-noticeable event is scored against that event, so the score is finite on a
+    constant demand. NaN only when both ``RMS(y_a)`` and ``floor`` are 0.
     """
-    num = sum(float(np.mean(as_array(e) ** 2)) for e in errors)
-    den = sum(float(np.mean(as_array(y) ** 2)) for y in vehicles)
+    denom = max(rms(y_a), floor)
+    return rms(e) / denom if denom > 0 else math.nan
+
+
+def pooled_sensed_nrmse(errors: list[ArrayLike], vehicles: list[ArrayLike],
+                        floors: list[float] | None = None) -> float:
+    """Pooled score of several channels (SPEC 11.6, 12.2, dimensionless):
+    ``sqrt(sum_c RMS(e_c)^2 / sum_c max(RMS(y_a,c), floor_c)^2)``.
+
+    The caller leaves out the channels with nothing to cue (SPEC 12.2). NaN when every
+    denominator is zero.
+    """
+    fl = floors if floors is not None else [0.0] * len(errors)
+    num = sum(rms(e) ** 2 for e in errors)
+    den = sum(max(rms(y), f) ** 2 for y, f in zip(vehicles, fl, strict=True))
     return math.sqrt(num / den) if den > 0 else math.nan
+
+
+def cue_nrmse(sensed: float, sustained: float, weight: float = 1.0) -> float:
+    """Headline ``sqrt((sensed^2 + w sustained^2) / (1 + w))`` (dimensionless, SPEC 12.2):
+    the RMS of the two pathways at ``w = 1``; ``w = inf`` is the sustained pathway alone."""
+    if math.isinf(weight):
+        return sustained
+    return math.sqrt((sensed * sensed + weight * sustained * sustained) / (1.0 + weight))
 
 
 def sensed_peak_error(e: ArrayLike) -> float:
@@ -144,7 +190,8 @@ def spurious_cue_frac(y_s: ArrayLike, y_a: ArrayLike, *,
 def low_pass(x: ArrayLike, sim_dt_s: float, *, cutoff_hz: float = LP_CUTOFF_HZ
              ) -> NDArray[np.float64]:
     """LP of SPEC 11.5: ``scipy.signal.sosfiltfilt`` of a 2nd-order Butterworth low-pass at
-    ``cutoff_hz`` (zero phase, odd padding), sampled every ``sim_dt_s`` seconds.
+    ``cutoff_hz`` (zero phase, odd padding of :data:`LP_PAD_CUTOFF_PERIODS` periods of the
+    cut-off, at most the record), sampled every ``sim_dt_s`` seconds.
 
     Parameters
     ----------
@@ -158,56 +205,51 @@ def low_pass(x: ArrayLike, sim_dt_s: float, *, cutoff_hz: float = LP_CUTOFF_HZ
     """
     xv = as_array(x)
     sos = scipy.signal.butter(2, cutoff_hz, btype="low", output="sos", fs=1.0 / sim_dt_s)
-    padlen = min(3 * (2 * len(sos) + 1), max(xv.size - 1, 0))
+    # pad by LP_PAD_CUTOFF_PERIODS periods of the cut-off (odd extension): the edge
+    # transient of a short pad would otherwise be larger than a 2 Hz signal's passband
+    padlen = min(round(LP_PAD_CUTOFF_PERIODS / (cutoff_hz * sim_dt_s)), max(xv.size - 1, 0))
     if xv.size < 2:
         return xv.copy()
     return np.asarray(scipy.signal.sosfiltfilt(sos, xv, padtype="odd", padlen=padlen))
 
 
-def _relative(x: ArrayLike) -> NDArray[np.float64]:
-    xv = as_array(x)
-    return xv - xv[0] if xv.size else xv
-
-
 def sustained_force_nrmse(force_seat_N: ArrayLike, force_vehicle_N: ArrayLike,
-                          sim_dt_s: float) -> float:
-    """``RMS(LP(F_seat) - LP(F_vehicle)) / RMS(LP(F_vehicle))`` (dimensionless, SPEC 11.5).
+                          sim_dt_s: float, jnd_N: float) -> float:
+    """Sustained pathway ``RMS(LP(F_seat - F_vehicle)) / max(RMS(LP(F_vehicle)), F_jnd)``
+    (dimensionless, SPEC 12.2); LP is :func:`low_pass`.
 
-    Forces are taken relative to their value at t = 0; LP is :func:`low_pass`. How well the
-    seat reproduces the sustained force, independent of the perception model.
-
-    Returns
-    -------
-    float
-        NaN when ``RMS(F_vehicle) = 0`` or ``RMS(LP(F_vehicle)) < 0.1 RMS(F_vehicle)`` (a
-        signal without sustained content).
+    Forces are deviations from the static seat load (the seat's from the neutral angle's
+    force, the vehicle's ``m u``); no value at t = 0 is referenced. How well the seat
+    reproduces the sustained force, independent of the perception model; finite on every
+    record (the floor ``jnd_N`` [N] is the just-noticeable force change).
     """
-    fs, fv = _relative(force_seat_N), _relative(force_vehicle_N)
-    rms_v = float(np.sqrt(np.mean(fv * fv))) if fv.size else 0.0
-    if rms_v == 0.0:
+    fs, fv = as_array(force_seat_N), as_array(force_vehicle_N)
+    if fv.size == 0:
         return math.nan
     lp_v = low_pass(fv, sim_dt_s)
-    rms_lp_v = float(np.sqrt(np.mean(lp_v * lp_v)))
-    if rms_lp_v < 0.1 * rms_v:
-        return math.nan
-    d = low_pass(fs, sim_dt_s) - lp_v
-    return float(np.sqrt(np.mean(d * d)) / rms_lp_v)
+    d = low_pass(fs - fv, sim_dt_s)
+    return rms(d) / max(rms(lp_v), jnd_N)
+
+
+def sustained_rms_N(force_vehicle_N: ArrayLike, sim_dt_s: float) -> float:
+    """``RMS(LP(F_vehicle))`` [N]: the sustained pathway's vehicle content."""
+    return rms(low_pass(as_array(force_vehicle_N), sim_dt_s))
 
 
 def perceptible_force_error_frac(force_seat_N: ArrayLike, force_vehicle_N: ArrayLike,
                                  sim_dt_s: float, mass_kg: float, *,
                                  weber_frac: float = WEBER_FRAC) -> float:
-    """Fraction of samples where ``|LP(F_seat) - LP(F_vehicle)|`` exceeds ``weber_frac``
+    """Fraction of samples where ``|LP(F_seat - F_vehicle)|`` exceeds ``weber_frac``
     of the static seat load ``m g0`` (dimensionless, SPEC 11.5).
 
     The pressure difference threshold under the ischial tuberosities is a 10-14 % Weber
-    fraction (Goossens et al., Ergonomics 2005). Forces relative to t = 0.
+    fraction (Goossens et al., Ergonomics 2005). Forces are deviations from the static
+    seat load (SPEC 12.1).
     """
-    d = low_pass(_relative(force_seat_N), sim_dt_s) - low_pass(_relative(force_vehicle_N),
-                                                                sim_dt_s)
+    d = low_pass(as_array(force_seat_N) - as_array(force_vehicle_N), sim_dt_s)
     if d.size == 0:
         return math.nan
-    return float(np.mean(np.abs(d) > weber_frac * mass_kg * G0_MPS2))
+    return float(np.mean(np.abs(d) > jnd_force_N(mass_kg, weber_frac=weber_frac)))
 
 
 def cue_step_response(t_s: ArrayLike, force_seat_N: ArrayLike, force_vehicle_N: ArrayLike,
@@ -216,19 +258,22 @@ def cue_step_response(t_s: ArrayLike, force_seat_N: ArrayLike, force_vehicle_N: 
     """Rise-time difference and overshoot of the low-passed force step (SPEC 11.5).
 
     In the window ``[step_time_s, step_time_s + window_s]``, with ``dF = LP(F) - F_pre``
-    (``F_pre`` the force at the last sample before the step; forces relative to t = 0)
+    (``F_pre`` the force at the last sample before the step; forces are deviations from
+    the static seat load)
     and ``s`` the sign of the vehicle's force step ``m du``:
 
     - ``cue_rise_time_s`` [s]: the first time ``s dF_seat`` reaches 90 % of ``|m du|``
       minus the first time ``s dF_vehicle`` does (0 for an ideal seat; NaN when the seat
       never reaches it in the window);
-    - ``cue_overshoot_frac``: ``max(0, max(s dF_seat) / max(s dF_vehicle) - 1)``.
+    - ``cue_overshoot_frac``: ``max(0, max(s dF_seat) / max(s dF_vehicle) - 1)`` (NaN,
+      like the rise time, when the seat never reaches 90 %: without a rise there is no
+      overshoot to measure).
 
     Both NaN without a step (``du = 0`` or no sample before or after ``step_time_s``).
     """
     nan = {"cue_rise_time_s": math.nan, "cue_overshoot_frac": math.nan}
     t = as_array(t_s)
-    fs, fv = _relative(force_seat_N), _relative(force_vehicle_N)
+    fs, fv = as_array(force_seat_N), as_array(force_vehicle_N)
     before = np.flatnonzero(t < step_time_s - 1e-12)
     after = np.flatnonzero(t >= step_time_s - 1e-12)
     if before.size == 0 or after.size == 0:
@@ -244,7 +289,9 @@ def cue_step_response(t_s: ArrayLike, force_seat_N: ArrayLike, force_vehicle_N: 
     d_veh = sign * (low_pass(fv, sim_dt_s) - fv[i_pre])[win]
     target = 0.9 * abs(jump)
     hit_s, hit_v = np.flatnonzero(d_seat >= target), np.flatnonzero(d_veh >= target)
-    rise = (float(tw[hit_s[0]] - tw[hit_v[0]]) if hit_s.size and hit_v.size else math.nan)
+    if not (hit_s.size and hit_v.size):
+        return nan
+    rise = float(tw[hit_s[0]] - tw[hit_v[0]])
     peak_v = float(np.max(d_veh))
     overshoot = max(0.0, float(np.max(d_seat)) / peak_v - 1.0) if peak_v > 0 else math.nan
     return {"cue_rise_time_s": rise, "cue_overshoot_frac": overshoot}
@@ -267,30 +314,43 @@ def limit_active_frac(*flags: ArrayLike) -> float:
     return float(np.mean(any_flag)) if any_flag.size else 0.0
 
 
+#: Smallest change [rad] of the flap angle after a step for its step metrics to apply
+#: (0.1 deg: below it the flap did not respond to the step).
+MIN_STEP_RAD = 0.1 * math.pi / 180.0
+
+
 def step_response(t_s: ArrayLike, theta_rad: ArrayLike, step_time_s: float, *,
                   band_frac: float = 0.02) -> dict[str, float]:
-    """Rise, overshoot and settling of ``theta`` after a step at ``step_time_s``.
+    """Rise, overshoot and settling of the flap angle's change after a step at
+    ``step_time_s``.
 
-    With ``final = theta(t_end)``: ``rise_time_s`` is the time from the first sample at or
-    above 10 % of ``final`` to the first at or above 90 % (after the step);
-    ``overshoot_frac = max(0, (max theta - final) / final)``; ``settling_time_s`` is the
-    time after the step at which theta enters the ``band_frac`` band around ``final`` for
-    the last time (0 when it never leaves). All NaN when ``final`` is not positive.
+    With ``x = s (theta - theta_pre)`` (``theta_pre`` the angle at the last sample before
+    the step, ``s`` the sign of the final change) and ``final = x(t_end)``: ``rise_time_s``
+    is the time from the first sample at or above 10 % of ``final`` to the first at or
+    above 90 % (after the step); ``overshoot_frac = max(0, (max x - final) / final)``;
+    ``settling_time_s`` is the time after the step at which ``x`` enters the ``band_frac``
+    band around ``final`` for the last time (0 when it never leaves). All NaN when the
+    flap's final change is below :data:`MIN_STEP_RAD` (it did not respond) or there is no
+    sample after the step.
     """
     t, th = as_array(t_s), as_array(theta_rad)
     nan = {"rise_time_s": math.nan, "overshoot_frac": math.nan, "settling_time_s": math.nan}
     after = t >= step_time_s - 1e-12
     if not np.any(after):
         return nan
-    ta, tha = t[after], th[after]
-    final = float(th[-1])
-    if not final > 0:
+    before = np.flatnonzero(~after)
+    pre = float(th[before[-1]]) if before.size else float(th[0])
+    change = float(th[-1]) - pre
+    if abs(change) < MIN_STEP_RAD:
         return nan
+    sign = math.copysign(1.0, change)
+    ta, tha = t[after], sign * (th[after] - pre)
+    final = abs(change)
     i10 = np.flatnonzero(tha >= 0.1 * final)
     i90 = np.flatnonzero(tha >= 0.9 * final)
     rise = float(ta[i90[0]] - ta[i10[0]]) if i10.size and i90.size else math.nan
     overshoot = max(0.0, (float(np.max(tha)) - final) / final)
-    outside = np.flatnonzero(np.abs(tha - final) > band_frac * abs(final))
+    outside = np.flatnonzero(np.abs(tha - final) > band_frac * final)
     if outside.size == 0:
         settling = 0.0
     elif outside[-1] + 1 < ta.size:

@@ -21,8 +21,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from cueing_bench.model.perception import BUILTIN_MODELS
 from cueing_bench.model.seat import flap_column
 from cueing_bench.scoring.functions import (
+    cue_nrmse,
     false_cue_frac,
     lag_s,
     limit_active_frac,
@@ -36,12 +38,14 @@ from cueing_bench.scoring.functions import (
     shared_flap_limit_frac,
     spurious_cue_frac,
     sustained_force_nrmse,
+    sustained_rms_N,
 )
-from cueing_bench.scoring.signals import RunSignals
+from cueing_bench.scoring.signals import ChannelPathways, RunSignals
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "BETTER",
+    "HEADLINE",
     "METRICS",
     "QUALITY_COLUMNS",
     "TIMING_COLUMNS",
@@ -53,38 +57,67 @@ __all__ = [
 ]
 
 
+#: The headline column (SPEC 12.2): the leaderboard, success, ``compare`` and the README
+#: rank by it.
+HEADLINE = "cue_nrmse"
+
 #: Allowed values of :attr:`Metric.better`.
 BETTER = ("lower", "higher", "abs_lower", "none")
 
 
-def _sensed_nrmse_alt(s: RunSignals) -> float:
-    if s.is_seat:
-        chans = s.sensed_alt_seat()
-        if chans is None:
-            return math.nan
-        return pooled_sensed_nrmse([ys - ya for ys, ya in chans], [ya for _, ya in chans])
-    alt = s.sensed_alt()
-    if alt is None:
-        return math.nan
-    y_s, y_a = alt
-    return sensed_nrmse(y_s - y_a, y_a)
+def _onset(chans: list[ChannelPathways]) -> float:
+    """Onset pathway pooled over channels (SPEC 11.6, 12.2); one channel: its score."""
+    if len(chans) == 1:
+        c = chans[0]
+        return sensed_nrmse(c.error, c.vehicle, c.floor)
+    return pooled_sensed_nrmse([c.error for c in chans], [c.vehicle for c in chans],
+                               [c.floor for c in chans])
+
+
+def _sustained(chans: list[ChannelPathways]) -> float:
+    """Sustained pathway pooled over channels like the onset pathway (SPEC 12.2)."""
+    if len(chans) == 1:
+        c = chans[0]
+        return sustained_force_nrmse(c.force_seat_N, c.force_vehicle_N, c.sim_dt_s, c.jnd_N)
+    num = den = 0.0
+    for c in chans:
+        part = sustained_force_nrmse(c.force_seat_N, c.force_vehicle_N, c.sim_dt_s, c.jnd_N)
+        scale = max(sustained_rms_N(c.force_vehicle_N, c.sim_dt_s), c.jnd_N)
+        num += (part * scale) ** 2
+        den += scale ** 2
+    return math.sqrt(num / den)
 
 
 def _sensed_nrmse(s: RunSignals) -> float:
-    """Single channel: RMS(e) / RMS(y_a); seat: the pooled score of SPEC 11.6."""
-    if s.is_seat:
-        chans = ("heave", "lateral", "surge")
-        return pooled_sensed_nrmse([s.channel("sensed_error", c) for c in chans],
-                                   [s.channel("sensed_vehicle", c) for c in chans])
-    return sensed_nrmse(s.col("sensed_error"), s.col("sensed_vehicle"))
+    """Onset pathway under the problem's model (pooled on the seat)."""
+    return _onset(s.scored_pathways())
+
+
+def _sensed_nrmse_alt(s: RunSignals) -> float:
+    other = s.alternative_name()
+    return math.nan if other is None else _onset(s.scored_pathways(other))
+
+
+def _sustained_nrmse(s: RunSignals) -> float:
+    return _sustained(s.scored_pathways())
+
+
+def _cue(model: str | None) -> Callable[[RunSignals], float]:
+    """The headline under ``model`` (None: the problem's; NaN without its columns)."""
+    def compute(s: RunSignals) -> float:
+        if not s.has_model(model):
+            return math.nan
+        chans = s.scored_pathways(model)
+        return cue_nrmse(_onset(chans), _sustained(chans))
+    return compute
 
 
 def _channel_nrmse(channel: str) -> Callable[[RunSignals], float]:
     def compute(s: RunSignals) -> float:
         if not s.has_channel(channel):
             return math.nan
-        return sensed_nrmse(s.channel("sensed_error", channel),
-                            s.channel("sensed_vehicle", channel))
+        c = next(c for c in s.pathways() if c.channel == channel)
+        return sensed_nrmse(c.error, c.vehicle, c.floor)
     return compute
 
 
@@ -179,9 +212,8 @@ def _ch_metrics(channel: str) -> tuple[Metric, ...]:
                _t(0.05, 0.002)),
         Metric(f"sustained_force_nrmse_{c}", "1", "lower",
                f"sustained_force_nrmse of the {c} channel's force (four-flap seat)",
-               _copy(lambda s, ch: sustained_force_nrmse(
-                   s.channel("force_seat_N", ch), s.channel("force_vehicle_N", ch),
-                   s.sim_dt_s), c), _t(0.01, 1e-9)),
+               _copy(lambda s, ch: _sustained([p for p in s.pathways() if p.channel == ch]),
+                     c), _t(0.01, 1e-9)),
     )
 
 
@@ -223,6 +255,9 @@ class Metric:
         ``all`` datasets or only ``step`` datasets (empty elsewhere).
     kind : str
         ``quality`` (what the cue is like) or ``timing`` (compute time; never gated).
+    empty_reason : str
+        Why the column is empty on a row where ``compute`` gives NaN (the row's
+        ``not_applicable`` column lists it).
     """
 
     name: str
@@ -233,6 +268,7 @@ class Metric:
     tolerance: GateTolerance | None = None
     applies_to: str = "all"
     kind: str = "quality"
+    empty_reason: str = "undefined on this run"
 
     def __post_init__(self) -> None:
         if self.better not in BETTER:
@@ -258,34 +294,54 @@ class Metric:
         return f"rel {100 * self.tolerance.rel:g} %, abs {self.tolerance.abs:g}"
 
 
+_NO_RISE = "the seat's low-passed force never reaches 90 % of m du within 5 s of the step"
+
+
 def _t(rel: float, abs_: float) -> GateTolerance:
     return GateTolerance(rel, abs_)
 
 
 #: Every metric column, in table order (the one place a metric is defined).
 METRICS: tuple[Metric, ...] = (
+    Metric("cue_nrmse", "1", "lower",
+           "headline: sqrt((sensed_nrmse^2 + sustained_force_nrmse^2) / 2), the RMS of the "
+           "onset and sustained pathways (SPEC 12.2); 0 is perfect, 1 is no cue",
+           _cue(None), _t(0.01, 1e-9)),
     Metric("sensed_rmse", "perception units", "lower",
            "RMS of the sensed error e = y_s - y_a",
            lambda s: sensed_rmse(s.col("sensed_error")), _t(0.01, 1e-12)),
     Metric("sensed_nrmse", "1", "lower",
-           "sensed_rmse / RMS(y_a): 0 is perfect, 1 is as bad as no cue at all; on the "
-           "four-flap seat pooled over the channels, sqrt(sum RMS(e_c)^2 / sum "
-           "RMS(y_a,c)^2)", _sensed_nrmse, _t(0.01, 1e-9)),
+           "onset pathway: RMS(e) / max(RMS(y_a), F_jnd sqrt(E / T)), E = ||P(s)/s||^2 the "
+           "energy of a unit force step's response (SPEC 12.2); on the four-flap seat "
+           "pooled over the channels with something to cue, sqrt(sum RMS(e_c)^2 / sum "
+           "max(RMS(y_a,c), floor_c)^2)", _sensed_nrmse, _t(0.01, 1e-9)),
     Metric("sensed_nrmse_alt", "1", "lower",
-           "sensed_nrmse scored with the other built-in perception model than the "
-           "problem's (design on one, score on the other; empty for a plugin model)",
-           _sensed_nrmse_alt, _t(0.01, 1e-9)),
+           "sensed_nrmse scored with the perception model the problem's model declares as "
+           "its alternative (SPEC 12.3: modified_borah and thesis_reduced -> gum_1s, gum_1s "
+           "-> modified_borah; design on one, score on the other)",
+           _sensed_nrmse_alt, _t(0.01, 1e-9),
+           empty_reason="the problem's perception model declares no registered alternative"),
+    *(Metric(f"cue_nrmse_{m}", "1", "lower",
+             f"cue_nrmse with the onset pathway scored under the built-in model {m} "
+             "(design on the problem's model; the report's leaderboard under each model)",
+             _cue(m)) for m in BUILTIN_MODELS),
+    Metric("nothing_to_cue", "flag", "none",
+           "1 when both of the no-cue pathways are below their just-noticeable floors on "
+           "every channel (SPEC 12.2): the dataset is left out of the headline SGM",
+           lambda s: float(s.nothing_to_cue)),
     Metric("sensed_peak_error", "perception units", "lower", "largest abs e",
            lambda s: sensed_peak_error(s.col("sensed_error")), _t(0.02, 1e-12)),
     Metric("sensed_corr", "1", "higher",
            "Pearson correlation of seat and vehicle sensed pressure",
            lambda s: sensed_corr(s.col("sensed_seat"), s.col("sensed_vehicle")),
-           _t(0.0, 0.005)),
+           _t(0.0, 0.005),
+           empty_reason="the seat's or the vehicle's sensed pressure is constant"),
     Metric("lag_s", "s", "abs_lower",
            "lag maximising the cross-correlation of y_s with y_a in [-0.5, 1.5] s "
            "(positive: seat late)",
            lambda s: lag_s(s.col("sensed_seat"), s.col("sensed_vehicle"), s.sim_dt_s),
-           _t(0.0, 0.005)),
+           _t(0.0, 0.005),
+           empty_reason="the seat's or the vehicle's sensed pressure is zero"),
     Metric("false_cue_frac", "1", "lower",
            "fraction of samples where seat and vehicle are sensed with opposite signs, "
            "both above 5 % of max abs y_a",
@@ -295,12 +351,13 @@ METRICS: tuple[Metric, ...] = (
            "fraction of samples where abs y_s exceeds 5 % of max abs y_a while abs y_a "
            "does not (a cue the vehicle never made)",
            lambda s: spurious_cue_frac(s.col("sensed_seat"), s.col("sensed_vehicle")),
-           _t(0.05, 0.002)),
+           _t(0.05, 0.002),
+           empty_reason="the vehicle's sensed pressure is zero"),
     Metric("sustained_force_nrmse", "1", "lower",
-           "RMS(LP(F_seat) - LP(F_vehicle)) / RMS(LP(F_vehicle)), LP a zero-phase 0.5 Hz "
-           "Butterworth: the sustained force, independent of the perception model",
-           lambda s: sustained_force_nrmse(s.col("force_seat_N"), s.col("force_vehicle_N"),
-                                           s.sim_dt_s), _t(0.01, 1e-9)),
+           "sustained pathway: RMS(LP(F_seat - F_vehicle)) / max(RMS(LP(F_vehicle)), F_jnd), "
+           "LP a zero-phase 0.5 Hz Butterworth, F_jnd = 0.1 m g0, forces as deviations from "
+           "the static seat load (SPEC 12.2); pooled over channels on the four-flap seat",
+           _sustained_nrmse, _t(0.01, 1e-9)),
     Metric("perceptible_force_error_frac", "1", "lower",
            "fraction of samples where abs(LP(F_seat) - LP(F_vehicle)) exceeds 10 % of the "
            "static seat load m g0 (Weber fraction of seat pressure)",
@@ -329,20 +386,26 @@ METRICS: tuple[Metric, ...] = (
            "above 1 % of steps)", None, _t(0.0, 0.0)),
     Metric("rise_time_s", "s", "lower",
            "10-90 % rise time of the flap angle after the step (of its final value)",
-           lambda s: s.theta_step["rise_time_s"], _t(0.05, 0.005), "step"),
+           lambda s: s.theta_step["rise_time_s"], _t(0.05, 0.005), "step",
+           empty_reason="the flap angle changes by less than 0.1 deg after the step"),
     Metric("overshoot_frac", "1", "lower",
            "overshoot of the flap angle over its final value",
-           lambda s: s.theta_step["overshoot_frac"], _t(0.05, 0.005), "step"),
+           lambda s: s.theta_step["overshoot_frac"], _t(0.05, 0.005), "step",
+           empty_reason="the flap angle changes by less than 0.1 deg after the step"),
     Metric("settling_time_s", "s", "lower",
            "last entry of the flap angle into the 2 % band of its final value, after the "
-           "step", lambda s: s.theta_step["settling_time_s"], _t(0.05, 0.01), "step"),
+           "step", lambda s: s.theta_step["settling_time_s"], _t(0.05, 0.01), "step",
+           empty_reason="the flap does not settle into the 2 % band before the end, or "
+                        "changes by less than 0.1 deg"),
     Metric("cue_rise_time_s", "s", "abs_lower",
            "time LP(dF_seat) first reaches 90 % of m du minus the time LP(dF_vehicle) does, "
            "in the 5 s after the step (0 for an ideal seat; empty when never reached)",
-           lambda s: s.cue_step["cue_rise_time_s"], _t(0.05, 0.005), "step"),
+           lambda s: s.cue_step["cue_rise_time_s"], _t(0.05, 0.005), "step",
+           empty_reason=_NO_RISE),
     Metric("cue_overshoot_frac", "1", "lower",
            "max(0, max LP(dF_seat) / max LP(dF_vehicle) - 1) in the 5 s after the step",
-           lambda s: s.cue_step["cue_overshoot_frac"], _t(0.05, 0.005), "step"),
+           lambda s: s.cue_step["cue_overshoot_frac"], _t(0.05, 0.005), "step",
+           empty_reason=_NO_RISE + " (no rise, no overshoot)"),
     Metric("sensed_nrmse_heave", "1", "lower",
            "sensed_nrmse of the heave channel alone (empty when its RMS(y_a) = 0)",
            _channel_nrmse("heave"), _t(0.01, 1e-9)),
@@ -390,6 +453,10 @@ if len(_BY_NAME) != len(METRICS):  # pragma: no cover - a programming error
 
 #: Result columns that measure cueing quality (the gated ones are gated by ``compare``).
 QUALITY_COLUMNS: tuple[str, ...] = tuple(m.name for m in METRICS if m.kind == "quality")
+#: Quality columns that exist only on the four-flap seat (empty on a single channel).
+SEAT_COLUMNS: frozenset[str] = frozenset(
+    m.name for m in METRICS if m.name.endswith(("_lateral", "_surge"))
+    or m.name == "shared_flap_limit_frac")
 #: Result columns that measure compute time (reported, never gated).
 TIMING_COLUMNS: tuple[str, ...] = tuple(m.name for m in METRICS if m.kind == "timing")
 
@@ -406,7 +473,7 @@ def get_metric(name: str) -> Metric:
 
 
 def score(frame: Any, problem: Mapping[str, Any], *, kind: str,
-          step_time_s: float | None, step_time_ns: ArrayLike) -> dict[str, float]:
+          step_time_s: float | None, step_time_ns: ArrayLike) -> dict[str, Any]:
     """Every computed metric of one closed-loop run.
 
     Parameters
@@ -430,18 +497,30 @@ def score(frame: Any, problem: Mapping[str, Any], *, kind: str,
     dict
         ``{column: value}`` for every :data:`METRICS` record with a ``compute`` function;
         NaN where a metric does not apply (``applies_to = "step"`` on other datasets) or
-        is undefined.
+        is undefined, and ``not_applicable``: the ``metric: reason`` pairs of the empty
+        cells (``; ``-separated; the four-flap columns of a single-channel run and the
+        step metrics of another dataset are one pair each).
     """
     sig = RunSignals.from_frame(frame, problem, kind=kind, step_time_s=step_time_s,
                                 step_time_ns=step_time_ns)
-    row: dict[str, float] = {}
+    row: dict[str, Any] = {}
+    empty: list[str] = []
     for m in METRICS:
         if m.compute is None:
             continue
         if m.applies_to == "step" and not sig.is_step:
             row[m.name] = math.nan
             continue
-        row[m.name] = float(m.compute(sig))
+        value = float(m.compute(sig))
+        row[m.name] = value
+        if math.isnan(value) and m.kind == "quality" and (sig.is_seat or m.name
+                                                          not in SEAT_COLUMNS):
+            empty.append(f"{m.name}: {m.empty_reason}")
+    if not sig.is_step:
+        empty.append("step metrics: not a step dataset")
+    if not sig.is_seat:
+        empty.append("four-flap columns: single-channel run")
+    row["not_applicable"] = "; ".join(empty)
     return row
 
 

@@ -15,15 +15,67 @@ from typing import Any
 
 import numpy as np
 from cueing_bench.errors import ConfigError
-from cueing_bench.model.exact import hold_segments
 from cueing_bench.model.perception import PerceptionModel, get_perception
-from cueing_bench.model.plant import CushionParams
-from cueing_bench.model.seat import channel_column, flap_column
-from cueing_bench.model.seat_pressure import patch_sensed
-from cueing_bench.scoring.functions import as_array, cue_step_response, step_response, step_timing
+from cueing_bench.model.seat import CHANNELS, channel_column, flap_column
+from cueing_bench.model.seat_pressure import model_column
+from cueing_bench.scoring.functions import (
+    as_array,
+    cue_step_response,
+    jnd_force_N,
+    rms,
+    sensed_floor,
+    step_response,
+    step_timing,
+    sustained_rms_N,
+)
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["RunSignals"]
+__all__ = ["ChannelPathways", "RunSignals"]
+
+
+@dataclass(frozen=True)
+class ChannelPathways:
+    """The two pathways of one channel under one perception model (SPEC 12.2).
+
+    Attributes
+    ----------
+    channel : str
+        ``heave``, ``lateral`` or ``surge``.
+    error, vehicle : ndarray
+        Sensed error ``e = y_s - y_a`` and vehicle sensed pressure ``y_a`` (model units).
+    floor : float
+        Floor of the onset pathway's denominator (model units).
+    force_seat_N, force_vehicle_N : ndarray
+        Channel forces [N], deviations from the static seat load.
+    jnd_N : float
+        Just-noticeable force change of the channel [N] (the sustained pathway's floor).
+    sim_dt_s : float
+        Sample period [s].
+    """
+
+    channel: str
+    error: NDArray[np.float64]
+    vehicle: NDArray[np.float64]
+    floor: float
+    force_seat_N: NDArray[np.float64]
+    force_vehicle_N: NDArray[np.float64]
+    jnd_N: float
+    sim_dt_s: float
+
+    @cached_property
+    def onset_idle(self) -> bool:
+        """The vehicle's sensed pressure is below one just-noticeable event."""
+        return rms(self.vehicle) < self.floor
+
+    @cached_property
+    def sustained_idle(self) -> bool:
+        """The vehicle's sustained force is below the just-noticeable force change."""
+        return sustained_rms_N(self.force_vehicle_N, self.sim_dt_s) < self.jnd_N
+
+    @property
+    def idle(self) -> bool:
+        """Nothing to cue on this channel: both of ``none``'s pathways below their floors."""
+        return self.onset_idle and self.sustained_idle
 
 
 @dataclass(frozen=True)
@@ -135,63 +187,89 @@ class RunSignals:
         """:func:`step_timing` of the step wall times."""
         return step_timing(self.step_time_ns, self.dt_s)
 
-    def alternative_perception(self) -> PerceptionModel | None:
-        """The perception model the run is cross-scored with (``sensed_nrmse_alt``): the
-        one the run's model declares as its ``alternative``; None when it declares none
-        or is not registered here."""
+    @property
+    def duration_s(self) -> float:
+        """Scored duration ``T`` [s]: samples times the simulation period."""
+        return len(self.col("t_s")) * self.sim_dt_s
+
+    def alternative_name(self) -> str | None:
+        """The model the run is cross-scored with (``sensed_nrmse_alt``): the one the run's
+        model declares as its ``alternative``, when the frame has its columns."""
         try:
             other = get_perception(str(self.problem.get("perception"))).alternative
-            return None if other is None else get_perception(other)
+        except ConfigError:
+            return None
+        if other is None or not self.has_model(other):
+            return None
+        return other
+
+    def has_model(self, model: str | None) -> bool:
+        """Whether the frame holds the sensed signals under ``model`` (None: the
+        problem's)."""
+        if model is None or model == self.problem.get("perception"):
+            return True
+        return model_column("sensed_vehicle", model) in _columns(self.frame)
+
+    def _model(self, model: str | None) -> PerceptionModel | None:
+        try:
+            return get_perception(str(self.problem.get("perception") if model is None
+                                      else model))
         except ConfigError:
             return None
 
-    def sensed_alt(self) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
-        """``(y_s, y_a)`` under the other built-in perception model (None for a plugin one).
-
-        Exact, as in SPEC section 6: the vehicle force held over each sample, the seat
-        force ``r (k theta + c_s theta_dot)`` affine inside each sample (theta linear,
-        theta_dot the frame's finite difference), floored at zero exactly.
-        """
-        model = self.alternative_perception()
-        if model is None:
-            return None
-        h = self.sim_dt_s
-        y_s = patch_sensed(model, _cushion(self.plant), self.col("theta_rad"),
-                           self.col("theta_dot_radps"), h, self.neutral_rad())
-        y_a = model.sensed(hold_segments(self.col("force_vehicle_N"), h))
-        return y_s, y_a
-
-    def sensed_alt_seat(self) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]] | None:
-        """``(y_s, y_a)`` of each channel of the seat under the other built-in perception
-        model: each patch's force floored exactly on its own, the channel's the weighted
-        sum (None for a plugin model)."""
-        model = self.alternative_perception()
+    def _jnd_N(self, channel: str) -> float:
+        """``F_jnd`` of a channel [N] (SPEC 12.2)."""
         seat = self.seat
-        if model is None or seat is None:
-            return None
-        h = self.sim_dt_s
-        patch = {}
-        for fl in seat["flaps"]:
-            name = str(fl["name"])
-            patch[name] = patch_sensed(
-                model, _cushion(fl), self.col(flap_column("theta", name, "rad")),
-                self.col(flap_column("theta_dot", name, "radps")), h, self.neutral_rad(name))
+        if seat is None:
+            return jnd_force_N(float(self.plant["mass_kg"]))
+        m = {"heave": float(seat["mass_pan_kg"]), "lateral": 0.5 * float(seat["mass_pan_kg"]),
+             "surge": float(seat["mass_back_kg"])}[channel]
+        return jnd_force_N(m)
+
+    def pathways(self, model: str | None = None) -> list[ChannelPathways]:
+        """The two pathways of every channel of the run under ``model`` (None: the
+        problem's own; another built-in model: the frame's ``*__<model>`` columns)."""
+        key = None if model == self.problem.get("perception") else model
+        cache = self._pathway_cache
+        if key in cache:
+            return cache[key]
+        pm = self._model(key)
         out = []
-        for ch, spec in seat["channels"].items():
-            w = spec["force_weights"]
-            y_s = sum(float(wi) * patch[str(fl["name"])]
-                      for wi, fl in zip(w, seat["flaps"], strict=True) if wi != 0.0)
-            y_a = model.sensed(hold_segments(self.channel("force_vehicle_N", str(ch)), h))
-            out.append((as_array(y_s), y_a))
+        chans = CHANNELS if self.is_seat else (str(self.problem.get("channel", "heave")),)
+        for ch in chans:
+            col_ch = ch if self.is_seat else "heave"
+            if key is None:
+                y_a = self.channel("sensed_vehicle", col_ch)
+                e = self.channel("sensed_error", col_ch)
+            else:
+                y_a = self.channel(model_column("sensed_vehicle", key), col_ch)
+                e = self.channel(model_column("sensed_seat", key), col_ch) - y_a
+            jnd = self._jnd_N(ch)
+            floor = 0.0 if pm is None else sensed_floor(pm.step_energy, pm.dc_gain, jnd,
+                                                        self.duration_s)
+            out.append(ChannelPathways(ch, e, y_a, floor,
+                                       self.channel("force_seat_N", col_ch),
+                                       self.channel("force_vehicle_N", col_ch), jnd,
+                                       self.sim_dt_s))
+        cache[key] = out
         return out
+
+    @cached_property
+    def _pathway_cache(self) -> dict[str | None, list[ChannelPathways]]:
+        return {}
+
+    def scored_pathways(self, model: str | None = None) -> list[ChannelPathways]:
+        """:meth:`pathways` without the channels that have nothing to cue (SPEC 12.2);
+        all of them when every channel is idle."""
+        chans = self.pathways(model)
+        busy = [c for c in chans if not c.idle]
+        return busy or chans
+
+    @property
+    def nothing_to_cue(self) -> bool:
+        """Every channel idle under the problem's model (SPEC 12.2)."""
+        return all(c.idle for c in self.pathways())
 
 
 def _columns(frame: Any) -> Any:
     return frame.columns if hasattr(frame, "columns") else frame.keys()
-
-
-def _cushion(p: Mapping[str, Any]) -> CushionParams:
-    """The cushion patch of a plant or flap description (``problem.describe()``)."""
-    return CushionParams(mass_kg=float(p["mass_kg"]), stiffness_Npm=float(p["stiffness_Npm"]),
-                         damping_Nspm=float(p["damping_Nspm"]),
-                         lever_m_per_rad=float(p["lever_m_per_rad"]))

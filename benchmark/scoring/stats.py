@@ -27,6 +27,7 @@ __all__ = [
     "bootstrap_sgm",
     "complete_block",
     "friedman_nemenyi",
+    "kendall_tau",
     "nemenyi_critical_difference",
     "paired_sgm_ratio",
     "shifted_geometric_mean",
@@ -251,6 +252,13 @@ def friedman_nemenyi(matrix: pd.DataFrame, *, rtol: float = TIE_RTOL,
     pvals = scikit_posthocs.posthoc_nemenyi_friedman(data.T)
     out["nemenyi_p"] = [[float(pvals.iat[i, j]) for j in range(k)] for i in range(k)]
     return out
+
+
+def kendall_tau(a: Any, b: Any) -> float:
+    """Kendall's tau-b of two score lists (rank agreement of two rankings; 1 = the same
+    order): ``scipy.stats.kendalltau``. NaN when either list is constant."""
+    res = scipy.stats.kendalltau(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+    return float(res.statistic)
 
 
 def aggregation_table(matrix: pd.DataFrame, *, shift: float, rtol: float = TIE_RTOL

@@ -25,6 +25,7 @@ import pandas as pd
 from cueing_bench.data.dataset import Dataset
 from cueing_bench.errors import AlgorithmError, RowTimeoutError
 from cueing_bench.model.exact import hold_segments
+from cueing_bench.model.perception import scored_models
 from cueing_bench.model.plant import LIMIT_ACCEL, LIMIT_ANGLE, LIMIT_RATE, GSeatPlant
 from cueing_bench.model.problem import CueingProblem
 from cueing_bench.model.seat import (
@@ -35,9 +36,14 @@ from cueing_bench.model.seat import (
     channel_column,
     flap_column,
 )
-from cueing_bench.model.seat_pressure import flap_rate_radps, patch_sensed, sensed_relative
+from cueing_bench.model.seat_pressure import (
+    flap_rate_radps,
+    model_column,
+    patch_sensed,
+    sensed_relative,
+)
 from cueing_bench.sim.algorithm import CueingAlgorithm
-from cueing_bench.sim.warmup import warm_up
+from cueing_bench.sim.warmup import SETTLE_S, warm_up
 from numpy.typing import NDArray
 
 __all__ = ["TIMESERIES_COLUMNS", "FlapLayout", "SimResult", "flap_trajectory",
@@ -191,7 +197,8 @@ class FlapLayout:
 
 
 def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Dataset,
-                    *, reset: bool = True, budget_s: float | None = None) -> SimResult:
+                    *, reset: bool = True, budget_s: float | None = None,
+                    settle_s: float = SETTLE_S) -> SimResult:
     """Run ``algorithm`` in closed loop with the (true) plant on ``dataset``.
 
     Each control period the harness hands the algorithm the drive's position feedback
@@ -217,6 +224,11 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     budget_s : float, optional
         Wall-time budget [s] of the closed loop; exceeding it raises
         :class:`~cueing_bench.errors.RowTimeoutError`.
+    settle_s : float
+        Length [s] of phase 2 of the warm-up (SPEC 12.1): closed loop at the first demand
+        sample before t = 0, cut off the frame, the timing and the scores. The harness
+        always uses :data:`~cueing_bench.sim.warmup.SETTLE_S` (5 s); 0 is for tests of
+        the loop's mechanics.
 
     Raises
     ------
@@ -229,13 +241,21 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
 
     Notes
     -----
-    With a preload (``problem.preload_rad > 0``, SPEC 11.6) each flap first goes through
-    the unscored warm-up of :func:`cueing_bench.sim.warmup.warm_up`; the run starts with
-    the flaps at rest at the preload, and each patch's sensed pressure is that of its
-    force change from the preload's force (the perception model at steady state at
-    t = 0). Each patch's force is floored at zero on its own; a channel's sensed
-    pressure is the weighted sum of its patches' exact floored responses (the
-    perception model is linear).
+    The flight is in progress at t = 0 (SPEC 12.1). With a preload (``problem.preload_rad
+    > 0``, SPEC 11.6) each flap first goes through phase 1 of the warm-up,
+    :func:`cueing_bench.sim.warmup.warm_up`, to rest at the preload. Then, after
+    ``reset()``, phase 2: ``settle_s`` seconds of closed loop as usual with the demand held
+    at the dataset's first sample; every state carries over to t = 0. The perception
+    models run through phase 2: the vehicle's from steady state for the force ``m u(0)``,
+    each patch's from steady state at its neutral force; forces and sensed pressures are
+    deviations from the static seat load (the neutral angle's force). The frame, the
+    step timing and the counters cover t >= 0 only (solver failures as the algorithm
+    counted them, warm-up included). Each patch's force is floored at zero on its own; a
+    channel's sensed pressure is the weighted sum of its patches' exact floored responses
+    (the perception model is linear). Besides the problem's perception model, the frame
+    holds the sensed signals under each model of
+    :func:`~cueing_bench.model.perception.scored_models` (``sensed_vehicle__<model>``,
+    ``sensed_seat__<model>``), for ``sensed_nrmse_alt`` and the per-model headline.
 
     Time-series columns: SPEC section 8's, holding the heave channel (on the seat
     ``theta_*`` is the heave coordinate ``(theta_L + theta_R) / 2`` and ``force_seat_N =
@@ -248,12 +268,17 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     scalar = layout.scalar
     nf = len(layout.plants)
     ds = dataset.resample(problem.sim_dt_s)
-    t = ds.t_s
-    demand = layout.demands(ds)
-    n_sim = t.size
     r = problem.steps_per_control
     h = problem.sim_dt_s
     dt = problem.dt_s
+    # phase 2 of the warm-up (SPEC 12.1): n_settle control periods at the first demand
+    # sample before t = 0, run and timed like the rest, then cut off the frame
+    n_settle = round(settle_s / dt)
+    n0 = n_settle * r
+    t = np.concatenate([ds.t_s[0] + np.arange(-n0, 0) * h, ds.t_s])
+    demand_rec = layout.demands(ds)
+    demand = np.concatenate([np.repeat(demand_rec[:1], n0, axis=0), demand_rec])
+    n_sim = t.size
     n_ctrl = (n_sim - 1) // r + 1
     ctrl_idx = np.arange(n_ctrl) * r
     demand_ctrl = np.ascontiguousarray(demand[ctrl_idx])
@@ -372,9 +397,10 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
         if gc_was_on:
             gc.enable()
 
-    frame = pd.DataFrame(_columns(problem, layout, t, demand, commands, theta_end, velocity,
-                                  flags, neutral, step_ns, ctrl_idx, lead_samples))
-    return SimResult(frame=frame, step_time_ns=step_ns, n_steps=n_ctrl,
+    cols = _columns(problem, layout, t, demand, commands, theta_end, velocity, flags,
+                    neutral, step_ns, ctrl_idx, lead_samples)
+    frame = pd.DataFrame({k: v[n0:] for k, v in cols.items()})  # t >= 0 only
+    return SimResult(frame=frame, step_time_ns=step_ns[n_settle:], n_steps=n_ctrl - n_settle,
                      command_violation_count=violations,
                      solver_failure_count=int(getattr(algorithm, "solver_failure_count", 0)),
                      problem=problem.describe(), dataset=ds.name, kind=ds.kind,
@@ -402,15 +428,20 @@ def _columns(problem: CueingProblem, layout: FlapLayout, t: NDArray[np.float64],
     force = np.empty((nf, n_sim))
     sensed = np.empty((nf, n_sim))
     fl = np.empty((nf, n_sim), dtype=np.int64)
+    segs = []
     for i, plant in enumerate(layout.plants):
         theta[i], fl[i], accel[i] = flap_trajectory(
             theta_end[:, i], velocity[:, i], flags[:, i], float(neutral[i]), n_sim, r,
             lead_samples, h, dt, plant.limits.theta_max_rad)
         theta_dot[i] = flap_rate_radps(theta[i], h)
         seg = plant.cushion.force_segments(theta[i], theta_dot[i], h)
-        force[i] = np.maximum(seg.start, 0.0)
-        sensed[i] = sensed_relative(perception, seg,
-                                    plant.cushion.rest_force_N(float(neutral[i])))
+        rest_N = plant.cushion.rest_force_N(float(neutral[i]))
+        segs.append((seg, rest_N))
+        force[i] = np.maximum(seg.start, 0.0) - rest_N  # deviation from the static load
+        sensed[i] = sensed_relative(perception, seg, rest_N)
+    other_models = scored_models(perception)
+    other_sensed = {m.name: np.stack([sensed_relative(m, seg, rest_N) for seg, rest_N in segs])
+                    for m in other_models}
     theta_cmd = np.repeat(commands, r, axis=0)[:n_sim].T
     to_ch = layout.channel
     names = [c.name for c in layout.channels]
@@ -420,8 +451,14 @@ def _columns(problem: CueingProblem, layout: FlapLayout, t: NDArray[np.float64],
         ch = spec.name
         u = demand[:, spec.index]
         f_vehicle = spec.mass_kg * u
-        y_a = perception.sensed(hold_segments(f_vehicle, h))
+        vehicle = hold_segments(f_vehicle, h)
+        y_a = perception.sensed_from_steady(vehicle, float(f_vehicle[0]))
         y_s = to_ch(layout.weights, sensed, row)
+        for model in other_models:  # the same pair under each other scored model
+            cols[channel_column(model_column("sensed_vehicle", model.name), ch)] = \
+                model.sensed_from_steady(vehicle, float(f_vehicle[0]))
+            cols[channel_column(model_column("sensed_seat", model.name), ch)] = to_ch(
+                layout.weights, other_sensed[model.name], row)
         cols[channel_column("demand_mps2", ch)] = u
         if ch == "heave":
             cols["theta_cmd_rad"] = to_ch(layout.unmix, theta_cmd, row)
@@ -457,7 +494,8 @@ def _columns(problem: CueingProblem, layout: FlapLayout, t: NDArray[np.float64],
 
 
 def simulate(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Dataset,
-             *, reset: bool = True, budget_s: float | None = None) -> pd.DataFrame:
+             *, reset: bool = True, budget_s: float | None = None,
+             settle_s: float = SETTLE_S) -> pd.DataFrame:
     """Run ``algorithm`` in closed loop with the plant on ``dataset`` (SPEC section 10).
 
     The frame of :func:`run_closed_loop`; see there for the parameters.
@@ -474,7 +512,8 @@ def simulate(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Datase
         convenience: most pandas operations drop ``attrs``; :func:`run_closed_loop`
         returns them in a :class:`SimResult`).
     """
-    res = run_closed_loop(problem, algorithm, dataset, reset=reset, budget_s=budget_s)
+    res = run_closed_loop(problem, algorithm, dataset, reset=reset, budget_s=budget_s,
+                          settle_s=settle_s)
     frame = res.frame
     frame.attrs.update({
         "step_time_ns": res.step_time_ns, "n_steps": res.n_steps,

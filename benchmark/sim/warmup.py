@@ -1,21 +1,31 @@
-"""The unscored warm-up before t = 0 that brings the flaps to their preload (SPEC 11.6).
+"""The two unscored warm-up phases before t = 0 (SPEC 12.1): the flight is in progress
+when the record starts.
 
-With ``preload_deg > 0`` the harness ramps every flap from rest at 0 to the preload, within
+Phase 1 (only with a preload, SPEC 11.6, this module's :func:`warm_up`): with
+``preload_deg > 0`` the harness ramps every flap from rest at 0 to the preload, within
 the plant's limits, and holds it: a linear command ramp over :data:`RAMP_S` seconds (at most
 16.5 deg / 2 s = 0.14 rad/s, far inside the rate and acceleration limits), then the hold,
 :data:`WARMUP_S` seconds in all. The drive holds its (quantised) target exactly, so the
 flap ends the warm-up at rest at ``plant.quantise_rad(preload)``; that angle is the run's
-neutral angle and its force the t = 0 reference of the scores. Algorithms see no demand
-during the warm-up and start (``reset()``) at the preload.
+neutral angle and its force the static seat load that seat forces are deviations from.
+Algorithms see no demand during phase 1 and start (``reset()``) at the preload.
+
+Phase 2 (always, run by :func:`cueing_bench.sim.loop.run_closed_loop`): after
+``reset()``, :data:`SETTLE_S` seconds of closed loop as usual with the demand held at the
+dataset's first sample; plant, servo, quantiser and algorithm states carry over to t = 0,
+and the perception models run through it from steady state. The frame, the timing and
+the scores cover t >= 0 only.
 """
 
 from __future__ import annotations
 
 from cueing_bench.model.plant import FlapSimulator
 
-__all__ = ["RAMP_S", "WARMUP_S", "warm_up"]
+__all__ = ["RAMP_S", "SETTLE_S", "WARMUP_S", "warm_up"]
 
-#: Length of the warm-up [s].
+#: Length of phase 2 of the warm-up [s] (SPEC 12.1: W = 5 s of closed loop at u(0)).
+SETTLE_S = 5.0
+#: Length of phase 1 of the warm-up (the preload ramp and hold) [s].
 WARMUP_S = 5.0
 #: Length of its ramp [s]; the rest holds the preload (the perception model's transient
 #: decays by a factor of about exp(-6 s^-1 x 3 s) = 1e-8 before t = 0).

@@ -170,7 +170,7 @@ def _model_angle_vs_flap(prob, ds, **params):
             return super().finish_step(accel, theta)
 
     algo = Recording(prob, **params)
-    df = simulate(prob, algo, ds)
+    df = simulate(prob, algo, ds, settle_s=0.0)  # seen[k] is step k of the frame
     r = prob.steps_per_control
     flap = df["theta_rad"].to_numpy()[::r]  # the flap at t_k
     n = min(len(flap), len(algo.seen))

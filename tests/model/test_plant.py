@@ -39,7 +39,7 @@ def _run(preset: str, cmds: list[float], **overrides) -> object:
     n = len(cmds) * prob.steps_per_control + 1
     t = np.arange(n) * prob.sim_dt_s
     ds = Dataset.from_heave_demand("zero", t, np.zeros(n))
-    return prob, simulate(prob, Replay(prob, commands=tuple(cmds)), ds)
+    return prob, simulate(prob, Replay(prob, commands=tuple(cmds)), ds, settle_s=0.0)
 
 
 @settings(max_examples=60, deadline=None)

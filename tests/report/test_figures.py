@@ -69,7 +69,7 @@ def _drawn_texts(fig) -> list[matplotlib.text.Text]:
 def test_every_figure_renders_with_all_text_on_the_canvas(fig_run) -> None:
     items = _items(fig_run)
     names = {i.name for i in items}
-    for expected in ("heatmap_sensed_nrmse", "scores_sensed_nrmse", "critical_difference",
+    for expected in ("heatmap_cue_nrmse", "scores_cue_nrmse", "critical_difference",
                      "step_time", "bode_lqr", "sensed_thesis_step", "error_thesis_step",
                      "flap_step_8mps2", "response_jsbsim_c172_elevator_doublet"):
         assert expected in names, sorted(names)
@@ -124,13 +124,13 @@ def test_flap_rate_is_in_degrees_per_second_like_the_angle(fig_run) -> None:
 
 
 def test_heatmap_colour_bar_label_is_inside(fig_run) -> None:
-    item = next(i for i in _items(fig_run) if i.name == "heatmap_sensed_nrmse")
+    item = next(i for i in _items(fig_run) if i.name == "heatmap_cue_nrmse")
     fig = item.figure
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
     cbar_ax = fig.axes[-1]
     bb = cbar_ax.yaxis.label.get_window_extent(renderer)
-    assert cbar_ax.yaxis.label.get_text() == "log10 sensed_nrmse"
+    assert cbar_ax.yaxis.label.get_text() == "log10 cue_nrmse"
     assert bb.x1 <= fig.bbox.width + 1
 
 
@@ -139,15 +139,15 @@ def test_figure_formats_svg_and_pdf(fig_run, tmp_path) -> None:
     proc = subprocess.run([sys.executable, "-m", "cueing_bench", "report", str(out),
                            "--figure-format", "png,svg,pdf"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
-    for stem in ("heatmap_sensed_nrmse", "bode_lqr", "critical_difference"):
+    for stem in ("heatmap_cue_nrmse", "bode_lqr", "critical_difference"):
         assert (out / "figures" / f"{stem}.png").read_bytes()[:4] == b"\x89PNG"
         assert (out / "figures" / f"{stem}.pdf").read_bytes()[:5] == b"%PDF-"
         assert b"<svg" in (out / "figures" / f"{stem}.svg").read_bytes()[:2000]
-    svg1 = (out / "figures" / "heatmap_sensed_nrmse.svg").read_bytes()
+    svg1 = (out / "figures" / "heatmap_cue_nrmse.svg").read_bytes()
     assert subprocess.run([sys.executable, "-m", "cueing_bench", "report", str(out),
                            "--figure-format", "svg"], capture_output=True).returncode == 0
-    assert (out / "figures" / "heatmap_sensed_nrmse.svg").read_bytes() == svg1  # no dates
-    assert not (out / "figures" / "heatmap_sensed_nrmse.pdf").exists()  # not asked again
+    assert (out / "figures" / "heatmap_cue_nrmse.svg").read_bytes() == svg1  # no dates
+    assert not (out / "figures" / "heatmap_cue_nrmse.pdf").exists()  # not asked again
     bad = subprocess.run([sys.executable, "-m", "cueing_bench", "report", str(out),
                           "--figure-format", "gif"], capture_output=True, text=True)
     assert bad.returncode == 2 and "gif" in bad.stderr and "Traceback" not in bad.stderr

@@ -39,7 +39,8 @@ def _rows(p_hash: str = "p1", preset: str = "default") -> list[dict]:
             row.update(schema_version=SCHEMA_VERSION, dataset=ds, algorithm=algo,
                        variant="default", preset=preset, problem_hash=p_hash,
                        params_hash="h", status="ok", message="", code_version="0",
-                       code_hash="c", dataset_hash="d", sensed_nrmse=v, sensed_corr=0.9,
+                       code_hash="c", dataset_hash="d", cue_nrmse=v, sensed_nrmse=v,
+                       sustained_force_nrmse=v, nothing_to_cue=0.0, sensed_corr=0.9,
                        lag_s=0.01, step_time_median_us=5.0, step_time_p99_us=20.0)
             rows.append(row)
     return rows
@@ -64,10 +65,10 @@ def test_scores_groups_references_and_ties() -> None:
     sgm = {a: shifted_geometric_mean(s + f) for a, (s, f) in NRMSE.items()}
     best = min(v for a, v in sgm.items() if a != "none")
     for a, e in by.items():
-        assert e["sgm_sensed_nrmse"] == pytest.approx(sgm[a])
+        assert e["sgm_cue_nrmse"] == pytest.approx(sgm[a])
         assert e["score"] == pytest.approx(sgm[a] / best)
         lo, hi = e["sgm_ci95"]
-        assert lo <= e["sgm_sensed_nrmse"] <= hi
+        assert lo <= e["sgm_cue_nrmse"] <= hi
     # the reference is shown, never ranked, and not the best even where it would be
     assert by["none"]["rank"] is None and by["none"]["reference"]
     assert by["none"]["groups"]["flight"]["rank"] is None
@@ -89,7 +90,7 @@ def test_scores_groups_references_and_ties() -> None:
     assert "none" not in info["ranked"] and info["references"] == ["none"]
     assert "none" not in info["friedman"]["labels"]
     assert {a["label"] for a in info["aggregation"]} == set(NRMSE) - {"none"}
-    assert lb["bootstrap"]["seed"] == lb["bootstrap"]["seed"] and lb["format"] == 2
+    assert lb["bootstrap"]["seed"] == lb["bootstrap"]["seed"] and lb["format"] == 3
 
 
 def test_failed_rows_are_penalised_not_dropped() -> None:
@@ -97,16 +98,16 @@ def test_failed_rows_are_penalised_not_dropped() -> None:
     for r in rows:
         if r["algorithm"] == "lqr" and r["dataset"] == "sine_2hz":
             r["status"] = "error"
-            r["sensed_nrmse"] = math.nan
+            r["cue_nrmse"] = math.nan
     by = {e["label"]: e for e in _lb(rows, _meta("p1"))["ranking"]}
     worst = max(NRMSE[a][0][1] for a in NRMSE if a != "none")  # 0.95, classical
     vals = [0.02, 10 * worst, 0.35, 1.1, 0.6]
-    assert by["lqr"]["sgm_sensed_nrmse"] == pytest.approx(shifted_geometric_mean(vals))
+    assert by["lqr"]["sgm_cue_nrmse"] == pytest.approx(shifted_geometric_mean(vals))
     assert by["lqr"]["ok"] == 4 and by["lqr"]["rows"] == 5
 
 
 def test_one_ranking_per_problem_configuration() -> None:
-    rows = _rows("p1") + [dict(r, sensed_nrmse=r["sensed_nrmse"] * (2 if r["algorithm"] ==
+    rows = _rows("p1") + [dict(r, cue_nrmse=r["cue_nrmse"] * (2 if r["algorithm"] ==
                                                                     "mpc_osqp" else 1))
                           for r in _rows("p2")]
     lb = _lb(rows, _meta("p1", "p2"))
@@ -136,7 +137,7 @@ def test_leaderboard_json_carries_the_hash_of_its_table_and_a_stale_one_is_refus
     assert load_leaderboard(d)["results_hash"] == digest
     # the table changes (a --no-report run, an edit): the old leaderboard is stale
     rows = pd.read_csv(d / "results.csv")
-    rows.loc[rows["algorithm"] == "lqr", "sensed_nrmse"] *= 10
+    rows.loc[rows["algorithm"] == "lqr", "cue_nrmse"] *= 10
     rows.to_csv(d / "results.csv", index=False)
     with pytest.raises(ResultsError, match="stale"):
         load_leaderboard(d)
@@ -144,7 +145,7 @@ def test_leaderboard_json_carries_the_hash_of_its_table_and_a_stale_one_is_refus
     assert fresh["results_hash"] == hashlib.sha256((d / "results.csv").read_bytes()
                                                    ).hexdigest()
     lqr = next(e for e in fresh["ranking"] if e["label"] == "lqr")
-    assert lqr["sgm_sensed_nrmse"] > 0.1
+    assert lqr["sgm_cue_nrmse"] > 0.1
     assert load_leaderboard(d)["results_hash"] == fresh["results_hash"]
 
 
@@ -190,9 +191,48 @@ def test_report_of_two_problem_configurations_and_the_ablation_pointer(tmp_path)
     for name in ("leaderboard__p1aaaaaa.tex", "leaderboard__p2bbbbbb.tex",
                  "aggregation__p1aaaaaa.tex"):
         assert (d / "tables" / name).exists(), name
-    for name in ("heatmap_sensed_nrmse__p1aaaaaa.png", "critical_difference__p2bbbbbb.png"):
+    for name in ("heatmap_cue_nrmse__p1aaaaaa.png", "critical_difference__p2bbbbbb.png"):
         assert (d / "figures" / name).exists(), name
     # no ablation file: no sentence
     (reports / "studies" / "ablation.md").unlink()
     build_report(d)
     assert "ablation" not in (d / "report.md").read_text().split("## Run", 1)[0]
+
+
+def test_nothing_to_cue_datasets_are_left_out_and_listed() -> None:
+    rows = _rows()
+    for r in rows:
+        if r["dataset"] == "sine_1hz":
+            r["nothing_to_cue"] = 1.0
+            r["cue_nrmse"] = 50.0 if r["algorithm"] == "lqr" else r["cue_nrmse"]
+    lb = _lb(rows, _meta("p1"))
+    info = lb["problems"][0]
+    assert info["nothing_to_cue"] == ["sine_1hz"]
+    assert info["n_datasets"] == 4
+    by = {e["label"]: e for e in lb["ranking"]}
+    syn, fl = NRMSE["lqr"]
+    assert by["lqr"]["sgm_cue_nrmse"] == pytest.approx(shifted_geometric_mean(syn[:2] + fl))
+
+
+def test_weight_and_model_sensitivity_with_kendall_tau() -> None:
+    rows = _rows()
+    # the onset pathway as given; the sustained pathway reverses lqr and classical's order
+    for r in rows:
+        r["sustained_force_nrmse"] = {"classical": 0.01, "lqr": 0.9}.get(r["algorithm"],
+                                                                          r["sensed_nrmse"])
+        r["cue_nrmse"] = math.sqrt((r["sensed_nrmse"] ** 2 + r["sustained_force_nrmse"] ** 2)
+                                   / 2)
+        r["cue_nrmse_gum_1s"] = r["cue_nrmse"]  # the same ranking under another model
+    sens = _lb(rows, _meta("p1"))["problems"][0]["sensitivity"]
+    weights = {e["name"]: e for e in sens["weights"]}
+    assert list(weights) == ["0", "0.25", "1", "4", "inf"]
+    assert weights["1"]["kendall_tau"] == pytest.approx(1.0)
+    # w = 0 is the onset pathway alone: its SGM is that of sensed_nrmse
+    syn, fl = NRMSE["classical"]
+    assert weights["0"]["sgm"]["classical"] == pytest.approx(shifted_geometric_mean(syn + fl))
+    assert weights["inf"]["sgm"]["classical"] == pytest.approx(0.01)
+    assert weights["inf"]["rank"]["classical"] == 1
+    assert weights["0"]["kendall_tau"] < 1.0
+    models = {e["name"]: e for e in sens["models"]}
+    assert list(models) == ["gum_1s"]  # only models with values
+    assert models["gum_1s"]["kendall_tau"] == pytest.approx(1.0)

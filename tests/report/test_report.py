@@ -41,7 +41,7 @@ def test_run_writes_every_report_file(run_dir) -> None:
                  "leaderboard.json"):
         assert (run_dir / name).exists(), name
     figs = {p.name for p in (run_dir / "figures").glob("*.png")}
-    for expected in ("heatmap_sensed_nrmse.png", "step_time.png", "bode_lqr.png",
+    for expected in ("heatmap_cue_nrmse.png", "step_time.png", "bode_lqr.png",
                      "sensed_thesis_step.png", "error_thesis_step.png",
                      "flap_thesis_step.png", "response_sine_2hz.png"):
         assert expected in figs
@@ -50,7 +50,8 @@ def test_run_writes_every_report_file(run_dir) -> None:
     assert min(scores) == pytest.approx(1.0) and scores == sorted(scores)
     # the score is the SGM of this algorithm's rows over the best one's
     res = pd.read_csv(run_dir / "results.csv")
-    sgm = {a: shifted_geometric_mean(g["sensed_nrmse"]) for a, g in res.groupby("algorithm")}
+    res = res[res["nothing_to_cue"] != 1.0]  # left out of the headline (SPEC 12.2)
+    sgm = {a: shifted_geometric_mean(g["cue_nrmse"]) for a, g in res.groupby("algorithm")}
     best = min(sgm.values())
     for e in lb["ranking"]:
         assert e["score"] == pytest.approx(sgm[e["algorithm"]] / best)
@@ -78,7 +79,7 @@ def test_timeseries_none_skips_figures_and_says_so(tmp_path) -> None:
     md = (tmp_path / "report.md").read_text()
     assert "--timeseries none" in md
     assert not list((tmp_path / "figures").glob("sensed_*.png"))
-    assert (tmp_path / "figures" / "heatmap_sensed_nrmse.png").exists()
+    assert (tmp_path / "figures" / "heatmap_cue_nrmse.png").exists()
 
 
 def _variant(run_dir: Path, tmp_path: Path, name: str, edit) -> Path:

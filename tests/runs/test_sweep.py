@@ -62,10 +62,10 @@ def test_sweep_table_scores_equal_an_independent_computation(sweep_dir) -> None:
         rows = res[(res["algorithm"] == rec.algorithm) & (res["variant"] == rec.variant)
                    & (res["problem_hash"] == rec.problem_hash)]
         assert len(rows) == 3
-        expected = shifted_geometric_mean(rows["sensed_nrmse"])
-        assert rec.sgm_sensed_nrmse_all == pytest.approx(expected, rel=1e-5)
-        flight = rows[rows["dataset"] == "jsbsim_c172_elevator_doublet"]["sensed_nrmse"]
-        assert rec.sgm_sensed_nrmse_flight == pytest.approx(float(flight.iloc[0]), rel=1e-5)
+        expected = shifted_geometric_mean(rows["cue_nrmse"])
+        assert rec.sgm_cue_nrmse_all == pytest.approx(expected, rel=1e-5)
+        flight = rows[rows["dataset"] == "jsbsim_c172_elevator_doublet"]["cue_nrmse"]
+        assert rec.sgm_cue_nrmse_flight == pytest.approx(float(flight.iloc[0]), rel=1e-5)
         assert rec.rate_peak_frac_mean == pytest.approx(rows["rate_peak_frac"].mean(), rel=1e-5)
 
 

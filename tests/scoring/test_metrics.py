@@ -86,7 +86,15 @@ def test_step_response_of_first_and_second_order() -> None:
     s2 = fn.step_response(t, y2, 1.0)
     assert s2["overshoot_frac"] == pytest.approx(math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2)),
                                                  rel=1e-3)
-    assert all(math.isnan(v) for v in fn.step_response(t, -y, 1.0).values())
+    # a negative step is measured on the change (SPEC 12.2: either sign), the same figures
+    neg = fn.step_response(t, -y, 1.0)
+    assert neg["rise_time_s"] == pytest.approx(s["rise_time_s"], abs=1e-12)
+    assert neg["overshoot_frac"] == pytest.approx(0.0, abs=1e-12)
+    # from a preload: the change, not the absolute angle
+    pre = fn.step_response(t, 0.07 + 0.01 * y, 1.0)
+    assert pre["rise_time_s"] == pytest.approx(s["rise_time_s"], abs=1e-12)
+    # a flap that does not respond (final change below 0.1 deg): empty, not a ratio of noise
+    assert all(math.isnan(v) for v in fn.step_response(t, 1e-4 * y, 1.0).values())
 
 
 def test_step_timing_percentiles_and_deadline() -> None:
@@ -118,28 +126,40 @@ def test_low_pass_is_the_zero_phase_butterworth_of_the_spec() -> None:
         assert np.max(np.abs(y[mid] - gain * x[mid])) < 2e-3 * max(gain, 1e-3) + 1e-6
 
 
+JND = 0.1 * 70 * G0_MPS2  # F_jnd of a 70 kg occupant [N] (SPEC 12.2)
+
+
 def test_sustained_force_nrmse_of_a_half_cue_and_of_pure_noise() -> None:
     t = _t()
-    fv = 70 * 2.0 * (1 - np.cos(2 * np.pi * 0.05 * t))  # slow, sustained, from 0 at t = 0
-    assert fn.sustained_force_nrmse(0.5 * fv, fv, DT) == pytest.approx(0.5, rel=1e-12)
-    assert fn.sustained_force_nrmse(fv, fv, DT) == 0.0
+    fv = 70 * 2.0 * (1 - np.cos(2 * np.pi * 0.05 * t))  # slow, sustained, well above F_jnd
+    assert fn.sustained_force_nrmse(0.5 * fv, fv, DT, JND) == pytest.approx(0.5, rel=1e-12)
+    assert fn.sustained_force_nrmse(fv, fv, DT, JND) == 0.0
     # a 5 Hz ripple on the seat (faded in and out, away from the filter's edges): LP keeps
     # 1/(1 + 10^4) of it
-    fade = np.clip(np.minimum(t - 2.0, t[-1] - 2.0 - t) / 4.0, 0.0, 1.0)
+    fade = np.clip(np.minimum(t - 4.0, t[-1] - 4.0 - t) / 4.0, 0.0, 1.0)
     ripple = 30.0 * np.sin(2 * np.pi * 5.0 * t) * np.sin(0.5 * np.pi * fade) ** 2
     lp_v = fn.low_pass(fv, DT)
     expected = (math.sqrt(np.mean(ripple**2)) / (1 + 10.0**4)
                 / math.sqrt(np.mean(lp_v**2)))
-    assert fn.sustained_force_nrmse(fv + ripple, fv, DT) == pytest.approx(expected, rel=0.05)
-    # the seat's preload (its force at t = 0) does not count
-    assert fn.sustained_force_nrmse(fv + 500.0, fv, DT) == pytest.approx(0.0, abs=1e-12)
+    assert fn.sustained_force_nrmse(fv + ripple, fv, DT, JND) == pytest.approx(expected,
+                                                                               rel=0.05)
+    # forces are deviations from the static load: a seat 500 N above it is 500 N wrong
+    # (SPEC 12.1: no metric references the value at t = 0)
+    rms_lp_v = math.sqrt(np.mean(lp_v**2))
+    assert fn.sustained_force_nrmse(fv + 500.0, fv, DT, JND) == pytest.approx(
+        500.0 / rms_lp_v, rel=1e-6)
 
 
-def test_sustained_force_nrmse_is_empty_without_sustained_content() -> None:
+def test_sustained_force_nrmse_is_floored_at_one_jnd() -> None:
     t = _t()
-    assert math.isnan(fn.sustained_force_nrmse(np.ones_like(t), np.zeros_like(t), DT))
-    fast = 100.0 * np.sin(2 * np.pi * 5.0 * t)  # LP keeps 1e-4 of it: < 0.1 RMS
-    assert math.isnan(fn.sustained_force_nrmse(np.zeros_like(t), fast, DT))
+    # no vehicle force at all: a seat 1 N off scores 1 / F_jnd, finite
+    assert fn.sustained_force_nrmse(np.ones_like(t), np.zeros_like(t), DT, JND) == \
+        pytest.approx(1.0 / JND, rel=1e-6)
+    # a fast vehicle force that LP removes: no cue scores RMS(LP(F_v)) / F_jnd < 1
+    fast = 100.0 * np.sin(2 * np.pi * 5.0 * t)
+    score = fn.sustained_force_nrmse(np.zeros_like(t), fast, DT, JND)
+    assert score == pytest.approx(fn.sustained_rms_N(fast, DT) / JND, rel=1e-9)
+    assert score < 0.05
 
 
 def test_perceptible_force_error_fraction_of_a_long_pulse() -> None:
@@ -192,7 +212,7 @@ def test_cue_rise_time_and_overshoot_of_ideal_late_and_strong_seats() -> None:
     t, fs, fv = _step_forces(gain=0.5)
     weak = fn.cue_step_response(t, fs, fv, DT, 2.0)
     assert math.isnan(weak["cue_rise_time_s"])  # never reaches 90 %
-    assert weak["cue_overshoot_frac"] == 0.0
+    assert math.isnan(weak["cue_overshoot_frac"])  # no rise: no overshoot to measure
 
 
 def test_cue_step_metrics_are_sign_aware() -> None:
@@ -200,7 +220,8 @@ def test_cue_step_metrics_are_sign_aware() -> None:
     neg = fn.cue_step_response(t, fs, fv, DT, 2.0)
     assert neg["cue_overshoot_frac"] == pytest.approx(0.2, rel=1e-9)
     t, fs, fv = _step_forces(amplitude_N=-140.0)
-    assert fn.cue_step_response(t, np.zeros_like(t), fv, DT, 2.0)["cue_overshoot_frac"] == 0.0
+    assert math.isnan(fn.cue_step_response(t, np.zeros_like(t), fv, DT, 2.0)[
+        "cue_overshoot_frac"])  # no cue: no rise, no overshoot
     no_step = fn.cue_step_response(t, fs, np.zeros_like(t), DT, 2.0)
     assert all(math.isnan(v) for v in no_step.values())
 
@@ -216,13 +237,18 @@ def test_sensed_nrmse_alt_scores_on_the_other_perception_model(default_problem) 
                           ds)
     row = m.score(res.frame, default_problem.describe(), kind="step", step_time_s=1.0,
                   step_time_ns=res.step_time_ns)
-    # independent path: the same flap motion through a thesis_reduced problem
-    alt = CueingProblem.from_preset("default", perception="thesis_reduced")
+    # independent path: the same flap motion through a gum_1s problem (the step starts
+    # from 0, so the warm-up of SPEC 12.1 leaves every state at rest at t = 0)
+    alt = CueingProblem.from_preset("default", perception="gum_1s")
+    assert default_problem.perception.alternative == "gum_1s"
     y_s = sensed_seat_from_theta(alt, res.frame["theta_rad"].to_numpy())
     y_a = alt.perception.sensed(hold_segments(res.frame["force_vehicle_N"].to_numpy(),
                                               alt.sim_dt_s))
-    assert row["sensed_nrmse_alt"] == pytest.approx(fn.sensed_nrmse(y_s - y_a, y_a), rel=1e-9)
-    assert row["sensed_nrmse_alt"] != pytest.approx(row["sensed_nrmse"], rel=1e-3)
+    floor = fn.sensed_floor(alt.perception.step_energy, 0.0, JND,
+                            y_a.size * alt.sim_dt_s)
+    assert row["sensed_nrmse_alt"] == pytest.approx(fn.sensed_nrmse(y_s - y_a, y_a, floor),
+                                                    rel=1e-9)
+    assert row["sensed_nrmse_alt"] != pytest.approx(row["sensed_nrmse"], rel=0.1)
     # no cue at all scores exactly 1 under either model
     none = run_closed_loop(default_problem,
                            get_algorithm("none")(default_problem.design_view()), ds)
@@ -247,9 +273,11 @@ def test_score_fills_every_computed_metric_and_blanks_step_metrics_elsewhere(
     computed = {x.name for x in m.METRICS if x.compute is not None}
     step_row = m.score(res.frame, default_problem.describe(), kind="step", step_time_s=1.0,
                        step_time_ns=res.step_time_ns)
-    assert set(step_row) == computed
+    assert set(step_row) == computed | {"not_applicable"}
+    assert "step metrics" not in step_row["not_applicable"]
     traj_row = m.score(res.frame, default_problem.describe(), kind="trajectory",
                        step_time_s=None, step_time_ns=res.step_time_ns)
+    assert "step metrics: not a step dataset" in traj_row["not_applicable"]
     for x in m.METRICS:
         if x.compute is None:
             continue

@@ -37,7 +37,7 @@ class Recorder(CueingAlgorithm):
 def test_sample_is_the_last_completed_segment(preset, overrides, age) -> None:
     prob = CueingProblem.from_preset(preset, **overrides)
     algo = Recorder(prob)
-    df = simulate(prob, algo, make_step(1.0, duration_s=0.5))
+    df = simulate(prob, algo, make_step(1.0, duration_s=0.5), settle_s=0.0)
     theta = df["theta_rad"].to_numpy()
     r = prob.steps_per_control
     h = prob.sim_dt_s

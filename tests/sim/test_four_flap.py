@@ -132,9 +132,10 @@ def test_lateral_without_preload_loses_the_right_patch() -> None:
                                0.5 * f["force_seat_left_N"][late], rtol=1e-12)
     np.testing.assert_allclose(f["force_seat_N"][late], f["force_seat_left_N"][late],
                                rtol=1e-12)
-    # the spurious heave cue is scored: heave's vehicle signal is zero, its error is not
+    # the spurious heave cue is scored: heave's vehicle signal is zero, its error is not,
+    # and is scored against one just-noticeable event (SPEC 12.2)
     s = _scores(res)
-    assert math.isnan(s["sensed_nrmse_heave"])
+    assert math.isfinite(s["sensed_nrmse_heave"]) and s["sensed_nrmse_heave"] > 0.0
     assert s["sensed_rmse"] > 0.0
 
 
@@ -186,7 +187,8 @@ def test_heave_channel_of_the_seat_is_the_single_channel() -> None:
     assert b["sensed_nrmse_heave"] == pytest.approx(a["sensed_nrmse"], rel=1e-9)
     assert b["sensed_nrmse"] == pytest.approx(a["sensed_nrmse"], rel=1e-9)
     assert a["sensed_nrmse_heave"] == a["sensed_nrmse"]
-    assert math.isnan(a["sensed_nrmse_lateral"]) and math.isnan(b["sensed_nrmse_lateral"])
+    # no lateral demand, no lateral cue: nothing against one just-noticeable event
+    assert math.isnan(a["sensed_nrmse_lateral"]) and b["sensed_nrmse_lateral"] == 0.0
     assert b["sensed_nrmse_alt"] == pytest.approx(a["sensed_nrmse_alt"], rel=1e-9)
 
 
@@ -235,7 +237,9 @@ def test_preload_makes_the_unloading_cue_possible() -> None:
         if preload:
             q = p.simulated_plant.quantise_rad(preload * DEG)
             assert f["theta_neutral_rad"].iloc[0] == q
-            assert f["force_seat_N"].iloc[0] == pytest.approx(0.1 * 2e4 * q)
+            # forces are deviations from the static load, the preload's force (SPEC 12.1)
+            assert f["force_seat_N"].iloc[0] == pytest.approx(0.0, abs=1e-9)
+            assert p.simulated_plant.cushion.rest_force_N(q) == pytest.approx(0.1 * 2e4 * q)
     assert out[0.0] > 0.9  # a flap at rest cannot unload the seat
     assert out[4.0] < 0.1
 
@@ -282,7 +286,7 @@ def test_wrapper_runs_one_instance_per_channel() -> None:
     algo = build_algorithm(_Static, p.design_view())
     assert isinstance(algo, PerChannel)
     assert [a.problem.channel for a in algo.instances] == list(CHANNELS)
-    res = run_closed_loop(p, algo, _dataset(1.0, 1.0, 1.0, duration_s=3.0))
+    res = run_closed_loop(p, algo, _dataset(1.0, 1.0, 1.0, duration_s=3.0), settle_s=0.0)
     left, right, bl, br = _final_flaps(res)
     n = 8 * DEG
     # surge 0.0175 rad, lateral 0.035 rad, heave 0.035 rad per m/s^2 (static maps)

@@ -30,7 +30,7 @@ def test_the_future_is_the_next_preview_steps_demand_samples() -> None:
     problem = CueingProblem.from_preset("default")
     ds = make_step(duration_s=1.0)
     algo = _Recorder(problem, n=4)
-    run_closed_loop(problem, algo, ds)
+    run_closed_loop(problem, algo, ds, settle_s=0.0)
     r = problem.steps_per_control
     u = ds.resample(problem.sim_dt_s).heave_demand_mps2[::r]  # the control grid
     padded = np.concatenate([u, np.full(4, u[-1])])
