@@ -1,9 +1,11 @@
 """The design weights the model-based algorithms share (lqr and the MPCs).
 
-The optimal washout's cost ``J = int (Q e^2 + r1 theta^2 + r2 theta_dot^2 + R u^2) dt``
-(SPEC section 5, the thesis's weights as defaults), the shaping filter's ``gamma`` and the
-Pade order of the design model: their defaults, their search ranges for ``cuebench tune``
-and their validation, in one place.
+The optimal washout's cost ``J = int (Q e^2 + r1 theta^2 + r2 theta_dot^2 + R u^2 +
+Q_sus z_sus^2) dt`` (SPEC section 5, the thesis's weights as defaults; ``Q_sus`` weighs the
+sustained force error ``z_sus = LP1(F_seat - m u)`` of SPEC 12.4, a first-order low-pass at
+:data:`SUSTAINED_HZ`, default 0: the thesis's design), the shaping filter's ``gamma`` and
+the Pade order of the design model: their defaults, their search ranges for ``cuebench
+tune`` and their validation, in one place.
 """
 
 from __future__ import annotations
@@ -13,17 +15,23 @@ from typing import Any
 from cueing_bench.errors import ConfigError
 from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable
 
-__all__ = ["DESIGN_DEFAULTS", "DESIGN_TUNABLE", "read_design_params"]
+__all__ = ["DESIGN_DEFAULTS", "DESIGN_TUNABLE", "SUSTAINED_HZ", "read_design_params",
+           "sustained_hz"]
+
+#: Corner [Hz] of the first-order low-pass of the sustained-force output (SPEC 12.4).
+SUSTAINED_HZ = 0.5
 
 
 #: The thesis's weights and the design-model options, shared by every model-based
 #: algorithm (lqr and the MPCs): Q on the sensed error, r1 on theta [1/rad^2], r2 on the
-#: flap rate [s^2/rad^2], R on the flap acceleration [s^4/rad^2].
+#: flap rate [s^2/rad^2], R on the flap acceleration [s^4/rad^2], Q_sus on the sustained
+#: force error z_sus [1/N^2] (0: the thesis's design, without the z_sus state).
 DESIGN_DEFAULTS: dict[str, Any] = {
     "Q": 5.5e6,
     "r1": 1.25e4,
     "r2": 1.0e3,
     "R": 1.0e-4,
+    "Q_sus": 0.0,
     "gamma_radps": None,
     "pade_order": None,
 }
@@ -36,11 +44,20 @@ DESIGN_TUNABLE: dict[str, Tunable] = {
     "r1": Tunable(1.25e2, 1.25e6, log=True),
     "r2": Tunable(1e1, 1e5, log=True),
     "R": Tunable(1e-6, 1e-2, log=True),
+    # z_sus of 100 N costs Q_sus 1e4: 1e-5 .. 10 spans from nothing to far above the
+    # thesis's Q e^2 (5.5e6 x (1e-2)^2 = 550 for a typical sensed error)
+    "Q_sus": Tunable(1e-5, 1e1, log=True),
 }
 
 
+def sustained_hz(params: dict[str, Any]) -> float | None:
+    """The corner of the design model's sustained-force state: :data:`SUSTAINED_HZ` when
+    ``Q_sus > 0``, None (the model of section 4, unchanged) otherwise."""
+    return SUSTAINED_HZ if params["Q_sus"] > 0 else None
+
+
 def read_design_params(algo: CueingAlgorithm) -> dict[str, Any]:
-    """Validated ``Q, r1, r2, R, gamma, pade_order`` of a model-based algorithm.
+    """Validated ``Q, r1, r2, R, Q_sus, gamma, pade_order`` of a model-based algorithm.
 
     Raises
     ------
@@ -56,6 +73,7 @@ def read_design_params(algo: CueingAlgorithm) -> dict[str, Any]:
         "r1": algo._param_float("r1", minimum=0.0),
         "r2": algo._param_float("r2", minimum=0.0),
         "R": algo._param_float("R", strictly_positive=True),
+        "Q_sus": algo._param_float("Q_sus", minimum=0.0),
         "gamma": algo._param_float_or_none("gamma_radps", strictly_positive=True),
         "pade_order": order,
     }

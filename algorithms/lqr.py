@@ -19,7 +19,12 @@ from typing import Any, ClassVar
 
 import control as ct
 import numpy as np
-from cueing_bench.algorithms.design import DESIGN_DEFAULTS, DESIGN_TUNABLE, read_design_params
+from cueing_bench.algorithms.design import (
+    DESIGN_DEFAULTS,
+    DESIGN_TUNABLE,
+    read_design_params,
+    sustained_hz,
+)
 from cueing_bench.algorithms.seat_channels import SeatChannels
 from cueing_bench.errors import ConfigError
 from cueing_bench.model.exact import foh_blocks
@@ -34,8 +39,8 @@ __all__ = ["LQRWashout", "design_lqr"]
 _NO_SAMPLE = (0.0, 0.0, -1.0)
 
 
-def design_lqr(design_model: Any, Q: float, r1: float, r2: float, R: float
-               ) -> dict[str, Any]:
+def design_lqr(design_model: Any, Q: float, r1: float, r2: float, R: float,
+               Q_sus: float = 0.0) -> dict[str, Any]:
     """Solve the LQR of the optimal washout on a :class:`~cueing_bench.model.problem.DesignModel`.
 
     Parameters
@@ -45,6 +50,9 @@ def design_lqr(design_model: Any, Q: float, r1: float, r2: float, R: float
     Q, r1, r2, R : float
         Weights on the sensed error ``e``, ``theta`` [1/rad^2], ``theta_dot`` [s^2/rad^2]
         and the flap acceleration ``u`` [s^4/rad^2].
+    Q_sus : float
+        Weight on the sustained force error ``z_sus`` [1/N^2] (SPEC 12.4; needs a design
+        model with the ``z_sus`` state when > 0).
 
     Returns
     -------
@@ -56,6 +64,8 @@ def design_lqr(design_model: Any, Q: float, r1: float, r2: float, R: float
     B = design_model.B_u
     Cz = design_model.C_z
     Qx = Cz.T @ np.diag([Q, r1, r2]) @ Cz
+    if Q_sus:
+        Qx = Qx + design_model.sustained_weight(Q_sus)
     Qx = 0.5 * (Qx + Qx.T)  # python-control rejects round-off asymmetry
     Rm = np.array([[R]])
     try:
@@ -92,6 +102,9 @@ class LQRWashout(SeatChannels, CueingAlgorithm):
         Weight on the flap rate [s^2/rad^2], default 1e3.
     R : float
         Weight on the flap acceleration (control) [s^4/rad^2], default 1e-4; > 0.
+    Q_sus : float
+        Weight on the sustained force error ``z_sus = LP1(F_seat - m u)`` [1/N^2] (SPEC
+        12.4, a 0.5 Hz first-order low-pass), default 0: the design of section 5.
     gamma_radps : float or None
         Shaping-filter break frequency of the demand model [rad/s]; None = the problem's
         (1 rad/s).
@@ -168,8 +181,9 @@ class _Channel:
 
     def __init__(self, problem: CueingProblem, p: dict[str, Any], feedback: bool) -> None:
         Q, r1, r2, R = p["Q"], p["r1"], p["r2"], p["R"]
-        model = problem.design_model(gamma_radps=p["gamma"], pade_order=p["pade_order"])
-        d = design_lqr(model, Q, r1, r2, R)
+        model = problem.design_model(gamma_radps=p["gamma"], pade_order=p["pade_order"],
+                                     sustained_hz=sustained_hz(p))
+        d = design_lqr(model, Q, r1, r2, R, p["Q_sus"])
         poles = np.asarray(d["filter"].poles())
         if np.max(poles.real) >= -1e-9 * max(1.0, float(np.max(np.abs(poles)))):
             raise ConfigError(f"lqr: unstable or marginal design (filter pole "

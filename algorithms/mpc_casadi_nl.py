@@ -53,7 +53,12 @@ from typing import Any, ClassVar
 import casadi
 import daqp
 import numpy as np
-from cueing_bench.algorithms.design import DESIGN_DEFAULTS, DESIGN_TUNABLE, read_design_params
+from cueing_bench.algorithms.design import (
+    DESIGN_DEFAULTS,
+    DESIGN_TUNABLE,
+    read_design_params,
+    sustained_hz,
+)
 from cueing_bench.algorithms.mpc.backend import quiet_c_stdout
 from cueing_bench.algorithms.mpc.model import flap_model, terminal_lqr
 from cueing_bench.errors import ConfigError
@@ -141,8 +146,8 @@ class MPCCasadiNL(CueingAlgorithm):
         invisible.
     max_iter : int
         IPOPT iteration cap (default 100); hitting it is a solver failure.
-    Q, r1, r2, R : float
-        Cost weights as for ``lqr``.
+    Q, r1, r2, R, Q_sus : float
+        Cost weights as for ``lqr`` (``Q_sus`` on the sustained force error, SPEC 12.4).
     gamma_radps : float or None
         Shaping-filter break frequency [rad/s]; None = the problem's.
     pade_order : int or None
@@ -198,8 +203,13 @@ class MPCCasadiNL(CueingAlgorithm):
         self._rk = c.lever_m_per_rad * c.stiffness_Npm
         self._rc = c.lever_m_per_rad * c.damping_Nspm
         self._mass = c.mass_kg
-        model = prob.design_model(gamma_radps=dp["gamma"], pade_order=dp["pade_order"])
+        model = prob.design_model(gamma_radps=dp["gamma"], pade_order=dp["pade_order"],
+                                  sustained_hz=sustained_hz(dp))
         npc = model.n_perception
+        # the sustained-force state (SPEC 12.4), the last perception state, when Q_sus > 0
+        e_sus = np.zeros(npc)
+        if model.i_sustained is not None:
+            e_sus[model.i_sustained] = 1.0
         Ap = model.A[:npc, :npc]
         Bp = model.A[:npc, [model.i_theta]] / self._rk  # the force input
         Cp = model.C_z[0, :npc]
@@ -215,7 +225,7 @@ class MPCCasadiNL(CueingAlgorithm):
         self._decay = math.exp(-gamma * dt)
         # terminal cost: the DARE of the linear segment model, state [x_p, theta, v, d]
         fm = flap_model(prob, "segment", dp["Q"], dp["r1"], dp["r2"], dp["R"], dp["gamma"],
-                        dp["pade_order"])
+                        dp["pade_order"], dp["Q_sus"])
         _, P_term = terminal_lqr(fm)
         w, V = np.linalg.eigh(P_term)
         L_term = V * np.sqrt(np.clip(w, 0.0, None))  # P = L L'
@@ -268,6 +278,8 @@ class MPCCasadiNL(CueingAlgorithm):
             res += [sq(dp["r2"]) * v, sq(dp["R"]) / dt * (v - v_prev)]
             if j < N - 1:
                 res += [sq(dp["Q"]) * casadi.dot(casadi.DM(Cp), xp), sq(dp["r1"]) * th1]
+                if dp["Q_sus"] > 0:
+                    res.append(sq(dp["Q_sus"]) * casadi.dot(casadi.DM(e_sus), xp))
             g.append(v)
             lbg.append(-lim.rate_max_radps)
             ubg.append(lim.rate_max_radps)

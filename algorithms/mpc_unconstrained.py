@@ -42,7 +42,7 @@ class MPCUnconstrained(LinearMPC):
 
     Parameters
     ----------
-    model, Q, r1, r2, R, gamma_radps, pade_order, feedback, drive_target
+    model, Q, r1, r2, R, Q_sus, gamma_radps, pade_order, feedback, drive_target
         As for the MPCs (:class:`~cueing_bench.algorithms.mpc.linear.LinearMPC`): the
         prediction model, the cost weights, the design model's options, the drive's
         position feedback (default True) and the command interface of

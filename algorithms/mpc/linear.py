@@ -89,6 +89,9 @@ class LinearMPC(CueingAlgorithm):
     Q, r1, r2, R : float
         Cost weights as for ``lqr`` (sensed error, theta [1/rad^2], flap rate
         [s^2/rad^2], flap acceleration [s^4/rad^2]).
+    Q_sus : float
+        Weight on the sustained force error ``z_sus`` [1/N^2] as for ``lqr`` (SPEC 12.4),
+        default 0.
     gamma_radps : float or None
         Shaping-filter break frequency [rad/s]; None = the problem's.
     pade_order : int or None

@@ -133,7 +133,8 @@ def _kinematic_columns(fm: Any) -> set[int]:
 def build_mimo_mpc(problem: Any, *, horizon: int, prediction: str, form: str, model: str,
                    Q: float, r1: float, r2: float, R: float, gamma: float | None,
                    pade_order: int | None, contact: bool = False, blocking: Any = "none",
-                   blocked_horizon_s: float = 1.0, variables: str = "lqr") -> MIMOMatrices:
+                   blocked_horizon_s: float = 1.0, variables: str = "lqr",
+                   Q_sus: float = 0.0) -> MIMOMatrices:
     """Build the MIMO QP of a four-flap problem once (see the module docstring).
 
     Parameters as :func:`cueing_bench.algorithms.mpc.qp.build_mpc`.
@@ -162,7 +163,8 @@ def build_mimo_mpc(problem: Any, *, horizon: int, prediction: str, form: str, mo
     designs = tuple(channel_design(problem.channel_problem(ch), horizon=horizon,
                                    prediction=prediction, model=model, Q=Q, r1=r1, r2=r2,
                                    R=R, gamma=gamma, pade_order=pade_order,
-                                   blocking=blocking, blocked_horizon_s=blocked_horizon_s)
+                                   blocking=blocking, blocked_horizon_s=blocked_horizon_s,
+                                   Q_sus=Q_sus)
                     for ch in CHANNELS)
     d0 = designs[CHANNELS.index("heave")]
     fm0, af0 = d0.model, d0.accel

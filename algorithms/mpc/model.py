@@ -33,6 +33,7 @@ from typing import Any
 
 import control as ct
 import numpy as np
+from cueing_bench.algorithms.design import SUSTAINED_HZ
 from cueing_bench.errors import ConfigError
 from cueing_bench.model.exact import foh_blocks
 from numpy.typing import NDArray
@@ -77,8 +78,12 @@ class FlapModel:
 
 
 def flap_model(problem: Any, kind: str, Q: float, r1: float, r2: float, R: float,
-               gamma: float | None, pade_order: int | None) -> FlapModel:
+               gamma: float | None, pade_order: int | None, Q_sus: float = 0.0) -> FlapModel:
     """Discretise the shared design model at ``dt_s`` as ``segment`` or ``zoh``.
+
+    With ``Q_sus > 0`` the design model carries the sustained-force state of SPEC 12.4
+    (the last perception state, a 0.5 Hz first-order low-pass of the force error) and the
+    stage cost adds ``Q_sus z_sus^2`` [1/N^2].
 
     Raises
     ------
@@ -88,7 +93,9 @@ def flap_model(problem: Any, kind: str, Q: float, r1: float, r2: float, R: float
     if kind not in MODELS:
         raise ConfigError(f"mpc: parameter model must be one of {', '.join(MODELS)}, "
                           f"got {kind!r}")
-    dm = problem.design_model(gamma_radps=gamma, pade_order=pade_order)
+    dm = problem.design_model(gamma_radps=gamma, pade_order=pade_order,
+                              sustained_hz=SUSTAINED_HZ if Q_sus > 0 else None)
+    W_sus = dm.sustained_weight(Q_sus)
     dt = problem.dt_s
     A = dm.A
     npc, i_th, i_thd, i_n = dm.n_perception, dm.i_theta, dm.i_theta_dot, dm.i_demand
@@ -97,7 +104,7 @@ def flap_model(problem: Any, kind: str, Q: float, r1: float, r2: float, R: float
     Ce = np.zeros(n)
     Ce[:npc] = Cz[0, :npc]
     if kind == "zoh":
-        Qx = Cz.T @ np.diag([Q, r1, r2]) @ Cz
+        Qx = Cz.T @ np.diag([Q, r1, r2]) @ Cz + W_sus
         Qx = 0.5 * (Qx + Qx.T)
         mats = []
         for hold in (False, True):
@@ -138,7 +145,7 @@ def flap_model(problem: Any, kind: str, Q: float, r1: float, r2: float, R: float
     A_dec = A_hold.copy()
     A_dec[i_n, i_n] = math.exp(A[i_n, i_n] * dt)  # A[i_n, i_n] = -gamma
     acc = R / dt**2
-    Qx = Q * np.outer(Ce, Ce)
+    Qx = Q * np.outer(Ce, Ce) + W_sus
     Qx[i_th, i_th] += r1
     Qx[i_thd, i_thd] += acc
     Nx = np.zeros(n)

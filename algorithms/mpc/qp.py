@@ -153,7 +153,7 @@ class ChannelDesign:
 def channel_design(problem: Any, *, horizon: int, prediction: str, model: str, Q: float,
                    r1: float, r2: float, R: float, gamma: float | None,
                    pade_order: int | None, blocking: Any = "none",
-                   blocked_horizon_s: float = 1.0) -> ChannelDesign:
+                   blocked_horizon_s: float = 1.0, Q_sus: float = 0.0) -> ChannelDesign:
     """Model, terminal LQR, block schedule and block model of ``problem``'s flap (the part
     of :func:`build_mpc` that does not depend on the QP form or the constraints).
 
@@ -166,7 +166,7 @@ def channel_design(problem: Any, *, horizon: int, prediction: str, model: str, Q
     if prediction not in PREDICTIONS:
         raise ConfigError(f"mpc: parameter prediction must be one of {', '.join(PREDICTIONS)}"
                           f", got {prediction!r}")
-    fm = flap_model(problem, model, Q, r1, r2, R, gamma, pade_order)
+    fm = flap_model(problem, model, Q, r1, r2, R, gamma, pade_order, Q_sus)
     af = accel_form(fm)
     K, P_term = terminal_lqr(fm)
     N = horizon
@@ -189,7 +189,8 @@ def channel_design(problem: Any, *, horizon: int, prediction: str, model: str, Q
 def build_mpc(problem: Any, *, horizon: int, prediction: str, form: str, model: str,
               Q: float, r1: float, r2: float, R: float, gamma: float | None,
               pade_order: int | None, contact: bool = False, blocking: Any = "none",
-              blocked_horizon_s: float = 1.0, variables: str = "lqr") -> MPCMatrices:
+              blocked_horizon_s: float = 1.0, variables: str = "lqr",
+              Q_sus: float = 0.0) -> MPCMatrices:
     """Build the scaled QP of the cueing MPC once (see the module docstring).
 
     Parameters
@@ -206,6 +207,8 @@ def build_mpc(problem: Any, *, horizon: int, prediction: str, form: str, model: 
         ``segment`` or ``zoh``.
     Q, r1, r2, R : float
         Cost weights.
+    Q_sus : float
+        Weight on the sustained force error [1/N^2] (SPEC 12.4; 0: without it).
     gamma, pade_order : float or None, int or None
         Design-model options (None: the problem's).
     contact : bool
@@ -226,7 +229,7 @@ def build_mpc(problem: Any, *, horizon: int, prediction: str, form: str, model: 
         raise ConfigError(f"mpc: parameter form must be condensed or sparse, got {form!r}")
     d = channel_design(problem, horizon=horizon, prediction=prediction, model=model, Q=Q,
                        r1=r1, r2=r2, R=R, gamma=gamma, pade_order=pade_order,
-                       blocking=blocking, blocked_horizon_s=blocked_horizon_s)
+                       blocking=blocking, blocked_horizon_s=blocked_horizon_s, Q_sus=Q_sus)
     if d.preview and form == "sparse":
         raise ConfigError("mpc: prediction='preview' needs form='condensed'")
     fm, af, K, bm, lengths, m, tau = d.model, d.accel, d.K, d.blocks, d.lengths, d.m, d.tau

@@ -58,6 +58,9 @@ class DesignModel:
         State indices of theta, theta_dot and the demand state ``x_n``.
     gamma_radps : float
         Shaping-filter break frequency [rad/s].
+    i_sustained : int or None
+        State index of the sustained-force state ``z_sus`` (SPEC 12.4; the last state of
+        the perception block), None without it.
     """
 
     continuous: ct.StateSpace
@@ -66,6 +69,16 @@ class DesignModel:
     i_theta_dot: int
     i_demand: int
     gamma_radps: float
+    i_sustained: int | None = None
+
+    def sustained_weight(self, Q_sus: float) -> NDArray[np.float64]:
+        """The state weight ``Q_sus e_s e_s'`` of the sustained-force cost ``Q_sus
+        z_sus^2`` [1/N^2] (zeros without the state)."""
+        n = self.A.shape[0]
+        W = np.zeros((n, n))
+        if self.i_sustained is not None:
+            W[self.i_sustained, self.i_sustained] = Q_sus
+        return W
 
     @property
     def A(self) -> NDArray[np.float64]:
@@ -79,8 +92,8 @@ class DesignModel:
 
     @property
     def C_z(self) -> NDArray[np.float64]:
-        """Output matrix of ``z = [e, theta, theta_dot]``."""
-        return np.asarray(self.continuous.C)
+        """Output matrix of ``z = [e, theta, theta_dot]`` (without ``z_sus``)."""
+        return np.asarray(self.continuous.C)[:3]
 
     def discrete(self, dt_s: float) -> ct.StateSpace:
         """Exact zero-order-hold discretisation at ``dt_s`` [s]."""
@@ -375,7 +388,8 @@ class CueingProblem:
 
     # ------------------------------------------------------------------ design model
     def design_model(self, *, gamma_radps: float | None = None,
-                     pade_order: int | None = None) -> DesignModel:
+                     pade_order: int | None = None,
+                     sustained_hz: float | None = None) -> DesignModel:
         """The LTI design model of SPEC section 4 (continuous, python-control).
 
         Parameters
@@ -384,6 +398,12 @@ class CueingProblem:
             Shaping-filter break frequency [rad/s]; default the problem's.
         pade_order : int, optional
             Pade order of the perception delay; default the problem's.
+        sustained_hz : float, optional
+            Add the sustained-force state of SPEC 12.4, ``z_sus = LP1(F_seat - m u)`` with
+            a first-order low-pass of this corner [Hz], as the last state of the
+            perception block (it is driven by the same force ``r k theta + r c_s
+            theta_dot - m x_n``), and the output ``z_sus`` [N] after ``theta_dot``. None
+            (default): the model of section 4, unchanged.
         """
         gamma = self.gamma_radps if gamma_radps is None else float(gamma_radps)
         if not (math.isfinite(gamma) and gamma > 0):
@@ -395,6 +415,14 @@ class CueingProblem:
         Ap, Bp, Cp, Dp = scipy.signal.tf2ss(num, den)  # controllable companion form
         if np.any(np.abs(Dp) > 0):
             raise ConfigError("the perception design model must be strictly proper")
+        if sustained_hz is not None:
+            if not (math.isfinite(sustained_hz) and sustained_hz > 0):
+                raise ConfigError(f"sustained_hz must be > 0, got {sustained_hz}")
+            w = 2.0 * math.pi * sustained_hz
+            k_p = Ap.shape[0]
+            Ap = np.block([[Ap, np.zeros((k_p, 1))], [np.zeros((1, k_p)), np.array([[-w]])]])
+            Bp = np.vstack([Bp, [[w]]])
+            Cp = np.hstack([Cp, [[0.0]]])
         npc = Ap.shape[0]
         c = self.plant.cushion
         r, k, cs, m = c.lever_m_per_rad, c.stiffness_Npm, c.damping_Nspm, c.mass_kg
@@ -410,14 +438,22 @@ class CueingProblem:
         B = np.zeros((n, 2))
         B[i_thd, 0] = 1.0
         B[i_n, 1] = gamma
-        C = np.zeros((3, n))
+        n_out = 3 if sustained_hz is None else 4
+        C = np.zeros((n_out, n))
         C[0, :npc] = Cp[0]
         C[1, i_th] = 1.0
         C[2, i_thd] = 1.0
         states = [f"x_p{j}" for j in range(npc)] + ["theta", "theta_dot", "x_n"]
-        sys = ct.ss(A, B, C, np.zeros((3, 2)), inputs=["u", "w"], outputs=["e", "theta",
-                    "theta_dot"], states=states, name="cueing_design_model")
-        return DesignModel(sys, npc, i_th, i_thd, i_n, gamma)
+        outputs = ["e", "theta", "theta_dot"]
+        i_sus = None
+        if sustained_hz is not None:
+            i_sus = npc - 1
+            C[3, i_sus] = 1.0
+            states[i_sus] = "z_sus"
+            outputs.append("z_sus")
+        sys = ct.ss(A, B, C, np.zeros((n_out, 2)), inputs=["u", "w"], outputs=outputs,
+                    states=states, name="cueing_design_model")
+        return DesignModel(sys, npc, i_th, i_thd, i_n, gamma, i_sus)
 
 
 class FrozenDict(dict[str, Any]):
