@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "AT_LIMIT_RAD",
+    "AT_LIMIT_RTOL",
     "CUE_THRESHOLD_FRAC",
     "CUE_WINDOW_S",
     "LATERAL_ON_RAD",
@@ -298,12 +299,19 @@ def cue_step_response(t_s: ArrayLike, force_seat_N: ArrayLike, force_vehicle_N: 
 
 
 # ---------------------------------------------------------------------- actuator
+#: A peak within this relative distance of its limit is at the limit (round-off of the
+#: plant's limited motion: the plant never exceeds a limit).
+AT_LIMIT_RTOL = 1e-9
+
+
 def peak_frac(x: ArrayLike, limit: float | None) -> float:
-    """``max |x| / limit`` (dimensionless); NaN when there is no limit."""
+    """``max |x| / limit`` (dimensionless, in [0, 1] for a limited signal: a peak within
+    :data:`AT_LIMIT_RTOL` above the limit is the limit); NaN when there is no limit."""
     if limit is None or limit <= 0:
         return math.nan
     x = as_array(x)
-    return float(np.max(np.abs(x)) / limit) if x.size else 0.0
+    frac = float(np.max(np.abs(x)) / limit) if x.size else 0.0
+    return 1.0 if 1.0 < frac <= 1.0 + AT_LIMIT_RTOL else frac
 
 
 def limit_active_frac(*flags: ArrayLike) -> float:
@@ -320,7 +328,7 @@ MIN_STEP_RAD = 0.1 * math.pi / 180.0
 
 
 def step_response(t_s: ArrayLike, theta_rad: ArrayLike, step_time_s: float, *,
-                  band_frac: float = 0.02) -> dict[str, float]:
+                  band_frac: float = 0.02, direction: float = 0.0) -> dict[str, float]:
     """Rise, overshoot and settling of the flap angle's change after a step at
     ``step_time_s``.
 
@@ -330,8 +338,9 @@ def step_response(t_s: ArrayLike, theta_rad: ArrayLike, step_time_s: float, *,
     above 90 % (after the step); ``overshoot_frac = max(0, (max x - final) / final)``;
     ``settling_time_s`` is the time after the step at which ``x`` enters the ``band_frac``
     band around ``final`` for the last time (0 when it never leaves). All NaN when the
-    flap's final change is below :data:`MIN_STEP_RAD` (it did not respond) or there is no
-    sample after the step.
+    flap's final change is below :data:`MIN_STEP_RAD` (it did not respond), when its sign
+    is not ``direction`` (the sign of the demand's step; 0: either) (the flap settled the
+    other way: no step response to measure), or there is no sample after the step.
     """
     t, th = as_array(t_s), as_array(theta_rad)
     nan = {"rise_time_s": math.nan, "overshoot_frac": math.nan, "settling_time_s": math.nan}
@@ -341,7 +350,7 @@ def step_response(t_s: ArrayLike, theta_rad: ArrayLike, step_time_s: float, *,
     before = np.flatnonzero(~after)
     pre = float(th[before[-1]]) if before.size else float(th[0])
     change = float(th[-1]) - pre
-    if abs(change) < MIN_STEP_RAD:
+    if abs(change) < MIN_STEP_RAD or change * direction < 0:
         return nan
     sign = math.copysign(1.0, change)
     ta, tha = t[after], sign * (th[after] - pre)

@@ -385,16 +385,19 @@ METRICS: tuple[Metric, ...] = (
            "control steps whose solver failed or hit its limit (status solver_failure "
            "above 1 % of steps)", None, _t(0.0, 0.0)),
     Metric("rise_time_s", "s", "lower",
-           "10-90 % rise time of the flap angle after the step (of its final value)",
+           "10-90 % rise time of the flap angle's change after the step (of its final "
+           "change, either sign; empty when the flap does not follow the step)",
            lambda s: s.theta_step["rise_time_s"], _t(0.05, 0.005), "step",
-           empty_reason="the flap angle changes by less than 0.1 deg after the step"),
+           empty_reason="the flap angle changes by less than 0.1 deg after the step, or settles "
+                        "against the step's direction"),
     Metric("overshoot_frac", "1", "lower",
-           "overshoot of the flap angle over its final value",
+           "overshoot of the flap angle's change over its final change",
            lambda s: s.theta_step["overshoot_frac"], _t(0.05, 0.005), "step",
-           empty_reason="the flap angle changes by less than 0.1 deg after the step"),
+           empty_reason="the flap angle changes by less than 0.1 deg after the step, or settles "
+                        "against the step's direction"),
     Metric("settling_time_s", "s", "lower",
-           "last entry of the flap angle into the 2 % band of its final value, after the "
-           "step", lambda s: s.theta_step["settling_time_s"], _t(0.05, 0.01), "step",
+           "last entry of the flap angle's change into the 2 % band of its final change, "
+           "after the step", lambda s: s.theta_step["settling_time_s"], _t(0.05, 0.01), "step",
            empty_reason="the flap does not settle into the 2 % band before the end, or "
                         "changes by less than 0.1 deg"),
     Metric("cue_rise_time_s", "s", "abs_lower",

@@ -8,6 +8,7 @@ the cross-scoring under the perception model the run's model declares as its
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
@@ -172,7 +173,11 @@ class RunSignals:
     def theta_step(self) -> dict[str, float]:
         """:func:`step_response` of the flap angle."""
         assert self.step_time_s is not None
-        return step_response(self.col("t_s"), self.col("theta_rad"), self.step_time_s)
+        t, fv = self.col("t_s"), self.col("force_vehicle_N")
+        before, after = fv[t < self.step_time_s - 1e-12], fv[t >= self.step_time_s - 1e-12]
+        jump = float(after[0] - before[-1]) if before.size and after.size else 0.0
+        return step_response(t, self.col("theta_rad"), self.step_time_s,
+                             direction=math.copysign(1.0, jump) if jump else 0.0)
 
     @cached_property
     def cue_step(self) -> dict[str, float]:

@@ -59,6 +59,8 @@ def test_false_cue_fraction_of_known_intervals() -> None:
 def test_peak_fraction_and_limit_activity() -> None:
     assert fn.peak_frac([0.1, -0.3, 0.2], 0.6) == pytest.approx(0.5)
     assert math.isnan(fn.peak_frac([1.0], None))
+    assert fn.peak_frac([0.6 * (1 + 1e-12)], 0.6) == 1.0  # round-off at the limit
+    assert fn.peak_frac([0.6 * 1.01], 0.6) == pytest.approx(1.01)  # a real excess shows
     a = np.array([True, False, False, False])
     b = np.array([False, True, False, False])
     assert fn.limit_active_frac(a, b) == pytest.approx(0.5)
@@ -93,6 +95,10 @@ def test_step_response_of_first_and_second_order() -> None:
     # from a preload: the change, not the absolute angle
     pre = fn.step_response(t, 0.07 + 0.01 * y, 1.0)
     assert pre["rise_time_s"] == pytest.approx(s["rise_time_s"], abs=1e-12)
+    # a flap that settles against the step's direction: empty (the MPC's 9.41 on
+    # step_neg_2mps2 without a preload was such a ratio)
+    assert all(math.isnan(v) for v in fn.step_response(t, y, 1.0, direction=-1.0).values())
+    assert fn.step_response(t, -y, 1.0, direction=-1.0) == neg
     # a flap that does not respond (final change below 0.1 deg): empty, not a ratio of noise
     assert all(math.isnan(v) for v in fn.step_response(t, 1e-4 * y, 1.0).values())
 
