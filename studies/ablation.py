@@ -231,11 +231,14 @@ def report(out: Path, md: Path) -> None:
         decomp.append((name, ratios))
         terms = factorial(m)
         gap = terms[0][1]
+        gap_sure = not (terms[0][2] <= 0.0 <= terms[0][3])  # shares only of a real gap
         lines += ["", "2x2 factorial of feedback x constraints (mpc_unconstrained / mpc_daqp, "
                   "feedback off / on) on log(SGM + shift), paired bootstrap:", "",
-                  "| term | log value [95 % CI] | share of the gap |", "|---|---|---|"]
+                  "| term | log value [95 % CI] | share of the gap (when its interval "
+                  "excludes 0) |", "|---|---|---|"]
         for tname, v, lo, hi in terms:
-            share = f"{100 * v / gap:.0f} %" if gap and tname != FACTORIAL[0] else "-"
+            share = (f"{100 * v / gap:.0f} %" if gap_sure and tname != FACTORIAL[0]
+                     else "-")
             lines.append(f"| {tname} | {v:.3f} [{lo:.3f}, {hi:.3f}] | {share} |")
         factorials[name] = terms
         # where does the MPC lose to a simpler baseline with the same information?
@@ -258,22 +261,27 @@ def report(out: Path, md: Path) -> None:
     nominal = factorials.get("nominal")
     if nominal is not None:  # the finding first
         t = {name: (v, lo, hi) for name, v, lo, hi in nominal}
-        gap = t[FACTORIAL[0]][0]
+        gap, glo, ghi = t[FACTORIAL[0]]
 
-        def pct(key: str) -> str:
+        def term(key: str) -> str:
             v, lo, hi = t[key]
-            return f"{100 * v / gap:.0f} % [{100 * lo / gap:.0f}, {100 * hi / gap:.0f}]"
+            return f"{v:+.3f} [{lo:+.3f}, {hi:+.3f}]"
 
+        if glo <= 0.0 <= ghi:
+            verdict = ("the gap's interval contains 0, so shares of it are not meaningful and "
+                       "none is given")
+        else:
+            fb, con = (100 * t[FACTORIAL[i]][0] / gap for i in (6, 7))
+            verdict = f"as shares of the gap: Shapley feedback {fb:.0f} %, constraints {con:.0f} %"
         lines[2:2] = [
-            f"Nominal, feedback and constraint handling together take the MPC's SGM "
-            f"cue_nrmse from its unconstrained open-loop twin down by a log gap of "
-            f"{gap:.3f} [{t[FACTORIAL[0]][1]:.3f}, {t[FACTORIAL[0]][2]:.3f}]. Attributed "
-            f"feedback first: feedback {pct(FACTORIAL[1])}, constraints "
-            f"{pct(FACTORIAL[2])} of the gap; constraints first: constraints "
-            f"{pct(FACTORIAL[3])}, feedback {pct(FACTORIAL[4])}; the interaction is "
-            f"{pct(FACTORIAL[5])}. Shapley average: feedback {pct(FACTORIAL[6])}, "
-            f"constraints {pct(FACTORIAL[7])} (shares of the point gap; intervals of each "
-            "term over the point gap).", ""]
+            "Nominal, on log(SGM cue_nrmse + shift), mpc_unconstrained[no_feedback] minus "
+            "mpc_daqp (the gap that feedback and constraints together make) is "
+            f"{term(FACTORIAL[0])}; "
+            f"feedback first: feedback {term(FACTORIAL[1])}, constraints {term(FACTORIAL[2])}; "
+            f"constraints first: constraints {term(FACTORIAL[3])}, feedback "
+            f"{term(FACTORIAL[4])}; interaction {term(FACTORIAL[5])}; Shapley average: "
+            f"feedback {term(FACTORIAL[6])}, constraints {term(FACTORIAL[7])} (positive: "
+            f"the factor lowers the score). {verdict[0].upper() + verdict[1:]}.", ""]
     text = "\n".join(lines[:6] + head + lines[6:]) + "\n"  # the summary after the header
     md.write_text(text)
     print(f"wrote {md}")

@@ -322,7 +322,7 @@ def _blocks(out: Path, results: pd.DataFrame, meta: dict[str, Any], lb: dict[str
                         "averages of its scored cue_nrmse values."))
             b.append(_table(agg))
         for name, caption in figs["problems"].get(p_hash, []):
-            if name.startswith(("scores_", "critical_difference", "heatmap_")):
+            if name.startswith(("scores_", "critical_difference", "heatmap_", "pathways")):
                 b.append(("img", (name, caption)))
     failed = results[results["status"] != "ok"]
     if len(failed):

@@ -326,6 +326,45 @@ def _intervals(entries: list[dict[str, Any]], groups: list[str], title_suffix: s
     return fig
 
 
+def _pathways(sens: dict[str, Any], refs: set[str], title_suffix: str) -> Figure | None:
+    """Each algorithm's SGM of the onset pathway (w = 0) against that of the sustained
+    pathway (w = inf), the Pareto front of the two drawn (SPEC 12.2)."""
+    weights = {e["name"]: e for e in (sens or {}).get("weights", [])}
+    if "0" not in weights or "inf" not in weights:
+        return None
+    onset, sus = weights["0"]["sgm"], weights["inf"]["sgm"]
+    labels = [lb for lb in onset if onset.get(lb) is not None and sus.get(lb) is not None]
+    if not labels:
+        return None
+    fig = Figure(figsize=(6.0, 4.4), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    xs = np.array([onset[lb] for lb in labels])
+    ys = np.array([sus[lb] for lb in labels])
+    order = np.argsort(xs)
+    front, best = [], math.inf
+    for i in order:
+        if ys[i] < best:
+            front.append(int(i))
+            best = float(ys[i])
+    ax.plot(xs[front], ys[front], "-", color="0.7", lw=1.0, zorder=1,
+            label="Pareto front")
+    spots: dict[tuple[float, float], list[str]] = {}  # tied algorithms share one label
+    for i, lb in enumerate(labels):
+        spots.setdefault((round(float(xs[i]), 4), round(float(ys[i]), 4)), []).append(lb)
+    for (x, y), names in spots.items():
+        ref = all(n in refs for n in names)
+        ax.plot([x], [y], "o", color="0.5" if ref else "C0", ms=5, zorder=2)
+        ax.annotate(", ".join(names), (x, y), fontsize=7, xytext=(4, 3),
+                    textcoords="offset points")
+    ax.set_xlabel("SGM sensed_nrmse (onset pathway)")
+    ax.set_ylabel("SGM sustained_force_nrmse (sustained pathway)")
+    ax.set_title(f"the two pathways per algorithm{title_suffix} (lower is better)",
+                 fontsize=10)
+    ax.legend(fontsize=7, loc="upper right")
+    return fig
+
+
 def _cd_diagram(tests: dict[str, Any], title_suffix: str) -> Figure | None:
     if not tests or tests.get("nemenyi_p") is None:
         return None
@@ -453,6 +492,12 @@ def iter_figures(out: Path, results: pd.DataFrame, meta: dict[str, Any],
             yield FigureItem(f"scores_cue_nrmse{suffix}", "scores with 95 % bootstrap "
                              f"intervals per dataset group{title_suffix}", "problem", p_hash,
                              "", fig)
+        with _style():
+            fig = _pathways(pinfo.get("sensitivity") or {}, set(pinfo.get("references") or ()),
+                            title_suffix)
+        if fig is not None:
+            yield FigureItem(f"pathways{suffix}", "onset against sustained pathway per "
+                             f"algorithm{title_suffix}", "problem", p_hash, "", fig)
         with _style():
             fig = _cd_diagram(pinfo.get("friedman") or {}, title_suffix)
         if fig is not None:

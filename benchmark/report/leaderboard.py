@@ -169,9 +169,9 @@ def _weighted(table: pd.DataFrame, w: float) -> pd.Series:
 
 def _sensitivity_entry(name: str, matrix: pd.DataFrame, ranked: list[str],
                        headline: dict[str, float]) -> dict[str, Any]:
-    """One ranking of the sensitivity tables: each label's SGM, its rank, and Kendall's
-    tau of the ranking against the headline's."""
-    sgm = {lb: _sgm(matrix.loc[lb].dropna().to_numpy(), SHIFT) for lb in ranked}
+    """One ranking of the sensitivity tables: each label's SGM (references included), the
+    ranked labels' ranks, and Kendall's tau of the ranking against the headline's."""
+    sgm = {str(lb): _sgm(matrix.loc[lb].dropna().to_numpy(), SHIFT) for lb in matrix.index}
     ranks = dict(zip(ranked, tied_ranks([sgm[lb] for lb in ranked], method="min"),
                      strict=True))
     both = [lb for lb in ranked if math.isfinite(sgm[lb]) and lb in headline]

@@ -118,7 +118,9 @@ def sensitivity_frame(lb: dict[str, Any], problem_hash: str, kind: str) -> pd.Da
     for lb_ in labels:
         row = {"algorithm": lb_}
         for e in entries:
-            row[f"{head}{e['name']}"] = f"{fmt(e['sgm'].get(lb_), 3)} ({e['rank'].get(lb_)})"
+            rank = e["rank"].get(lb_)
+            row[f"{head}{e['name']}"] = (f"{fmt(e['sgm'].get(lb_), 3)}"
+                                         + (f" ({rank})" if rank is not None else " (ref.)"))
         rows.append(row)
     tau = {"algorithm": "Kendall's tau vs headline"}
     for e in entries:

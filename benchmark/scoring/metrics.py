@@ -410,15 +410,15 @@ METRICS: tuple[Metric, ...] = (
            lambda s: s.cue_step["cue_overshoot_frac"], _t(0.05, 0.005), "step",
            empty_reason=_NO_RISE + " (no rise, no overshoot)"),
     Metric("sensed_nrmse_heave", "1", "lower",
-           "sensed_nrmse of the heave channel alone (empty when its RMS(y_a) = 0)",
+           "sensed_nrmse of the heave channel alone (with the channel's floor)",
            _channel_nrmse("heave"), _t(0.01, 1e-9)),
     Metric("sensed_nrmse_lateral", "1", "lower",
            "sensed_nrmse of the lateral channel, (F_L - F_R)/2 vs lateral_gain (m_pan/2) "
-           "u_y (four-flap seat; empty when its RMS(y_a) = 0)",
+           "u_y (four-flap seat; with the channel's floor)",
            _channel_nrmse("lateral"), _t(0.01, 1e-9)),
     Metric("sensed_nrmse_surge", "1", "lower",
            "sensed_nrmse of the surge channel, F_BL + F_BR vs m_back u_x (four-flap seat; "
-           "empty when its RMS(y_a) = 0)", _channel_nrmse("surge"), _t(0.01, 1e-9)),
+           "with the channel's floor)", _channel_nrmse("surge"), _t(0.01, 1e-9)),
     *_ch_metrics("lateral"),
     *_ch_metrics("surge"),
     Metric("theta_peak_frac_surge", "1", "none",
