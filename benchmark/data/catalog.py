@@ -407,13 +407,14 @@ def trim(ds: Dataset, trim_s: float, where: str) -> Dataset:
     if int(keep.sum()) < 2:
         raise DatasetError(f"{where}: trim_s = {trim_s:g} s leaves fewer than two samples "
                            f"(the record is {ds.t_s[-1] - ds.t_s[0]:.6g} s long)")
+    first = float(ds.t_s[keep][0])
     step = ds.step_time_s
     if step is not None:
-        if step < t0:
+        if step < first:
             raise DatasetError(f"{where}: trim_s = {trim_s:g} s cuts off the step at "
                                f"{step:g} s")
-        step = step - t0
-    t = ds.t_s[keep] - t0
+        step = step - first
+    t = ds.t_s[keep] - first
     meta = {**ds.metadata, "trim_s": trim_s}
     exact = None if ds.heave_exact_mps2 is None else ds.heave_exact_mps2[keep]
     return Dataset(ds.name, t, ds.f_mps2[keep],

@@ -108,3 +108,21 @@ def test_output_files_follow_the_umask(tmp_path) -> None:
         subprocess.run([sys.executable, "-c", code], check=True)
         for name in ("results.csv", "results.meta.json"):
             assert (out / name).stat().st_mode & 0o777 == mode, (name, oct(mask))
+
+
+def test_a_version_4_table_gains_the_headline_and_its_reasons(tmp_path) -> None:
+    from cueing_bench.results.table import ADDED_COLUMNS
+
+    run(RunConfig(out=tmp_path, **FAST))
+    frame = pd.read_csv(tmp_path / "results.csv").drop(columns=list(ADDED_COLUMNS[5]))
+    frame["schema_version"] = 4
+    frame.to_csv(tmp_path / "results.csv", index=False)
+    res = read_results(tmp_path)
+    assert len(res) == 4 and set(res["schema_version"]) == {SCHEMA_VERSION}
+    assert res["cue_nrmse"].isna().all() and (res["not_applicable"] == "").all()
+    assert res["sensed_nrmse"].notna().all()
+    # a rerun fills the new columns
+    run(RunConfig(out=tmp_path, **FAST, rerun=True))
+    res = read_results(tmp_path)
+    assert res["cue_nrmse"].notna().all()
+    assert res["not_applicable"].str.contains("four-flap columns").all()

@@ -11,7 +11,36 @@ from cueing_bench.model.perception import available_perception_models
 REFERENCE = {
     "modified_borah": {0.1: 1.3602e-4, 1.0: 1.4620e-3, 10.0: 1.4583e-3},
     "thesis_reduced": {0.1: 1.3577e-4, 1.0: 1.4394e-3, 10.0: 8.1608e-4},
+    # SPEC 12.3 (exact delay)
+    "gum_1s": {0.1: 1.1518e-2, 1.0: 2.3025e-2, 10.0: 2.7407e-3},
 }
+
+# SPEC 12.2: E = ||P(s)/s||^2 [model units^2 s / N^2]
+STEP_ENERGY = {"modified_borah": 8.490e-7, "thesis_reduced": 7.310e-7, "gum_1s": 2.464e-4}
+
+
+@pytest.mark.parametrize("name", sorted(STEP_ENERGY))
+def test_step_energy_and_alternatives_match_spec_12(name: str) -> None:
+    model = get_perception(name)
+    assert model.step_energy == pytest.approx(STEP_ENERGY[name], rel=1e-3)
+    # independently: the energy of the simulated response to a unit step
+    from cueing_bench.model.exact import hold_segments
+
+    h = 1e-4
+    y = model.sensed(hold_segments(np.ones(200_000), h))  # 20 s: decayed (the 1 s mode
+    assert float(np.sum(y * y) * h) == pytest.approx(STEP_ENERGY[name], rel=2e-3)  # too)
+    assert model.alternative == {"modified_borah": "gum_1s", "thesis_reduced": "gum_1s",
+                                 "gum_1s": "modified_borah"}[name]
+    assert model.dc_gain == 0.0
+
+
+def test_sensed_from_steady_state_has_no_step() -> None:
+    from cueing_bench.model.exact import hold_segments
+
+    model = get_perception("modified_borah")
+    f = np.full(1000, 140.0)
+    assert np.max(np.abs(model.sensed_from_steady(hold_segments(f, 1e-3), 140.0))) == 0.0
+    assert np.max(np.abs(model.sensed(hold_segments(f, 1e-3)))) > 1e-3  # from rest: a step
 
 
 @pytest.mark.parametrize("name", sorted(REFERENCE))

@@ -44,3 +44,33 @@ def test_needs_preview_without_a_count_is_one_line(n) -> None:
     problem = CueingProblem.from_preset("default")
     with pytest.raises(AlgorithmError, match="preview_steps"):
         run_closed_loop(problem, _Recorder(problem, n=n), make_step(duration_s=0.5))
+
+
+def test_the_warm_up_leaves_a_step_from_zero_unchanged() -> None:
+    """Built-in steps start at u(0) = 0: 5 s of closed loop at zero demand leave every
+    state at rest, so section 5's reference figures hold (SPEC 12.1)."""
+    from cueing_bench import get_algorithm, load_dataset, simulate
+
+    problem = CueingProblem.from_preset("thesis")
+    ds = load_dataset("thesis_step")
+    for name in ("lqr", "mpc_daqp", "classical"):
+        algo = get_algorithm(name)
+        warm = simulate(problem, algo(problem.design_view()), ds)
+        cold = simulate(problem, algo(problem.design_view()), ds, settle_s=0.0)
+        for col in ("theta_cmd_rad", "theta_rad", "sensed_seat", "sensed_vehicle"):
+            np.testing.assert_allclose(warm[col], cold[col], rtol=0, atol=1e-12)
+
+
+def test_a_flight_that_starts_loaded_is_not_a_step_from_rest() -> None:
+    """A record whose first demand is not 0 starts in flight: the seat has settled on it
+    before t = 0 and the vehicle's perception is at steady state (SPEC 12.1)."""
+    from cueing_bench import get_algorithm, simulate
+    from cueing_bench.data.dataset import Dataset
+
+    problem = CueingProblem.from_preset("default")
+    t = np.arange(1001) * 0.01
+    ds = Dataset.from_heave_demand("loaded", t, np.full(t.size, 1.5))
+    frame = simulate(problem, get_algorithm("lqr")(problem.design_view()), ds)
+    assert float(np.max(np.abs(frame["sensed_vehicle"]))) == 0.0
+    # the seat holds about m u from the first sample on (lqr's slow mode still moves)
+    assert frame["force_seat_N"].iloc[0] == pytest.approx(70 * 1.5, rel=0.1)
