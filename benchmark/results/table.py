@@ -262,7 +262,7 @@ def read_results(path: Path, meta: Mapping[str, Any] | None = None) -> pd.DataFr
         raise ResultsError(f"{p}: unreadable results table, missing column(s) "
                            f"{', '.join(missing)}; fix or move it away")
     frame["message"] = frame["message"].fillna("")
-    frame["not_applicable"] = frame["not_applicable"].fillna("").astype(str)
+    frame["not_applicable"] = ["" if pd.isna(v) else str(v) for v in frame["not_applicable"]]
     for col in ("code_hash", "code_version", "params_hash", "dataset_hash"):
         frame[col] = frame[col].fillna("")
     for col in KEY:
