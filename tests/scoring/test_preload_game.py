@@ -29,7 +29,7 @@ class StaticFollower(CueingAlgorithm):
         self._max = self.problem.plant.limits.theta_max_rad
         self._offset = float(self.params["offset_N"])
 
-    def step(self, demand, future=None):  # noqa: ANN001, ANN201 - the scalar interface
+    def step(self, demand, future=None):
         theta = (self._mass * demand + self._offset) * self._per_N
         return min(max(theta, 0.0), self._max)
 
