@@ -107,6 +107,10 @@ def _parser() -> argparse.ArgumentParser:
     k = sub.add_parser("check", help="check an algorithm (name or module:Class) against the "
                        "interface contract (exit 1 when a rule fails)")
     k.add_argument("algorithm", metavar="ALGO")
+    k.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                   help="list every rule with its result and time")
+    k.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
+                   help="wall-time limit of the whole check (default 120 s)")
 
     c = sub.add_parser("compare", help="regression gate: exit 1 when CURRENT is worse")
     c.add_argument("baseline", metavar="BASELINE")
@@ -373,10 +377,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "tune":
             return _cmd_tune(args)
         if args.command == "check":
-            from cueing_bench.sim.checker import check_algorithm
+            from cueing_bench.sim.checker import TIME_LIMIT_S, check_algorithm
 
-            report = check_algorithm(args.algorithm, raise_on_failure=False)
-            print(report.summary())
+            limit = TIME_LIMIT_S if args.time_limit is None else args.time_limit
+            report = check_algorithm(args.algorithm, raise_on_failure=False,
+                                     time_limit_s=limit)
+            print(report.verbose() if getattr(args, "verbose", False) else report.summary())
             return 0 if report.ok else 1
         if args.command == "compare":
             return _cmd_compare(args)

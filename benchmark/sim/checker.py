@@ -30,6 +30,18 @@ Rules
     No command leaves the flap's (every flap's) angle limits, also with
     ``preload_deg = 4`` (an algorithm that refuses the preload with a
     :class:`~cueing_bench.errors.ConfigError` is listed as skipped there).
+``fits_control_period``
+    The median wall time of ``observe()`` + ``step()`` (over :data:`TIMING_STEPS` steps
+    of a step demand, after :data:`TIMING_WARMUP_STEPS` untimed ones) is within the
+    control period on every preset it checks; above half the period it passes with a
+    warning naming the measured time. It runs right after ``constructs``.
+
+The whole check has a time limit (``time_limit_s``, default :data:`TIME_LIMIT_S`): every
+closed loop runs with the time left as its budget, and when it runs out the rule that was
+running fails with the time it took and the remaining rules are listed as not run. When
+the time rule fails, the rules that run closed loops (:data:`LOOP_RULES`) are listed as
+not run: at that speed they would take longer than real time.
+Closed loops here use a :data:`CHECK_SETTLE_S` warm-up (SPEC 12.1's phase 2, shortened).
 
 On ``four_flap`` the algorithm is built as the harness builds it: itself when its
 ``channels`` are all three, else one instance per channel
@@ -43,13 +55,14 @@ import inspect
 import json
 import math
 import pickle
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from cueing_bench.data.dataset import Dataset
-from cueing_bench.errors import AlgorithmError, ConfigError
+from cueing_bench.errors import AlgorithmError, ConfigError, RowTimeoutError
 from cueing_bench.model.overrides import PRESETS
 from cueing_bench.model.problem import CueingProblem
 from cueing_bench.model.seat import FLAP_NAMES, flap_column
@@ -58,7 +71,18 @@ from cueing_bench.sim.loop import run_closed_loop
 from cueing_bench.sim.per_channel import ChannelSupportError, build_algorithm
 from cueing_bench.units import G0_MPS2
 
-__all__ = ["RULES", "AlgorithmCheckError", "CheckReport", "check_algorithm"]
+__all__ = ["CHECK_SETTLE_S", "RULES", "TIME_LIMIT_S", "TIMING_STEPS", "TIMING_WARMUP_STEPS",
+           "AlgorithmCheckError", "CheckReport", "check_algorithm"]
+
+#: Default time limit [s] of one ``check_algorithm`` call.
+TIME_LIMIT_S = 120.0
+#: Warm-up [s] of the check's closed loops (the harness's 5 s, shortened).
+CHECK_SETTLE_S = 0.5
+#: Timed steps of the time rule, and untimed steps before them (caches, first calls).
+TIMING_STEPS = 50
+TIMING_WARMUP_STEPS = 10
+#: Above this fraction of the control period the time rule warns.
+TIME_WARN_FRAC = 0.5
 
 
 class AlgorithmCheckError(AlgorithmError):
@@ -73,17 +97,46 @@ class CheckReport:
     failures: dict[str, list[str]] = field(default_factory=dict)
     passed: list[str] = field(default_factory=list)
     skipped: dict[str, str] = field(default_factory=dict)
+    warnings: dict[str, list[str]] = field(default_factory=dict)
+    not_run: dict[str, str] = field(default_factory=dict)
+    elapsed_s: dict[str, float] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
         return not self.failures
 
     def summary(self) -> str:
-        """One line per failed rule (or ``OK``)."""
+        """One line per failed rule (or ``OK``), then one per warning."""
         if self.ok:
-            return f"{self.algorithm}: OK ({len(self.passed)} rules)"
-        return "\n".join(f"{self.algorithm}: {rule}: {'; '.join(msgs)}"
-                         for rule, msgs in self.failures.items())
+            lines = [f"{self.algorithm}: OK ({len(self.passed)} rules)"]
+        else:
+            lines = [f"{self.algorithm}: {rule}: {'; '.join(msgs)}"
+                     for rule, msgs in self.failures.items()]
+        lines += [f"{self.algorithm}: warning: {rule}: {'; '.join(msgs)}"
+                  for rule, msgs in self.warnings.items()]
+        return "\n".join(lines)
+
+    def verbose(self) -> str:
+        """Every rule with its result and time, the skipped presets and the warnings."""
+        lines = []
+        for rule in RULES:
+            t = self.elapsed_s.get(rule)
+            took = f" ({t:.1f} s)" if t is not None else ""
+            if rule in self.failures:
+                lines.append(f"FAIL  {rule}{took}: {'; '.join(self.failures[rule])}")
+            elif rule in self.passed:
+                lines.append(f"PASS  {rule}{took}")
+            elif rule in self.not_run:
+                lines.append(f"----  {rule}: not run ({self.not_run[rule]})")
+            else:
+                lines.append(f"----  {rule}: not run (nothing built)")
+            for w in self.warnings.get(rule, []):
+                lines.append(f"      warning: {w}")
+        lines += [f"SKIP  {what}: {why}" for what, why in self.skipped.items()]
+        verdict = "OK" if self.ok else f"{len(self.failures)} rule(s) failed"
+        lines.append(f"{self.algorithm}: {verdict} ({len(self.passed)} of {len(RULES)} "
+                     f"rules passed, {sum(self.elapsed_s.values()):.1f} s)")
+        return "\n".join(lines)
 
 
 def _signals(problem: CueingProblem, duration_s: float) -> list[Dataset]:
@@ -109,8 +162,29 @@ def _build(cls: type[CueingAlgorithm], prob: CueingProblem, **params: Any) -> Cu
     return build_algorithm(cls, prob.design_view(), **params)
 
 
+class _TimeLimit(BaseException):
+    """The check's time limit ran out inside a rule (a BaseException, so that the rules'
+    own ``except Exception`` does not swallow it)."""
+
+
+_DEADLINE: list[float] = []  # the running check's deadline (perf_counter), if any
+
+
+def _loop(problem: CueingProblem, algo: CueingAlgorithm, ds: Dataset) -> Any:
+    """One closed loop of the check, within the time left (raises :class:`_TimeLimit`)."""
+    budget = None
+    if _DEADLINE:
+        budget = _DEADLINE[-1] - time.perf_counter()
+        if budget <= 0:
+            raise _TimeLimit
+    try:
+        return run_closed_loop(problem, algo, ds, budget_s=budget, settle_s=CHECK_SETTLE_S)
+    except RowTimeoutError:
+        raise _TimeLimit from None
+
+
 def _commands(problem: CueingProblem, algo: CueingAlgorithm, ds: Dataset) -> np.ndarray:
-    res = run_closed_loop(problem, algo, ds)
+    res = _loop(problem, algo, ds)
     frame = res.frame
     cols = ([flap_column("theta_cmd", f, "rad") for f in FLAP_NAMES]
             if problem.seat is not None else ["theta_cmd_rad"])
@@ -132,6 +206,7 @@ class _Context:
         self.instances: dict[str, tuple[CueingProblem, CueingAlgorithm]] = {}
         self.errors: dict[str, str] = {}
         self.skipped: dict[str, str] = {}
+        self.warnings: dict[str, list[str]] = {}
         for preset in presets:
             prob = CueingProblem.from_preset(preset)
             try:
@@ -205,7 +280,7 @@ def _within_limits(ctx: _Context) -> list[str]:
                     ctx.skipped[f"{preset}{label}"] = str(exc)
                     continue
                 for ds in _signals(problem, ctx.duration_s):
-                    res = run_closed_loop(problem, a, ds)
+                    res = _loop(problem, a, ds)
                     if res.command_violation_count:
                         out.append(f"{preset}{label}/{ds.name}: {res.command_violation_count} "
                                    "commands outside the angle limits")
@@ -292,9 +367,42 @@ def _feedback(ctx: _Context) -> list[str]:
     return out
 
 
+def _fits_period(ctx: _Context) -> list[str]:
+    """The median ``observe()`` + ``step()`` fits the control period (warns above half)."""
+    out = []
+    for preset, (prob, algo) in ctx.instances.items():
+        n = TIMING_WARMUP_STEPS + TIMING_STEPS
+        h = prob.sim_dt_s
+        t = np.arange(n * prob.steps_per_control + 1, dtype=np.float64) * h
+        if prob.seat is not None:
+            f = np.zeros((t.size, 3))
+            f[:, 2] = -(G0_MPS2 + 2.0)
+            ds = Dataset("check_timing", t, f)
+        else:
+            ds = Dataset.from_heave_demand("check_timing", t, np.full(t.size, 2.0))
+        budget = None if not _DEADLINE else _DEADLINE[-1] - time.perf_counter()
+        if budget is not None and budget <= 0:
+            raise _TimeLimit
+        try:
+            res = run_closed_loop(prob, algo, ds, budget_s=budget, settle_s=0.0)
+        except RowTimeoutError:
+            raise _TimeLimit from None
+        med_us = float(np.median(res.step_time_ns[TIMING_WARMUP_STEPS:])) / 1e3
+        period_us = prob.dt_s * 1e6
+        text = (f"{preset}: median observe() + step() {med_us:.4g} us against the control "
+                f"period {period_us:.4g} us")
+        if med_us > period_us:
+            out.append(text)
+        elif med_us > TIME_WARN_FRAC * period_us:
+            ctx.warnings.setdefault("fits_control_period", []).append(
+                text + f" (above {100 * TIME_WARN_FRAC:g} %)")
+    return out
+
+
 #: The rules, in the order they run.
 RULES: dict[str, Callable[[_Context], list[str]]] = {
     "constructs": _constructs,
+    "fits_control_period": _fits_period,
     "rejects_unknown_parameters": _rejects_unknown,
     "documents_parameters": _documents,
     "finite_commands": _finite,
@@ -306,8 +414,15 @@ RULES: dict[str, Callable[[_Context], list[str]]] = {
 }
 
 
+#: The rules that run closed loops: not run when the time rule failed (they would take
+#: longer than real time).
+LOOP_RULES = frozenset({"finite_commands", "deterministic", "problem_untouched",
+                        "feedback_interface", "within_limits"})
+
+
 def check_algorithm(cls: type[CueingAlgorithm] | str, *, presets: tuple[str, ...] = PRESETS,
-                    duration_s: float = 1.0, raise_on_failure: bool = True) -> CheckReport:
+                    duration_s: float = 1.0, raise_on_failure: bool = True,
+                    time_limit_s: float = TIME_LIMIT_S, timing: bool = True) -> CheckReport:
     """Check an algorithm class (or a registered name / ``module:Class``) against the
     interface contract (the rules of this module).
 
@@ -322,6 +437,12 @@ def check_algorithm(cls: type[CueingAlgorithm] | str, *, presets: tuple[str, ...
     raise_on_failure : bool
         Raise :class:`AlgorithmCheckError` listing every failure (default), else return
         the report.
+    time_limit_s : float
+        Wall-time limit [s] of the whole check (default :data:`TIME_LIMIT_S`); the rule
+        running when it is reached fails, the rest are listed as not run.
+    timing : bool
+        Run the time rule ``fits_control_period`` (default). False lists it as not run:
+        for a test suite on a loaded machine, where a measured time is no unit test.
 
     Raises
     ------
@@ -336,20 +457,46 @@ def check_algorithm(cls: type[CueingAlgorithm] | str, *, presets: tuple[str, ...
         raise AlgorithmCheckError(f"{cls!r} is not a CueingAlgorithm subclass")
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise ConfigError(f"duration_s must be > 0, got {duration_s}")
-    ctx = _Context(cls, tuple(presets), duration_s)
-    report = CheckReport(cls.algorithm_name(), skipped=ctx.skipped)
-    for rule, fn in RULES.items():
-        if rule != "constructs" and not ctx.instances and rule not in (
-                "rejects_unknown_parameters", "documents_parameters", "feedback_interface"):
-            continue
-        try:
-            problems = fn(ctx)
-        except Exception as exc:  # a rule must report, not crash
-            problems = [f"check raised {type(exc).__name__}: {exc}"]
-        if problems:
-            report.failures[rule] = problems
-        else:
-            report.passed.append(rule)
+    if not (math.isfinite(time_limit_s) and time_limit_s > 0):
+        raise ConfigError(f"time_limit_s must be > 0, got {time_limit_s}")
+    start = time.perf_counter()
+    _DEADLINE.append(start + time_limit_s)
+    try:
+        ctx = _Context(cls, tuple(presets), duration_s)
+        report = CheckReport(cls.algorithm_name(), skipped=ctx.skipped,
+                             warnings=ctx.warnings)
+        out_of_time = False
+        for rule, fn in RULES.items():
+            if out_of_time:
+                report.not_run[rule] = "the check's time limit was reached"
+                continue
+            if rule == "fits_control_period" and not timing:
+                report.not_run[rule] = "timing=False"
+                continue
+            if rule in LOOP_RULES and "fits_control_period" in report.failures:
+                report.not_run[rule] = ("too slow for its control period: its closed loops "
+                                        "would run slower than real time")
+                continue
+            if rule != "constructs" and not ctx.instances and rule not in (
+                    "rejects_unknown_parameters", "documents_parameters",
+                    "feedback_interface"):
+                continue
+            t0 = time.perf_counter()
+            try:
+                problems = fn(ctx)
+            except _TimeLimit:
+                out_of_time = True
+                problems = [f"stopped at the check's time limit of {time_limit_s:g} s "
+                            f"({time.perf_counter() - start:.1f} s in)"]
+            except Exception as exc:  # a rule must report, not crash
+                problems = [f"check raised {type(exc).__name__}: {exc}"]
+            report.elapsed_s[rule] = time.perf_counter() - t0
+            if problems:
+                report.failures[rule] = problems
+            else:
+                report.passed.append(rule)
+    finally:
+        _DEADLINE.pop()
     if raise_on_failure and not report.ok:
         raise AlgorithmCheckError(report.summary().replace("\n", " | "))
     return report

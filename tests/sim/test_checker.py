@@ -14,7 +14,9 @@ from cueing_bench.sim.checker import AlgorithmCheckError
 
 @pytest.mark.parametrize("name", [s.name for s in available_algorithms()])
 def test_every_registered_algorithm_keeps_the_contract(name) -> None:
-    report = check_algorithm(name, raise_on_failure=False)
+    # the time rule measures this machine under the test suite's load: a performance
+    # claim, not a unit test (tested below on a plugin far too slow for any machine)
+    report = check_algorithm(name, raise_on_failure=False, timing=False)
     assert report.ok, report.summary()
 
 
@@ -46,3 +48,34 @@ def test_the_good_plugin_passes_and_the_cli_says_so() -> None:
     bad = subprocess.run([sys.executable, "-m", "cueing_bench", "check",
                           "cueing_bench_dummy.broken:Noisy"], capture_output=True, text=True)
     assert bad.returncode == 1 and "deterministic" in bad.stdout
+
+
+def test_a_plugin_twice_too_slow_fails_the_time_rule_within_the_limit() -> None:
+    import time
+
+    from cueing_bench.sim.checker import RULES, TIME_LIMIT_S
+
+    t0 = time.perf_counter()
+    report = check_algorithm("cueing_bench_dummy.broken:TwiceTooSlow", raise_on_failure=False,
+                             presets=("default", "thesis"))
+    elapsed = time.perf_counter() - t0
+    assert "fits_control_period" in report.failures, report.summary()
+    assert "median observe() + step()" in report.failures["fits_control_period"][0]
+    assert elapsed < 30.0 < TIME_LIMIT_S  # it stops early: the loop rules are not run
+    assert "finite_commands" in report.not_run
+    # the time limit: reached, the running rule fails and the rest are listed as not run
+    short = check_algorithm("cueing_bench_dummy.broken:Good", raise_on_failure=False,
+                            presets=("default",), time_limit_s=1e-3)
+    assert not short.ok and short.not_run and set(short.not_run) < set(RULES)
+    assert any("time limit of 0.001 s" in m for msgs in short.failures.values() for m in msgs)
+
+
+def test_check_verbose_lists_every_rule() -> None:
+    from cueing_bench.sim.checker import RULES
+
+    proc = subprocess.run([sys.executable, "-m", "cueing_bench", "check", "-v",
+                           "cueing_bench_dummy.broken:Good"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    for rule in RULES:
+        assert f"PASS  {rule}" in proc.stdout, (rule, proc.stdout)
+    assert "rules passed" in proc.stdout

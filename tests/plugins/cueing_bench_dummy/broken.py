@@ -2,6 +2,7 @@
 
 import math
 import random
+import time
 
 import numpy as np
 from cueing_bench import CueingAlgorithm
@@ -95,3 +96,11 @@ class ObserveWrongSignature(Good):
 
     def observe(self, theta_rad):  # type: ignore[override]
         pass
+
+
+class TwiceTooSlow(Good):
+    """Sleeps twice its control period in every step (the time rule)."""
+
+    def step(self, demand, future=None):
+        time.sleep(2.0 * self.problem.dt_s)
+        return super().step(demand, future)
