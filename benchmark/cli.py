@@ -67,6 +67,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--jobs", type=int, default=None, metavar="N",
                    help="parallel processes (default 1; timings comparable only at 1)")
     r.add_argument("--rerun", action="store_true", help="recompute unchanged rows")
+    r.add_argument("--retry-failed", action="store_true",
+                   help="recompute the rows stored as error or timeout")
     r.add_argument("--timeseries", default=None, choices=["parquet", "csv", "none"],
                    help="time-series format (default parquet)")
     r.add_argument("--budget-s", type=float, default=None, metavar="S",
@@ -227,6 +229,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         cfg.jobs = args.jobs
     if args.rerun:
         cfg.rerun = True
+    if args.retry_failed:
+        cfg.retry_failed = True
     if args.timeseries is not None:
         cfg.timeseries = args.timeseries
     if args.budget_s is not None:

@@ -66,6 +66,9 @@ class RunConfig:
         Parallel worker processes (timings are only comparable at one row per core).
     rerun : bool
         Recompute rows even when unchanged.
+    retry_failed : bool
+        Recompute the selected rows whose stored status is ``error`` or ``timeout`` (a
+        plain run keeps them, and says how many it kept).
     timeseries : str
         ``parquet``, ``csv`` or ``none``.
     budget_s : float
@@ -98,6 +101,7 @@ class RunConfig:
     out: Path = Path("reports/latest")
     jobs: int = 1
     rerun: bool = False
+    retry_failed: bool = False
     timeseries: str = "parquet"
     budget_s: float = 600.0
     timing_repeats: int = 1
@@ -111,7 +115,7 @@ class RunConfig:
 
     #: Keys a run file may set.
     FILE_KEYS = ("preset", "problem", "algorithms", "datasets", "dataset_files", "params",
-                 "variants", "out", "jobs", "rerun", "timeseries", "budget_s",
+                 "variants", "out", "jobs", "rerun", "retry_failed", "timeseries", "budget_s",
                  "timing_repeats", "executor", "scheduler", "dask_workers", "figure_format")
 
     @classmethod
@@ -189,7 +193,7 @@ class RunConfig:
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 1000:
                 fail(key, "an integer from 1 to 1000", value)
-        for key in ("rerun", "report", "progress", "verbose"):
+        for key in ("rerun", "retry_failed", "report", "progress", "verbose"):
             if not isinstance(getattr(self, key), bool):
                 fail(key, "true or false", getattr(self, key))
         if self.timeseries not in _TIMESERIES:

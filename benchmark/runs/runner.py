@@ -21,6 +21,7 @@ The guarantees (README, "What a run guarantees"):
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -103,7 +104,8 @@ def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
             with store:
                 todo = _compute(store, executor, [plan], jobs=cfg.jobs,
                                 timing_repeats=cfg.timing_repeats, timeseries=cfg.timeseries,
-                                rerun=cfg.rerun, progress=cfg.progress, verbose=cfg.verbose)
+                                rerun=cfg.rerun, progress=cfg.progress, verbose=cfg.verbose,
+                                retry_failed=cfg.retry_failed)
                 frame = store.frame([t.key for t in plan.tasks])  # this run's selection
                 if cfg.report:
                     from cueing_bench.report.build import build_report
@@ -119,7 +121,7 @@ def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
 
 def _compute(store: ResultsDir, executor: Executor, plans: Sequence[RunPlan], *, jobs: int,
              timing_repeats: int, timeseries: str, rerun: bool, progress: bool,
-             verbose: bool) -> list[RowTask]:
+             verbose: bool, retry_failed: bool = False) -> list[RowTask]:
     """Describe the run in an open store and compute its pending rows; the rows computed."""
     hashes: dict[str, str] = {}
     datasets: dict[str, Any] = {}
@@ -129,7 +131,12 @@ def _compute(store: ResultsDir, executor: Executor, plans: Sequence[RunPlan], *,
     store.describe_run(executor, jobs=jobs, timing_repeats=timing_repeats,
                        timeseries=timeseries, problems=[p.problem for p in plans],
                        datasets=list(datasets.values()), code_hashes=hashes)
-    todo = store.pending([t for p in plans for t in p.tasks], rerun)
+    tasks = [t for p in plans for t in p.tasks]
+    todo = store.pending(tasks, rerun, retry_failed)
+    kept = store.kept_failures(tasks, todo)
+    if kept:
+        print(f"kept {kept} failed row(s) (status error or timeout) from an earlier run; "
+              "retry them with --retry-failed (run(retry_failed=True))", file=sys.stderr)
     on_row, close_bar = progress_printer(len(todo), progress=progress, verbose=verbose)
     try:
         store.compute(todo, executor, on_row=on_row)

@@ -45,6 +45,9 @@ from cueing_bench.runs.tasks import RowOutcome, RowTask
 
 __all__ = ["SAVE_INTERVAL_S", "ResultsDir", "probe_writable"]
 
+#: Stored statuses that ``retry_failed`` computes again (a plain run keeps them).
+RETRIED_STATUSES = ("error", "timeout")
+
 #: While rows stream in, ``results.csv`` is rewritten at most this often [s] (and always
 #: when a computation ends, fails or is interrupted). A rewrite costs time in proportion
 #: to the table, so one per row made a long sweep's parent quadratic and left the workers
@@ -162,9 +165,23 @@ class ResultsDir:
         write_json(self.out / "results.meta.json", self.meta)
 
     # ------------------------------------------------------------------ rows
-    def pending(self, tasks: Sequence[RowTask], rerun: bool = False) -> list[RowTask]:
-        """The tasks whose rows are missing or stale (all of them with ``rerun``)."""
-        return [t for t in tasks if rerun or not is_current(self.table.find(t.key), t)]
+    def pending(self, tasks: Sequence[RowTask], rerun: bool = False,
+                retry_failed: bool = False) -> list[RowTask]:
+        """The tasks whose rows are missing or stale (all of them with ``rerun``; also those
+        stored as ``error`` or ``timeout`` with ``retry_failed``)."""
+        def failed(t: RowTask) -> bool:
+            row = self.table.find(t.key)
+            return row is not None and row.get("status") in RETRIED_STATUSES
+
+        return [t for t in tasks if rerun or not is_current(self.table.find(t.key), t)
+                or (retry_failed and failed(t))]
+
+    def kept_failures(self, tasks: Sequence[RowTask], todo: Sequence[RowTask]) -> int:
+        """How many of ``tasks`` are stored as ``error`` or ``timeout`` and not in
+        ``todo`` (a plain run keeps them)."""
+        running = {t.key for t in todo}
+        return sum(1 for t in tasks if t.key not in running
+                   and (self.table.find(t.key) or {}).get("status") in RETRIED_STATUSES)
 
     def record(self, task: RowTask, outcome: RowOutcome) -> None:
         """Save one finished row: its time series and metadata now, the table within

@@ -14,6 +14,7 @@ from cueing_bench.results.table import RESULT_COLUMNS, SCHEMA_VERSION, read_resu
 from cueing_bench.runs.runner import RunConfig, run
 from cueing_bench.scoring.metrics import QUALITY_COLUMNS
 from cueing_bench.sim.loop import sensed_seat_from_theta
+from helpers import run_cli
 
 FAST = dict(algorithms=["lqr", "classical"], datasets=["thesis_step", "sine_2hz"],
             report=False, progress=False)
@@ -177,3 +178,43 @@ def test_run_plans_stores_several_problems_in_one_directory(tmp_path) -> None:
     single = read_results(tmp_path / "single").iloc[0]
     same = table[table["problem_hash"] == single["problem_hash"]].iloc[0]
     assert same["sensed_nrmse"] == single["sensed_nrmse"]
+
+
+FLAKY = '''
+import os
+from cueing_bench import CueingAlgorithm
+
+class FailsWhileFlagged(CueingAlgorithm):
+    """Raises while the file named by $CUEBENCH_TEST_FLAG exists."""
+
+    def step(self, demand, future=None):
+        if os.path.exists(os.environ["CUEBENCH_TEST_FLAG"]):
+            raise RuntimeError("flagged")
+        return 0.0
+'''
+
+
+def test_a_plain_rerun_names_the_failed_rows_and_retry_failed_recomputes_them(
+        tmp_path) -> None:
+    import os
+
+    (tmp_path / "flaky_plugin.py").write_text(FLAKY)
+    flag = tmp_path / "flag"
+    flag.write_text("")
+    env = {**os.environ, "CUEBENCH_TEST_FLAG": str(flag),
+           "PYTHONPATH": f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    args = ["run", "--algorithms", "lqr,flaky_plugin:FailsWhileFlagged", "--datasets",
+            "thesis_step", "--out", str(tmp_path / "out"), "--no-report", "-q"]
+    first = run_cli(*args, env=env)
+    assert first.returncode == 1
+    flag.unlink()  # the cause is fixed: a plain rerun keeps the row and says so
+    plain = run_cli(*args, env=env)
+    assert plain.returncode == 1
+    assert "kept 1 failed row(s)" in plain.stderr and "--retry-failed" in plain.stderr
+    res = read_results(tmp_path / "out").set_index("algorithm")
+    assert res.loc["flaky_plugin:FailsWhileFlagged", "status"] == "error"
+    retried = run_cli(*args, "--retry-failed", env=env)
+    assert retried.returncode == 0, retried.stderr
+    assert "kept" not in retried.stderr
+    res = read_results(tmp_path / "out").set_index("algorithm")
+    assert (res["status"] == "ok").all()
