@@ -65,13 +65,60 @@ def make_executor(cfg: RunConfig) -> Executor:
     return LocalExecutor(jobs=cfg.jobs)
 
 
-def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
+def run(config: RunConfig | None = None, *, preset: str | None = None,
+        problem: dict[str, Any] | None = None, algorithms: list[str] | None = None,
+        datasets: list[str] | None = None, dataset_files: list[str] | None = None,
+        params: dict[str, dict[str, Any]] | None = None,
+        variants: list[dict[str, Any]] | None = None, out: str | Path | None = None,
+        jobs: int | None = None, rerun: bool | None = None, retry_failed: bool | None = None,
+        timeseries: str | None = None, budget_s: float | None = None,
+        timing_repeats: int | None = None, executor: str | None = None,
+        scheduler: str | None = None, dask_workers: int | None = None,
+        report: bool | None = None, figure_format: str | None = None,
+        progress: bool | None = None, verbose: bool | None = None) -> RunSummary:
     """Run the benchmark (what ``cuebench run`` does).
+
+    Every keyword mirrors a ``cuebench run`` option (and a :class:`RunConfig` attribute);
+    one left at None keeps the config's value (without a config, :class:`RunConfig`'s
+    default).
 
     Parameters
     ----------
     config : RunConfig, optional
-        The run; keyword arguments override its attributes (e.g. ``algorithms=["lqr"]``).
+        The run (e.g. ``RunConfig.from_toml("run.toml")``); the keywords override it.
+    preset : str, optional
+        ``--preset``: thesis, default, realtime, four_flap, ...
+    problem : dict, optional
+        ``--problem KEY=VALUE`` overrides of the preset.
+    algorithms, datasets : list of str, optional
+        ``--algorithms``, ``--datasets`` (None in the config: the default run's).
+    dataset_files : list of str, optional
+        ``--dataset-file`` paths.
+    params : dict, optional
+        ``--param ALGO.KEY=VALUE``: ``{algorithm: {parameter: value}}``.
+    variants : list of dict, optional
+        Run-file ``[[variants]]``.
+    out : str or Path, optional
+        ``--out``: the results directory.
+    jobs : int, optional
+        ``--jobs``: worker processes.
+    rerun, retry_failed : bool, optional
+        ``--rerun`` (recompute unchanged rows), ``--retry-failed`` (recompute the rows
+        stored as error or timeout).
+    timeseries : str, optional
+        ``--timeseries``: parquet, csv or none.
+    budget_s : float, optional
+        ``--budget-s``: wall-time budget per row [s].
+    timing_repeats : int, optional
+        ``--timing-repeats``: closed-loop repetitions per row for the step times.
+    executor, scheduler, dask_workers : optional
+        ``--executor local|dask``, ``--scheduler ADDRESS``, ``--dask-workers N``.
+    report : bool, optional
+        Build figures and reports (``--no-report``: False).
+    figure_format : str, optional
+        ``--figure-format``: png, optionally svg/pdf.
+    progress, verbose : bool, optional
+        Progress output (``-q``: False), one line per row (``-v``).
 
     Returns
     -------
@@ -88,21 +135,28 @@ def run(config: RunConfig | None = None, **kwargs: Any) -> RunSummary:
         Ctrl-C: the finished rows are saved, the rows in flight discarded.
     """
     cfg = config or RunConfig()
-    for key, value in kwargs.items():
-        if not hasattr(cfg, key) or key.startswith("_"):
-            raise ConfigError(f"run(): unknown option {key!r}")
+    given = {"preset": preset, "problem": problem, "algorithms": algorithms,
+             "datasets": datasets, "dataset_files": dataset_files, "params": params,
+             "variants": variants, "out": out, "jobs": jobs, "rerun": rerun,
+             "retry_failed": retry_failed, "timeseries": timeseries, "budget_s": budget_s,
+             "timing_repeats": timing_repeats, "executor": executor, "scheduler": scheduler,
+             "dask_workers": dask_workers, "report": report, "figure_format": figure_format,
+             "progress": progress, "verbose": verbose}
+    for key, value in given.items():
+        if value is None:
+            continue
         if key == "out" and (not isinstance(value, (str, Path)) or not str(value).strip()):
             raise ConfigError(f"run(): out must be a non-empty directory path, got {value!r}")
-        setattr(cfg, key, Path(value) if key == "out" else value)
+        setattr(cfg, key, Path(str(value)) if key == "out" else value)
     start = time.perf_counter()
     plan = plan_run(cfg)
-    executor = make_executor(cfg)
+    workers = make_executor(cfg)
     store = ResultsDir(Path(cfg.out))
     try:
-        with _Closing(executor):
-            executor.prepare(plan.tasks)  # a cluster that cannot run them: exit 2, no files
+        with _Closing(workers):
+            workers.prepare(plan.tasks)  # a cluster that cannot run them: exit 2, no files
             with store:
-                todo = _compute(store, executor, [plan], jobs=cfg.jobs,
+                todo = _compute(store, workers, [plan], jobs=cfg.jobs,
                                 timing_repeats=cfg.timing_repeats, timeseries=cfg.timeseries,
                                 rerun=cfg.rerun, progress=cfg.progress, verbose=cfg.verbose,
                                 retry_failed=cfg.retry_failed)

@@ -218,3 +218,24 @@ def test_a_plain_rerun_names_the_failed_rows_and_retry_failed_recomputes_them(
     assert "kept" not in retried.stderr
     res = read_results(tmp_path / "out").set_index("algorithm")
     assert (res["status"] == "ok").all()
+
+
+def test_run_has_an_explicit_signature_mirroring_the_cli_options() -> None:
+    import inspect
+
+    import cueing_bench
+    from cueing_bench.cli import _parser
+
+    sig = inspect.signature(cueing_bench.run)
+    assert all(p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+               for p in sig.parameters.values())
+    run_parser = _parser()._subparsers._group_actions[0].choices["run"]
+    # the CLI's spelling -> run()'s
+    renamed = {"quiet": "progress", "no_report": "report", "param": "params",
+               "dataset_file": "dataset_files", "config": "config"}
+    for action in run_parser._actions:
+        if action.dest == "help":
+            continue
+        assert renamed.get(action.dest, action.dest) in sig.parameters, action.dest
+    with pytest.raises(TypeError):
+        cueing_bench.run(no_such_option=1)  # an unknown option is a TypeError, as in Python
