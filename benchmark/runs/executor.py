@@ -134,6 +134,35 @@ def worker_preload() -> list[str]:
     return ["cueing_bench.runs.tasks", *builtin_modules()]
 
 
+@contextlib.contextmanager
+def _main_not_reimported() -> Iterator[None]:
+    """Start worker processes without importing the caller's ``__main__`` in them.
+
+    multiprocessing's fork server (and each process it starts) imports the parent's main
+    script or module, so a plain script that calls :func:`cueing_bench.run` without an
+    ``if __name__ == "__main__":`` guard would run again inside every worker. The workers
+    need nothing from it (rows name their algorithms by import path), so while a worker
+    starts the main module hides its ``__file__`` and ``__spec__``, the two things the
+    preparation data is built from. A plugin class defined in the script itself is then
+    not importable in a worker: its row fails with the import error (give it a module).
+    """
+    import sys
+
+    main = sys.modules.get("__main__")
+    if main is None:
+        yield
+        return
+    saved: dict[str, Any] = {k: main.__dict__[k] for k in ("__file__", "__spec__")
+                             if k in main.__dict__}
+    main.__dict__.pop("__file__", None)
+    main.__dict__["__spec__"] = None
+    try:
+        yield
+    finally:
+        main.__dict__.pop("__spec__", None)
+        main.__dict__.update(saved)
+
+
 @dataclass
 class LocalExecutor:
     """Rows in worker processes on this machine.
@@ -172,7 +201,8 @@ class LocalExecutor:
         try:
             proc = ctx.Process(target=_worker_main, args=(child,), daemon=True,
                                name="cuebench-worker")
-            proc.start()
+            with _main_not_reimported():
+                proc.start()
         finally:
             for k, v in saved.items():
                 if v is None:

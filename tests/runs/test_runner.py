@@ -239,3 +239,21 @@ def test_run_has_an_explicit_signature_mirroring_the_cli_options() -> None:
         assert renamed.get(action.dest, action.dest) in sig.parameters, action.dest
     with pytest.raises(TypeError):
         cueing_bench.run(no_such_option=1)  # an unknown option is a TypeError, as in Python
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_plain_script_without_a_main_guard_runs(tmp_path, jobs) -> None:
+    """multiprocessing's workers would import an unguarded script and run it again; the
+    executor starts them without the caller's __main__ (issue 26)."""
+    script = tmp_path / "plain.py"
+    script.write_text(
+        "import cueing_bench\n"
+        f"s = cueing_bench.run(algorithms=['lqr', 'classical'], datasets=['thesis_step'],\n"
+        f"                     out={str(tmp_path / 'out')!r}, report=False, progress=False,\n"
+        f"                     jobs={jobs})\n"
+        "print('rows', s.n_rows, 'failed', s.n_failed)\n")
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "rows 2 failed 0" in proc.stdout
+    assert proc.stdout.count("rows") == 1  # the script ran once, not once per worker
