@@ -112,7 +112,7 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
                    help="list every rule with its result and time")
     k.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
-                   help="wall-time limit of the whole check (default 120 s)")
+                   help="wall-time limit of the whole check (default 300 s)")
 
     c = sub.add_parser("compare", help="regression gate: exit 1 when CURRENT is worse")
     c.add_argument("baseline", metavar="BASELINE")

@@ -74,8 +74,9 @@ from cueing_bench.units import G0_MPS2
 __all__ = ["CHECK_SETTLE_S", "RULES", "TIME_LIMIT_S", "TIMING_STEPS", "TIMING_WARMUP_STEPS",
            "AlgorithmCheckError", "CheckReport", "check_algorithm"]
 
-#: Default time limit [s] of one ``check_algorithm`` call.
-TIME_LIMIT_S = 120.0
+#: Default time limit [s] of one ``check_algorithm`` call (the built-in mpc_osqp, the
+#: slowest linear MPC, takes about 80 s on an idle 2-core machine).
+TIME_LIMIT_S = 300.0
 #: Warm-up [s] of the check's closed loops (the harness's 5 s, shortened).
 CHECK_SETTLE_S = 0.5
 #: Timed steps of the time rule, and untimed steps before them (caches, first calls).
@@ -170,13 +171,20 @@ class _TimeLimit(BaseException):
 _DEADLINE: list[float] = []  # the running check's deadline (perf_counter), if any
 
 
+def _budget_s() -> float | None:
+    """The time left of the running check [s] (None: no limit); raises :class:`_TimeLimit`
+    when it is gone."""
+    if not _DEADLINE or math.isinf(_DEADLINE[-1]):
+        return None
+    budget = _DEADLINE[-1] - time.perf_counter()
+    if budget <= 0:
+        raise _TimeLimit
+    return budget
+
+
 def _loop(problem: CueingProblem, algo: CueingAlgorithm, ds: Dataset) -> Any:
     """One closed loop of the check, within the time left (raises :class:`_TimeLimit`)."""
-    budget = None
-    if _DEADLINE:
-        budget = _DEADLINE[-1] - time.perf_counter()
-        if budget <= 0:
-            raise _TimeLimit
+    budget = _budget_s()
     try:
         return run_closed_loop(problem, algo, ds, budget_s=budget, settle_s=CHECK_SETTLE_S)
     except RowTimeoutError:
@@ -380,13 +388,13 @@ def _fits_period(ctx: _Context) -> list[str]:
             ds = Dataset("check_timing", t, f)
         else:
             ds = Dataset.from_heave_demand("check_timing", t, np.full(t.size, 2.0))
-        budget = None if not _DEADLINE else _DEADLINE[-1] - time.perf_counter()
-        if budget is not None and budget <= 0:
-            raise _TimeLimit
+        budget = _budget_s()
         try:
             res = run_closed_loop(prob, algo, ds, budget_s=budget, settle_s=0.0)
         except RowTimeoutError:
             raise _TimeLimit from None
+        except Exception:  # a broken step(): the other rules report it, not the time rule
+            continue
         med_us = float(np.median(res.step_time_ns[TIMING_WARMUP_STEPS:])) / 1e3
         period_us = prob.dt_s * 1e6
         text = (f"{preset}: median observe() + step() {med_us:.4g} us against the control "
@@ -438,8 +446,8 @@ def check_algorithm(cls: type[CueingAlgorithm] | str, *, presets: tuple[str, ...
         Raise :class:`AlgorithmCheckError` listing every failure (default), else return
         the report.
     time_limit_s : float
-        Wall-time limit [s] of the whole check (default :data:`TIME_LIMIT_S`); the rule
-        running when it is reached fails, the rest are listed as not run.
+        Wall-time limit [s] of the whole check (default :data:`TIME_LIMIT_S`; ``inf``: none);
+        the rule running when it is reached fails, the rest are listed as not run.
     timing : bool
         Run the time rule ``fits_control_period`` (default). False lists it as not run:
         for a test suite on a loaded machine, where a measured time is no unit test.
@@ -457,7 +465,7 @@ def check_algorithm(cls: type[CueingAlgorithm] | str, *, presets: tuple[str, ...
         raise AlgorithmCheckError(f"{cls!r} is not a CueingAlgorithm subclass")
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise ConfigError(f"duration_s must be > 0, got {duration_s}")
-    if not (math.isfinite(time_limit_s) and time_limit_s > 0):
+    if not time_limit_s > 0:  # inf: no limit
         raise ConfigError(f"time_limit_s must be > 0, got {time_limit_s}")
     start = time.perf_counter()
     _DEADLINE.append(start + time_limit_s)

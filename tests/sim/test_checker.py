@@ -16,7 +16,8 @@ from cueing_bench.sim.checker import AlgorithmCheckError
 def test_every_registered_algorithm_keeps_the_contract(name) -> None:
     # the time rule measures this machine under the test suite's load: a performance
     # claim, not a unit test (tested below on a plugin far too slow for any machine)
-    report = check_algorithm(name, raise_on_failure=False, timing=False)
+    report = check_algorithm(name, raise_on_failure=False, timing=False,
+                             time_limit_s=float("inf"))
     assert report.ok, report.summary()
 
 
