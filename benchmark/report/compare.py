@@ -19,6 +19,7 @@ import os
 import shutil
 import sys
 import tempfile
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
@@ -196,6 +197,8 @@ def compare_rows(baseline: pd.DataFrame, current: pd.DataFrame,
             changes.append({**label, "metric": "row", "baseline": "missing",
                             "current": c["status"], "verdict": "new"})
             continue
+        cause = _cause(b, c)
+        label["cause"] = cause
         if b["status"] == "ok" and c["status"] != "ok":
             changes.append({**label, "metric": "status", "baseline": "ok",
                             "current": c["status"], "verdict": "REGRESSION"})
@@ -222,6 +225,18 @@ def compare_rows(baseline: pd.DataFrame, current: pd.DataFrame,
     return changes, regression
 
 
+#: Provenance columns that say why a row's values changed, and their words.
+_CAUSES = (("params_hash", "parameters changed"), ("dataset_hash", "dataset changed"),
+           ("code_hash", "code changed"), ("code_version", "suite version changed"))
+
+
+def _cause(b: Mapping[Any, Any], c: Mapping[Any, Any]) -> str:
+    """Why a row may have changed: the provenance columns that differ (``inputs
+    unchanged`` when none does: the machine or the libraries' numerics)."""
+    words = [w for col, w in _CAUSES if str(b.get(col) or "") != str(c.get(col) or "")]
+    return ", ".join(words) or "inputs unchanged"
+
+
 def _num(v: Any) -> float | None:
     if v is None:
         return None
@@ -239,7 +254,7 @@ def _fmt(v: Any) -> str:
 
 
 def _markdown(baseline: Path, current: Path, changes: list[dict[str, Any]], regression: bool,
-              n_rows: int, gate: dict[str, Tolerance]) -> str:
+              n_rows: int, gate: dict[str, Tolerance], present: set[str]) -> str:
     gated = [c for c in changes if c["verdict"] != "timing (not gated)"]
     timing = [c for c in changes if c["verdict"] == "timing (not gated)"]
     n_reg = sum(c["verdict"] == "REGRESSION" for c in changes)
@@ -247,13 +262,16 @@ def _markdown(baseline: Path, current: Path, changes: list[dict[str, Any]], regr
              f"**{'REGRESSION' if regression else 'OK'}**: {n_reg} regressions in {n_rows} "
              "rows.", "",
              "Tolerances: " + ", ".join(f"{m} {t.better} (rel {t.rel:g}, abs {t.abs:g})"
-                                        for m, t in gate.items()), ""]
+                                        for m, t in gate.items() if m in present)
+             + (f" ({len(gate) - len(present)} more gated metrics are empty in both tables)"
+                if len(present) < len(gate) else ""), ""]
     if gated:
-        lines += ["| dataset | algorithm | preset | metric | baseline | current | verdict |",
-                  "|---|---|---|---|---|---|---|"]
+        lines += ["| dataset | algorithm | preset | metric | baseline | current | verdict | "
+                  "cause |", "|---|---|---|---|---|---|---|---|"]
         lines += [f"| {md_escape(c['dataset'])} | {md_escape(c['algorithm'])} | "
                   f"{md_escape(c['preset'])} | {c['metric']} | {_fmt(c['baseline'])} | "
-                  f"{_fmt(c['current'])} | {c['verdict']} |" for c in gated]
+                  f"{_fmt(c['current'])} | {c['verdict']} | {c.get('cause', '-')} |"
+                  for c in gated]
     else:
         lines.append("No quality metric changed.")
     if timing:
@@ -312,7 +330,10 @@ def compare_dirs(baseline: Path, current: Path, *, output: str = "md",
                "changes": [{k: _json_value(v) for k, v in c.items()} for c in changes]}
         out.write(json.dumps(doc, indent=2) + "\n")
     else:
-        out.write(_markdown(baseline, current, changes, regression, len(cur), gate))
+        present = {m for m in gate if any(
+            m in t.columns and pd.to_numeric(t[m], errors="coerce").notna().any()
+            for t in (base, cur))}
+        out.write(_markdown(baseline, current, changes, regression, len(cur), gate, present))
     return 1 if regression else 0
 
 
