@@ -171,7 +171,8 @@ class LQRWashout(SeatChannels, CueingAlgorithm):
             "feedback": self._feedback,
             "input": "demand_mps2",
             "output": "theta_rad",
-            "states": list(self.problem.design_model().continuous.state_labels),
+            "states": list(self.problem.design_model(
+                sustained_hz=sustained_hz(read_design_params(self))).continuous.state_labels),
         }
 
 

@@ -51,6 +51,11 @@ def point_table(results: pd.DataFrame, meta: dict[str, Any], sweep: dict[str, An
     groups = {d: v.get("group", "file") for d, v in meta.get("datasets", {}).items()}
     res = results.assign(label=[row_label(a, v) for a, v in
                                 zip(results["algorithm"], results["variant"], strict=True)])
+    # datasets with nothing to cue are left out, as the leaderboard leaves them out
+    if "nothing_to_cue" in res.columns:
+        idle = set(res.loc[pd.to_numeric(res["nothing_to_cue"], errors="coerce") == 1.0,
+                           "dataset"])
+        res = res[~res["dataset"].isin(idle)]
     ok = res[(res["status"] == "ok") & res["cue_nrmse"].notna()]
     worst = ok.groupby("dataset")["cue_nrmse"].max().to_dict()
     rows = []

@@ -4,7 +4,8 @@ Every algorithm gets the same number of trials (default 50) of a seeded Optuna T
 sampler over the parameters it declares ``tunable`` (bounds and scale, or choices), on the
 training datasets; its best parameters are then scored, beside its defaults, on held-out
 datasets it never saw. The objective is the leaderboard's: the shifted geometric mean
-(shift 0.01) of ``cue_nrmse`` over the training sets, a failed row counting as the
+(shift 0.01) of ``cue_nrmse`` over the training sets with something to cue (SPEC 12.2),
+a failed row counting as the
 failure penalty (10) times the worst default ``cue_nrmse`` of its dataset (the default
 rows of every tuned algorithm and ``none``, computed first).
 
@@ -285,12 +286,14 @@ class _Tuner:
         vals = []
         for t in tasks:
             row = self.store.table.find(t.key)
+            if _idle(row):  # nothing to cue: out of the objective, as out of the leaderboard
+                continue
             good = (row is not None and row["status"] == "ok"
                     and row.get("cue_nrmse") is not None
                     and not math.isnan(float(row["cue_nrmse"])))
             vals.append(float(row["cue_nrmse"]) if good and row is not None
                         else FAILURE_PENALTY * self.penalty_ref.get(t.dataset, 1.0))
-        return shifted_geometric_mean(vals)
+        return shifted_geometric_mean(vals) if vals else math.nan
 
     progress = True
     verbose = False
@@ -394,12 +397,25 @@ def _tune_one(spec: TuneSpec, tuner: _Tuner, algo: str, storage: str, batch: int
     return dict(best_trial.params)
 
 
+def _idle(row: dict[str, Any] | None) -> bool:
+    """A stored ok row of a dataset with nothing to cue (SPEC 12.2): left out of the
+    objective and the held-out scores, as the leaderboard leaves it out."""
+    if row is None or row.get("status") != "ok":
+        return False
+    try:
+        return float(row.get("nothing_to_cue", 0.0) or 0.0) == 1.0
+    except (TypeError, ValueError):
+        return False
+
+
 def _group_scores(tuner: _Tuner, plan: RunPlan, variant: str, algo: str) -> list[float]:
     vals = []
     for t in plan.tasks:
         if t.algorithm != algo or t.variant != variant:
             continue
         row = tuner.store.table.find(t.key)
+        if _idle(row):
+            continue
         ok = row is not None and row["status"] == "ok" and row.get("cue_nrmse") is not None
         vals.append(float(row["cue_nrmse"]) if ok and row is not None
                     else FAILURE_PENALTY * tuner.penalty_ref.get(t.dataset, 1.0))

@@ -294,7 +294,8 @@ class Metric:
         return f"rel {100 * self.tolerance.rel:g} %, abs {self.tolerance.abs:g}"
 
 
-_NO_RISE = "the seat's low-passed force never reaches 90 % of m du within 5 s of the step"
+_NO_RISE = ("the seat's low-passed force never reaches 90 % of m du within 5 s of the step "
+            "(or the vehicle force does not step at step_time_s)")
 
 
 def _t(rel: float, abs_: float) -> GateTolerance:

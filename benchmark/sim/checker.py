@@ -41,7 +41,8 @@ closed loop runs with the time left as its budget, and when it runs out the rule
 running fails with the time it took and the remaining rules are listed as not run. When
 the time rule fails, the rules that run closed loops (:data:`LOOP_RULES`) are listed as
 not run: at that speed they would take longer than real time.
-Closed loops here use a :data:`CHECK_SETTLE_S` warm-up (SPEC 12.1's phase 2, shortened).
+Closed loops here run without SPEC 12.1's phase 2 (:data:`CHECK_SETTLE_S` = 0): every
+command from ``reset()`` on is checked.
 
 On ``four_flap`` the algorithm is built as the harness builds it: itself when its
 ``channels`` are all three, else one instance per channel
@@ -77,8 +78,9 @@ __all__ = ["CHECK_SETTLE_S", "RULES", "TIME_LIMIT_S", "TIMING_STEPS", "TIMING_WA
 #: Default time limit [s] of one ``check_algorithm`` call (the built-in mpc_osqp, the
 #: slowest linear MPC, takes about 80 s on an idle 2-core machine).
 TIME_LIMIT_S = 300.0
-#: Warm-up [s] of the check's closed loops (the harness's 5 s, shortened).
-CHECK_SETTLE_S = 0.5
+#: Warm-up [s] of the check's closed loops: none, so that every command after
+#: ``reset()`` is checked (the harness's 5 s warm-up calls ``step()`` the same way).
+CHECK_SETTLE_S = 0.0
 #: Timed steps of the time rule, and untimed steps before them (caches, first calls).
 TIMING_STEPS = 50
 TIMING_WARMUP_STEPS = 10

@@ -249,8 +249,8 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     models run through phase 2: the vehicle's from steady state for the force ``m u(0)``,
     each patch's from steady state at its neutral force; forces and sensed pressures are
     deviations from the static seat load (the neutral angle's force). The frame, the
-    step timing and the command violations cover t >= 0 only (solver failures as the
-    algorithm counted them, warm-up included). Each patch's force is floored at zero on its own; a
+    step timing, the command violations and the solver failures cover t >= 0 only.
+    Each patch's force is floored at zero on its own; a
     channel's sensed pressure is the weighted sum of its patches' exact floored responses
     (the perception model is linear). Besides the problem's perception model, the frame
     holds the sensed signals under each model of
@@ -318,7 +318,7 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     advance_0 = advances[0]
     hi_bad_0 = float(hi_bad[0])
     name = algorithm.algorithm_name()
-    violations = violations_settle = 0
+    violations = violations_settle = failures_settle = 0
     fb_theta: Any
     fb_v: Any
     deadline_ns = None if budget_s is None else clock() + int(budget_s * 1e9)
@@ -328,6 +328,7 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
         for k in range(n_ctrl):
             if k == n_settle:  # t = 0: the counters cover the scored span only
                 violations_settle = violations
+                failures_settle = int(getattr(algorithm, "solver_failure_count", 0))
             if deadline_ns is not None and k % 64 == 0 and clock() > deadline_ns:
                 raise RowTimeoutError(f"{name} exceeded the row budget of {budget_s:g} s at "
                                       f"t = {t[ctrl_idx[k]]:.3f} s")
@@ -404,7 +405,8 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     frame = pd.DataFrame({k: v[n0:] for k, v in cols.items()})  # t >= 0 only
     return SimResult(frame=frame, step_time_ns=step_ns[n_settle:], n_steps=n_ctrl - n_settle,
                      command_violation_count=violations - violations_settle,
-                     solver_failure_count=int(getattr(algorithm, "solver_failure_count", 0)),
+                     solver_failure_count=int(getattr(algorithm, "solver_failure_count", 0))
+                     - failures_settle,
                      problem=problem.describe(), dataset=ds.name, kind=ds.kind,
                      step_time_s=ds.step_time_s)
 

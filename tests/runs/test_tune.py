@@ -71,8 +71,10 @@ def test_tune_outputs_and_held_out_scores(tune_dirs) -> None:
         tuned = res[(res["algorithm"] == algo) & (res["variant"] == "tuned")
                     & res["dataset"].isin(["jsbsim_737_rudder_kick", "step_8mps2"])]
         assert len(tuned) == 2
+        scored = tuned[tuned["nothing_to_cue"] != 1.0]  # left out, as the leaderboard does
+        assert 1 <= len(scored) <= 2
         assert summary["summary"][algo]["tuned_test"] == pytest.approx(
-            shifted_geometric_mean(tuned["cue_nrmse"]), rel=1e-9)
+            shifted_geometric_mean(scored["cue_nrmse"]), rel=1e-9)
         # the held-out sets were never used by a trial
         trials = res[(res["algorithm"] == algo) & res["variant"].str.startswith("trial")]
         assert not set(trials["dataset"]) & {"jsbsim_737_rudder_kick", "step_8mps2"}
