@@ -447,16 +447,6 @@ class GSeatPlant:
             return theta_rad
         return self.cam.quantise_rad(theta_rad, q)
 
-    def disk_level(self, theta_rad: float) -> float:
-        """The disk angle [deg] the drive commands for a flap target (through its cam,
-        rounded to the quantum): its quantum level."""
-        cam = self.drive_cam if self.drive_cam is not None else self.cam
-        disk = cam.flap_to_disk_deg(theta_rad / DEG)
-        q = self.disk_quantum_deg
-        if q is None:
-            return disk
-        return math.copysign(math.floor(abs(disk) / q + 0.5) * q, disk)
-
     def simulator(self) -> FlapSimulator:
         """A fresh simulator of this flap, at rest at ``theta = 0``."""
         return FlapSimulator(self)

@@ -390,11 +390,8 @@ def _fits_period(ctx: _Context) -> list[str]:
             ds = Dataset("check_timing", t, f)
         else:
             ds = Dataset.from_heave_demand("check_timing", t, np.full(t.size, 2.0))
-        budget = _budget_s()
         try:
-            res = run_closed_loop(prob, algo, ds, budget_s=budget, settle_s=0.0)
-        except RowTimeoutError:
-            raise _TimeLimit from None
+            res = _loop(prob, algo, ds)  # the time limit (_TimeLimit) passes through
         except Exception:  # a broken step(): the other rules report it, not the time rule
             continue
         med_us = float(np.median(res.step_time_ns[TIMING_WARMUP_STEPS:])) / 1e3
