@@ -42,11 +42,10 @@ class MPCUnconstrained(LinearMPC):
 
     Parameters
     ----------
-    model, Q, r1, r2, R, Q_sus, gamma_radps, pade_order, feedback, drive_target
+    model, Q, r1, r2, R, Q_sus, gamma_radps, pade_order, feedback
         As for the MPCs (:class:`~cueing_bench.algorithms.mpc.linear.LinearMPC`): the
-        prediction model, the cost weights, the design model's options, the drive's
-        position feedback (default True) and the command interface of
-        :mod:`cueing_bench.algorithms.mpc.command` (default True).
+        prediction model, the cost weights, the design model's options and the drive's
+        position feedback (default True).
     """
 
     defaults: ClassVar[dict[str, Any]] = {k: v for k, v in LinearMPC.defaults.items()

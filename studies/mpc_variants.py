@@ -6,10 +6,11 @@ One closed loop (``cueing_bench.simulate``, preset ``default``) per (variant, da
 - ``lqr``: the optimal washout with the measured feedback and a clip (the simpler
   baseline with the same information), and ``mpc_unconstrained``, the MPC's own
   unconstrained twin;
-- ``mpc_daqp``: the default (feedback on, contact rows on, drive targets on);
+- ``mpc_daqp``: the default (feedback on, contact rows on, the drive's shaping on);
 - ``mpc_daqp contact=False``: no contact rows (the plan may count on negative forces);
 - ``mpc_daqp feedback=False``: the internal model assumes its plan was executed;
-- ``mpc_daqp drive_target=False``: commands the planned angle, which the drive rounds;
+- ``mpc_daqp, drive_shaping=false``: the drive rounds each command to the nearest level
+  (the problem key of SPEC 12.5; before it the MPC's own ``drive_target=False``);
 - the same MPC with the quantisation off (``quantize=false`` for the problem): what the
   quantum costs;
 - ``mpc_casadi_nl``: the nonlinear MPC (real-time iteration).
@@ -49,7 +50,7 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
     "mpc_daqp": ("mpc_daqp", {}, {}),
     "mpc_daqp contact=False": ("mpc_daqp", {"contact": False}, {}),
     "mpc_daqp feedback=False": ("mpc_daqp", {"feedback": False}, {}),
-    "mpc_daqp drive_target=False": ("mpc_daqp", {"drive_target": False}, {}),
+    "mpc_daqp, drive_shaping=false": ("mpc_daqp", {}, {"drive_shaping": False}),
     "lqr, no quantum": ("lqr", {}, {"quantize": False}),
     "mpc_daqp, no quantum": ("mpc_daqp", {}, {"quantize": False}),
     "mpc_casadi_nl": ("mpc_casadi_nl", {}, {}),

@@ -27,7 +27,6 @@ from typing import Any, ClassVar
 import numpy as np
 from cueing_bench.algorithms.design import DESIGN_DEFAULTS, DESIGN_TUNABLE, read_design_params
 from cueing_bench.algorithms.mpc.backend import QPBackend, QPResult, quiet_c_stdout
-from cueing_bench.algorithms.mpc.command import DriveTarget
 from cueing_bench.algorithms.mpc.constraints import ConstraintFamily, constraint_families
 from cueing_bench.algorithms.mpc.mimo import SeatMPC, build_mimo_mpc
 from cueing_bench.algorithms.mpc.model import FlapModel, flap_model
@@ -105,13 +104,6 @@ class LinearMPC(CueingAlgorithm):
         state forward with the inputs it issued since. Without it the internal model
         assumes each plan's first move was executed. False gives SPEC section 5's loop
         (the ``dlqr`` equality test).
-    drive_target : bool
-        Command the quantum level whose rate- and acceleration-limited motion ends
-        nearest to the planned angle (default True), rather than the planned angle,
-        which the drive rounds to the nearer level: from rest at 1 kHz every first move
-        under the acceleration limit is under half a quantum and would round to no motion
-        (:mod:`cueing_bench.algorithms.mpc.command`). Acts with an interpolating servo and no extra
-        delay (``default``, ``realtime``); without quantisation it is the clip.
     variables : str
         Decision variables of the condensed QP (the same optimum either way): ``lqr``
         (the deviation of each block's acceleration from the finite-horizon LQR: a
@@ -144,7 +136,6 @@ class LinearMPC(CueingAlgorithm):
         "model": "segment",
         "form": "condensed",
         "feedback": True,
-        "drive_target": True,
         "contact": True,
         "variables": "auto",
         "mimo": True,
@@ -283,8 +274,6 @@ class LinearMPC(CueingAlgorithm):
         self._lead_steps = math.floor(self.problem.command_lead_s / self._dt + 1e-9)
         self._lead_tau = self.problem.command_lead_s - self._lead_steps * self._dt
         self._periods = int(sum(mm.lengths))
-        self._drive = DriveTarget(self.problem)
-        self._use_drive = self._param_bool("drive_target") and self._drive.active
         self.backend = self.make_backend()
         self.backend.setup(mm)
         # a subclass may wrap solve() (tests inject failures that way); else call the
@@ -302,7 +291,6 @@ class LinearMPC(CueingAlgorithm):
                               "wrapper's job (cueing_bench.sim.per_channel.build_algorithm)")
         opts = self.qp_options()
         self._feedback = self._param_bool("feedback")
-        self._param_bool("drive_target")  # checked here; SeatMPC reads it
         self.needs_preview = False
         self.preview_steps = 0
         try:
@@ -456,13 +444,7 @@ class LinearMPC(CueingAlgorithm):
         row[self._n] = accel
         np.dot(self._Ahb, row, out=self._xrows[(k + 1) % H])
         self._step_index = k + 1
-        n0 = self._neutral
-        if self._use_drive:
-            i_th = self._i_theta
-            th_now = row.item(i_th)
-            v_prev = (th_now - self._rows[(k - 1) % H].item(i_th)) / self._dt if k else 0.0
-            return self._drive.target(theta + n0, th_now + n0, v_prev)
-        return min(max(theta + n0, 0.0), self._theta_max)
+        return min(max(theta + self._neutral, 0.0), self._theta_max)
 
     def step(self, demand: float, future: Array | None = None) -> float:
         row = self.current_state(demand)
@@ -570,7 +552,6 @@ class LinearMPC(CueingAlgorithm):
             "n_constraints": int(mm.A.shape[0]),
             "constraint_rows": mm.n_rows,
             "feedback": self._feedback,
-            "drive_target": self._use_drive,
             "contact": bool(self.params["contact"]),
             "terminal_K": [float(v) for v in mm.K.ravel()],
         }

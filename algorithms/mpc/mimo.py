@@ -30,7 +30,7 @@ On a four-flap problem a :class:`~cueing_bench.algorithms.mpc.linear.LinearMPC` 
   equal an earlier flap's (``back_right``: the same MIX row, limits and patch) is stated
   once.
 - **Commands**: the four flap angles at the command lead (the same linear map of the
-  channel plans), each through its flap's :class:`~cueing_bench.algorithms.mpc.command.DriveTarget`.
+  channel plans), clipped to the flap limits (the drive shapes them, SPEC 12.5).
 - **Feedback** (SPEC 11.1): the measured flap angles in channel coordinates,
   ``UNMIX @ (theta - neutral)`` (the deviations; the per-channel wrapper hands its
   instances the same plus the neutral, which they subtract); each channel's state
@@ -49,13 +49,11 @@ import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from types import SimpleNamespace
 from typing import Any, Protocol
 
 import numpy as np
 import scipy.sparse as sp
 from cueing_bench.algorithms.mpc.backend import QPBackend, QPResult
-from cueing_bench.algorithms.mpc.command import DriveTarget
 from cueing_bench.algorithms.mpc.constraints import ConstraintFamily, constraint_families
 from cueing_bench.algorithms.mpc.qp import (
     ChannelDesign,
@@ -399,10 +397,6 @@ class SeatMPC:
         self._mix = np.ascontiguousarray(MIX)
         self._unmix = np.ascontiguousarray(UNMIX)
         self._offset = mm.flap_offset.copy()
-        self._th_now = np.zeros(nc)
-        self._th_prev = np.zeros(nc)
-        self._fl_now = np.zeros(nf)
-        self._fl_prev = np.zeros(nf)
         self._fl_dev = np.zeros(nf)
         self._fb_theta = np.zeros(nc)
         self._flaps = np.zeros(nf)
@@ -410,12 +404,6 @@ class SeatMPC:
         self._periods = int(sum(mm.lengths))
         self._lead_steps = math.floor(problem.command_lead_s / self._dt + 1e-9)
         self._lead_tau = problem.command_lead_s - self._lead_steps * self._dt
-        self._drives = [DriveTarget(SimpleNamespace(plant=flap, dt_s=problem.dt_s,
-                                                    command_lead_s=problem.command_lead_s))
-                        for flap in seat.flaps]
-        self._targets = [d.target for d in self._drives]
-        self._use_drive = bool(algo.params["drive_target"]) and all(
-            d.active for d in self._drives)
         self._a_max = [problem.channel_problem(ch).plant.limits.accel_max_radps2
                        for ch in CHANNELS]
         self._feedback = bool(algo.params["feedback"])
@@ -493,34 +481,18 @@ class SeatMPC:
         return self._finish(accel, theta)
 
     def _finish(self, accel: Array, theta_flaps: Array) -> Array:
-        """Record each channel's input, predict its next state and return the four drive
-        targets (or the clipped plan)."""
+        """Record each channel's input, predict its next state and return the four flap
+        commands (the plan clipped to the flap limits; the drive shapes them)."""
         k = self._step_index
         H = HISTORY_PERIODS
-        n, i_th = self._n, self._i_theta
-        th_now, th_prev = self._th_now, self._th_prev
+        n = self._n
         for c in range(self._nc):
             row = self._rows[c][k % H]
             row[n] = accel[c]
-            th_now[c] = row[i_th]
-            th_prev[c] = self._rows[c][(k - 1) % H][i_th]
             np.dot(self._Ahb[c], row, out=self._xrows[c][(k + 1) % H])
         self._step_index = k + 1
         out = self._flaps
-        if not self._use_drive:
-            np.clip(theta_flaps, 0.0, self._theta_max, out=out)
-            return out
-        fl_now, fl_prev = self._fl_now, self._fl_prev
-        np.dot(self._mix, th_now, out=fl_now)
-        fl_now += self._offset
-        np.dot(self._mix, th_prev, out=fl_prev)
-        fl_prev += self._offset
-        dt = self._dt
-        targets = self._targets
-        for f in range(self._nf):
-            now = fl_now.item(f)
-            v_prev = (now - fl_prev.item(f)) / dt if k else 0.0
-            out[f] = targets[f](theta_flaps.item(f), now, v_prev)
+        np.clip(theta_flaps, 0.0, self._theta_max, out=out)
         return out
 
     def _braking_accel(self, c: int, x: Array) -> float:
@@ -584,7 +556,6 @@ class SeatMPC:
             "constraint_rows": mm.n_rows,
             "rows_stated_for": list(mm.stated_flaps),
             "feedback": self._feedback,
-            "drive_target": self._use_drive,
             "contact": bool(self.algo.params["contact"]),
             "coupling": "per-flap rows theta_f = MIX[f] @ theta_channel + neutral, "
                         "channel angles in deviations from the neutral angle (angle, "

@@ -36,7 +36,7 @@ OVERRIDES: tuple[str, ...] = (
     "perception", "cushion", "dt_s", "sim_dt_s", "theta_ddot_max", "delay_s", "quantize",
     "quantum_deg", "quantum_at", "pade_order", "cam_csv", "mass_kg", "stiffness_Npm",
     "damping_Nspm", "lever_m_per_rad", "feedback_delay_periods", "preload_deg",
-    *SEAT_KEYS, *(f"design.{k}" for k in DESIGN_KEYS),
+    "drive_shaping", *SEAT_KEYS, *(f"design.{k}" for k in DESIGN_KEYS),
 )
 _CUSHION_DAMPING = {"default": CushionParams().damping_Nspm, "soft_cushion": 500.0}
 
@@ -48,7 +48,7 @@ def preset_base(name: str) -> dict[str, Any]:
         cushion="default", delay_s=0.0, pade_order=3, cam_csv=None, mass_kg=c.mass_kg,
         stiffness_Npm=c.stiffness_Npm, damping_Nspm=c.damping_Nspm,
         lever_m_per_rad=c.lever_m_per_rad, quantum_deg=0.1, feedback_delay_periods=0,
-        preload_deg=0.0)
+        preload_deg=0.0, drive_shaping=True)
     if name in SEAT_PRESETS:
         common.update(lateral_gain=1.0, mass_back_kg=35.0)
     if name == "thesis":
@@ -87,9 +87,9 @@ def validate_override(key: str, value: Any) -> Any:
         if base == "perception":
             get_perception(value)  # unknown names raise ConfigError listing the known ones
         return value
-    if base == "quantize":
+    if base in ("quantize", "drive_shaping"):
         if not isinstance(value, bool):
-            raise ConfigError(f"problem override quantize must be true or false, got {value!r}")
+            raise ConfigError(f"problem override {key} must be true or false, got {value!r}")
         return value
     if base == "cam_csv":
         if not isinstance(value, str) or not value:

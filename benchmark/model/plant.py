@@ -3,12 +3,8 @@
 One equivalent heave flap by default (the two seat-pan flaps acting together); the
 thesis's four-flap seat is a :class:`SeatConfig` of the same classes. SPEC section 3.
 
-Order of operations for each control command (:meth:`FlapSimulator.advance`): non-finite
-command -> :class:`~cueing_bench.errors.AlgorithmError`; position clamp; inverse cam map;
-rounding to the position quantum (0.1 deg of disk by default, half away from zero);
-forward cam map; rate limit;
-acceleration limit (with braking so the flap never passes a position limit). The
-transport delay and the servo's interpolation are timing, applied by the closed loop.
+The moving flap of a run (the drive's shaping, quantiser and limits, in the order of
+operations of SPEC 3 and 12.5) is :class:`cueing_bench.model.flap_drive.FlapSimulator`.
 """
 
 from __future__ import annotations
@@ -16,13 +12,12 @@ from __future__ import annotations
 import bisect
 import csv
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from cueing_bench.errors import AlgorithmError, ConfigError
+from cueing_bench.errors import ConfigError
 from cueing_bench.model.exact import AffineSegments
 from cueing_bench.units import DEG
 from numpy.typing import NDArray
@@ -35,7 +30,6 @@ __all__ = [
     "CushionParams",
     "Flap",
     "FlapLimits",
-    "FlapSimulator",
     "GSeatPlant",
     "SeatConfig",
     "drive_target_rad",
@@ -359,21 +353,6 @@ class SeatConfig:
         return seen
 
 
-def _braking_velocity_radps(room_rad: float, dt_s: float, accel_max: float) -> float:
-    """Largest velocity [rad/s] toward a limit ``room_rad`` away from which the flap can
-    still stop in time, decelerating by at most ``accel_max * dt_s`` per segment.
-
-    With ``d = accel_max dt_s`` and ``n = floor(v / d)``, the distance covered by
-    segments of velocity ``v, v - d, ..., v - n d`` is ``dt ((n+1) v - d n (n+1)/2)``,
-    piecewise linear in ``v``; this inverts it.
-    """
-    if room_rad <= 0.0:
-        return 0.0
-    d = accel_max * dt_s
-    n = math.floor((-1.0 + math.sqrt(1.0 + 8.0 * room_rad / (dt_s * d))) / 2.0)
-    return (room_rad / dt_s + d * n * (n + 1) / 2.0) / (n + 1)
-
-
 #: Motor-to-disk ratio: the motor turns 3675 deg while the disk turns 136.5 deg over the
 #: full flap travel (thesis section 1.3).
 MOTOR_PER_DISK = 3675.0 / DISK_MAX_DEG
@@ -405,6 +384,11 @@ class GSeatPlant:
         The cam the drive inverts commands through when it is not ``cam`` (SPEC 11.3:
         ``design.cam_csv``, the drive believes the design cam while ``cam`` moves the
         flap); None: the drive knows the true cam.
+    drive_shaping : bool
+        The drive's command shaping (SPEC 12.5): every command, whichever algorithm sent
+        it, is clipped to the angles reachable in the next period and realised by the
+        quantum level whose limited motion ends nearest it. False: the drive rounds the
+        command to the nearest level and the limits act on that (the first release).
     """
 
     cushion: CushionParams = field(default_factory=CushionParams)
@@ -413,8 +397,11 @@ class GSeatPlant:
     quantum_deg: float = DISK_STEP_DEG
     quantum_at: str = "disk"
     drive_cam: CamMap | None = None
+    drive_shaping: bool = True
 
     def __post_init__(self) -> None:
+        if not isinstance(self.drive_shaping, bool):
+            raise ConfigError(f"drive_shaping must be true or false, got {self.drive_shaping!r}")
         if self.quantum_at not in QUANTUM_AT:
             raise ConfigError(f"quantum_at must be one of {', '.join(QUANTUM_AT)}, "
                               f"got {self.quantum_at!r}")
@@ -447,91 +434,3 @@ class GSeatPlant:
             return theta_rad
         return self.cam.quantise_rad(theta_rad, q)
 
-    def simulator(self) -> FlapSimulator:
-        """A fresh simulator of this flap, at rest at ``theta = 0``."""
-        return FlapSimulator(self)
-
-
-class FlapSimulator:
-    """The moving flap of one run: state plus :meth:`advance` (SPEC section 3).
-
-    Parameters
-    ----------
-    plant : GSeatPlant
-        The (true) plant parameters it simulates.
-    """
-
-    __slots__ = ("_a_max", "_q", "_quantise", "_rate", "_theta_max", "plant", "theta_rad",
-                 "velocity_radps")
-
-    def __init__(self, plant: GSeatPlant) -> None:
-        self.plant = plant
-        lim = plant.limits
-        self._theta_max = lim.theta_max_rad
-        self._rate = lim.rate_max_radps
-        self._a_max = lim.accel_max_radps2
-        self._q = plant.disk_quantum_deg
-        self._quantise: Callable[[float, float], float] = plant.cam.quantise_rad
-        if plant.drive_cam is not None:  # SPEC 11.3: the drive inverts the design cam
-            drive, true, q = plant.drive_cam, plant.cam, plant.disk_quantum_deg
-            self._q = q if q is not None else 0.0  # the mapping runs without quantum too
-
-            def mismatched(theta: float, _q: float) -> float:
-                return drive_target_rad(theta, drive, true, q)
-            self._quantise = mismatched
-        self.theta_rad = 0.0
-        self.velocity_radps = 0.0
-
-    def reset(self, theta_rad: float = 0.0) -> None:
-        """Return to rest at ``theta_rad`` (the neutral angle)."""
-        self.theta_rad = float(theta_rad)
-        self.velocity_radps = 0.0
-
-    def advance(self, command_rad: float, dt_s: float) -> tuple[float, float, int]:
-        """Move the flap over one control segment of ``dt_s`` toward ``command_rad``.
-
-        Returns
-        -------
-        theta_end_rad : float
-            Flap angle at the end of the segment [rad].
-        velocity_radps : float
-            Constant flap velocity over the segment [rad/s].
-        flags : int
-            OR of ``LIMIT_ANGLE``, ``LIMIT_RATE``, ``LIMIT_ACCEL`` that were active.
-
-        Raises
-        ------
-        AlgorithmError
-            The command is NaN or infinite.
-        """
-        if not math.isfinite(command_rad):
-            raise AlgorithmError(f"non-finite flap command {command_rad!r} rad")
-        theta_max = self._theta_max
-        flags = 0
-        target = min(max(command_rad, 0.0), theta_max)
-        if target != command_rad:
-            flags |= LIMIT_ANGLE
-        if self._q is not None:
-            target = min(self._quantise(target, self._q), theta_max)
-        theta = self.theta_rad
-        v = (target - theta) / dt_s
-        rate = self._rate
-        if abs(v) > rate:
-            v = math.copysign(rate, v)
-            flags |= LIMIT_RATE
-        a_max = self._a_max
-        if a_max is not None:
-            dv = a_max * dt_s
-            v_prev = self.velocity_radps
-            hi = min(v_prev + dv, rate,
-                     _braking_velocity_radps(theta_max - theta, dt_s, a_max))
-            lo = max(v_prev - dv, -rate, -_braking_velocity_radps(theta, dt_s, a_max))
-            v_lim = max(lo, min(v, hi)) if lo <= hi else hi
-            if v_lim != v:
-                flags |= LIMIT_ACCEL
-            v = v_lim
-        theta_end = min(max(theta + v * dt_s, 0.0), theta_max)
-        v = (theta_end - theta) / dt_s
-        self.theta_rad = theta_end
-        self.velocity_radps = v
-        return theta_end, v, flags

@@ -106,7 +106,7 @@ class CueingProblem:
     """Plant, perception model, control period and simulation period, shared by all.
 
     Immutable (SPEC 11.1): algorithms read it, nobody changes it; the closed loop builds a
-    :class:`~cueing_bench.model.plant.FlapSimulator` from it for each run.
+    :class:`~cueing_bench.model.flap_drive.FlapSimulator` from it for each run.
 
     Parameters
     ----------
@@ -225,7 +225,8 @@ class CueingProblem:
             ``motor`` | ``off``), ``pade_order``, ``cam_csv`` (a measured cam table),
             ``mass_kg``, ``stiffness_Npm``, ``damping_Nspm``, ``lever_m_per_rad``,
             ``feedback_delay_periods``, ``preload_deg`` (neutral angle of every flap,
-            0..16.5 deg), and for ``four_flap`` ``lateral_gain`` and ``mass_back_kg``;
+            0..16.5 deg), ``drive_shaping`` (the drive's command shaping, SPEC 12.5;
+            true by default), and for ``four_flap`` ``lateral_gain`` and ``mass_back_kg``;
             ``design.<key>`` for the plant keys and
             ``cam_csv`` changes only the design view (the plant the harness simulates
             stays as the other keys say). Dotted keys are passed as
@@ -259,7 +260,8 @@ class CueingProblem:
 
         true_plant = GSeatPlant(cushion=cushion(values), limits=limits, cam=cam,
                                 quantum_deg=values["quantum_deg"],
-                                quantum_at=values["quantum_at"])
+                                quantum_at=values["quantum_at"],
+                                drive_shaping=bool(values["drive_shaping"]))
         design_keys = {k.removeprefix("design."): v for k, v in canon.items()
                        if k.startswith("design.")}
         plant = true_plant
@@ -476,6 +478,7 @@ def _plant_description(plant: GSeatPlant) -> dict[str, Any]:
         "quantize": plant.quantize,
         "quantum_deg": plant.quantum_deg,
         "quantum_at": plant.quantum_at,
+        "drive_shaping": plant.drive_shaping,
         "cam": plant.cam.source,
         **({"drive_cam": plant.drive_cam.source} if plant.drive_cam is not None else {}),
         "mass_kg": c.mass_kg,

@@ -22,7 +22,7 @@ from cueing_bench.results.provenance import algorithm_code_hash, code_version, r
 from cueing_bench.results.table import DEFAULT_VARIANT, row_label
 from cueing_bench.runs.config import RunConfig
 from cueing_bench.runs.tasks import RowTask
-from cueing_bench.sim.algorithm import params_hash
+from cueing_bench.sim.algorithm import params_hash, refuse_removed_parameters
 from cueing_bench.sim.algorithm_registry import (
     get_algorithm,
     import_path,
@@ -120,6 +120,7 @@ def _select_rows(cfg: RunConfig, problem: CueingProblem) -> list[tuple[str, str,
         if unknown:
             where = (f"--param {name}" if variant == DEFAULT_VARIANT
                      else f"variant {row_label(name, variant)}")
+            refuse_removed_parameters(where, unknown)
             raise ConfigError(f"{where}.{unknown[0]}: unknown parameter; allowed: "
                               f"{', '.join(sorted(cls.defaults)) or 'none'}")
         if not is_builtin(name):

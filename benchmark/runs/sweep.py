@@ -40,6 +40,7 @@ from cueing_bench.runs.planning import RunPlan, plan_run
 from cueing_bench.runs.runner import make_executor
 from cueing_bench.runs.store import ResultsDir, progress_printer
 from cueing_bench.runs.tasks import RowOutcome, RowTask
+from cueing_bench.sim.algorithm import refuse_removed_parameters
 from cueing_bench.sim.algorithm_registry import get_algorithm
 from cueing_bench.tomlfile import read_toml
 
@@ -203,6 +204,7 @@ def _block_points(where: str, block: Any, cfg: RunConfig) -> list[SweepPoint]:
     for point in swept:
         unknown_p = sorted((set(point) | set(fixed)) - set(cls.defaults))
         if unknown_p:
+            refuse_removed_parameters(f"{where}: {algo}", unknown_p)
             raise ConfigError(f"{where}: {algo} has no parameter {unknown_p[0]!r}; allowed: "
                               f"{', '.join(sorted(cls.defaults)) or 'none'}")
         overlap = sorted(set(point) & set(fixed))

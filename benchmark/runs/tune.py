@@ -50,7 +50,7 @@ from cueing_bench.runs.planning import RunPlan, plan_run
 from cueing_bench.runs.runner import make_executor
 from cueing_bench.runs.store import ResultsDir, progress_printer
 from cueing_bench.runs.tasks import RowTask
-from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable
+from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable, refuse_removed_parameters
 from cueing_bench.sim.algorithm_registry import get_algorithm
 from cueing_bench.tomlfile import read_toml
 
@@ -183,6 +183,7 @@ class TuneSpec:
             fixed = params.get(name, {})
             bad = sorted(set(fixed) - set(cls_.defaults))
             if bad:
+                refuse_removed_parameters(f"{where}: params.{name}", bad)
                 raise ConfigError(f"{where}: params.{name}.{bad[0]}: unknown parameter")
             both = sorted(set(fixed) & set(spaces[name]))
             if both:

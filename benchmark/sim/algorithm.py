@@ -26,7 +26,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, ClassVar
@@ -36,7 +36,30 @@ from cueing_bench.errors import ConfigError
 from cueing_bench.model.problem import CueingProblem
 from numpy.typing import NDArray
 
-__all__ = ["CueingAlgorithm", "Tunable", "params_hash"]
+__all__ = ["REMOVED_PARAMETERS", "CueingAlgorithm", "Tunable", "params_hash",
+           "refuse_removed_parameters"]
+
+#: Parameters that built-in algorithms had and lost, with what replaces them: a run file,
+#: ``--param``, sweep or tune file that still sets one is refused with this line.
+REMOVED_PARAMETERS: dict[str, str] = {
+    "drive_target": "the drive shapes every algorithm's commands now (SPEC 12.5); "
+                    "set the problem key drive_shaping = true | false instead",
+}
+
+
+def refuse_removed_parameters(where: str, names: Iterable[str]) -> None:
+    """Raise a one-line :class:`ConfigError` when ``names`` hold a removed parameter.
+
+    Parameters
+    ----------
+    where : str
+        What set it (``--param mpc_daqp``, a file and table), the line's prefix.
+    names : iterable of str
+        The parameter names given.
+    """
+    for name in names:
+        if name in REMOVED_PARAMETERS:
+            raise ConfigError(f"{where}.{name}: parameter removed: {REMOVED_PARAMETERS[name]}")
 
 
 @dataclass(frozen=True)
@@ -160,6 +183,7 @@ class CueingAlgorithm:
                               f"CueingProblem, got {type(problem).__name__}")
         unknown = sorted(set(params) - set(self.defaults))
         if unknown:
+            refuse_removed_parameters(self.algorithm_name(), unknown)
             allowed = ", ".join(sorted(self.defaults)) or "none"
             raise ConfigError(f"{self.algorithm_name()}: unknown parameter(s) "
                               f"{', '.join(unknown)}; allowed: {allowed}")

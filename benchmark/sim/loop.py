@@ -25,6 +25,7 @@ import pandas as pd
 from cueing_bench.data.dataset import Dataset
 from cueing_bench.errors import AlgorithmError, RowTimeoutError
 from cueing_bench.model.exact import hold_segments
+from cueing_bench.model.flap_drive import FlapSimulator
 from cueing_bench.model.perception import scored_models
 from cueing_bench.model.plant import LIMIT_ACCEL, LIMIT_ANGLE, LIMIT_RATE, GSeatPlant
 from cueing_bench.model.problem import CueingProblem
@@ -286,7 +287,7 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     lead_samples = round(problem.command_lead_s / h)
     theta_max = np.array([p.limits.theta_max_rad for p in layout.plants])
 
-    servos = [p.simulator() for p in layout.plants]
+    servos = [FlapSimulator(p) for p in layout.plants]
     neutral = np.array([warm_up(s, problem.preload_rad, dt) for s in servos])  # unscored
     if reset:
         algorithm.reset()

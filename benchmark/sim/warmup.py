@@ -19,7 +19,7 @@ the scores cover t >= 0 only.
 
 from __future__ import annotations
 
-from cueing_bench.model.plant import FlapSimulator
+from cueing_bench.model.flap_drive import FlapSimulator
 
 __all__ = ["RAMP_S", "SETTLE_S", "WARMUP_S", "warm_up"]
 

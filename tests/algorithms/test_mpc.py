@@ -63,7 +63,7 @@ def _rel(cmd: np.ndarray, ref: np.ndarray) -> float:
 def test_mpc_osqp_decay_equals_dlqr(unconstrained) -> None:
     prob, ds, ref = unconstrained
     mpc = MPCOsqp(prob, prediction="decay", model="zoh", eps_abs=1e-9, eps_rel=1e-9,
-                  max_iter=100000, feedback=False, drive_target=False, contact=False)
+                  max_iter=100000, feedback=False, contact=False)
     cmd = simulate(prob, mpc, ds)["theta_cmd_rad"].to_numpy()
     assert mpc.solver_failure_count == 0
     assert _rel(cmd, ref) < 1e-6
@@ -80,7 +80,7 @@ _BACKENDS = [
 ]
 _BACKEND_IDS = ["daqp", "casadi-daqp", "casadi-qpoases", "qpsolvers-daqp",
                 "qpsolvers-proxqp", "osqp-sparse"]
-_SPEC_LOOP = {"feedback": False, "drive_target": False, "contact": False}
+_SPEC_LOOP = {"feedback": False, "contact": False}
 
 
 @pytest.mark.parametrize("make", _BACKENDS, ids=_BACKEND_IDS)
@@ -349,10 +349,8 @@ def test_osqp_on_step_8_no_cap_hits_and_accurate_first_move(default_problem_modu
 def test_preview_is_given_the_future(default_problem_module) -> None:
     prob = default_problem_module
     ds = load_dataset("thesis_step")
-    # commands as planned (drive targets would round the small anticipation to rest)
-    hold = simulate(prob, MPCQpsolvers(prob, prediction="hold", horizon=30,
-                                       drive_target=False), ds)
-    algo = MPCQpsolvers(prob, prediction="preview", horizon=30, drive_target=False)
+    hold = simulate(prob, MPCQpsolvers(prob, prediction="hold", horizon=30), ds)
+    algo = MPCQpsolvers(prob, prediction="preview", horizon=30)
     assert algo.needs_preview
     prev = simulate(prob, algo, ds)
     t = prev["t_s"].to_numpy()

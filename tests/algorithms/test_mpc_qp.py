@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 import qpsolvers
 from cueing_bench import CueingProblem
-from cueing_bench.algorithms.mpc.command import DriveTarget
 from cueing_bench.algorithms.mpc.linear import FEAS_TOL
 from cueing_bench.algorithms.mpc.model import accel_form, block_model, flap_model, terminal_lqr
 from cueing_bench.algorithms.mpc.qp import build_mpc, contact_time_s
@@ -330,48 +329,6 @@ def test_sparse_and_condensed_forms_have_the_same_optimum(default_problem_qp, mo
         assert abs(v_c - v_s) / rate < 1e-6
         n_active += bool(np.any(np.abs(z) > 1e-9))
     assert n_active > 0  # some states bind a constraint (else z = 0 everywhere)
-
-
-# ---------------------------------------------------------------- command interface
-def test_drive_target_starts_an_accelerating_flap_at_1khz(realtime_problem_qp) -> None:
-    """From rest the acceleration limit allows a_max dt^2 = 1e-4 rad in the first 1 ms
-    segment, under half a quantum: commanding the plan would round to no motion; the
-    next quantum level, stopped by the limit, ends exactly at the plan."""
-    prob = realtime_problem_qp
-    drive = DriveTarget(prob)
-    assert drive.active
-    a_max = prob.plant.limits.accel_max_radps2
-    plan = a_max * prob.dt_s ** 2
-    quantum = prob.plant.quantise_rad(plan * 3.0)  # one level up
-    assert prob.plant.quantise_rad(plan) == 0.0  # the drive would not move
-    target = drive.target(plan, 0.0, 0.0)
-    assert target == pytest.approx(prob.plant.quantise_rad(target), abs=1e-15)
-    assert target > plan
-    # the drive's limited motion toward that target ends at the plan
-    v = min((target - 0.0) / prob.dt_s, 0.0 + a_max * prob.dt_s)
-    assert v * prob.dt_s == pytest.approx(plan, rel=1e-12)
-    assert target <= quantum + 1e-15
-
-
-def test_drive_target_is_the_drives_rounding_when_no_limit_acts(default_problem_qp) -> None:
-    prob = default_problem_qp
-    drive = DriveTarget(prob)
-    rng = np.random.default_rng(2)
-    for _ in range(200):
-        theta = rng.uniform(0.01, 0.27)
-        plan = theta + rng.uniform(-1e-3, 1e-3)  # well inside the limits at 100 Hz
-        target = drive.target(plan, theta, 0.0)
-        # the drive reaches the level its own rounding of the plan gives
-        assert prob.plant.quantise_rad(target) == prob.plant.quantise_rad(plan)
-
-
-def test_drive_target_without_quantisation_is_the_clip() -> None:
-    prob = CueingProblem.from_preset("default", quantize=False)
-    drive = DriveTarget(prob)
-    assert not drive.active
-    assert drive.target(-0.1, 0.0, 0.0) == 0.0
-    assert drive.target(0.123456, 0.1, 0.0) == 0.123456
-    assert drive.target(1.0, 0.1, 0.0) == prob.plant.limits.theta_max_rad
 
 
 @pytest.mark.skipif(not casadi.has_conic("daqp"), reason="CasADi built without daqp")

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from cueing_bench import ConfigError, CueingAlgorithm, CueingProblem
 from cueing_bench.data.dataset import Dataset
+from cueing_bench.model.flap_drive import FlapSimulator
 from cueing_bench.model.seat import CHANNELS, FLAP_NAMES, MIX, UNMIX, flap_column
 from cueing_bench.scoring.functions import pooled_sensed_nrmse
 from cueing_bench.scoring.metrics import score
@@ -207,7 +208,7 @@ def test_none_is_exactly_one_on_every_channel_with_and_without_preload() -> None
 def test_warm_up_ends_at_rest_at_the_quantised_preload() -> None:
     p = CueingProblem.from_preset("default", preload_deg=4.0)
     plant = p.simulated_plant
-    sim = plant.simulator()
+    sim = FlapSimulator(plant)
     held = warm_up(sim, p.preload_rad, p.dt_s)
     assert held == plant.quantise_rad(4.0 * DEG)
     assert abs(held - 4.0 * DEG) < 0.2 * DEG

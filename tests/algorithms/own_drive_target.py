@@ -1,4 +1,13 @@
-"""The command interface of the MPCs: which drive target realises the planned segment.
+"""Reference for the drive's shaping (SPEC 12.5): the MPCs' own drive target of the first
+release, kept for the parity test only.
+
+Until SPEC 12.5 the linear MPCs shaped their own commands (parameter ``drive_target``)
+from their internal model of the flap; now the simulated drive shapes every algorithm's
+commands from its true state. :class:`OwnTargetDaqp` is ``mpc_daqp`` with the old private
+shaping, run on a problem with ``drive_shaping = false``; the test compares its scores with
+``mpc_daqp`` under the drive's shaping.
+
+The text below is the original module's.
 
 The drive (SPEC section 3) does not move the flap to the commanded angle: it rounds the
 target to its position quantum (through the cam, in disk units) and then moves toward
@@ -22,7 +31,9 @@ import math
 from bisect import bisect_right
 from typing import Any
 
-__all__ = ["DriveTarget"]
+from cueing_bench.algorithms.mpc_daqp import MPCDaqp
+
+__all__ = ["DriveTarget", "OwnTargetDaqp"]
 
 _DEG = math.pi / 180.0
 
@@ -92,3 +103,22 @@ class DriveTarget:
         if e_hi < e_lo:
             return hi
         return lo if th - lo < hi - th else hi  # a tie: the drive's own rounding
+
+
+class OwnTargetDaqp(MPCDaqp):
+    """``mpc_daqp`` commanding its own drive target (the first release's ``drive_target``)."""
+
+    name = "mpc_daqp_own_target"
+
+    def setup(self) -> None:
+        super().setup()
+        self._own = DriveTarget(self.problem)
+
+    def finish_step(self, accel: float, theta: float) -> float:
+        super().finish_step(accel, theta)
+        k = self._step_index - 1  # the step just finished, as the original code saw it
+        rows, i_th = self._rows, self._i_theta
+        th_now = rows[k % len(rows)].item(i_th)
+        v_prev = (th_now - rows[(k - 1) % len(rows)].item(i_th)) / self._dt if k else 0.0
+        n0 = self._neutral
+        return self._own.target(theta + n0, th_now + n0, v_prev)
