@@ -23,24 +23,37 @@ made with exactly::
     pip install jsbsim==1.3.3
     python datasets/generate_jsbsim.py
 
+The v2 flight corpus (SPEC 12.6, ``--corpus v2``) is flown by the scripted pilot of
+``datasets/jsbsim_flights.py`` (every flight: aircraft, manoeuvre class, parameters, seed)
+and written as gzip-compressed CSV (``trajectories/v2/<name>.csv.gz``, 120 Hz, the gzip
+header without a time stamp so that a regeneration is byte-identical) together with its
+manifest ``flights_v2.toml`` (class, suites, split, aircraft, seed of every flight).
+
 Usage::
 
-    python datasets/generate_jsbsim.py            # regenerate all into datasets/trajectories
-    python datasets/generate_jsbsim.py --out DIR  # elsewhere (the test compares with ours)
-    python datasets/generate_jsbsim.py --only jsbsim_t38_turn_entry,jsbsim_737_rudder_kick
+    python datasets/generate_jsbsim.py                # both corpora into datasets/
+    python datasets/generate_jsbsim.py --corpus v1    # only the hand-made flights
+    python datasets/generate_jsbsim.py --corpus v2    # only the v2 corpus and its manifest
+    python datasets/generate_jsbsim.py --out DIR      # elsewhere (the test compares with ours)
+    python datasets/generate_jsbsim.py --only jsbsim_t38_turn_entry,v2_turn_c172x_s301
 """
 
 from __future__ import annotations
 
 import argparse
+import gzip
 import os
 import shutil
+import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 FT_TO_M = 0.3048
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))  # jsbsim_flights, next to this script (also when installed)
+
+import jsbsim_flights as v2  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -248,17 +261,136 @@ def write_case(case: Case, out_dir: Path) -> Path:
     return path
 
 
+_EVENT_NAMES = {"t_rot": "rotation", "t_liftoff": "lift-off", "t_level": "level-off",
+                "t_flare": "flare", "t_td": "touchdown", "t_rec": "recovery"}
+
+
+def _f5(x: float) -> str:
+    """Five decimals, without a negative zero."""
+    text = f"{x:.5f}"
+    return "0.00000" if text == "-0.00000" else text
+
+
+def _v2_header(flight: v2.Flight, meta: dict[str, object]) -> dict[str, str]:
+    """The provenance header of one v2 flight."""
+    params = ", ".join(f"{k} = {val:g}" for k, val in flight.params) or "the class defaults"
+    events = meta["events"]
+    assert isinstance(events, dict)
+    ev = ", ".join(f"{_EVENT_NAMES.get(k, k)} at {float(val):.2f} s"
+                   for k, val in events.items() if k.startswith("t_")) or "none"
+    if "sink_td_fps" in events:
+        ev += f" (sink rate {float(events['sink_td_fps']):.1f} ft/s)"
+    ac = v2.AIRCRAFT[flight.aircraft]
+    ground = ""
+    if flight.klass == "takeoff":
+        ground = ("ground roll until lift-off: fx, fy and fz include the gear reaction; real "
+                  "for a ground roll; airborne after lift-off")
+    elif flight.klass == "landing":
+        ground = ("from touchdown on: fz includes the gear reaction (the landing impact), "
+                  "real for a touchdown and roll-out")
+    out = {
+        "name": flight.name,
+        "source": f"JSBSim {meta['jsbsim_version']}, aircraft {flight.aircraft}, script "
+                  f"datasets/jsbsim_flights.py (class {flight.klass}, seed {flight.seed})",
+        "aircraft": flight.aircraft,
+        "script": f"datasets/jsbsim_flights.py: {flight.klass} ({params})",
+        "seed": str(flight.seed),
+        "class": flight.klass,
+        "split": flight.split,
+        "jsbsim_version": str(meta["jsbsim_version"]),
+        "sample_time_s": f"{float(meta['sample_time_s']):.10g}",  # type: ignore[arg-type]
+        "window_s": f"from {v2.SETTLE_S:g} s after the trim to the end of the manoeuvre, "
+                    "re-zeroed",
+        "trim": f"JSBSim trim (do_simple_trim {2 if flight.klass == 'takeoff' else 1}) at "
+                f"t = 0, then {v2.SETTLE_S:g} s flown at trim before the record starts (the "
+                f"initialisation transient); the manoeuvre, turbulence or event starts at "
+                f"{v2.EVENT_S:g} s of the record",
+        **({"ground": ground} if ground else {}),
+        "units": "m/s^2",
+        "signals": "accelerations/a-pilot-{x,y,z}-ft_sec2 x 0.3048 (body axes, z down)",
+        "measured": f"load factor {float(meta['nz_min']):.2f}..{float(meta['nz_max']):.2f} g, "  # type: ignore[arg-type]
+                    f"bank up to {float(meta['phi_max']):.1f} deg, angle of attack up to "  # type: ignore[arg-type]
+                    f"{float(meta['alpha_max']):.1f} deg, airspeed "  # type: ignore[arg-type]
+                    f"{float(meta['v_min']):.0f}..{float(meta['v_max']):.0f} kt; events: {ev}",  # type: ignore[arg-type]
+        "description": f"{ac.label} ({ac.group}), {v2.CLASSES[flight.klass]}; {params}",
+        "generator": "datasets/generate_jsbsim.py --corpus v2",
+    }
+    return out
+
+
+def write_flight(flight: v2.Flight, out_dir: Path) -> Path:
+    """Fly one v2 flight and write ``<out_dir>/v2/<name>.csv.gz``; returns the path."""
+    rows, meta = v2.fly(flight)
+    header = _v2_header(flight, meta)
+    lines = [f"# {key}: {value}\n" for key, value in header.items()]
+    lines.append("t,fx,fy,fz\n")
+    lines.extend(f"{t:.6f},{_f5(fx)},{_f5(fy)},{_f5(fz)}\n" for t, fx, fy, fz in rows)
+    (out_dir / "v2").mkdir(parents=True, exist_ok=True)
+    path = out_dir / "v2" / f"{flight.name}.csv.gz"
+    with path.open("wb") as raw, gzip.GzipFile(filename="", mode="wb", fileobj=raw,
+                                                mtime=0, compresslevel=9) as fh:
+        fh.write("".join(lines).encode("utf-8"))
+    return path
+
+
+def write_v2_manifest(path: Path) -> None:
+    """Write the manifest of the v2 corpus (``flights_v2.toml``)."""
+    import jsbsim
+
+    lines = [
+        "# The v2 flight corpus of cueing-bench (SPEC 12.6), written by",
+        "# `python datasets/generate_jsbsim.py --corpus v2`; do not edit by hand.",
+        "#",
+        "# Split rule: by aircraft, so that the test half holds only aircraft the train half",
+        "# never shows. Test aircraft: " + ", ".join(sorted(v2.TEST_AIRCRAFT)) + ".",
+        "# They were chosen so that every class has flights in both halves and both halves mix",
+        "# light aircraft, trainers, fighters and airliners; with whole aircraft per half the",
+        "# classes balance only approximately (2-4 test flights of 6-8 per class).",
+        "",
+    ]
+    for f in v2.FLIGHTS:
+        ac = v2.AIRCRAFT[f.aircraft]
+        lines += [
+            f"[datasets.{f.name}]",
+            'kind = "trajectory"',
+            f'file = "trajectories/v2/{f.name}.csv.gz"',
+            f'class = "{f.klass}"',
+            'suites = ["v2"]',
+            f'split = "{f.split}"',
+            f'aircraft = "{f.aircraft}"',
+            f"seed = {f.seed}",
+            f'purpose = "{f.klass.replace("_", " ")}, {ac.label} ({ac.group})."',
+            f'source = "JSBSim {jsbsim.__version__}, aircraft {f.aircraft}, '
+            f'datasets/jsbsim_flights.py (seed {f.seed})"',
+            "",
+        ]
+    path.write_text("\n".join(lines), encoding="utf-8")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=HERE / "trajectories")
+    parser.add_argument("--corpus", choices=("v1", "v2", "all"), default="all",
+                        help="v1: the hand-made flights; v2: the flight corpus (default all)")
     parser.add_argument("--only", default=None, help="comma-separated case names")
     args = parser.parse_args()
     wanted = set(args.only.split(",")) if args.only else None
-    for case in CASES:
-        if wanted and case.name not in wanted:
-            continue
-        path = write_case(case, args.out)
-        print(f"wrote {path}")
+    if args.corpus in ("v1", "all"):
+        for case in CASES:
+            if wanted and case.name not in wanted:
+                continue
+            path = write_case(case, args.out)
+            print(f"wrote {path}")
+    if args.corpus in ("v2", "all"):
+        for flight in v2.FLIGHTS:
+            if wanted and flight.name not in wanted:
+                continue
+            print(f"wrote {write_flight(flight, args.out)}", flush=True)
+        if wanted is None:
+            manifest = args.out.parent / "flights_v2.toml" if args.out == HERE / "trajectories" \
+                else args.out / "flights_v2.toml"
+            write_v2_manifest(manifest)
+            print(f"wrote {manifest}")
 
 
 if __name__ == "__main__":

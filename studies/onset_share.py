@@ -16,29 +16,9 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
 from cueing_bench.data.catalog import builtin_datasets, load_dataset, trim
-from cueing_bench.data.dataset import Dataset
-from cueing_bench.model.exact import hold_segments
+from cueing_bench.data.onset import onset_share
 from cueing_bench.model.problem import CueingProblem
-
-
-def onset_share(problem: CueingProblem, dataset: Dataset) -> tuple[float, float, float]:
-    """``(share of [0, 1 s), allowed bound, T)`` of one dataset's sensed vehicle energy."""
-    ds = dataset.resample(problem.sim_dt_s)
-    h = problem.sim_dt_s
-    f = problem.plant.cushion.mass_kg * ds.heave_demand_mps2
-    y = problem.perception.sensed_from_steady(hold_segments(f, h), float(f[0]))
-    energy = y * y * h
-    total = float(energy.sum())
-    n1 = round(1.0 / h)
-    duration = energy.size * h
-    if total == 0.0:
-        return 0.0, 1.0, duration
-    windows = [float(energy[i:i + n1].sum()) / total for i in range(0, energy.size - n1 + 1, n1)]
-    share = float(energy[:n1].sum()) / total
-    bound = max(2.0 / duration, 2.0 * float(np.median(windows)) if windows else 1.0)
-    return share, bound, duration
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -72,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
                     break
         ok = share <= bound
         bad += not ok
-        label = Path(name).stem if name.endswith(".csv") else name
+        label = Path(name).name.split(".")[0] if Path(name).exists() else name
         lines.append(f"| {label} | {duration:.1f} | {share:.4f} | {bound:.4f} | "
                      f"{'yes' if ok else 'NO'} |")
         print(f"{label:40s} T={duration:8.1f} share={share:.4f} bound={bound:.4f} "

@@ -6,6 +6,12 @@ load (deterministically, :mod:`cueing_bench.data.generators`), recorded ones are
 metadata lines before the header, or Parquet with the same columns) loads through the
 same validation.
 
+Manifest (SPEC 12.6): every entry has a ``suites`` list (``v1``: the frozen 17 sets of the
+first release; ``v2``: the flight corpus and the synthetic diagnostic sets) and a
+manoeuvre ``class`` (``synthetic`` for generated sets); ``include = [...]`` at the top of
+``manifest.toml`` names further manifest files of the same form (the v2 corpus's
+``flights_v2.toml``, written by its generator). A file ending in ``.gz`` is read as gzip.
+
 CSV format (SPEC section 8): columns ``t`` [s] (strictly increasing, finite) and ``fz``
 (required), ``fx``, ``fy`` (default 0), optional ``fx_platform, fy_platform,
 fz_platform``; units ``m/s^2`` (default) or ``g`` (``# units: g``; level flight reads
@@ -34,8 +40,10 @@ from cueing_bench.tomlfile import read_toml
 from cueing_bench.units import G0_MPS2
 
 __all__ = [
+    "DEFAULT_SUITE",
     "GAP_FACTOR",
     "MAX_ABS_G",
+    "SUITES",
     "Dataset",
     "DatasetInfo",
     "builtin_datasets",
@@ -44,6 +52,9 @@ __all__ = [
     "trim",
 ]
 
+#: The suites of the manifest (SPEC 12.6) and the one a run selects by default.
+SUITES: tuple[str, ...] = ("v1", "v2")
+DEFAULT_SUITE = "v2"
 #: A time step larger than this multiple of the median step is a gap (an error).
 GAP_FACTOR = 10.0
 #: Largest plausible specific-force magnitude [g]; above it a dataset is rejected.
@@ -98,8 +109,12 @@ class DatasetInfo:
     split : str
         ``train`` or ``test``: the held-out split of ``cuebench tune``.
     in_default_run : bool
-        Part of the frozen default run (manifest ``in_default_run``, default true); the
-        others run when named (``--datasets``) or in tuning/robustness studies.
+        In the default suite (:data:`DEFAULT_SUITE`); the others run when named
+        (``--datasets``), with ``--suite`` or in tuning/robustness studies.
+    suites : tuple of str
+        The manifest's ``suites``: ``v1``, ``v2`` (SPEC 12.6).
+    klass : str
+        The manoeuvre class (manifest ``class``; ``synthetic`` for generated sets).
     """
 
     name: str
@@ -114,7 +129,16 @@ class DatasetInfo:
 
     @property
     def in_default_run(self) -> bool:
-        return bool(self.entry.get("in_default_run", True))
+        return DEFAULT_SUITE in self.suites
+
+    @property
+    def suites(self) -> tuple[str, ...]:
+        return tuple(str(s) for s in self.entry.get("suites", ()))
+
+    @property
+    def klass(self) -> str:
+        return str(self.entry.get("class", "synthetic" if self.group == "synthetic"
+                                  else "unclassified"))
 
     @property
     def split(self) -> str:
@@ -123,20 +147,44 @@ class DatasetInfo:
 
 
 def _manifest() -> dict[str, DatasetInfo]:
-    data = read_toml(datasets_dir() / "manifest.toml", DatasetError,
-                     "built-in dataset manifest")
-    out = {}
-    for name, entry in data.get("datasets", {}).items():
-        out[name] = DatasetInfo(name, entry.get("kind", "trajectory"),
-                                entry.get("purpose", ""), entry.get("source", ""), entry)
+    root = datasets_dir()
+    data = read_toml(root / "manifest.toml", DatasetError, "built-in dataset manifest")
+    tables = [("manifest.toml", data)]
+    for name in data.get("include", []):
+        tables.append((name, read_toml(root / name, DatasetError,
+                                       f"built-in dataset manifest {name}")))
+    out: dict[str, DatasetInfo] = {}
+    for where, table in tables:
+        for name, entry in table.get("datasets", {}).items():
+            if name in out:
+                raise DatasetError(f"{root / where}: dataset {name!r} is already in the "
+                                   "manifest")
+            out[name] = DatasetInfo(name, entry.get("kind", "trajectory"),
+                                    entry.get("purpose", ""), entry.get("source", ""), entry)
     return out
 
 
-def builtin_datasets(*, default_run_only: bool = False) -> list[DatasetInfo]:
-    """Every built-in dataset of the manifest, in manifest order (only those of the
-    default run with ``default_run_only``)."""
+def builtin_datasets(*, default_run_only: bool = False,
+                     suite: str | None = None) -> list[DatasetInfo]:
+    """Built-in datasets of the manifest, in manifest order.
+
+    Parameters
+    ----------
+    default_run_only : bool
+        Only those of the default suite (:data:`DEFAULT_SUITE`).
+    suite : str or None
+        Only those of this suite (``v1``, ``v2``); None: every entry.
+
+    Raises
+    ------
+    DatasetError
+        An unknown suite.
+    """
+    if suite is not None and suite not in SUITES:
+        raise DatasetError(f"unknown suite {suite!r}; allowed: {', '.join(SUITES)}")
+    want = DEFAULT_SUITE if default_run_only and suite is None else suite
     infos = list(_manifest().values())
-    return [i for i in infos if i.in_default_run] if default_run_only else infos
+    return infos if want is None else [i for i in infos if want in i.suites]
 
 
 def load_dataset(name_or_path: str | Path) -> Dataset:
@@ -187,7 +235,7 @@ def _load_builtin(info: DatasetInfo) -> Dataset:
     gen = entry.pop("generator", None)
     if gen is None:
         raise DatasetError(f"manifest entry {info.name!r} has neither file nor generator")
-    for k in ("kind", "purpose", "source", "in_default_run", "split"):
+    for k in ("kind", "purpose", "source", "in_default_run", "split", "suites", "class"):
         entry.pop(k, None)
     t, demand = generators.generate(gen, **entry)
     meta["generator"] = gen
@@ -220,12 +268,19 @@ def _check_name(name: str, path: Path) -> str:
 
 
 def _read_csv(path: Path) -> tuple[pd.DataFrame, dict[str, str], int]:
+    import gzip
+    import io
+
     try:
-        text = path.read_text(encoding="utf-8")
+        if path.suffix == ".gz":
+            text = gzip.decompress(path.read_bytes()).decode("utf-8")
+        else:
+            text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError:
         raise DatasetError(f"{path}: not a text CSV file") from None
-    except OSError as exc:
-        raise DatasetError(f"{path}: cannot read ({exc.strerror})") from None
+    except (gzip.BadGzipFile, EOFError, OSError) as exc:
+        what = getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
+        raise DatasetError(f"{path}: cannot read ({what})") from None
     lines = text.splitlines()
     meta: dict[str, str] = {}
     n_comment = 0
@@ -244,8 +299,8 @@ def _read_csv(path: Path) -> tuple[pd.DataFrame, dict[str, str], int]:
     if n_comment >= len(lines):
         raise DatasetError(f"{path}: empty file (no header row)")
     try:
-        frame = pd.read_csv(path, skiprows=n_comment, dtype=str, keep_default_na=False,
-                            skipinitialspace=True, comment=None)
+        frame = pd.read_csv(io.StringIO(text), skiprows=n_comment, dtype=str,
+                            keep_default_na=False, skipinitialspace=True, comment=None)
     except pd.errors.EmptyDataError:
         raise DatasetError(f"{path}: empty file (no header row)") from None
     except pd.errors.ParserError as exc:
@@ -372,7 +427,8 @@ def load_file(path: str | Path, name: str | None = None) -> Dataset:
     meta["path"] = str(p)
     meta.setdefault("source", str(p))
     meta.setdefault("group", "file")
-    ds_name = _check_name(name or meta.get("name", p.stem), p)
+    stem = p.name.removesuffix(".gz").rsplit(".", 1)[0] if p.suffix == ".gz" else p.stem
+    ds_name = _check_name(name or meta.get("name", stem), p)
     trim_s = meta.pop("trim_s", None)
     ds = Dataset(ds_name, t, force, platform, kind, step_time_s, meta)
     if trim_s is not None:

@@ -144,10 +144,13 @@ def test_regenerating_jsbsim_reproduces_committed_files(tmp_path) -> None:
     assert spec is not None
     subprocess.run([sys.executable, str(datasets_dir() / "generate_jsbsim.py"), "--out",
                     str(tmp_path)], check=True, capture_output=True)
-    for made in sorted(tmp_path.glob("*.csv")):
-        committed = datasets_dir() / "trajectories" / made.name
+    for made in sorted(tmp_path.glob("*.csv")) + sorted(tmp_path.glob("v2/*.csv.gz")):
+        committed = datasets_dir() / "trajectories" / made.relative_to(tmp_path)
         assert made.read_bytes() == committed.read_bytes(), made.name
-    assert len(list(tmp_path.glob("*.csv"))) == len(_flight_infos())
+    n_made = len(list(tmp_path.glob("*.csv"))) + len(list(tmp_path.glob("v2/*.csv.gz")))
+    assert n_made == len(_flight_infos())
+    manifest = (datasets_dir() / "flights_v2.toml").read_bytes()
+    assert (tmp_path / "flights_v2.toml").read_bytes() == manifest
 
 
 # ---------------------------------------------------------------- flight sets of the manifest
@@ -171,22 +174,103 @@ def test_every_manifest_entry_loads_with_purpose_and_source() -> None:
         assert info.purpose and info.source, info.name
 
 
-def test_default_run_stays_the_17_sets_of_turn_1() -> None:
-    default = builtin_datasets(default_run_only=True)
-    assert len(default) == 17
-    assert {d.name for d in default if d.group == "flight"} == _TURN_1_FLIGHTS
+def test_suite_v1_stays_the_17_sets_of_turn_1() -> None:
+    v1 = builtin_datasets(suite="v1")
+    assert len(v1) == 17
+    assert {d.name for d in v1 if d.group == "flight"} == _TURN_1_FLIGHTS
+    synthetic = {d.name for d in builtin_datasets() if d.group == "synthetic"}
+    assert {d.name for d in v1 if d.group == "synthetic"} == synthetic
     for info in builtin_datasets():
         if info.name.startswith("jsbsim_") and info.name not in _TURN_1_FLIGHTS:
-            assert info.entry.get("in_default_run") is False, info.name
+            assert info.suites == (), info.name  # the round-2 flights: named runs only
+
+
+def test_default_suite_is_v2_flights_plus_the_synthetic_diagnostics() -> None:
+    default = builtin_datasets(default_run_only=True)
+    assert default == builtin_datasets(suite="v2")
+    flights = [d for d in default if d.group == "flight"]
+    assert all(d.name.startswith("v2_") for d in flights)
+    assert {d.name for d in default if d.group == "synthetic"} == {
+        d.name for d in builtin_datasets() if d.group == "synthetic"}
+    assert all(d.klass == "synthetic" for d in default if d.group == "synthetic")
+    with pytest.raises(DatasetError, match="unknown suite 'v3'"):
+        builtin_datasets(suite="v3")
+
+
+def test_every_entry_states_its_class_and_suites() -> None:
+    for info in builtin_datasets():
+        assert "class" in info.entry and "suites" in info.entry, info.name
+        assert set(info.suites) <= {"v1", "v2"}, info.name
+        if info.group == "flight":
+            assert info.entry.get("split") in ("train", "test"), info.name
+
+
+# ------------------------------------------------------------------ the v2 flight corpus
+def _v2_flights():
+    return [d for d in builtin_datasets(suite="v2") if d.group == "flight"]
+
+
+def test_v2_corpus_is_a_population_of_classes_and_aircraft() -> None:
+    """SPEC 12.6 / issue 23: >= 60 flights, >= 10 aircraft, >= 7 classes, every class
+    >= 6 flights from >= 3 aircraft; no two files from the same script and seed."""
+    flights = _v2_flights()
+    assert len(flights) >= 60
+    aircraft = {d.entry["aircraft"] for d in flights}
+    assert len(aircraft) >= 10
+    by_class: dict[str, list] = {}
+    for d in flights:
+        by_class.setdefault(d.klass, []).append(d)
+    assert len(by_class) >= 7
+    for klass, members in by_class.items():
+        assert len(members) >= 6, klass
+        assert len({d.entry["aircraft"] for d in members}) >= 3, klass
+    keys = [(load_dataset(d.name).metadata["script"].split(":")[0], d.entry["seed"])
+            for d in flights]
+    assert len(set(keys)) == len(keys)
+    # the header agrees with the manifest
+    for d in flights:
+        meta = load_dataset(d.name).metadata
+        assert meta["class"] == d.klass and meta["split"] == d.split, d.name
+        assert meta["aircraft"] == d.entry["aircraft"] and int(meta["seed"]) == d.entry["seed"]
+
+
+def test_v2_split_keeps_each_aircraft_in_one_half_and_every_class_in_both() -> None:
+    flights = _v2_flights()
+    halves: dict[str, set[str]] = {}
+    for d in flights:
+        halves.setdefault(d.entry["aircraft"], set()).add(d.split)
+    assert all(len(h) == 1 for h in halves.values()), halves
+    test_aircraft = {a for a, h in halves.items() if h == {"test"}}
+    assert len(test_aircraft) >= 3
+    for klass in {d.klass for d in flights}:
+        splits = [d.split for d in flights if d.klass == klass]
+        assert "train" in splits and "test" in splits, klass
+    n_test = sum(d.split == "test" for d in flights)
+    assert 0.25 <= n_test / len(flights) <= 0.5
+
+
+@pytest.mark.parametrize("info", _v2_flights(), ids=lambda d: d.name)
+def test_every_v2_flight_passes_the_trim_rule(info) -> None:
+    """SPEC 12.1: recording starts after the trim's transient, before the manoeuvre."""
+    from cueing_bench import CueingProblem
+    from cueing_bench.data.onset import onset_share
+
+    share, bound, _ = onset_share(CueingProblem.from_preset("default"), load_dataset(info.name))
+    assert share <= bound, (info.name, share, bound)
+    assert "trim_s" not in info.entry
 
 
 @pytest.mark.parametrize("info", _flight_infos(), ids=lambda d: d.name)
 def test_flight_csv_provenance_and_honest_window(info) -> None:
+    import gzip
+
     from cueing_bench.data.catalog import datasets_dir
 
     path = datasets_dir() / info.entry["file"]
     header = {}
-    for line in path.read_text().splitlines():
+    text = (gzip.decompress(path.read_bytes()).decode() if path.suffix == ".gz"
+            else path.read_text())
+    for line in text.splitlines():
         if not line.startswith("#"):
             break
         key, _, value = line.lstrip("# ").partition(":")
@@ -195,7 +279,7 @@ def test_flight_csv_provenance_and_honest_window(info) -> None:
         assert header.get(key), (info.name, key)
     assert header["name"] == info.name and header["units"] == "m/s^2"
     assert header["jsbsim_version"] in info.source and header["aircraft"] in info.source
-    if any(w in info.name for w in ("runway", "takeoff")):
+    if any(w in info.name for w in ("runway", "takeoff", "landing")):
         assert "gear reaction" in header.get("ground", ""), info.name  # say it is on the ground
     ds = load_dataset(info.name)
     assert 0.0 < ds.duration_s <= 200.0
@@ -254,7 +338,8 @@ def test_new_flight_sets_exercise_lateral_and_surge() -> None:
 
 
 def test_tuning_split_marks_every_flight_set() -> None:
-    flights = _flight_infos()
+    """The hand-made flights' split (issue 13); the v2 corpus has its own rule (below)."""
+    flights = [d for d in _flight_infos() if "v2" not in d.suites]
     splits = {d.name: d.entry.get("split") for d in flights}
     assert set(splits.values()) <= {"train", "test"}, splits
     assert None not in splits.values()
@@ -277,3 +362,20 @@ def test_tuning_split_marks_every_flight_set() -> None:
     for half in (test, train):
         p = peaks(half)
         assert min(p) < 0.3 * G0_MPS2 < max(p), half
+
+
+def test_gzip_csv_loads_and_a_corrupt_one_is_a_clear_error(tmp_path) -> None:
+    import gzip
+
+    good = tmp_path / "flight.csv.gz"
+    good.write_bytes(gzip.compress(("# source: test\n" + GOOD).encode()))
+    ds = load_dataset(good)
+    assert ds.name == "flight" and ds.heave_demand_mps2[-1] == pytest.approx(10.1 - G0_MPS2)
+    bad = tmp_path / "broken.csv.gz"
+    bad.write_bytes(gzip.compress(GOOD.encode())[:-12])  # truncated
+    with pytest.raises(DatasetError, match=r"broken\.csv\.gz: cannot read"):
+        load_dataset(bad)
+    notgz = tmp_path / "plain.csv.gz"
+    notgz.write_text(GOOD)
+    with pytest.raises(DatasetError, match=r"plain\.csv\.gz: cannot read"):
+        load_dataset(notgz)
