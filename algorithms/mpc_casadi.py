@@ -167,6 +167,11 @@ class MPCCasadi(LinearMPC):
     (plus the common MPC parameters of :class:`cueing_bench.algorithms.mpc.linear.LinearMPC`)
     """
 
+    #: the same QP as mpc_daqp through another solver (equal scores, the per-step time
+    #: is compared in ``studies/mpc_step.py``): runs when named, out of the default run,
+    #: which must stay under 2 minutes on the v2 suite (issue 23)
+    in_default_run: ClassVar[bool] = False
+
     defaults: ClassVar[dict[str, Any]] = {
         **LinearMPC.defaults,
         "qp_solver": "daqp",

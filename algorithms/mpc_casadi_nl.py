@@ -65,6 +65,7 @@ from cueing_bench.errors import ConfigError
 from cueing_bench.model.exact import foh_blocks
 from cueing_bench.model.history import HISTORY_PERIODS, FeedbackHistory
 from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable
+from cueing_bench.sim.per_channel import ChannelSupportError
 from numpy.typing import NDArray
 
 __all__ = ["MPCCasadiNL"]
@@ -178,9 +179,11 @@ class MPCCasadiNL(CueingAlgorithm):
     def setup(self) -> None:
         name = self.algorithm_name()
         if self.problem.neutral_rad:
-            raise ConfigError(f"{name}: preload_deg is not supported (its contact-loss "
-                              "model is written around theta = 0); the linear MPCs design "
-                              "around the preload")
+            raise ChannelSupportError(
+                f"skipped: {name} does not model a preload (preload_deg; its contact-loss "
+                "model is written around theta = 0), so it cannot run on this problem "
+                "(the flight presets preload every flap by 4 deg); the linear MPCs design "
+                "around the preload")
         N = self.params["horizon"]
         if isinstance(N, bool) or not (isinstance(N, int) and N >= 2):
             raise ConfigError(f"{name}: parameter horizon must be an integer >= 2, got {N!r}")

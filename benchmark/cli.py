@@ -52,7 +52,12 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
                    help="one line per row (also on a terminal)")
     r.add_argument("--preset", default=None,
-                   help="thesis | default | realtime | four_flap (default: default)")
+                   help="thesis | default | realtime | four_flap | flight | flight_realtime | "
+                        "host60 | host50 (default: the suite's, flight for v2, default for v1 "
+                        "and named datasets)")
+    r.add_argument("--suite", default=None, choices=["v1", "v2"],
+                   help="built-in suite: v2 (default: the flight corpus and the synthetic "
+                        "diagnostics) or v1 (the frozen 17 sets of the first release)")
     r.add_argument("--problem", action="append", default=[], metavar="KEY=VALUE",
                    help="preset override, e.g. dt_s=0.005 or cushion=soft_cushion")
     r.add_argument("--algorithms", default=None, help="comma-separated names or module:Class")
@@ -207,6 +212,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     cfg = RunConfig.from_toml(args.config) if args.config else RunConfig()
     if args.preset is not None:
         cfg.preset = args.preset
+    if args.suite is not None:
+        cfg.suite = args.suite
     for item in args.problem:
         key, value = _kv(item, "--problem")
         cfg.problem[key] = parse_value(value)

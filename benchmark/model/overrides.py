@@ -18,11 +18,17 @@ from cueing_bench.errors import ConfigError
 from cueing_bench.model.perception import get_perception
 from cueing_bench.model.plant import QUANTUM_AT, CamMap, CushionParams
 
-__all__ = ["DESIGN_KEYS", "OVERRIDES", "PRESETS", "SEAT_KEYS", "SEAT_PRESETS",
-           "canonical_overrides", "preset_base", "problem_hash", "validate_override"]
+__all__ = ["DESIGN_KEYS", "FLIGHT_PRELOAD_DEG", "HOST_HZ", "OVERRIDES", "PRESETS", "SEAT_KEYS",
+           "SEAT_PRESETS", "canonical_overrides", "preset_base", "problem_hash",
+           "validate_override"]
 
 #: Names of the presets (part of the contract).
-PRESETS: tuple[str, ...] = ("thesis", "default", "realtime", "four_flap")
+PRESETS: tuple[str, ...] = ("thesis", "default", "realtime", "four_flap", "flight",
+                             "flight_realtime", "host60", "host50")
+#: The flaps' common neutral angle [deg] of the v2 presets (SPEC 12.6).
+FLIGHT_PRELOAD_DEG = 4.0
+#: Host frame rates [Hz] of the host presets (SPEC 12.7).
+HOST_HZ: dict[str, float] = {"host60": 60.0, "host50": 50.0}
 #: Presets that simulate the four-flap seat (SPEC 11.6).
 SEAT_PRESETS: tuple[str, ...] = ("four_flap",)
 #: Overrides that only a four-flap preset accepts.
@@ -48,7 +54,10 @@ def preset_base(name: str) -> dict[str, Any]:
         cushion="default", delay_s=0.0, pade_order=3, cam_csv=None, mass_kg=c.mass_kg,
         stiffness_Npm=c.stiffness_Npm, damping_Nspm=c.damping_Nspm,
         lever_m_per_rad=c.lever_m_per_rad, quantum_deg=0.1, feedback_delay_periods=0,
-        preload_deg=0.0, drive_shaping=True)
+        preload_deg=0.0, drive_shaping=True, host_hz=0.0)
+    if name in ("flight", "flight_realtime", *HOST_HZ):
+        base = preset_base("realtime" if name == "flight_realtime" else "default")
+        return dict(base, preload_deg=FLIGHT_PRELOAD_DEG, host_hz=HOST_HZ.get(name, 0.0))
     if name in SEAT_PRESETS:
         common.update(lateral_gain=1.0, mass_back_kg=35.0)
     if name == "thesis":

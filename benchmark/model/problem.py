@@ -150,6 +150,10 @@ class CueingProblem:
     channel : str
         The channel a single-channel problem cues: ``heave`` (default) or, for a channel
         view of a seat (:meth:`channel_problem`), ``lateral`` or ``surge``.
+    host_hz : float
+        Rate [Hz] of the simulator host that delivers the demand frames (SPEC 12.7,
+        presets ``host50``/``host60``): the controller sees only delivered frames, with
+        jitter and drops; 0: the controller reads the demand at every control period.
     """
 
     plant: GSeatPlant
@@ -168,9 +172,15 @@ class CueingProblem:
     seat: SeatPlant | None = None
     true_seat: SeatPlant | None = field(default=None, repr=False)
     channel: str = "heave"
+    host_hz: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "overrides", FrozenDict(self.overrides))
+        hz = self.host_hz
+        if isinstance(hz, bool) or not (isinstance(hz, (int, float)) and math.isfinite(hz)
+                                        and (hz == 0 or 1.0 <= hz <= 1000.0)):
+            raise ConfigError(f"problem host_hz must be 0 (no host) or a rate in [1, 1000] "
+                              f"Hz, got {hz!r}")
         p = self.preload_rad
         theta_max = self.plant.limits.theta_max_rad
         if isinstance(p, bool) or not (isinstance(p, (int, float)) and math.isfinite(p)
@@ -216,8 +226,11 @@ class CueingProblem:
         Parameters
         ----------
         name : str
-            ``thesis``, ``default``, ``realtime`` or ``four_flap`` (``default`` with the
-            four-flap seat, SPEC 11.6).
+            ``thesis``, ``default``, ``realtime``, ``four_flap`` (``default`` with the
+            four-flap seat, SPEC 11.6), ``flight`` and ``flight_realtime`` (``default`` and
+            ``realtime`` with the flaps' common neutral ``preload_deg = 4``, SPEC 12.6),
+            ``host60`` and ``host50`` (``flight`` fed by a 60 / 50 Hz host with jitter and
+            dropped frames, SPEC 12.7).
         **overrides
             Keys of :data:`OVERRIDES`: ``perception`` (name), ``cushion`` (``default`` |
             ``soft_cushion``), ``dt_s``, ``sim_dt_s``, ``theta_ddot_max`` (rad/s^2 or
@@ -287,7 +300,7 @@ class CueingProblem:
                    feedback_delay_periods=int(values["feedback_delay_periods"]),
                    true_plant=None if plant is true_plant else true_plant,
                    preload_rad=float(values["preload_deg"]) * DEG, seat=seat,
-                   true_seat=true_seat)
+                   true_seat=true_seat, host_hz=float(values["host_hz"]))
 
     @property
     def simulated_plant(self) -> GSeatPlant:
@@ -378,6 +391,7 @@ class CueingProblem:
             "gamma_radps": self.gamma_radps,
             "preload_rad": self.preload_rad,
             "channel": self.channel,
+            "host_hz": self.host_hz,
             **_plant_description(self.plant),
         }
         if self.true_plant is not None:

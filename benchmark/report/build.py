@@ -30,6 +30,7 @@ from cueing_bench.report.figures import draw_all
 from cueing_bench.report.leaderboard import FAILURE_PENALTY, SHIFT, build_leaderboard
 from cueing_bench.report.tables import (
     aggregation_frame,
+    class_frame,
     fmt,
     interval,
     leaderboard_frame,
@@ -291,7 +292,20 @@ def _blocks(out: Path, results: pd.DataFrame, meta: dict[str, Any], lb: dict[str
     for p_hash in problems:
         info = next(p for p in lb["problems"] if p["problem_hash"] == p_hash)
         b.append(("h3", f"Preset {info['preset']}, problem {p_hash[:8]}"))
+        head = info.get("headline") or {}
+        if head.get("suite") == "v2":
+            b.append(_p(f"Suite v2 (SPEC 12.6): the headline (score, SGM and their "
+                        f"intervals) is over the {len(head.get('datasets', []))} flights "
+                        "with something to cue, each weighted once, with a bootstrap that "
+                        "resamples within each manoeuvre class; the synthetic sets are a "
+                        "diagnostic group, shown apart (synthetic SGM and the class table) "
+                        "and not in the headline."))
         b.append(_table(leaderboard_frame(lb, p_hash)))
+        by_class = class_frame(lb, p_hash)
+        if not by_class.empty:
+            b.append(_p("Per manoeuvre class (number of datasets with something to cue): "
+                        "SGM of cue_nrmse and its 95 % bootstrap interval."))
+            b.append(_table(by_class))
         idle = info.get("nothing_to_cue") or []
         if idle:
             b.append(_p("Left out of the scores, nothing to cue (both of the no-cue "

@@ -32,6 +32,7 @@ import pandas as pd
 import scipy.signal
 from cueing_bench.model.seat import FLAP_NAMES, SCORE_CHANNELS, channel_column, flap_column
 from cueing_bench.report.manifest import SuiteFiles
+from cueing_bench.report.selection import figure_datasets
 from cueing_bench.results.table import row_label, safe_slug, timeseries_file
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -526,7 +527,7 @@ def iter_figures(out: Path, results: pd.DataFrame, meta: dict[str, Any],
         plant: dict[str, Any] = true if isinstance(true, dict) else prob
         labels = sorted(rows["label"].unique())
         colors = {lb_: f"C{i % 10}" for i, lb_ in enumerate(labels)}
-        for ds in sorted(rows["dataset"].unique()):
+        for ds in figure_datasets(rows):
             series: dict[str, pd.DataFrame] = {}
             for rec in rows[rows["dataset"] == ds].sort_values("label").itertuples():
                 p = timeseries_path(out, ds, str(rec.algorithm), str(rec.variant), p_hash)

@@ -117,6 +117,26 @@ def dataset_groups(meta: dict[str, Any], datasets: Any) -> dict[str, str]:
     return out
 
 
+def _classes(table: pd.DataFrame) -> dict[str, str]:
+    """The manoeuvre class of each dataset of a table (its ``dataset_class`` column, else
+    the built-in manifest; empty when unknown)."""
+    out: dict[str, str] = {}
+    if "dataset_class" in table:
+        for ds, klass in zip(table["dataset"], table["dataset_class"], strict=True):
+            if isinstance(klass, str) and klass:
+                out[str(ds)] = klass
+    missing = set(map(str, table["dataset"])) - set(out)
+    if missing:
+        try:
+            from cueing_bench.data.catalog import builtin_datasets
+
+            known = {info.name: info.klass for info in builtin_datasets()}
+        except Exception:  # a broken manifest must not break a report  # pragma: no cover
+            known = {}
+        out.update({d: known[d] for d in missing if d in known})
+    return out
+
+
 def _labelled(results: pd.DataFrame) -> pd.DataFrame:
     if "label" in results.columns:
         return results
@@ -217,12 +237,15 @@ def _num(v: Any) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def _scores(matrix: pd.DataFrame, ranked: list[str]) -> dict[str, dict[str, Any]]:
-    """SGM, interval, normalised score and competition rank of each label of a matrix."""
+def _scores(matrix: pd.DataFrame, ranked: list[str],
+            strata: list[str] | None = None) -> dict[str, dict[str, Any]]:
+    """SGM, interval, normalised score and competition rank of each label of a matrix
+    (``strata``: a bootstrap stratum per dataset column, SPEC 12.6)."""
     if matrix.shape[1] == 0:
         return {}
     boot: dict[Any, dict[Any, Any]] = bootstrap_sgm(matrix, shift=SHIFT,
-                                                    ranked=ranked or None).to_dict("index")
+                                                    ranked=ranked or None,
+                                                    strata=strata).to_dict("index")
     sgm = {str(lb): float(row["sgm"]) for lb, row in boot.items()}
     best_pool = [sgm[lb] for lb in ranked] or list(sgm.values())
     best = float(np.nanmin(best_pool)) if len(best_pool) else math.nan
@@ -277,17 +300,31 @@ def leaderboard(results: pd.DataFrame, meta: dict[str, Any], *,
     ranking: list[dict[str, Any]] = []
     problems: list[dict[str, Any]] = []
     for (preset, p_hash), table in results.groupby(["preset", "problem_hash"], sort=True):
-        matrix = score_matrix(table, refs)
+        full = score_matrix(table, refs)
         idle = nothing_to_cue(table)
-        ranked = [lb for lb in matrix.index if lb not in refs]
-        overall = _scores(matrix, ranked)
+        ranked = [lb for lb in full.index if lb not in refs]
+        classes = _classes(table)
+        # SPEC 12.6: a v2 suite run's headline is over its flights (each once), its
+        # interval from a bootstrap within each class; the synthetic sets are apart
+        v2 = "suite" in table and bool((table["suite"] == "v2").all())
+        head_cols = ([d for d in full.columns if groups.get(d) == "flight"] if v2
+                     else list(full.columns))
+        matrix = full[head_cols]
+        strata = [classes.get(d, "") for d in head_cols] if v2 else None
+        overall = _scores(matrix, ranked, strata)
+        by_class: dict[str, dict[str, dict[str, Any]]] = {}
+        class_members: dict[str, list[str]] = {}
+        for klass in sorted({classes.get(d, "") for d in full.columns} - {""}):
+            cols = [d for d in full.columns if classes.get(d) == klass]
+            class_members[klass] = cols
+            by_class[klass] = _scores(full[cols], ranked)
         by_group: dict[str, dict[str, dict[str, Any]]] = {}
         members: dict[str, list[str]] = {}
         for g in GROUPS:
-            cols = [d for d in matrix.columns if groups.get(d) == g]
+            cols = [d for d in full.columns if groups.get(d) == g]
             if cols:
                 members[g] = cols
-                by_group[g] = _scores(matrix[cols], ranked)
+                by_group[g] = _scores(full[cols], ranked)
         tests = friedman_nemenyi(matrix.loc[ranked]) if ranked else None
         agg = aggregation_table(matrix.loc[ranked], shift=SHIFT) if ranked else None
         # a version-1 meta keyed its problems by preset name
@@ -308,6 +345,7 @@ def leaderboard(results: pd.DataFrame, meta: dict[str, Any], *,
                 "sgm_cue_nrmse": ov.get("sgm"),
                 "sgm_ci95": ov.get("sgm_ci95", [None, None]),
                 "groups": {g: by_group[g][lb] for g in by_group if lb in by_group[g]},
+                "classes": {c: by_class[c][lb] for c in by_class if lb in by_class[c]},
                 "mean_rank": (_num(tests["mean_rank"].get(lb)) if tests else None),
                 "median_sensed_corr": _num(ok["sensed_corr"].median()),
                 "median_lag_s": _num(ok["lag_s"].median()),
@@ -322,15 +360,20 @@ def leaderboard(results: pd.DataFrame, meta: dict[str, Any], *,
         problems.append({
             "preset": str(preset), "problem_hash": str(p_hash), "dt_s": dt,
             "datasets": members, "n_datasets": int(matrix.shape[1]),
+            "headline": {"suite": "v2" if v2 else "", "datasets": head_cols,
+                         "strata": "class" if v2 else "none"},
+            "classes": class_members,
             "ranked": ranked, "references": sorted(set(matrix.index) & refs),
-            "nothing_to_cue": idle, "sensitivity": sensitivity(table, refs),
+            "nothing_to_cue": idle,
+            "sensitivity": sensitivity(table[table["dataset"].isin(head_cols)], refs),
             "friedman": _clean_tests(tests),
             "aggregation": [] if agg is None else [
                 {"label": str(lb), **{k: _num(v) for k, v in row.items()}}
                 for lb, row in agg.iterrows()],
         })
     keep = ["dataset", "algorithm", "variant", "preset", "problem_hash", "status",
-            "params_hash", "dataset_hash", "code_version", "code_hash", *QUALITY_COLUMNS,
+            "params_hash", "dataset_hash", "code_version", "code_hash", "suite",
+            "dataset_class", *QUALITY_COLUMNS,
             "step_time_median_us", "step_time_p99_us"]
     rows = [{k: _clean(v) for k, v in rec.items()}
             for rec in results[keep].to_dict("records")]

@@ -80,6 +80,28 @@ def leaderboard_frame(lb: dict[str, Any], problem_hash: str, *, full: bool = Tru
     return pd.DataFrame(rows)
 
 
+def class_frame(lb: dict[str, Any], problem_hash: str) -> pd.DataFrame:
+    """Per manoeuvre class (SPEC 12.6): each label's SGM of cue_nrmse with its 95 %
+    interval, one column per class (``synthetic`` last), labels in headline order."""
+    entries = [e for e in lb.get("ranking", []) if e.get("problem_hash") == problem_hash]
+    classes = sorted({c for e in entries for c in e.get("classes", {})},
+                     key=lambda c: (c == "synthetic", c))
+    if not classes:
+        return pd.DataFrame()
+    info: dict[str, Any] = next(
+        (p for p in lb.get("problems", []) if p.get("problem_hash") == problem_hash), {})
+    sizes = {c: len(v) for c, v in (info.get("classes") or {}).items()}
+    rows = []
+    for e in entries:
+        row = {"algorithm": e["label"]}
+        for c in classes:
+            ce = e.get("classes", {}).get(c, {})
+            row[f"{c} ({sizes.get(c, 0)})"] = (f"{fmt(ce.get('sgm'), 3)} "
+                                               f"{interval(ce.get('sgm_ci95'))}")
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def aggregation_frame(lb: dict[str, Any], problem_hash: str) -> pd.DataFrame:
     """How the ranking of one problem configuration depends on the average: each ranked
     label's shifted geometric mean, arithmetic mean, median and mean rank of the scored

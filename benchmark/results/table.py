@@ -52,8 +52,9 @@ __all__ = [
 #: the key of SPEC 11.4 with variant and problem hash, code hash and timing conditions;
 #: 3 the metrics of SPEC 11.5; 4 the per-channel metrics of the four-flap seat (SPEC 11.6)
 #: and the row status ``skipped``; 5 the headline ``cue_nrmse`` of SPEC 12.2, its copies
-#: under each built-in perception model, ``nothing_to_cue`` and ``not_applicable``.
-SCHEMA_VERSION = 5
+#: under each built-in perception model, ``nothing_to_cue`` and ``not_applicable``; 6 the
+#: ``suite`` the run selected and the dataset's manoeuvre ``dataset_class`` (SPEC 12.6).
+SCHEMA_VERSION = 6
 #: Columns each schema version added to the previous one (a migration fills them empty;
 #: a table of the current version must hold every column, else it is refused).
 ADDED_COLUMNS: dict[int, tuple[str, ...]] = {
@@ -67,13 +68,15 @@ ADDED_COLUMNS: dict[int, tuple[str, ...]] = {
         "limit_active_frac_surge", "shared_flap_limit_frac"),
     5: ("cue_nrmse", *(f"cue_nrmse_{m}" for m in BUILTIN_MODELS), "nothing_to_cue",
         "not_applicable"),
+    6: ("suite", "dataset_class"),
 }
 #: The variant name of an algorithm's own parameters (``--param`` edits it).
 DEFAULT_VARIANT = "default"
 #: Columns identifying a row and its provenance.
 ID_COLUMNS: tuple[str, ...] = (
     "schema_version", "dataset", "algorithm", "variant", "preset", "problem_hash",
-    "params_hash", "status", "message", "code_version", "code_hash", "dataset_hash")
+    "params_hash", "status", "message", "code_version", "code_hash", "dataset_hash", "suite",
+    "dataset_class")
 #: Conditions of the timing measurement: closed-loop repetitions, spread (max - min) of
 #: the per-repetition median and p99 step times [us], 1-minute load average before and
 #: after the row, and ``loaded`` (1 when it exceeded 0.5 per core: timings suspect).
@@ -91,7 +94,7 @@ KEY: tuple[str, ...] = ("dataset", "algorithm", "variant", "preset", "problem_ha
 STATUSES: tuple[str, ...] = ("ok", "error", "solver_failure", "timeout", "skipped")
 _TEXT_COLUMNS = ("dataset", "algorithm", "variant", "preset", "problem_hash", "params_hash",
                  "status", "message", "code_version", "code_hash", "dataset_hash",
-                 "not_applicable")
+                 "not_applicable", "suite", "dataset_class")
 _V1_ID = ("dataset", "algorithm", "preset", "params_hash", "status", "message",
           "code_version", "dataset_hash")
 
@@ -265,6 +268,8 @@ def read_results(path: Path, meta: Mapping[str, Any] | None = None) -> pd.DataFr
     frame["not_applicable"] = ["" if pd.isna(v) else str(v) for v in frame["not_applicable"]]
     for col in ("code_hash", "code_version", "params_hash", "dataset_hash"):
         frame[col] = frame[col].fillna("")
+    for col in ("suite", "dataset_class"):  # all empty in a migrated table (float NaN)
+        frame[col] = ["" if pd.isna(v) else str(v) for v in frame[col]]
     for col in KEY:
         if frame[col].isna().any():
             raise ResultsError(f"{p}: column {col} has an empty cell (row "

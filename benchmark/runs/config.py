@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cueing_bench.data.catalog import DEFAULT_SUITE, SUITES
 from cueing_bench.errors import ConfigError
 from cueing_bench.tomlfile import read_toml
 
@@ -43,8 +44,13 @@ class RunConfig:
 
     Attributes
     ----------
-    preset : str
-        Problem preset (``thesis``, ``default``, ``realtime``).
+    preset : str or None
+        Problem preset (``thesis``, ``default``, ``realtime``, ``flight``, ...); None: the
+        suite's preset (``flight`` for the default suite ``v2``, SPEC 12.6; ``default``
+        for ``v1``, named datasets and files).
+    suite : str or None
+        The built-in suite to run (``v1``: the frozen 17 sets; ``v2``: the flight corpus
+        and the synthetic diagnostics); None: ``v2`` unless datasets or files are named.
     problem : dict
         Preset overrides (SPEC sections 4 and 11.3).
     algorithms : list of str or None
@@ -91,7 +97,8 @@ class RunConfig:
         One line per row even on a terminal.
     """
 
-    preset: str = "default"
+    preset: str | None = None
+    suite: str | None = None
     problem: dict[str, Any] = field(default_factory=dict)
     algorithms: list[str] | None = None
     datasets: list[str] | None = None
@@ -114,7 +121,7 @@ class RunConfig:
     verbose: bool = False
 
     #: Keys a run file may set.
-    FILE_KEYS = ("preset", "problem", "algorithms", "datasets", "dataset_files", "params",
+    FILE_KEYS = ("preset", "suite", "problem", "algorithms", "datasets", "dataset_files", "params",
                  "variants", "out", "jobs", "rerun", "retry_failed", "timeseries", "budget_s",
                  "timing_repeats", "executor", "scheduler", "dask_workers", "figure_format")
 
@@ -153,9 +160,26 @@ class RunConfig:
         for key in keys:
             if key in data:
                 setattr(cfg, key, data[key])
+        if cfg.preset is None:  # sweeps and tunes run at default unless told
+            cfg.preset = "default"
         cfg.check(where=where)
         cfg.out = Path(cfg.out)
         return cfg
+
+    def selected_suite(self) -> str | None:
+        """The suite the run selects: ``suite``, else the default suite when no dataset
+        or file is named, else None."""
+        if self.suite is not None:
+            return self.suite
+        if self.datasets is None and not self.dataset_files:
+            return DEFAULT_SUITE
+        return None
+
+    def resolved_preset(self) -> str:
+        """``preset``, else the suite's preset (``flight`` for v2, ``default`` otherwise)."""
+        if self.preset is not None:
+            return self.preset
+        return "flight" if self.selected_suite() == "v2" else "default"
 
     def check(self, where: str = "run") -> None:
         """Validate every field's type and range (raises :class:`ConfigError`)."""
@@ -170,8 +194,13 @@ class RunConfig:
                     isinstance(v, str) and v.strip() for v in value):
                 fail(key, "a list of names (e.g. [\"lqr\", \"classical\"])", value)
 
-        if not isinstance(self.preset, str):
+        if self.preset is not None and not isinstance(self.preset, str):
             fail("preset", "a preset name", self.preset)
+        if self.suite is not None and self.suite not in SUITES:
+            fail("suite", f"one of {', '.join(SUITES)}", self.suite)
+        if self.suite is not None and (self.datasets is not None or self.dataset_files):
+            raise ConfigError(f"{where}: give a suite or datasets/dataset files, not both "
+                              f"(suite {self.suite!r})")
         if not isinstance(self.problem, dict) or not all(isinstance(k, str)
                                                          for k in self.problem):
             fail("problem", "a table of overrides", self.problem)

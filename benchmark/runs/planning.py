@@ -152,11 +152,11 @@ def _load_cached(name: str) -> Dataset:
 
 
 def _select_datasets(cfg: RunConfig, sim_dt_s: float) -> list[tuple[str, str, Dataset]]:
-    if cfg.datasets is None:
-        ds_names = [] if cfg.dataset_files else [
-            d.name for d in builtin_datasets(default_run_only=True)]
+    suite = cfg.selected_suite()
+    if suite is not None:
+        ds_names = [d.name for d in builtin_datasets(suite=suite)]
     else:
-        ds_names = list(dict.fromkeys(d.strip() for d in cfg.datasets))
+        ds_names = list(dict.fromkeys(d.strip() for d in cfg.datasets or []))
     datasets: list[tuple[str, str, Dataset]] = []
     for d in ds_names:
         datasets.append((d, d, _load_cached(d)))  # raises DatasetError naming it
@@ -183,6 +183,7 @@ def plan_run(cfg: RunConfig) -> RunPlan:
         Any invalid option, algorithm, parameter, variant or dataset.
     """
     cfg.check()
+    cfg.preset = cfg.resolved_preset()
     if cfg.preset not in PRESETS:
         raise ConfigError(f"--preset {cfg.preset!r} unknown; allowed: {', '.join(PRESETS)}")
     out = Path(cfg.out)
@@ -196,6 +197,8 @@ def plan_run(cfg: RunConfig) -> RunPlan:
     sys_path = tuple(import_path())
     hashes: dict[str, str] = {}
     tasks: list[RowTask] = []
+    suite = cfg.selected_suite()
+    classes = {d.name: d.klass for d in builtin_datasets()}
     for name, _, _ in rows:
         if name not in hashes:
             hashes[name] = algorithm_code_hash(get_algorithm(name))
@@ -213,5 +216,6 @@ def plan_run(cfg: RunConfig) -> RunPlan:
                 dataset_hash=ds_hash, code_hash=row_code_hash(hashes[algo]),
                 code_version=version, timeseries=cfg.timeseries,
                 budget_s=float(cfg.budget_s), timing_repeats=cfg.timing_repeats,
-                sys_path=sys_path))
+                sys_path=sys_path, suite=suite or "",
+                dataset_class=classes.get(ds_name, "file")))
     return RunPlan(problem, datasets, rows, tasks, hashes)

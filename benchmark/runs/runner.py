@@ -66,7 +66,8 @@ def make_executor(cfg: RunConfig) -> Executor:
 
 
 def run(config: RunConfig | None = None, *, preset: str | None = None,
-        problem: dict[str, Any] | None = None, algorithms: list[str] | None = None,
+        suite: str | None = None, problem: dict[str, Any] | None = None,
+        algorithms: list[str] | None = None,
         datasets: list[str] | None = None, dataset_files: list[str] | None = None,
         params: dict[str, dict[str, Any]] | None = None,
         variants: list[dict[str, Any]] | None = None, out: str | Path | None = None,
@@ -87,7 +88,10 @@ def run(config: RunConfig | None = None, *, preset: str | None = None,
     config : RunConfig, optional
         The run (e.g. ``RunConfig.from_toml("run.toml")``); the keywords override it.
     preset : str, optional
-        ``--preset``: thesis, default, realtime, four_flap, ...
+        ``--preset``: thesis, default, realtime, four_flap, flight, ... (None in the
+        config: the suite's preset).
+    suite : str, optional
+        ``--suite``: v2 (the default run) or v1.
     problem : dict, optional
         ``--problem KEY=VALUE`` overrides of the preset.
     algorithms, datasets : list of str, optional
@@ -135,7 +139,7 @@ def run(config: RunConfig | None = None, *, preset: str | None = None,
         Ctrl-C: the finished rows are saved, the rows in flight discarded.
     """
     cfg = config or RunConfig()
-    given = {"preset": preset, "problem": problem, "algorithms": algorithms,
+    given = {"preset": preset, "suite": suite, "problem": problem, "algorithms": algorithms,
              "datasets": datasets, "dataset_files": dataset_files, "params": params,
              "variants": variants, "out": out, "jobs": jobs, "rerun": rerun,
              "retry_failed": retry_failed, "timeseries": timeseries, "budget_s": budget_s,

@@ -312,7 +312,7 @@ def _sweep_json(spec: SweepSpec, plans: list[RunPlan]) -> dict[str, Any]:
 
     points = []
     for pt in spec.points:
-        canon = canonical_overrides(spec.run.preset, pt.problem)
+        canon = canonical_overrides(spec.run.resolved_preset(), pt.problem)
         points.append({
             "label": pt.label, "algorithm": pt.algorithm, "variant": pt.variant,
             "problem_hash": hash_of.get(repr(sorted(canon.items())), ""),

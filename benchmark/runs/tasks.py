@@ -70,6 +70,10 @@ class RowTask:
         Closed-loop repetitions for the step-time statistics (quality from the first).
     sys_path : tuple of str
         The parent's import path (``module:Class`` plugins resolve the same way).
+    suite : str
+        The suite the run selected (``v1``, ``v2``; empty for named datasets).
+    dataset_class : str
+        The dataset's manoeuvre class (``synthetic``, ``turn``, ...; ``file`` for a file).
     """
 
     dataset: str
@@ -89,6 +93,8 @@ class RowTask:
     budget_s: float = 600.0
     timing_repeats: int = 1
     sys_path: tuple[str, ...] = field(default_factory=tuple)
+    suite: str = ""
+    dataset_class: str = ""
 
     @property
     def key(self) -> RowKey:
@@ -125,7 +131,7 @@ def _base_row(task: RowTask) -> dict[str, Any]:
         "preset": task.preset, "problem_hash": task.problem_hash,
         "params_hash": task.params_hash, "code_version": task.code_version,
         "code_hash": task.code_hash, "dataset_hash": task.dataset_hash, "status": "ok",
-        "message": ""}
+        "message": "", "suite": task.suite, "dataset_class": task.dataset_class}
     for col in QUALITY_COLUMNS + TIMING_COLUMNS + RUN_COLUMNS:
         row[col] = math.nan
     return row

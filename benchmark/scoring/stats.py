@@ -148,7 +148,8 @@ def complete_block(matrix: pd.DataFrame) -> pd.DataFrame:
 
 def bootstrap_sgm(matrix: pd.DataFrame, *, shift: float, ranked: list[str] | None = None,
                   n_resamples: int = BOOTSTRAP_RESAMPLES, seed: int = BOOTSTRAP_SEED,
-                  level: float = CONFIDENCE) -> pd.DataFrame:
+                  level: float = CONFIDENCE,
+                  strata: list[str] | None = None) -> pd.DataFrame:
     """Percentile bootstrap intervals of each label's shifted geometric mean over datasets.
 
     The datasets are resampled with replacement (the same resample for every label, so
@@ -164,6 +165,10 @@ def bootstrap_sgm(matrix: pd.DataFrame, *, shift: float, ranked: list[str] | Non
         Labels that define "best" in the normalised score (default: all).
     n_resamples, seed, level :
         Bootstrap size, seed of ``numpy.random.default_rng`` and interval level.
+    strata : list of str, optional
+        A stratum (e.g. the manoeuvre class, SPEC 12.6) per dataset column: each
+        resample then draws, within every stratum, as many datasets as it holds, so the
+        resampled set keeps the class composition. None: one stratum.
 
     Returns
     -------
@@ -180,7 +185,17 @@ def bootstrap_sgm(matrix: pd.DataFrame, *, shift: float, ranked: list[str] | Non
         return pd.DataFrame({"sgm": sgm, "sgm_lo": nan, "sgm_hi": nan, "score_lo": nan,
                              "score_hi": nan}, index=labels)
     rng = np.random.default_rng(seed)
-    idx = rng.integers(0, n, size=(n_resamples, n))
+    if strata is None:
+        idx = rng.integers(0, n, size=(n_resamples, n))
+    else:
+        if len(strata) != n:
+            raise ValueError(f"strata has {len(strata)} labels for {n} datasets")
+        labels_arr = np.asarray(strata, dtype=object)
+        parts = []
+        for s in dict.fromkeys(strata):  # first-appearance order: deterministic
+            cols = np.flatnonzero(labels_arr == s)
+            parts.append(cols[rng.integers(0, cols.size, size=(n_resamples, cols.size))])
+        idx = np.concatenate(parts, axis=1)
     logs = np.log(values + shift)                    # (L, n)
     picked = logs[:, idx]                            # (L, B, n)
     with np.errstate(invalid="ignore"):

@@ -286,7 +286,7 @@ def _within_limits(ctx: _Context) -> list[str]:
             try:
                 try:
                     a = a if a is not None else _build(ctx.cls, problem)
-                except ConfigError as exc:  # a declared refusal of the preload
+                except (ConfigError, ChannelSupportError) as exc:  # a declared refusal
                     ctx.skipped[f"{preset}{label}"] = str(exc)
                     continue
                 for ds in _signals(problem, ctx.duration_s):

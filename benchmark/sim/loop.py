@@ -44,6 +44,7 @@ from cueing_bench.model.seat_pressure import (
     sensed_relative,
 )
 from cueing_bench.sim.algorithm import CueingAlgorithm
+from cueing_bench.sim.host import host_feed
 from cueing_bench.sim.warmup import SETTLE_S, warm_up
 from numpy.typing import NDArray
 
@@ -283,6 +284,8 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     n_ctrl = (n_sim - 1) // r + 1
     ctrl_idx = np.arange(n_ctrl) * r
     demand_ctrl = np.ascontiguousarray(demand[ctrl_idx])
+    if problem.host_hz > 0:  # SPEC 12.7: the controller sees the frames a host delivered
+        demand_ctrl = host_feed(t, demand, ctrl_idx, problem.host_hz, ds.name)
     feed = demand_ctrl[:, 0].copy() if scalar else demand_ctrl  # what step() is given
     lead_samples = round(problem.command_lead_s / h)
     theta_max = np.array([p.limits.theta_max_rad for p in layout.plants])
@@ -299,6 +302,8 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
         raise AlgorithmError(f"{algorithm.algorithm_name()} sets needs_preview but declares "
                              f"preview_steps = {algorithm.preview_steps!r} (need >= 1)")
     padded = np.concatenate([feed, np.repeat(feed[-1:], preview_n, axis=0)])
+    held_preview = (np.empty((preview_n, *feed.shape[1:])) if preview_n and problem.host_hz > 0
+                    else None)
     sample_seg, sample_age = _feedback_schedule(problem, n_ctrl)
 
     commands = np.empty((n_ctrl, nf))
@@ -354,7 +359,11 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
                     fb_age = 0.0
             try:
                 if preview_n:
-                    future = padded[k + 1:k + 1 + preview_n]
+                    if held_preview is None:
+                        future = padded[k + 1:k + 1 + preview_n]
+                    else:  # a host delivered nothing beyond the held frame (SPEC 12.7)
+                        held_preview[...] = feed[k]
+                        future = held_preview
                     t0 = clock()
                     observe(fb_theta, fb_v, fb_age)
                     cmd = step(d, future)

@@ -133,3 +133,34 @@ def test_paired_sgm_ratio_agrees_with_scipy_and_is_antisymmetric() -> None:
 def test_paired_sgm_ratio_needs_paired_vectors() -> None:
     with pytest.raises(ValueError, match="one length"):
         stats.paired_sgm_ratio([1.0, 2.0], [1.0], shift=0.0, resamples=10, seed=0)
+
+
+def test_stratified_bootstrap_keeps_the_class_composition() -> None:
+    """SPEC 12.6: resampling within classes. A label whose only large value is the one
+    dataset of class b has a degenerate interval (every resample holds exactly one b
+    dataset and two of class a, all equal); the unstratified bootstrap does not."""
+    m = pd.DataFrame([[0.0, 0.0, 100.0], [0.2, 0.2, 0.2]], index=["x", "ref"],
+                     columns=["a1", "a2", "b1"])
+    strat = stats.bootstrap_sgm(m, shift=0.01, n_resamples=400, seed=3,
+                                strata=["a", "a", "b"])
+    expected = math.exp((2 * math.log(0.01) + math.log(100.01)) / 3) - 0.01
+    assert strat.loc["x", "sgm"] == pytest.approx(expected)
+    assert strat.loc["x", "sgm_lo"] == pytest.approx(expected)
+    assert strat.loc["x", "sgm_hi"] == pytest.approx(expected)
+    plain = stats.bootstrap_sgm(m, shift=0.01, n_resamples=400, seed=3)
+    assert plain.loc["x", "sgm_hi"] > 10 * plain.loc["x", "sgm_lo"]
+    # an independent draw of the same resamples for an uneven class
+    m2 = pd.DataFrame([[0.1, 0.3, 0.5, 0.9]], index=["y"], columns=list("pqrs"))
+    got = stats.bootstrap_sgm(m2, shift=0.01, n_resamples=300, seed=5,
+                              strata=["c", "d", "c", "c"])
+    rng = np.random.default_rng(5)
+    c = np.array([0, 2, 3])[rng.integers(0, 3, size=(300, 3))]
+    d = np.array([1])[rng.integers(0, 1, size=(300, 1))]
+    idx = np.concatenate([c, d], axis=1)
+    row = m2.loc["y"].to_numpy()
+    sgms = np.exp(np.log(row[idx] + 0.01).mean(axis=1)) - 0.01
+    lo, hi = np.percentile(sgms, [2.5, 97.5])
+    assert got.loc["y", "sgm_lo"] == pytest.approx(lo)
+    assert got.loc["y", "sgm_hi"] == pytest.approx(hi)
+    with pytest.raises(ValueError, match="strata"):
+        stats.bootstrap_sgm(m2, shift=0.01, strata=["c"])
