@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -20,6 +21,7 @@ from cueing_bench.errors import (
     CueingBenchError,
     RunInterrupted,
 )
+from cueing_bench.tomlfile import read_toml
 
 __all__ = ["main"]
 
@@ -70,7 +72,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default=None, metavar="DIR", help="output directory "
                    "(default: reports/latest)")
     r.add_argument("--jobs", type=int, default=None, metavar="N",
-                   help="parallel processes (default 1; timings comparable only at 1)")
+                   help="parallel processes (default: the run file's jobs, else one per "
+                        "core of this machine: one row per core keeps the timings "
+                        "comparable)")
     r.add_argument("--rerun", action="store_true", help="recompute unchanged rows")
     r.add_argument("--retry-failed", action="store_true",
                    help="recompute the rows stored as error or timeout")
@@ -234,6 +238,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         cfg.out = Path(args.out)
     if args.jobs is not None:
         cfg.jobs = args.jobs
+    elif not (args.config and "jobs" in read_toml(Path(args.config), ConfigError,
+                                                  "run file")):
+        cfg.jobs = max(1, min(os.cpu_count() or 1, 1000))  # one row per core
     if args.rerun:
         cfg.rerun = True
     if args.retry_failed:
