@@ -88,7 +88,7 @@ def labels() -> list[str]:
 
 
 def run_all(out: Path, jobs: int) -> None:
-    datasets = [d.name for d in builtin_datasets(default_run_only=True)]
+    datasets = [d.name for d in builtin_datasets(suite="v1")]
     out.mkdir(parents=True, exist_ok=True)
     cam = out / "cam_mismatch.csv"
     write_cam(cam)

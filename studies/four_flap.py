@@ -341,7 +341,7 @@ def preload_section(res: pd.DataFrame) -> list[str]:
 
 # ---------------------------------------------------------------------- 4. run time
 def timing_section(tmp: Path, jobs: int = 1) -> list[str]:
-    datasets = [d.name for d in builtin_datasets(default_run_only=True)]
+    datasets = [d.name for d in builtin_datasets(suite="v1")]
     algos = default_algorithms()
     out = []
     for preset in ("default", "four_flap"):

@@ -270,6 +270,7 @@ def _check_name(name: str, path: Path) -> str:
 def _read_csv(path: Path) -> tuple[pd.DataFrame, dict[str, str], int]:
     import gzip
     import io
+    import zlib
 
     try:
         if path.suffix == ".gz":
@@ -278,7 +279,7 @@ def _read_csv(path: Path) -> tuple[pd.DataFrame, dict[str, str], int]:
             text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError:
         raise DatasetError(f"{path}: not a text CSV file") from None
-    except (gzip.BadGzipFile, EOFError, OSError) as exc:
+    except (gzip.BadGzipFile, EOFError, OSError, zlib.error) as exc:
         what = getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
         raise DatasetError(f"{path}: cannot read ({what})") from None
     lines = text.splitlines()

@@ -178,8 +178,9 @@ class CueingProblem:
         object.__setattr__(self, "overrides", FrozenDict(self.overrides))
         hz = self.host_hz
         if isinstance(hz, bool) or not (isinstance(hz, (int, float)) and math.isfinite(hz)
-                                        and (hz == 0 or 1.0 <= hz <= 1000.0)):
-            raise ConfigError(f"problem host_hz must be 0 (no host) or a rate in [1, 1000] "
+                                        and (hz == 0 or 1.0 <= hz <= 250.0)):
+            # above 250 Hz the +-2 ms jitter could reorder frames (SPEC 12.7)
+            raise ConfigError(f"problem host_hz must be 0 (no host) or a rate in [1, 250] "
                               f"Hz, got {hz!r}")
         p = self.preload_rad
         theta_max = self.plant.limits.theta_max_rad

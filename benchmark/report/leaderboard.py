@@ -306,9 +306,11 @@ def leaderboard(results: pd.DataFrame, meta: dict[str, Any], *,
         classes = _classes(table)
         # SPEC 12.6: a v2 suite run's headline is over its flights (each once), its
         # interval from a bootstrap within each class; the synthetic sets are apart
-        v2 = "suite" in table and bool((table["suite"] == "v2").all())
-        head_cols = ([d for d in full.columns if groups.get(d) == "flight"] if v2
-                     else list(full.columns))
+        v2_sets = (set(table.loc[table["suite"] == "v2", "dataset"].astype(str))
+                   if "suite" in table else set())
+        v2 = bool(v2_sets)
+        head_cols = ([d for d in full.columns if groups.get(d) == "flight" and d in v2_sets]
+                     if v2 else list(full.columns))
         matrix = full[head_cols]
         strata = [classes.get(d, "") for d in head_cols] if v2 else None
         overall = _scores(matrix, ranked, strata)

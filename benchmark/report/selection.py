@@ -21,8 +21,11 @@ def figure_datasets(rows: pd.DataFrame) -> list[str]:
     names = sorted(rows["dataset"].unique())
     if len(names) <= MAX_DATASET_FIGURES or "dataset_class" not in rows:
         return names
-    first: dict[str, str] = {}
+    picked: dict[str, str] = {}
     for name, klass in sorted(zip(rows["dataset"], rows["dataset_class"].fillna(""),
                                   strict=True)):
-        first.setdefault(str(klass), str(name))
-    return sorted(first.values())
+        key = str(klass)
+        if key in ("", "file"):  # no class to stand for it (a file, a migrated row)
+            key = f"\0{name}"
+        picked.setdefault(key, str(name))
+    return sorted(set(picked.values()))

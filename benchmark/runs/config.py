@@ -162,6 +162,8 @@ class RunConfig:
                 setattr(cfg, key, data[key])
         if cfg.preset is None:  # sweeps and tunes run at default unless told
             cfg.preset = "default"
+        if cfg.suite is None and cfg.datasets is None and not cfg.dataset_files:
+            cfg.suite = "v1"  # and on the first release's 17 sets unless told
         cfg.check(where=where)
         cfg.out = Path(cfg.out)
         return cfg

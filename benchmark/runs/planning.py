@@ -202,8 +202,9 @@ def plan_run(cfg: RunConfig) -> RunPlan:
     for name, _, _ in rows:
         if name not in hashes:
             hashes[name] = algorithm_code_hash(get_algorithm(name))
-    for ds_name, _, ds in datasets:
+    for ds_name, source, ds in datasets:
         ds_hash = ds.content_hash()
+        ds_class = classes.get(ds_name, "file") if source == ds_name else "file"
         for algo, variant, given in rows:
             cls = get_algorithm(algo)
             full = dict(cls.defaults)
@@ -217,5 +218,5 @@ def plan_run(cfg: RunConfig) -> RunPlan:
                 code_version=version, timeseries=cfg.timeseries,
                 budget_s=float(cfg.budget_s), timing_repeats=cfg.timing_repeats,
                 sys_path=sys_path, suite=suite or "",
-                dataset_class=classes.get(ds_name, "file")))
+                dataset_class=ds_class))
     return RunPlan(problem, datasets, rows, tasks, hashes)

@@ -80,7 +80,11 @@ def is_current(old: dict[str, Any] | None, task: RowTask) -> bool:
     """True when a stored row was made from exactly what ``task`` would compute."""
     return (old is not None and old.get("params_hash") == task.params_hash
             and old.get("dataset_hash") == task.dataset_hash
-            and old.get("code_hash") == task.code_hash and task.code_hash != UNHASHABLE)
+            and old.get("code_hash") == task.code_hash and task.code_hash != UNHASHABLE
+            # a row's suite and class label the headline (SPEC 12.6): a row made by a
+            # run of another selection is recomputed with this run's labels
+            and (old.get("suite") or "") == task.suite
+            and (old.get("dataset_class") or "") == task.dataset_class)
 
 
 class ResultsDir:

@@ -9,7 +9,7 @@ Sweep file::
 
     out = "reports/sweep_lqr"          # default reports/sweep
     preset = "default"
-    datasets = ["thesis_step", "step_8mps2"]   # default: the default run's datasets
+    datasets = ["thesis_step", "step_8mps2"]   # default: suite v1's 17 sets
     timeseries = "none"                # default none (a sweep has many rows)
     [problem]                          # overrides every point shares
     quantize = true
@@ -159,7 +159,7 @@ class SweepSpec:
         plans = []
         for pts in by_problem.values():
             cfg = RunConfig(**{k: getattr(self.run, k) for k in (
-                "preset", "datasets", "dataset_files", "out", "jobs", "timeseries",
+                "preset", "suite", "datasets", "dataset_files", "out", "jobs", "timeseries",
                 "budget_s", "timing_repeats", "executor", "scheduler", "dask_workers")})
             cfg.problem = dict(pts[0].problem)
             cfg.algorithms = []

@@ -189,7 +189,9 @@ class TuneSpec:
             if both:
                 raise ConfigError(f"{where}: params.{name}.{both[0]} is tunable; fix it by "
                                   f"narrowing space.{name}.{both[0]} instead")
-        infos = builtin_datasets()
+        # the default pool: every built-in set outside the v2 corpus (whose split by
+        # aircraft is its own; a tune file names v2 flights to tune on them)
+        infos = [i for i in builtin_datasets() if i.suites != ("v2",)]
         train = data.get("train", [i.name for i in infos if i.split == "train"])
         test = data.get("test", [i.name for i in infos if i.group == "flight"
                                  and i.split == "test"])

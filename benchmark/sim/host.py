@@ -34,8 +34,8 @@ def host_seed(dataset_name: str) -> int:
 
 
 def host_feed(t_sim_s: NDArray[np.float64], demand: NDArray[np.float64],
-              ctrl_idx: NDArray[np.intp], host_hz: float,
-              dataset_name: str) -> NDArray[np.float64]:
+              ctrl_idx: NDArray[np.intp], host_hz: float, dataset_name: str,
+              t0_s: float = 0.0) -> NDArray[np.float64]:
     """The demand each control step sees through the host.
 
     Parameters
@@ -50,6 +50,9 @@ def host_feed(t_sim_s: NDArray[np.float64], demand: NDArray[np.float64],
         The host's frame rate [Hz].
     dataset_name : str
         Seeds the frame generator (:func:`host_seed`).
+    t0_s : float
+        Time of the record's first sample [s]: frame 0 carries it (the warm-up before it
+        holds that sample).
 
     Returns
     -------
@@ -57,8 +60,8 @@ def host_feed(t_sim_s: NDArray[np.float64], demand: NDArray[np.float64],
         The held frame's demand at each control step.
     """
     t_end = float(t_sim_s[-1])
-    n_frames = int(np.floor(t_end * host_hz + 1e-9)) + 1
-    t_frame = np.arange(n_frames) / host_hz
+    n_frames = max(int(np.floor((t_end - t0_s) * host_hz + 1e-9)) + 1, 1)
+    t_frame = t0_s + np.arange(n_frames) / host_hz
     draws = np.random.default_rng(host_seed(dataset_name)).random((n_frames, 2))
     arrival = t_frame + HOST_LATENCY_S + (2.0 * draws[:, 0] - 1.0) * HOST_JITTER_S
     kept = draws[:, 1] >= HOST_DROP_PROBABILITY
@@ -66,7 +69,7 @@ def host_feed(t_sim_s: NDArray[np.float64], demand: NDArray[np.float64],
     # f(t_n): the demand between simulation samples is linear (as the resampling)
     values = np.column_stack([np.interp(t_kept, t_sim_s, demand[:, c])
                               for c in range(demand.shape[1])])
-    first = demand[int(np.searchsorted(t_sim_s, 0.0))]  # the warm-up's held sample
+    first = demand[0]  # the warm-up's held sample: the record's first
     t_ctrl = t_sim_s[ctrl_idx]
     if t_kept.size == 0:  # every frame dropped: the first sample stays
         return np.ascontiguousarray(np.repeat(first[None, :], t_ctrl.size, axis=0))

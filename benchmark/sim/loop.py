@@ -285,7 +285,8 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     ctrl_idx = np.arange(n_ctrl) * r
     demand_ctrl = np.ascontiguousarray(demand[ctrl_idx])
     if problem.host_hz > 0:  # SPEC 12.7: the controller sees the frames a host delivered
-        demand_ctrl = host_feed(t, demand, ctrl_idx, problem.host_hz, ds.name)
+        demand_ctrl = host_feed(t, demand, ctrl_idx, problem.host_hz, ds.name,
+                                float(ds.t_s[0]))
     feed = demand_ctrl[:, 0].copy() if scalar else demand_ctrl  # what step() is given
     lead_samples = round(problem.command_lead_s / h)
     theta_max = np.array([p.limits.theta_max_rad for p in layout.plants])

@@ -1,7 +1,8 @@
 """SPEC 12.5: moving the command shaping from the MPCs into the drive changes no MPC score
-at ``default``: mpc_daqp under the drive's shaping scores within 1 % of mpc_daqp with its
-former private drive target (``own_drive_target.OwnTargetDaqp``, run with
-``drive_shaping = false``) on every built-in dataset."""
+at ``default`` (and at ``realtime`` on three limit-binding sets): mpc_daqp under the
+drive's shaping scores within 1 % of mpc_daqp with its former private drive target
+(``own_drive_target.OwnTargetDaqp``, run with ``drive_shaping = false``) on every
+built-in dataset."""
 
 from __future__ import annotations
 
@@ -19,11 +20,17 @@ def _cue(prob: CueingProblem, algo, ds) -> float:
                        step_time_ns=[0])["cue_nrmse"])
 
 
-@pytest.mark.parametrize("name", [d.name for d in builtin_datasets()])
-def test_drive_shaping_matches_the_mpcs_own_target(name: str) -> None:
+_CASES = [("default", d.name) for d in builtin_datasets()] + [
+    ("realtime", n) for n in ("thesis_step", "step_8mps2", "square_0p2hz")]
+
+
+@pytest.mark.parametrize("preset, name", _CASES)
+def test_drive_shaping_matches_the_mpcs_own_target(preset: str, name: str) -> None:
+    """At 1 kHz the shaping decides whether the flap moves at all (a move of one period
+    from rest is under half a quantum): the three limit-binding sets check it there."""
     ds = load_dataset(name)
-    shaped = CueingProblem.from_preset("default")
-    own = CueingProblem.from_preset("default", drive_shaping=False)
+    shaped = CueingProblem.from_preset(preset)
+    own = CueingProblem.from_preset(preset, drive_shaping=False)
     a = _cue(shaped, MPCDaqp(shaped), ds)
     b = _cue(own, OwnTargetDaqp(own), ds)
     assert abs(a / b - 1.0) < 0.01, (a, b)

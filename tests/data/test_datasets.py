@@ -375,6 +375,12 @@ def test_gzip_csv_loads_and_a_corrupt_one_is_a_clear_error(tmp_path) -> None:
     bad.write_bytes(gzip.compress(GOOD.encode())[:-12])  # truncated
     with pytest.raises(DatasetError, match=r"broken\.csv\.gz: cannot read"):
         load_dataset(bad)
+    flipped = bytearray(gzip.compress(("# source: test\n" + GOOD * 20).encode()))
+    flipped[20:30] = bytes(10)  # corrupt deflate data: zlib.error inside gzip
+    corrupt = tmp_path / "corrupt.csv.gz"
+    corrupt.write_bytes(bytes(flipped))
+    with pytest.raises(DatasetError, match=r"corrupt\.csv\.gz: cannot read"):
+        load_dataset(corrupt)
     notgz = tmp_path / "plain.csv.gz"
     notgz.write_text(GOOD)
     with pytest.raises(DatasetError, match=r"plain\.csv\.gz: cannot read"):

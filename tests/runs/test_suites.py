@@ -44,3 +44,30 @@ def test_a_suite_and_named_datasets_are_refused(tmp_path) -> None:
     assert_only_line_error(proc, "give a suite or datasets")
     with pytest.raises(ConfigError, match="suite must be one of v1, v2"):
         RunConfig(suite="v3").check()
+
+
+def test_a_file_named_like_a_built_in_is_class_file(tmp_path) -> None:
+    f = tmp_path / "v2_turn_c172x_s301.csv"
+    f.write_text("t,fz\n0,-9.81\n0.01,-9.9\n0.02,-10.0\n")
+    plan = plan_run(RunConfig(algorithms=["none"], dataset_files=[str(f)]))
+    assert [(t.dataset, t.dataset_class, t.suite) for t in plan.tasks] == [
+        ("v2_turn_c172x_s301", "file", "")]
+
+
+def test_a_row_labelled_by_another_selection_is_recomputed() -> None:
+    from cueing_bench.runs.store import is_current
+
+    task = plan_run(RunConfig(algorithms=["none"])).tasks[0]
+    old = {"params_hash": task.params_hash, "dataset_hash": task.dataset_hash,
+           "code_hash": task.code_hash, "suite": task.suite,
+           "dataset_class": task.dataset_class}
+    assert is_current(old, task)
+    assert not is_current({**old, "suite": ""}, task)
+    assert not is_current({**old, "dataset_class": "file"}, task)
+
+
+def test_sweeps_and_tunes_keep_suite_v1_at_default_unless_told() -> None:
+    cfg = RunConfig.from_table({}, ("preset", "datasets", "suite"), "sweep.toml")
+    assert (cfg.preset, cfg.suite) == ("default", "v1")
+    cfg = RunConfig.from_table({"datasets": ["thesis_step"]}, ("preset", "datasets"), "x")
+    assert cfg.suite is None

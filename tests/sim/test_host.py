@@ -93,3 +93,28 @@ def test_a_clean_problem_reads_every_period() -> None:
     simulate(prob, algo, _ramp())
     seen = np.array(algo.seen[500:])
     np.testing.assert_allclose(seen, np.arange(seen.size) * 0.01, atol=1e-12)
+
+
+def test_a_record_that_starts_before_zero_is_delivered_from_its_own_start() -> None:
+    """Frame 0 carries the record's first sample (t = -2 s here), and nothing of the step
+    at t = 0 reaches the controller before a frame after it has arrived."""
+    t = np.arange(-2000, 3001) * 0.001
+    u = np.where(t >= 0.0, 5.0, 0.0)
+    ds = Dataset.from_heave_demand("early", t, u, kind="trajectory")
+    prob = CueingProblem.from_preset("host60")
+    algo = Recorder(prob)
+    simulate(prob, algo, ds)
+    seen = np.array(algo.seen)
+    t_ctrl = -2.0 + (np.arange(seen.size) - 500) * prob.dt_s  # 5 s of warm-up first
+    assert np.all(seen[t_ctrl < 0.0] == 0.0)
+    first_step = t_ctrl[np.argmax(seen > 0)]
+    assert 0.0 <= first_step <= 1 / 60 + 0.004 + 0.01 + 1e-9
+
+
+def test_a_host_faster_than_the_jitter_allows_is_refused() -> None:
+    from cueing_bench import ConfigError
+
+    with pytest.raises(ConfigError, match=r"host_hz must be 0 \(no host\) or a rate in \[1, 250\]"):
+        CueingProblem(plant=CueingProblem.from_preset("flight").plant,
+                      perception=CueingProblem.from_preset("flight").perception,
+                      dt_s=0.01, sim_dt_s=0.001, host_hz=500.0)
