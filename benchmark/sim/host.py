@@ -51,8 +51,8 @@ def host_feed(t_sim_s: NDArray[np.float64], demand: NDArray[np.float64],
     dataset_name : str
         Seeds the frame generator (:func:`host_seed`).
     t0_s : float
-        Time of the record's first sample [s]: frame 0 carries it (the warm-up before it
-        holds that sample).
+        Time of the record's first sample [s]: the frames start with the last one at or
+        before it (the draws start there), and the warm-up holds that sample.
 
     Returns
     -------
@@ -60,8 +60,11 @@ def host_feed(t_sim_s: NDArray[np.float64], demand: NDArray[np.float64],
         The held frame's demand at each control step.
     """
     t_end = float(t_sim_s[-1])
-    n_frames = max(int(np.floor((t_end - t0_s) * host_hz + 1e-9)) + 1, 1)
-    t_frame = t0_s + np.arange(n_frames) / host_hz
+    # frames n with t_n = n / f_host (SPEC 12.7), from the last one at or before the
+    # record's first sample (a record may start before 0 or at any time) to its end
+    n_first = int(np.floor(t0_s * host_hz + 1e-9))
+    n_frames = max(int(np.floor(t_end * host_hz + 1e-9)) - n_first + 1, 1)
+    t_frame = (n_first + np.arange(n_frames)) / host_hz
     draws = np.random.default_rng(host_seed(dataset_name)).random((n_frames, 2))
     arrival = t_frame + HOST_LATENCY_S + (2.0 * draws[:, 0] - 1.0) * HOST_JITTER_S
     kept = draws[:, 1] >= HOST_DROP_PROBABILITY
