@@ -15,8 +15,8 @@ from typing import Any
 from cueing_bench.errors import ConfigError
 from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable
 
-__all__ = ["DESIGN_DEFAULTS", "DESIGN_TUNABLE", "SUSTAINED_HZ", "read_design_params",
-           "sustained_hz"]
+__all__ = ["DESIGN_DEFAULTS", "DESIGN_TUNABLE", "REALTIME_PRESETS", "REALTIME_TUNE_FILE",
+           "SUSTAINED_HZ", "read_design_params", "realtime_defaults", "sustained_hz"]
 
 #: Corner [Hz] of the first-order low-pass of the sustained-force output (SPEC 12.4).
 SUSTAINED_HZ = 0.5
@@ -38,16 +38,35 @@ DESIGN_DEFAULTS: dict[str, Any] = {
 
 
 #: Search ranges of the design weights for ``cuebench tune`` (lqr and the MPCs): four
-#: decades around the thesis's weights on a log scale (r1 > 0 keeps the LQR stable).
+#: decades around the thesis's weights on a log scale (r1 > 0 keeps the LQR stable); R
+#: reaches 1e2, six decades above the thesis's 1e-4, because at 1 kHz the acceleration
+#: limit wants R >= 0.1 (the limit cycle of issue 23; lqr_aw's low-gain rule gives 0.18).
 DESIGN_TUNABLE: dict[str, Tunable] = {
     "Q": Tunable(5.5e4, 5.5e8, log=True),
     "r1": Tunable(1.25e2, 1.25e6, log=True),
     "r2": Tunable(1e1, 1e5, log=True),
-    "R": Tunable(1e-6, 1e-2, log=True),
+    "R": Tunable(1e-6, 1e2, log=True),
     # z_sus of 100 N costs Q_sus 1e4: 1e-5 .. 10 spans from nothing to far above the
     # thesis's Q e^2 (5.5e6 x (1e-2)^2 = 550 for a typical sensed error)
     "Q_sus": Tunable(1e-5, 1e1, log=True),
 }
+
+
+#: The presets whose control runs at 1 kHz on the SPEC drive: they share per-preset
+#: defaults (SPEC 12.6; flight_realtime is realtime with the flight preload).
+REALTIME_PRESETS: tuple[str, ...] = ("realtime", "flight_realtime")
+#: The tune file that produced the 1 kHz defaults (equal budget for every family).
+REALTIME_TUNE_FILE = "examples/tune_realtime.toml"
+
+
+def realtime_defaults(algorithm: str, values: dict[str, Any]
+                      ) -> tuple[dict[str, dict[str, Any]], dict[str, str]]:
+    """``preset_defaults`` and ``preset_defaults_source`` of one algorithm whose 1 kHz
+    defaults are ``values``, the best parameters ``cuebench tune`` found for
+    ``algorithm`` with :data:`REALTIME_TUNE_FILE` (``reports/tune_realtime/tuned.toml``)."""
+    source = f"tuned: {REALTIME_TUNE_FILE} (best {algorithm} of 16 trials, seed 1)"
+    return ({p: dict(values) for p in REALTIME_PRESETS},
+            {p: source for p in REALTIME_PRESETS})
 
 
 def sustained_hz(params: dict[str, Any]) -> float | None:

@@ -23,6 +23,7 @@ from cueing_bench.algorithms.design import (
     DESIGN_DEFAULTS,
     DESIGN_TUNABLE,
     read_design_params,
+    realtime_defaults,
     sustained_hz,
 )
 from cueing_bench.algorithms.seat_channels import SeatChannels
@@ -122,13 +123,19 @@ class LQRWashout(SeatChannels, CueingAlgorithm):
     defaults: ClassVar[dict[str, Any]] = {**DESIGN_DEFAULTS, "feedback": True}
     variants: ClassVar[dict[str, dict[str, Any]]] = {"open_loop": {"feedback": False}}
     tunable: ClassVar[dict[str, Tunable]] = dict(DESIGN_TUNABLE)
+    #: SPEC 12.6, at 1 kHz (the section 5 weights fall into a 9 Hz limit cycle there)
+    preset_defaults, preset_defaults_source = realtime_defaults(
+        "lqr", {"Q": 1715378.9738835057, "r1": 403.3982393377585,
+                 "r2": 19736.8216735162,
+                 "R": 0.0061467873490242434,
+                 "Q_sus": 2.9479895782413643})
 
     channels: ClassVar[tuple[str, ...]] = CHANNELS
 
     def setup(self) -> None:
         p = read_design_params(self)
         self._feedback = self._param_bool("feedback")
-        self._setup_channels(lambda v: _Channel(v, p, self._feedback))
+        self._setup_channels(lambda v: _Channel(v, self.channel_weights(v, p), self._feedback))
         heave = self._cores[-1]
         self.K = heave.K
         self.care_solution = heave.care_solution
@@ -136,6 +143,11 @@ class LQRWashout(SeatChannels, CueingAlgorithm):
         self.filter = heave.filter
         self.poles = heave.poles
         self.dc_gain = heave.dc_gain
+
+    def channel_weights(self, view: CueingProblem, p: dict[str, Any]) -> dict[str, Any]:
+        """The design weights of one channel view: the given ones (``lqr_aw`` lowers the
+        gain here)."""
+        return p
 
     def step(self, demand: Any, future: np.ndarray | None = None) -> Any:
         if self._seat is None:
@@ -185,6 +197,7 @@ class _Channel:
         model = problem.design_model(gamma_radps=p["gamma"], pade_order=p["pade_order"],
                                      sustained_hz=sustained_hz(p))
         d = design_lqr(model, Q, r1, r2, R, p["Q_sus"])
+        self.R = R
         poles = np.asarray(d["filter"].poles())
         if np.max(poles.real) >= -1e-9 * max(1.0, float(np.max(np.abs(poles)))):
             raise ConfigError(f"lqr: unstable or marginal design (filter pole "

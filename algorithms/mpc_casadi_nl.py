@@ -35,6 +35,12 @@ Solvers (parameter ``solver``):
 - ``ipopt``: the same NLP solved to convergence by IPOPT each period (warm-started): the
   reference the real-time iteration is measured against, not real time.
 
+With a preload (SPEC 11.6, the flight presets' 4 deg) the model runs around the neutral
+angle like the linear MPCs: the perception states see the force's deviation from the
+static load at neutral, ``r1`` weighs the distance from neutral, the plan starts there;
+the contact floor stays where the cushion really leaves the seat (theta = 0). At
+neutral 0 the model is the one written around theta = 0, bit for bit.
+
 The internal state (perception states, flap angle, last segment velocity) takes the
 drive's position feedback (SPEC 11.1) like the linear MPCs: the last measured segment
 replaces the one the model assumed, and the periods since are replayed.
@@ -65,7 +71,6 @@ from cueing_bench.errors import ConfigError
 from cueing_bench.model.exact import foh_blocks
 from cueing_bench.model.history import HISTORY_PERIODS, FeedbackHistory
 from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable
-from cueing_bench.sim.per_channel import ChannelSupportError
 from numpy.typing import NDArray
 
 __all__ = ["MPCCasadiNL"]
@@ -178,12 +183,6 @@ class MPCCasadiNL(CueingAlgorithm):
     # ------------------------------------------------------------------ offline
     def setup(self) -> None:
         name = self.algorithm_name()
-        if self.problem.neutral_rad:
-            raise ChannelSupportError(
-                f"skipped: {name} does not model a preload (preload_deg; its contact-loss "
-                "model is written around theta = 0), so it cannot run on this problem "
-                "(the flight presets preload every flap by 4 deg); the linear MPCs design "
-                "around the preload")
         N = self.params["horizon"]
         if isinstance(N, bool) or not (isinstance(N, int) and N >= 2):
             raise ConfigError(f"{name}: parameter horizon must be an integer >= 2, got {N!r}")
@@ -222,6 +221,12 @@ class MPCCasadiNL(CueingAlgorithm):
         # perception states at rest under the model's rest force soft(0) (the floor's
         # smoothing), so that a retracted seat is a steady state of the model
         f_rest = self._soft(0.0)
+        # the preload (SPEC 11.6): forces are deviations from the static load at the
+        # neutral angle, the theta weight is on the distance from it; the contact floor
+        # stays where the cushion really leaves the seat (theta = 0). At neutral 0 every
+        # offset below is absent, and the model is the one written around theta = 0.
+        self._neutral = th_n = float(prob.neutral_rad)
+        self._f_n = f_n = (self._soft(self._rk * th_n) - f_rest) if th_n else 0.0
         n_p = self._Phi.shape[0]
         self._xp_rest = np.linalg.solve(np.eye(n_p) - self._Phi, self._G0 * f_rest)
         gamma = model.gamma_radps
@@ -277,10 +282,12 @@ class MPCCasadiNL(CueingAlgorithm):
             v = (th1 - th) / dt
             f0 = soft(self._rk * th + self._rc * v)
             f1 = soft(self._rk * th1 + self._rc * v)
-            xp = casadi.mtimes(Phi, xp) + G0 * (f0 - self._mass * dem[j]) + G1 * (f1 - f0)
+            f_in = f0 - f_n if th_n else f0
+            xp = casadi.mtimes(Phi, xp) + G0 * (f_in - self._mass * dem[j]) + G1 * (f1 - f0)
             res += [sq(dp["r2"]) * v, sq(dp["R"]) / dt * (v - v_prev)]
             if j < N - 1:
-                res += [sq(dp["Q"]) * casadi.dot(casadi.DM(Cp), xp), sq(dp["r1"]) * th1]
+                res += [sq(dp["Q"]) * casadi.dot(casadi.DM(Cp), xp),
+                        sq(dp["r1"]) * ((th1 - th_n) if th_n else th1)]
                 if dp["Q_sus"] > 0:
                     res.append(sq(dp["Q_sus"]) * casadi.dot(casadi.DM(e_sus), xp))
             g.append(v)
@@ -293,7 +300,7 @@ class MPCCasadiNL(CueingAlgorithm):
             thetas.append(th1)
             th, v_prev = th1, v
         d_next = dem[N - 1] * (self._decay if self.params["prediction"] == "decay" else 1.0)
-        x_term = casadi.vertcat(xp, th, v_prev, d_next)
+        x_term = casadi.vertcat(xp, (th - th_n) if th_n else th, v_prev, d_next)
         res.append(casadi.mtimes(casadi.DM(L_term.T), x_term))
         if lim.accel_max_radps2 is not None:
             cb = lim.rate_max_radps / lim.accel_max_radps2 + dt
@@ -321,7 +328,12 @@ class MPCCasadiNL(CueingAlgorithm):
         scale_fn = casadi.Function("cost", [S, par], [casadi.dot(r, r)])
         p1 = np.zeros(par.shape[0])
         p1[npc + 3:] = 1.0
-        self._cost_scale = max(float(scale_fn(np.zeros(N), p1)), 1e-12)
+        self._s_neutral = 0.0
+        if th_n:  # the flap at rest at the neutral angle
+            self._s_neutral = float(np.interp(th_n, flap, disk))
+            p1[:npc] = self._xp_rest
+            p1[npc] = th_n
+        self._cost_scale = max(float(scale_fn(np.full(N, self._s_neutral), p1)), 1e-12)
         if self._solver_name == "rti":
             fn = casadi.Function("cueing_nmpc_rti", [S, par],
                                  [r, casadi.densify(casadi.jacobian(r, S)), gv,
@@ -372,10 +384,11 @@ class MPCCasadiNL(CueingAlgorithm):
     def reset(self) -> None:
         self._hist.reset()
         self._hist.data[0, :, :self._npc] = self._xp_rest
+        self._hist.data[0, :, self._npc] = self._neutral
         self._step_index = 0
-        self._fb_theta = 0.0
-        self._s.fill(0.0)
-        self._s_guess.fill(0.0)
+        self._fb_theta = self._neutral
+        self._s.fill(self._s_neutral)
+        self._s_guess.fill(self._s_neutral)
         self._plan_age = self._N
         self.solver_failure_count = 0
         self.iterations = 0
@@ -399,7 +412,8 @@ class MPCCasadiNL(CueingAlgorithm):
         th1 = th + self._dt * v
         f0 = self._soft(self._rk * th + self._rc * v)
         f1 = self._soft(self._rk * th1 + self._rc * v)
-        out[:npc] = (self._Phi @ x[:npc] + self._G0 * (f0 - self._mass * float(x[npc + 2]))
+        f_in = f0 - self._f_n if self._neutral else f0
+        out[:npc] = (self._Phi @ x[:npc] + self._G0 * (f_in - self._mass * float(x[npc + 2]))
                      + self._G1 * (f1 - f0))
         out[npc] = th1
         out[npc + 1] = v

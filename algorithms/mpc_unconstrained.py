@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
+from cueing_bench.algorithms.design import realtime_defaults
 from cueing_bench.algorithms.mpc.backend import QPResult
 from cueing_bench.algorithms.mpc.linear import LinearMPC
 from cueing_bench.algorithms.mpc.qp import QPData
@@ -50,6 +51,12 @@ class MPCUnconstrained(LinearMPC):
 
     defaults: ClassVar[dict[str, Any]] = {k: v for k, v in LinearMPC.defaults.items()
                                           if k not in _QP_ONLY}
+    #: SPEC 12.6, at 1 kHz: its own tune's best (the same trial as mpc_daqp's)
+    preset_defaults, preset_defaults_source = realtime_defaults(
+        "mpc_unconstrained", {"Q": 1715378.9738835057, "r1": 403.3982393377585,
+                 "r2": 19736.8216735162,
+                 "R": 0.0061467873490242434,
+                 "Q_sus": 2.9479895782413643})
     #: no QP to couple the channels in: on the four-flap seat it runs per channel
     #: (cueing_bench.sim.per_channel.PerChannel: allocation and clip), like before
     channels: ClassVar[tuple[str, ...]] = ("heave",)

@@ -25,7 +25,12 @@ import math
 from typing import Any, ClassVar
 
 import numpy as np
-from cueing_bench.algorithms.design import DESIGN_DEFAULTS, DESIGN_TUNABLE, read_design_params
+from cueing_bench.algorithms.design import (
+    DESIGN_DEFAULTS,
+    DESIGN_TUNABLE,
+    read_design_params,
+    realtime_defaults,
+)
 from cueing_bench.algorithms.mpc.backend import QPBackend, QPResult, quiet_c_stdout
 from cueing_bench.algorithms.mpc.constraints import ConstraintFamily, constraint_families
 from cueing_bench.algorithms.mpc.mimo import SeatMPC, build_mimo_mpc
@@ -148,6 +153,13 @@ class LinearMPC(CueingAlgorithm):
     seat_switch: ClassVar[str | None] = "mimo"
     #: the same weight ranges as the lqr: an equal tuning budget over the same space
     tunable: ClassVar[dict[str, Tunable]] = dict(DESIGN_TUNABLE)
+    #: SPEC 12.6, at 1 kHz: mpc_daqp's tuned weights (every linear MPC backend solves its
+    #: QP, so all of them take them)
+    preset_defaults, preset_defaults_source = realtime_defaults(
+        "mpc_daqp", {"Q": 1715378.9738835057, "r1": 403.3982393377585,
+                 "r2": 19736.8216735162,
+                 "R": 0.0061467873490242434,
+                 "Q_sus": 2.9479895782413643})
 
     # ------------------------------------------------------------------ offline
     def qp_options(self) -> dict[str, Any]:

@@ -207,7 +207,7 @@ def plan_run(cfg: RunConfig) -> RunPlan:
         ds_class = classes.get(ds_name, "file") if source == ds_name else "file"
         for algo, variant, given in rows:
             cls = get_algorithm(algo)
-            full = dict(cls.defaults)
+            full = cls.defaults_for(cfg.preset)
             full.update(given)
             tasks.append(RowTask(
                 dataset=ds_name, data=ds, algorithm=algo, variant=variant, params=given,

@@ -3,7 +3,9 @@
 Every algorithm gets the same number of trials (default 50) of a seeded Optuna TPE
 sampler over the parameters it declares ``tunable`` (bounds and scale, or choices), on the
 training datasets; its best parameters are then scored, beside its defaults, on held-out
-datasets it never saw. The objective is the leaderboard's: the shifted geometric mean
+datasets it never saw. The defaults are a candidate too: when no trial beats them on the
+training objective, the tuned parameters are the defaults and ``tune.md`` says so. The
+objective is the leaderboard's: the shifted geometric mean
 (shift 0.01) of ``cue_nrmse`` over the training sets with something to cue (SPEC 12.2),
 a failed row counting as the
 failure penalty (10) times the worst default ``cue_nrmse`` of its dataset (the default
@@ -345,8 +347,14 @@ def run_tune(spec: TuneSpec, *, progress: bool = True, verbose: bool = False) ->
                     tuner.penalty_ref[t.dataset] = max(tuner.penalty_ref.get(t.dataset, 1.0),
                                                        float(value))
             storage = f"sqlite:///{(store.out / 'tune.db').resolve()}"
+            kept: dict[str, tuple[float, float]] = {}
             for algo in spec.algorithms:
-                best[algo] = _tune_one(spec, tuner, algo, storage, batch)
+                best[algo], best_value = _tune_one(spec, tuner, algo, storage, batch)
+                default_value = tuner.score([t for t in defaults_train.tasks
+                                             if t.algorithm == algo])
+                if not best_value < default_value:  # the defaults are a candidate too
+                    kept[algo] = (default_value, best_value)
+                    best[algo] = {}
             variants = [{"name": TUNED, "algorithm": a, "params": {**spec.params.get(a, {}),
                                                                   **best[a]}}
                         for a in spec.algorithms]
@@ -354,7 +362,8 @@ def run_tune(spec: TuneSpec, *, progress: bool = True, verbose: bool = False) ->
             tuner.compute(held, "held-out")
             train_tuned = tuner.plan(spec.algorithms, variants, spec.train, False)
             tuner.compute(train_tuned, "train")
-            summary = _write_outputs(spec, tuner, held, train_tuned, defaults_train, best)
+            summary = _write_outputs(spec, tuner, held, train_tuned, defaults_train, best,
+                                     kept)
     except KeyboardInterrupt:
         raise RunInterrupted(store.out, store.saved, 0) from None
     finally:
@@ -370,7 +379,8 @@ def _workers(spec: TuneSpec) -> int:
 
 
 def _tune_one(spec: TuneSpec, tuner: _Tuner, algo: str, storage: str, batch: int
-              ) -> dict[str, Any]:
+              ) -> tuple[dict[str, Any], float]:
+    """The best trial's parameters and training objective of ``algo``'s study."""
     import optuna
 
     study = optuna.create_study(study_name=f"{algo}", storage=storage, direction="minimize",
@@ -397,7 +407,8 @@ def _tune_one(spec: TuneSpec, tuner: _Tuner, algo: str, storage: str, batch: int
         n_done += k
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     best_trial = min(complete, key=lambda t: (t.value, t.number))
-    return dict(best_trial.params)
+    value = best_trial.value
+    return dict(best_trial.params), math.nan if value is None else float(value)
 
 
 def _idle(row: dict[str, Any] | None) -> bool:
@@ -426,8 +437,8 @@ def _group_scores(tuner: _Tuner, plan: RunPlan, variant: str, algo: str) -> list
 
 
 def _write_outputs(spec: TuneSpec, tuner: _Tuner, held: RunPlan, train_tuned: RunPlan,
-                   defaults_train: RunPlan, best: dict[str, dict[str, Any]]
-                   ) -> dict[str, dict[str, float]]:
+                   defaults_train: RunPlan, best: dict[str, dict[str, Any]],
+                   kept: dict[str, tuple[float, float]]) -> dict[str, dict[str, float]]:
     out = tuner.store.out
     summary: dict[str, dict[str, float]] = {}
     lines = ["# Tuning: default vs tuned parameters", "",
@@ -461,6 +472,12 @@ def _write_outputs(spec: TuneSpec, tuner: _Tuner, held: RunPlan, train_tuned: Ru
     lines += ["", "## Best parameters", ""]
     edge: list[str] = []
     for algo in spec.algorithms:
+        if algo in kept:
+            d_val, t_val = kept[algo]
+            lines.append(f"- **{algo}**: its defaults (no trial beat them on the training "
+                         f"objective: default {d_val:.4g}, best trial {t_val:.4g}; raise "
+                         f"trials or narrow the space)")
+            continue
         lines.append(f"- **{algo}**: " + ", ".join(f"{k} = {v:.6g}" if isinstance(v, float)
                                                   else f"{k} = {v}"
                                                   for k, v in best[algo].items()))
@@ -475,6 +492,7 @@ def _write_outputs(spec: TuneSpec, tuner: _Tuner, held: RunPlan, train_tuned: Ru
     text = "\n".join(lines) + "\n"
     atomic_write(out / "tune.md", lambda p: p.write_text(text, encoding="utf-8"))
     write_json(out / "tune.json", {"best": best, "summary": summary, "train": spec.train,
+                                   "defaults_kept": sorted(kept),
                                    "test": spec.test, "trials": spec.trials, "seed": spec.seed})
     atomic_write(out / "tuned.toml", lambda p: p.write_text(_tuned_toml(spec, best),
                                                             encoding="utf-8"))

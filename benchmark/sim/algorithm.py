@@ -141,6 +141,13 @@ class CueingAlgorithm:
 
     #: Parameter names and default values; subclasses override.
     defaults: ClassVar[dict[str, Any]] = {}
+    #: Defaults per preset (SPEC 12.6): preset name -> the parameters whose default
+    #: differs there from ``defaults`` (keys of ``defaults`` only); the ``thesis`` preset
+    #: keeps section 5's. Given parameters override them as they override ``defaults``.
+    preset_defaults: ClassVar[dict[str, dict[str, Any]]] = {}
+    #: Where each entry of ``preset_defaults`` comes from, e.g. ``"tuned: examples/
+    #: tune_realtime.toml"`` (SPEC 12.6: a default set by tuning names its tune file).
+    preset_defaults_source: ClassVar[dict[str, str]] = {}
     #: True when ``step`` needs the next demand samples (offline upper bounds only); an
     #: algorithm may set it per instance in ``setup()``.
     needs_preview: bool = False
@@ -187,13 +194,30 @@ class CueingAlgorithm:
             allowed = ", ".join(sorted(self.defaults)) or "none"
             raise ConfigError(f"{self.algorithm_name()}: unknown parameter(s) "
                               f"{', '.join(unknown)}; allowed: {allowed}")
-        merged = dict(self.defaults)
+        merged = self.defaults_for(problem.preset)
         merged.update(params)
         self.problem = problem
         self.params: Mapping[str, Any] = MappingProxyType(merged)
         self.solver_failure_count = 0
         self.setup()
         self.reset()
+
+    @classmethod
+    def defaults_for(cls, preset: str) -> dict[str, Any]:
+        """The default parameters on ``preset``: ``defaults`` updated with the preset's
+        entry of ``preset_defaults`` (a new dict).
+
+        Raises
+        ------
+        ConfigError
+            The preset's entry names a parameter that ``defaults`` does not have.
+        """
+        extra = cls.preset_defaults.get(preset, {})
+        unknown = sorted(set(extra) - set(cls.defaults))
+        if unknown:
+            raise ConfigError(f"{cls.algorithm_name()}: preset_defaults[{preset!r}] names "
+                              f"unknown parameter(s) {', '.join(unknown)}")
+        return {**cls.defaults, **extra}
 
     @classmethod
     def algorithm_name(cls) -> str:

@@ -89,6 +89,8 @@ def wrap_per_channel(cls: type[CueingAlgorithm]) -> type[PerChannel]:
     if cls not in _WRAPPERS:
         _WRAPPERS[cls] = type(f"PerChannel_{cls.__name__}", (PerChannel,), {
             "inner": cls, "name": cls.algorithm_name(), "defaults": dict(cls.defaults),
+            "preset_defaults": dict(cls.preset_defaults),
+            "preset_defaults_source": dict(cls.preset_defaults_source),
             "variants": dict(cls.variants), "reference": cls.reference,
             "in_default_run": cls.in_default_run, "tunable": dict(cls.tunable),
             "__doc__": f"{cls.algorithm_name()} run per channel (allocation and clip).\n\n"

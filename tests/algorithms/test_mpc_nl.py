@@ -99,3 +99,39 @@ def test_unknown_solver_is_a_config_error(problem_nl) -> None:
 
     with pytest.raises(ConfigError, match="solver"):
         MPCCasadiNL(problem_nl, solver="snopt")
+
+
+@pytest.fixture(scope="module")
+def problem_flight():
+    return CueingProblem.from_preset("flight")  # every flap preloaded to 4 deg
+
+
+def test_the_preloaded_neutral_is_a_rest_state(problem_flight) -> None:
+    """At the flight preload with no demand the model's neutral is a steady state: the
+    plan holds the flap at 4 deg (within one drive quantum) from the first period on."""
+    algo = MPCCasadiNL(problem_flight, horizon=HORIZON)
+    neutral = problem_flight.neutral_rad
+    assert neutral == pytest.approx(np.radians(4.0))
+    cmds = [algo.step(0.0) for _ in range(50)]
+    assert np.max(np.abs(np.asarray(cmds) - neutral)) < 2e-4
+    assert algo.solver_failure_count == 0
+
+
+@pytest.mark.parametrize("name", ["step_8mps2", "step_neg_2mps2"])
+def test_rti_matches_ipopt_at_the_preload(problem_flight, name) -> None:
+    """Around the preload the real-time iteration tracks the converged solve on the
+    loading step, and both cue the unloading step, which the preload makes cueable
+    (IPOPT 0.014; the real-time iteration settles in a poorer local optimum, 0.32,
+    as the module's docstring warns for this nonconvex problem)."""
+    rti = MPCCasadiNL(problem_flight, horizon=HORIZON)
+    ipopt = MPCCasadiNL(problem_flight, horizon=HORIZON, solver="ipopt")
+    ds = load_dataset(name)
+    a, b = simulate(problem_flight, rti, ds), simulate(problem_flight, ipopt, ds)
+    e_a = sensed_nrmse(a["sensed_error"], a["sensed_vehicle"])
+    e_b = sensed_nrmse(b["sensed_error"], b["sensed_vehicle"])
+    if name == "step_8mps2":
+        assert e_a == pytest.approx(e_b, rel=0.05)
+    else:
+        assert e_b < 0.05 and e_b < e_a
+    assert e_a < 0.5  # far better than no cue (1.0)
+    assert a.attrs["command_violation_count"] == 0

@@ -108,3 +108,41 @@ def test_bad_tune_files_are_one_line_errors(tmp_path, body, pattern) -> None:
     f.write_text(f'out = "{tmp_path / "out"}"\n' + body)
     assert_only_line_error(run_cli("tune", str(f)), pattern)
     assert not (tmp_path / "out" / "results.csv").exists()
+
+
+def test_the_defaults_stay_when_no_trial_beats_them(tmp_path) -> None:
+    """A space narrowed far from the defaults (a 100x smaller Q, a 100x larger theta
+    weight: a flap that hardly moves) cannot beat them: the tuned rows are the defaults,
+    and tune.md and tune.json say so."""
+    pytest.importorskip("optuna")
+    spec = tmp_path / "t.toml"
+    spec.write_text(f"""
+out = "{tmp_path / 'out'}"
+algorithms = ["lqr"]
+trials = 2
+seed = 3
+jobs = 1
+train = ["thesis_step", "sine_1hz"]
+test = ["step_8mps2"]
+[space.lqr]
+Q = {{ low = 5.5e4, high = 5.6e4 }}
+r1 = {{ low = 1.2e6, high = 1.25e6 }}
+r2 = {{ low = 1e1, high = 1.1e1 }}
+R = {{ low = 1e-4, high = 1.1e-4 }}
+Q_sus = {{ low = 1e-5, high = 1.1e-5 }}
+""")
+    proc = run_cli("tune", str(spec), "-q")
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "out"
+    summary = json.loads((out / "tune.json").read_text())
+    assert summary["defaults_kept"] == ["lqr"] and summary["best"]["lqr"] == {}
+    assert "its defaults (no trial beat them" in (out / "tune.md").read_text()
+    res = read_results(out)
+    res = res[res["algorithm"] == "lqr"]
+    trials = res[res["variant"].str.startswith("trial")]
+    default = res[(res["variant"] == "default") & res["dataset"].isin(trials["dataset"])]
+    objective = {v: shifted_geometric_mean(g["cue_nrmse"]) for v, g in trials.groupby("variant")}
+    assert len(objective) == 2
+    assert min(objective.values()) > shifted_geometric_mean(default["cue_nrmse"])  # premise
+    held = res[res["dataset"] == "step_8mps2"].set_index("variant")["cue_nrmse"]
+    assert held["tuned"] == held["default"]
