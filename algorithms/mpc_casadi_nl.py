@@ -66,6 +66,7 @@ from cueing_bench.algorithms.design import (
     sustained_hz,
 )
 from cueing_bench.algorithms.mpc.backend import quiet_c_stdout
+from cueing_bench.algorithms.mpc.linear import LinearMPC
 from cueing_bench.algorithms.mpc.model import flap_model, terminal_lqr
 from cueing_bench.errors import ConfigError
 from cueing_bench.model.exact import foh_blocks
@@ -179,6 +180,14 @@ class MPCCasadiNL(CueingAlgorithm):
     }
     #: the same weight ranges as the lqr and the linear MPCs
     tunable: ClassVar[dict[str, Tunable]] = dict(DESIGN_TUNABLE)
+    #: SPEC 12.6, at 1 kHz: the linear MPC's tuned weights, the same cost (stage and
+    #: terminal) that this model keeps where the seat stays in contact; not tuned itself
+    #: (a step of 0.5-5 ms at a 1 ms period: the same 16-trial budget would take hours)
+    preset_defaults: ClassVar[dict[str, dict[str, Any]]] = {
+        p: dict(v) for p, v in LinearMPC.preset_defaults.items()}
+    preset_defaults_source: ClassVar[dict[str, str]] = {
+        p: f"mpc_daqp's, the same cost; {v.removeprefix('tuned: ')}"
+        for p, v in LinearMPC.preset_defaults_source.items()}
 
     # ------------------------------------------------------------------ offline
     def setup(self) -> None:

@@ -23,20 +23,22 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from cueing_bench import CueingProblem, load_dataset, simulate
+from _closed_loop import run_tasks, scored_closed_loop
+from cueing_bench import CueingProblem, load_dataset
 from cueing_bench.data.catalog import builtin_datasets
 from cueing_bench.errors import CueingBenchError
 from cueing_bench.report.leaderboard import SHIFT
 from cueing_bench.runs.runner import parse_value
-from cueing_bench.scoring.metrics import score
-from cueing_bench.scoring.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED
-from cueing_bench.sim.algorithm_registry import get_algorithm
+from cueing_bench.scoring.stats import (
+    BOOTSTRAP_RESAMPLES,
+    BOOTSTRAP_SEED,
+    paired_sgm_ratio,
+)
+from cueing_bench.sim.algorithm_registry import available_algorithms, get_algorithm
 
 ALGORITHMS = ("none", "classical", "lqr", "lqr[open_loop]", "mpc_unconstrained", "mpc_daqp")
 
@@ -58,9 +60,7 @@ def _one(label: str, config: str, dataset: str) -> dict[str, Any]:
     params = dict(cls.variants.get(variant.rstrip("]"), {})) if variant else {}
     ds = load_dataset(dataset)
     try:
-        frame = simulate(problem, cls(problem, **params), ds)
-        row = score(frame, problem.describe(), kind=ds.kind, step_time_s=ds.step_time_s,
-                    step_time_ns=frame.attrs["step_time_ns"])
+        _, row = scored_closed_loop(problem, cls(problem, **params), ds)
         ok = True
     except CueingBenchError:
         row, ok = {"cue_nrmse": np.nan, "sensed_nrmse": np.nan, "nothing_to_cue": 0}, False
@@ -73,18 +73,19 @@ def _sgm(x: np.ndarray) -> float:
     return float(np.exp(np.mean(np.log(x + SHIFT))) - SHIFT)
 
 
+def _every_builtin() -> list[str]:
+    """Every built-in algorithm and its declared variants (``--algorithms all``)."""
+    out = []
+    for spec in available_algorithms():
+        if spec.builtin:
+            out.append(spec.name)
+            out += [f"{spec.name}[{v}]" for v in get_algorithm(spec.name).variants]
+    return out
+
+
 def _ratio_ci(a: np.ndarray, b: np.ndarray, strata: list[str]) -> tuple[float, float, float]:
-    la, lb = np.log(a + SHIFT), np.log(b + SHIFT)
-    rng = np.random.default_rng(BOOTSTRAP_SEED)
-    labels = np.asarray(strata, dtype=object)
-    parts = []
-    for s in dict.fromkeys(strata):
-        cols = np.flatnonzero(labels == s)
-        parts.append(cols[rng.integers(0, cols.size, size=(BOOTSTRAP_RESAMPLES, cols.size))])
-    idx = np.concatenate(parts, axis=1)
-    r = (np.exp(la[idx].mean(axis=1)) - SHIFT) / (np.exp(lb[idx].mean(axis=1)) - SHIFT)
-    lo, hi = np.percentile(r, [2.5, 97.5])
-    return _sgm(a) / _sgm(b), float(lo), float(hi)
+    return paired_sgm_ratio(a, b, shift=SHIFT, resamples=BOOTSTRAP_RESAMPLES,
+                            seed=BOOTSTRAP_SEED, strata=strata)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -92,7 +93,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--configs", required=True, help="comma-separated configurations; the "
                     "first is the reference (overrides after ':' separated by ';')")
     ap.add_argument("--datasets", default="v1", help="v1, v2, v2-flights or names")
-    ap.add_argument("--algorithms", default=",".join(ALGORITHMS))
+    ap.add_argument("--algorithms", default=",".join(ALGORITHMS),
+                    help="comma-separated rows, or all (every built-in and its variants)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
@@ -106,12 +108,10 @@ def main(argv: list[str] | None = None) -> int:
         infos = [d for d in builtin_datasets() if d.name in wanted]
     names = [d.name for d in infos]
     klass = {d.name: d.klass for d in infos}
-    labels = [a for a in args.algorithms.split(",") if a]
+    labels = ([a for a in args.algorithms.split(",") if a] if args.algorithms != "all"
+              else _every_builtin())
     tasks = [(lb, c, d) for lb in labels for c in configs for d in names]
-    t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        rows = list(pool.map(_one, *zip(*tasks, strict=True), chunksize=4))
-    elapsed = time.perf_counter() - t0
+    rows, elapsed = run_tasks(_one, tasks, args.jobs)
     by = {(r["label"], r["config"], r["dataset"]): r for r in rows}
     # datasets with something to cue under the reference configuration's none
     cued = [d for d in names if not by.get(("none", configs[0], d), {"idle": False})["idle"]]

@@ -27,37 +27,23 @@ from pathlib import Path
 import numpy as np
 from cueing_bench.report.leaderboard import SHIFT
 from cueing_bench.results.table import read_results, row_label
-from cueing_bench.scoring.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED
+from cueing_bench.scoring.stats import (
+    BOOTSTRAP_RESAMPLES,
+    BOOTSTRAP_SEED,
+    paired_sgm_ratio,
+    shifted_geometric_mean,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 LINEAR = ("lqr", "lqr[open_loop]", "classical", "mpc_unconstrained")
 METRICS = ("cue_nrmse", "sensed_nrmse", "sustained_force_nrmse")
 
 
-def _log_sgm(values: np.ndarray) -> np.ndarray:
-    return np.log(values + SHIFT)
-
-
 def paired_ratio(base: np.ndarray, mpc: np.ndarray, strata: list[str]
                  ) -> tuple[float, float, float]:
     """``SGM(base) / SGM(mpc)`` and its stratified percentile bootstrap interval."""
-    lb, lm = _log_sgm(base), _log_sgm(mpc)
-
-    def ratio(idx: np.ndarray) -> np.ndarray:
-        gb = np.exp(lb[idx].mean(axis=-1)) - SHIFT
-        gm = np.exp(lm[idx].mean(axis=-1)) - SHIFT
-        return np.asarray(gb / gm)
-
-    point = float(ratio(np.arange(lb.size)))
-    rng = np.random.default_rng(BOOTSTRAP_SEED)
-    labels = np.asarray(strata, dtype=object)
-    parts = []
-    for s in dict.fromkeys(strata):
-        cols = np.flatnonzero(labels == s)
-        parts.append(cols[rng.integers(0, cols.size, size=(BOOTSTRAP_RESAMPLES, cols.size))])
-    idx = np.concatenate(parts, axis=1)
-    lo, hi = np.percentile(ratio(idx), [2.5, 97.5])
-    return point, float(lo), float(hi)
+    return paired_sgm_ratio(base, mpc, shift=SHIFT, resamples=BOOTSTRAP_RESAMPLES,
+                            seed=BOOTSTRAP_SEED, strata=strata)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -78,8 +64,7 @@ def main(argv: list[str] | None = None) -> int:
             for m in METRICS}
     cue = wide["cue_nrmse"].dropna(axis=0)
     klass = flights.groupby("dataset")["dataset_class"].first().reindex(cue.index)
-    sgm = {lb: float(np.exp(_log_sgm(cue[lb].to_numpy()).mean()) - SHIFT)
-           for lb in LINEAR if lb in cue}
+    sgm = {lb: shifted_geometric_mean(cue[lb].to_numpy(), SHIFT) for lb in LINEAR if lb in cue}
     base = min(sgm, key=lambda k: sgm[k])
     preset = ", ".join(sorted(res["preset"].unique()))
     lines = [f"# v2 per class: {base} (best linear baseline) vs {args.mpc}", "",

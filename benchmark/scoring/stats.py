@@ -30,6 +30,7 @@ __all__ = [
     "kendall_tau",
     "nemenyi_critical_difference",
     "paired_sgm_ratio",
+    "resample_indices",
     "shifted_geometric_mean",
     "tie_groups",
     "tied_ranks",
@@ -56,14 +57,16 @@ def shifted_geometric_mean(values: Any, shift: float) -> float:
     return float(np.exp(np.mean(np.log(x + shift))) - shift)
 
 
-def paired_sgm_ratio(a: Any, b: Any, *, shift: float, resamples: int, seed: int
-                     ) -> tuple[float, float, float]:
+def paired_sgm_ratio(a: Any, b: Any, *, shift: float, resamples: int, seed: int,
+                     strata: list[str] | None = None) -> tuple[float, float, float]:
     """``SGM(a) / SGM(b)`` of paired scores (one pair per dataset) and its paired
     bootstrap interval at :data:`CONFIDENCE`.
 
     ``SGM(x) = exp(mean(log(x + shift))) - shift``; the bootstrap draws the datasets with
     replacement (``resamples`` draws from ``numpy.random.default_rng(seed)``), the same
     draw for both, so the interval is that of the ratio, not of two independent means.
+    With ``strata`` (a stratum per dataset, e.g. the manoeuvre class) it draws within
+    every stratum (:func:`resample_indices`).
 
     Raises
     ------
@@ -76,7 +79,7 @@ def paired_sgm_ratio(a: Any, b: Any, *, shift: float, resamples: int, seed: int
                          f"{x.shape} and {y.shape}")
     lx, ly = np.log(x + shift), np.log(y + shift)
     ratio = (math.exp(lx.mean()) - shift) / (math.exp(ly.mean()) - shift)
-    picks = np.random.default_rng(seed).integers(0, x.size, size=(resamples, x.size))
+    picks = resample_indices(x.size, resamples, np.random.default_rng(seed), strata)
     boot = (np.exp(lx[picks].mean(axis=1)) - shift) / (np.exp(ly[picks].mean(axis=1)) - shift)
     tail = round(50.0 * (1.0 - CONFIDENCE), 10)  # 2.5 [%] at 95 %
     lo, hi = np.percentile(boot, [tail, 100.0 - tail])
@@ -185,17 +188,7 @@ def bootstrap_sgm(matrix: pd.DataFrame, *, shift: float, ranked: list[str] | Non
         return pd.DataFrame({"sgm": sgm, "sgm_lo": nan, "sgm_hi": nan, "score_lo": nan,
                              "score_hi": nan}, index=labels)
     rng = np.random.default_rng(seed)
-    if strata is None:
-        idx = rng.integers(0, n, size=(n_resamples, n))
-    else:
-        if len(strata) != n:
-            raise ValueError(f"strata has {len(strata)} labels for {n} datasets")
-        labels_arr = np.asarray(strata, dtype=object)
-        parts = []
-        for s in dict.fromkeys(strata):  # first-appearance order: deterministic
-            cols = np.flatnonzero(labels_arr == s)
-            parts.append(cols[rng.integers(0, cols.size, size=(n_resamples, cols.size))])
-        idx = np.concatenate(parts, axis=1)
+    idx = resample_indices(n, n_resamples, rng, strata)
     logs = np.log(values + shift)                    # (L, n)
     picked = logs[:, idx]                            # (L, B, n)
     with np.errstate(invalid="ignore"):
@@ -213,6 +206,44 @@ def bootstrap_sgm(matrix: pd.DataFrame, *, shift: float, ranked: list[str] | Non
         c_lo, c_hi = np.nanpercentile(score, q, axis=1)
     return pd.DataFrame({"sgm": sgm, "sgm_lo": s_lo, "sgm_hi": s_hi, "score_lo": c_lo,
                          "score_hi": c_hi}, index=labels)
+
+
+def resample_indices(n: int, n_resamples: int, rng: np.random.Generator,
+                     strata: list[str] | None = None) -> np.ndarray:
+    """Bootstrap resamples of ``n`` datasets, one row of column indices per resample.
+
+    Parameters
+    ----------
+    n : int
+        Number of datasets.
+    n_resamples : int
+        Number of resamples (rows).
+    rng : numpy.random.Generator
+        The generator; its draws are taken in a fixed order (every stratum in order of
+        first appearance), so a seed gives the same resamples.
+    strata : list of str, optional
+        A stratum per dataset: each resample draws, within every stratum, as many
+        datasets as it holds (the columns are grouped by stratum). None: one stratum.
+
+    Returns
+    -------
+    ndarray of int, shape (n_resamples, n)
+
+    Raises
+    ------
+    ValueError
+        ``strata`` of the wrong length.
+    """
+    if strata is None:
+        return rng.integers(0, n, size=(n_resamples, n))
+    if len(strata) != n:
+        raise ValueError(f"strata has {len(strata)} labels for {n} datasets")
+    labels_arr = np.asarray(strata, dtype=object)
+    parts = []
+    for s in dict.fromkeys(strata):  # first-appearance order: deterministic
+        cols = np.flatnonzero(labels_arr == s)
+        parts.append(cols[rng.integers(0, cols.size, size=(n_resamples, cols.size))])
+    return np.concatenate(parts, axis=1)
 
 
 def nemenyi_critical_difference(n_algorithms: int, n_datasets: int,

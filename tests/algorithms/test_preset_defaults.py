@@ -18,7 +18,7 @@ TUNED = ROOT / "reports" / "studies" / "tune_realtime_tuned.toml"
 #: the families the tune of record gave values to (classical kept its defaults)
 TUNED_FROM = {"lqr": "lqr", "lqr_aw": "lqr_aw", "mpc_unconstrained": "mpc_unconstrained",
               "mpc_daqp": "mpc_daqp", "mpc_osqp": "mpc_daqp", "mpc_qp": "mpc_daqp",
-              "mpc_casadi": "mpc_daqp"}
+              "mpc_casadi": "mpc_daqp", "mpc_casadi_nl": "mpc_daqp"}
 
 
 def _tuned() -> dict[str, dict]:

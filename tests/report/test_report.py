@@ -57,8 +57,11 @@ def test_run_writes_every_report_file(run_dir) -> None:
         assert e["score"] == pytest.approx(sgm[e["algorithm"]] / best)
     md = (run_dir / "report.md").read_text()
     for section in ("## Leaderboard", "## Problem settings", "### sensed_nrmse",
-                    "## Known limitations", "git commit", "CPU"):
+                    "## Known limitations", "git commit", "CPU", "## Studies of record",
+                    "reports/studies/limit_cycles.md"):
         assert section in md
+    # the studies of record stand apart from the run's own findings: after its metrics
+    assert md.index("## Studies of record") > md.index("### sensed_nrmse")
 
 
 def test_report_rebuilds_identically_from_files(run_dir, tmp_path) -> None:
