@@ -9,13 +9,19 @@ feedback on the flap's double integrator behaves like a relay and, at 1 kHz, fal
 ``lqr_aw`` is the low-gain design of Lin and Saberi (semi-global stabilisation of a
 linear system under input saturation, Systems & Control Letters 21, 1993): the control
 weight is raised until the linear law stays inside the saturation over the set of states
-it has to handle, so the loop never sees the saturation there and cannot wind up. The set
-here is the drive's *braking distance* ``d_b = v_max^2 / (2 a_max)`` (36 mrad with the
-SPEC drive): ``R`` is the smallest value not below the given ``R`` whose CARE gain on the
-flap angle satisfies ``K_theta d_b <= a_max``, i.e. ``K_theta <= 2 a_max^2 / v_max^2``
-(found by bisection on ``log10 R``; ``K_theta`` falls monotonically with ``R``). A
-position error the drive cannot remove without braking is the only one that saturates
-the feedback. Everything else (feedback, history, command lead, clip, the four-flap
+it has to handle, so the loop does not wind up there. Here the rule bounds the position
+feedback: the set is a position error up to the drive's *braking distance* ``d_b =
+v_max^2 / (2 a_max)`` (36 mrad with the SPEC drive), and ``R`` is the smallest value not
+below the given ``R`` whose CARE gain on the flap angle satisfies ``K_theta d_b <=
+a_max``, i.e. ``K_theta <= 2 a_max^2 / v_max^2`` (found by bisection on ``log10 R``; the
+result always meets the bound, and ``K_theta`` falls monotonically with ``R`` in every
+case checked). The rate feedback is not bounded by it (``K_v v_max`` is about 11
+``a_max`` at the result): a position error the drive cannot remove without braking
+saturates the position feedback, a full-rate velocity error still saturates the rate
+feedback, and the 1 kHz limit cycle, which lives in the position loop, is gone
+(``reports/studies/limit_cycles.md``). On the four-flap seat each channel is designed on
+its own view with the flap's full ``a_max``, although a pan flap carries heave and
+lateral together. Everything else (feedback, history, command lead, clip, the four-flap
 channels, each designed on its own channel view and limits) is :mod:`~cueing_bench.
 algorithms.lqr`'s. Without an acceleration limit (``accel_max_radps2 = None``) nothing
 saturates and ``lqr_aw`` is ``lqr``.
@@ -83,8 +89,11 @@ def low_gain_R(problem: CueingProblem, p: dict[str, Any]) -> float:
         try:
             if k_theta(hi) <= k_max:
                 break
-        except ConfigError:  # the CARE fails far out: no low-gain design on the way
-            hi = lo + _MAX_DECADES
+        except ConfigError as exc:  # the CARE fails far out: no low-gain design on the way
+            raise ConfigError(f"lqr_aw: no R up to {10.0 ** hi:.3g} keeps the flap-angle "
+                              f"gain below {k_max:.4g} (Q={p['Q']}, r1={p['r1']}, "
+                              f"r2={p['r2']}; the CARE fails at R = {10.0 ** hi:.3g}: "
+                              f"{exc})") from None
         if hi - math.log10(r0) >= _MAX_DECADES:
             raise ConfigError(f"lqr_aw: no R up to {10.0 ** hi:.3g} keeps the flap-angle "
                               f"gain below {k_max:.4g} (Q={p['Q']}, r1={p['r1']}, "

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 __all__ = ["REPOSITORY_URL", "STUDIES_OF_RECORD", "Study", "studies_of_record"]
 
-#: Where the repository's files are published (``[project.urls] Repository``).
-REPOSITORY_URL = "https://github.com/cueing-bench/cueing-bench/blob/main"
+#: The repository (``[project.urls] Repository``); the paths below are inside it.
+REPOSITORY_URL = "https://github.com/cueing-bench/cueing-bench"
 
 
 @dataclass(frozen=True)
@@ -56,6 +56,5 @@ STUDIES_OF_RECORD: tuple[Study, ...] = (
 
 
 def studies_of_record() -> list[str]:
-    """One line per study: the file, its address, what it shows and its command."""
-    return [f"{s.path} ({REPOSITORY_URL}/{s.path}): {s.shows}; `{s.command}`"
-            for s in STUDIES_OF_RECORD]
+    """One line per study: the file in the repository, what it shows and its command."""
+    return [f"{s.path}: {s.shows} (command: {s.command})" for s in STUDIES_OF_RECORD]

@@ -28,6 +28,8 @@ Tune file::
     batch = 2             # trials per batch (default: the executor's workers)
     train = [...]         # default: synthetic sets and flight sets with split = "train"
     test = [...]          # default: flight sets with split = "test"
+    defaults = "preset"   # or "section5": the default rows use the class's defaults,
+                          # not the preset's table (rerun a tune that made a table)
     [space.lqr]           # narrow a declared range (it must stay inside it)
     Q = { low = 1e5, high = 1e8 }
     [params.classical]    # fixed parameters (not tuned)
@@ -61,7 +63,9 @@ __all__ = ["EDGE_FRAC", "TuneSpec", "TuneSummary", "at_bound", "run_tune", "sgm_
 _RUN_KEYS = ("out", "preset", "problem", "jobs", "executor", "scheduler", "dask_workers",
              "budget_s", "timeseries")
 _KEYS = (*_RUN_KEYS, "algorithms", "trials", "seed", "batch", "train", "test", "space",
-         "params", "bootstrap")
+         "params", "bootstrap", "defaults")
+#: Values of the tune file's ``defaults`` key.
+DEFAULTS_FROM = ("preset", "section5")
 TUNED = "tuned"
 
 
@@ -131,6 +135,11 @@ class TuneSpec:
     spaces: dict[str, dict[str, Tunable]]
     params: dict[str, dict[str, Any]] = field(default_factory=dict)
     bootstrap: int = 2000
+    #: ``preset``: the default rows (and the candidate the trials must beat) use the
+    #: preset's defaults (``preset_defaults``); ``section5``: the class's ``defaults``,
+    #: so that a tune that produced a preset's table can be rerun against what it
+    #: replaced
+    defaults: str = "preset"
 
     @classmethod
     def from_toml(cls, path: str | Path) -> TuneSpec:
@@ -204,8 +213,12 @@ class TuneSpec:
         if overlap:
             raise ConfigError(f"{where}: dataset {overlap[0]!r} is in both train and test")
         boot = integer("bootstrap", 2000, 100, 100000)
+        defaults = data.get("defaults", "preset")
+        if defaults not in DEFAULTS_FROM:
+            raise ConfigError(f"{where}: defaults must be one of {', '.join(DEFAULTS_FROM)}, "
+                              f"got {defaults!r}")
         return cls(where, cfg, list(algos), trials, seed, batch, list(train), list(test),
-                   spaces, {k: dict(v) for k, v in params.items()}, boot)
+                   spaces, {k: dict(v) for k, v in params.items()}, boot, defaults)
 
 
 #: A tuned value within this fraction of its range from a bound is flagged in tune.md.
@@ -266,10 +279,12 @@ class _Tuner:
     def plan(self, algorithms: list[str], variants: list[dict[str, Any]],
              datasets: list[str], with_defaults: bool) -> RunPlan:
         s = self.spec
+        given = {a: dict(s.params.get(a, {})) for a in algorithms}
+        if s.defaults == "section5":  # the class's defaults, given: the table is bypassed
+            given = {a: {**get_algorithm(a).defaults, **p} for a, p in given.items()}
         cfg = RunConfig(preset=s.run.preset, problem=dict(s.run.problem), out=s.run.out,
                         datasets=datasets, algorithms=algorithms if with_defaults else [],
-                        params={a: s.params.get(a, {}) for a in algorithms if with_defaults
-                                and s.params.get(a)},
+                        params={a: p for a, p in given.items() if with_defaults and p},
                         variants=variants, timeseries="none", budget_s=s.run.budget_s,
                         report=False)
         return plan_run(cfg)
@@ -354,7 +369,10 @@ def run_tune(spec: TuneSpec, *, progress: bool = True, verbose: bool = False) ->
                                              if t.algorithm == algo])
                 if not best_value < default_value:  # the defaults are a candidate too
                     kept[algo] = (default_value, best_value)
-                    best[algo] = {}
+                    cls_ = get_algorithm(algo)
+                    base = (cls_.defaults if spec.defaults == "section5"
+                            else cls_.defaults_for(str(spec.run.preset)))
+                    best[algo] = {k: base[k] for k in spec.spaces[algo]}
             variants = [{"name": TUNED, "algorithm": a, "params": {**spec.params.get(a, {}),
                                                                   **best[a]}}
                         for a in spec.algorithms]

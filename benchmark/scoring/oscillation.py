@@ -27,8 +27,9 @@ LIMIT_CYCLE_SHARE = 0.5
 #: force): ten times the drive's 0.1 mrad position quantum, whose dither between two
 #: levels (a 250-500 Hz line of half a quantum) is not a cycle the pilot feels.
 LIMIT_CYCLE_AMPLITUDE_RAD = 1e-3
-#: A line that holds more than this share of the demand's own variance is a cue the
-#: demand asks for (a 5 Hz sine), not a cycle of the loop.
+#: A line that holds more than this share of the demand's rate of change (the demand
+#: weighed as the flap velocity weighs the angle, by frequency) is a cue the demand asks
+#: for (a 5 Hz sine), not a cycle of the loop.
 DEMAND_SHARE_MAX = 0.1
 
 
@@ -46,7 +47,8 @@ class Oscillation:
     amplitude_rad : float
         Angle amplitude of that line, ``sqrt(2 P_line) / (2 pi peak_hz)`` [rad].
     demand_share : float
-        The same line's share of the demand's variance (0 when no demand was given).
+        The same line's share of the variance of the demand's rate of change (0 when no
+        demand was given).
     sustained : bool
         ``share >= share_limit``, ``amplitude_rad >= amplitude_limit_rad`` and
         ``demand_share <= DEMAND_SHARE_MAX``: a limit cycle.
@@ -86,15 +88,26 @@ def flap_oscillation(theta_dot_radps: ArrayLike, dt_s: float, *,
     Oscillation
         Peak frequency, its power share and the verdict.
 
+    Notes
+    -----
+    The spectra are Welch's (1 s Hann segments, half overlap: 1 Hz bins); the line is the
+    peak bin and its two neighbours, its share is taken over the variance of the whole
+    record. The demand is compared by its rate of change, the weighting a flap that
+    follows it gives its velocity: a 9 Hz component of a slow demand holds most of that
+    rate and is a cue, while a step's or a square wave's rate is spread over every
+    frequency and holds almost none of a 9 Hz line.
+
     Raises
     ------
     ValueError
-        Fewer than 2 s of samples, a band above the Nyquist frequency, or a demand of
-        another length.
+        Fewer than 2 s of samples, a non-finite sample, a band above the Nyquist
+        frequency, or a demand of another length.
     """
     from scipy.signal import welch
 
     v = np.asarray(theta_dot_radps, dtype=float)
+    if not np.all(np.isfinite(v)):
+        raise ValueError("flap_oscillation: theta_dot has a non-finite sample")
     fs = 1.0 / dt_s
     if v.size * dt_s < 2.0:
         raise ValueError(f"flap_oscillation needs at least 2 s of samples, got "
@@ -112,7 +125,7 @@ def flap_oscillation(theta_dot_radps: ArrayLike, dt_s: float, *,
         return Oscillation(peak_hz=float("nan"), share=0.0, amplitude_rad=0.0,
                            demand_share=0.0, sustained=False)
     k = int(np.flatnonzero(band)[np.argmax(p[band])])
-    line = np.abs(f - f[k]) <= 1.0
+    line = slice(max(k - 1, 0), k + 2)  # the peak bin and its neighbours
     power = float(np.sum(p[line]) * (f[1] - f[0]))  # [rad^2/s^2]
     share = min(1.0, power / total)
     amplitude = float(np.sqrt(2.0 * power) / (2.0 * np.pi * f[k]))
@@ -121,10 +134,11 @@ def flap_oscillation(theta_dot_radps: ArrayLike, dt_s: float, *,
         d = np.asarray(demand, dtype=float)
         if d.shape != v.shape:
             raise ValueError(f"demand has {d.size} samples for {v.size} of theta_dot")
-        d_var = float(np.var(d))
-        if d_var > 0.0:
-            _, pd_ = welch(d, fs=fs, nperseg=nperseg, detrend="constant")
-            demand_share = min(1.0, float(np.sum(pd_[line]) * (f[1] - f[0]) / d_var))
+        rate = np.diff(d, prepend=d[0]) / dt_s
+        r_var = float(np.var(rate))
+        if r_var > 0.0:
+            _, pr = welch(rate, fs=fs, nperseg=nperseg, detrend="constant")
+            demand_share = min(1.0, float(np.sum(pr[line]) * (f[1] - f[0]) / r_var))
     sustained = (share >= share_limit and amplitude >= amplitude_limit_rad
                  and demand_share <= DEMAND_SHARE_MAX)
     return Oscillation(peak_hz=float(f[k]), share=share, amplitude_rad=amplitude,

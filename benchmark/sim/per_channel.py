@@ -44,8 +44,7 @@ __all__ = ["ChannelSupportError", "PerChannel", "build_algorithm", "handles_seat
 
 class ChannelSupportError(CueingBenchError):
     """The algorithm declares that it cannot run the problem (its rows are ``skipped``,
-    with the reason): it cannot cue the problem's channels, or it does not model the
-    problem's preload (``mpc_casadi_nl``)."""
+    with the reason), e.g. it cannot cue the problem's channels."""
 
 
 def handles_seat(cls: type[CueingAlgorithm], params: Mapping[str, Any] | None = None

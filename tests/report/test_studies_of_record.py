@@ -21,3 +21,17 @@ def test_every_study_of_record_is_in_the_repository() -> None:
             assert words[:2] == ["cuebench", "tune"] and (ROOT / words[2]).is_file()
         if "--out" in words:
             assert words[words.index("--out") + 1] == s.path  # the command writes the file
+
+
+def test_a_realtime_report_names_where_its_defaults_come_from(tmp_path) -> None:
+    from helpers import run_cli
+
+    out = tmp_path / "rt"
+    proc = run_cli("run", "--preset", "realtime", "--algorithms", "lqr,classical",
+                   "--datasets", "thesis_step", "--out", str(out), "-q", "--jobs", "1")
+    assert proc.returncode == 0, proc.stderr
+    md = (out / "report.md").read_text()
+    assert "lqr on realtime: tuned: examples/tune\\_realtime.toml" in md or (
+        "lqr on realtime: tuned: examples/tune_realtime.toml" in md)
+    assert "classical on realtime" not in md  # it has no table: section 5's defaults
+    assert "## Studies of record" in md

@@ -4,6 +4,7 @@ resume, held-out scores, and bad files as one-line exit-2 errors."""
 from __future__ import annotations
 
 import json
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -135,7 +136,9 @@ Q_sus = {{ low = 1e-5, high = 1.1e-5 }}
     assert proc.returncode == 0, proc.stderr
     out = tmp_path / "out"
     summary = json.loads((out / "tune.json").read_text())
-    assert summary["defaults_kept"] == ["lqr"] and summary["best"]["lqr"] == {}
+    assert summary["defaults_kept"] == ["lqr"]
+    assert summary["best"]["lqr"] == {"Q": 5.5e6, "r1": 1.25e4, "r2": 1e3, "R": 1e-4,
+                                      "Q_sus": 0.0}  # section 5's, written out
     assert "its defaults (no trial beat them" in (out / "tune.md").read_text()
     res = read_results(out)
     res = res[res["algorithm"] == "lqr"]
@@ -146,3 +149,21 @@ Q_sus = {{ low = 1e-5, high = 1.1e-5 }}
     assert min(objective.values()) > shifted_geometric_mean(default["cue_nrmse"])  # premise
     held = res[res["dataset"] == "step_8mps2"].set_index("variant")["cue_nrmse"]
     assert held["tuned"] == held["default"]
+
+
+def test_section5_defaults_bypass_the_presets_table(tmp_path) -> None:
+    """defaults = "section5": at realtime the default rows run section 5's weights, not
+    the 1 kHz table (so the tune that made the table reruns against what it replaced)."""
+    from cueing_bench.runs.tune import TuneSpec, _Tuner
+
+    body = ('algorithms = ["lqr"]\npreset = "realtime"\ntrain = ["thesis_step"]\n'
+            'test = ["sine_2hz"]\ntrials = 1\n')
+    for mode, q in (("preset", None), ("section5", 5.5e6)):
+        spec = TuneSpec.from_dict(
+            {**tomllib.loads(body), "defaults": mode, "out": str(tmp_path / mode)}, "t.toml")
+        (task,) = [t for t in _Tuner(spec).plan(["lqr"], [], ["thesis_step"], True).tasks]
+        from cueing_bench import get_algorithm
+        table_q = get_algorithm("lqr").preset_defaults["realtime"]["Q"]
+        assert task.full_params["Q"] == (table_q if q is None else q)
+    with pytest.raises(Exception, match="defaults must be one of preset, section5"):
+        TuneSpec.from_dict({**tomllib.loads(body), "defaults": "thesis"}, "t.toml")

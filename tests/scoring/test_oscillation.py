@@ -66,3 +66,21 @@ def test_a_line_the_demand_holds_is_a_cue() -> None:
     assert flap_oscillation(0.2 * np.sin(2 * np.pi * 9.0 * T), DT_S, demand=slow).sustained
     with pytest.raises(ValueError, match="samples"):
         flap_oscillation(v, DT_S, demand=demand[:-1])
+
+
+def test_a_fast_component_of_a_slow_demand_is_a_cue() -> None:
+    """sin(0.2 Hz) + 0.3 sin(9 Hz) holds 8 % of its variance at 9 Hz but 99 % of its rate
+    of change: a flap that follows the 9 Hz part is cueing it (the review's case)."""
+    demand = np.sin(2 * np.pi * 0.2 * T) + 0.3 * np.sin(2 * np.pi * 9.0 * T)
+    v = 0.02 * 2 * np.pi * 0.2 * np.cos(2 * np.pi * 0.2 * T) + 0.15 * np.sin(
+        2 * np.pi * 9.0 * T)
+    o = flap_oscillation(v, DT_S, demand=demand)
+    assert o.share > 0.5 and o.demand_share > 0.9 and not o.sustained
+    with pytest.raises(ValueError, match="non-finite"):
+        flap_oscillation(np.full(3000, np.nan), DT_S)
+
+
+def test_a_cycle_on_a_square_wave_demand_stays_a_cycle() -> None:
+    square = np.sign(np.sin(2 * np.pi * 0.2 * T))  # its rate: impulses, spread over all
+    o = flap_oscillation(0.2 * np.sin(2 * np.pi * 8.0 * T), DT_S, demand=square)
+    assert o.demand_share < 0.05 and o.sustained
