@@ -115,9 +115,13 @@ def main(argv: list[str] | None = None) -> int:
     by = {(r["label"], r["config"], r["dataset"]): r for r in rows}
     # datasets with something to cue under the reference configuration's none
     cued = [d for d in names if not by.get(("none", configs[0], d), {"idle": False})["idle"]]
-    lines = [f"# {' vs '.join(configs)}: every default algorithm, paired per dataset", "",
+    default_rows = args.algorithms == ",".join(ALGORITHMS)
+    which = ("every default algorithm" if default_rows else "every built-in algorithm"
+             if args.algorithms == "all" else "the named algorithms")
+    opt = "" if default_rows else f" --algorithms {args.algorithms}"
+    lines = [f"# {' vs '.join(configs)}: {which}, paired per dataset", "",
              f"Command: `python studies/presets_compare.py --configs {args.configs} "
-             f"--datasets {args.datasets} --out {args.out}` ({elapsed:.0f} s, "
+             f"--datasets {args.datasets}{opt} --out {args.out}` ({elapsed:.0f} s, "
              f"{args.jobs} processes). Datasets: {len(cued)} of {len(names)} with something "
              f"to cue. Ratio: SGM(config) / SGM({configs[0]}) of cue_nrmse, 95 % "
              f"percentile bootstrap over datasets within classes ({BOOTSTRAP_RESAMPLES} "

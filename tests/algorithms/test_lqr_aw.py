@@ -24,7 +24,9 @@ def test_the_low_gain_weight_sits_on_the_braking_distance_limit(preset: str) -> 
     lim = problem.plant.limits
     k_max = 2.0 * lim.accel_max_radps2 ** 2 / lim.rate_max_radps ** 2  # a_max / d_brake
     assert k_max == pytest.approx(2756.0, rel=1e-3)  # 100 rad/s^2, 2.694 rad/s
-    algo = LQRAntiWindup(problem)
+    # section 5's weights, given (realtime's own table would design on other weights)
+    algo = LQRAntiWindup(problem, **{k: LQRAntiWindup.defaults[k]
+                                     for k in ("Q", "r1", "r2", "Q_sus")})
     (R,) = algo.design()["R_design"]
     # the thesis's R = 1e-4 gives K_theta = 2.4e4: far above, so the rule raised R
     assert _k_theta(problem, 1e-4) > 8 * k_max

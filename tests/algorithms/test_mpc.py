@@ -393,22 +393,24 @@ def test_infeasible_contact_rows_are_relaxed_not_failed() -> None:
     rows at all."""
     prob = CueingProblem.from_preset("realtime")
     ds = load_dataset("sine_1hz")
+    # section 5's weights, given (the case was measured on them, before the 1 kHz table)
+    s5 = {k: MPCDaqp.defaults[k] for k in ("Q", "r1", "r2", "R", "Q_sus")}
 
     class NoRetry(MPCDaqp):
         def setup(self) -> None:
             super().setup()
             self._relaxable = False
 
-    strict = NoRetry(prob)
+    strict = NoRetry(prob, **s5)
     simulate(prob, strict, ds)
     assert strict.solver_failure_count > 0  # the cause exists on this data
 
-    algo = MPCDaqp(prob)
+    algo = MPCDaqp(prob, **s5)
     df = simulate(prob, algo, ds)
     assert algo.solver_failure_count == 0
     assert algo.contact_relaxed_count > 0  # (fewer: the loops part after the first one)
     assert df.attrs["command_violation_count"] == 0
-    no_contact = simulate(prob, MPCDaqp(prob, contact=False), ds)
+    no_contact = simulate(prob, MPCDaqp(prob, contact=False, **s5), ds)
     assert (sensed_nrmse(df["sensed_error"], df["sensed_vehicle"])
             < sensed_nrmse(no_contact["sensed_error"], no_contact["sensed_vehicle"]))
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import qpsolvers
 from cueing_bench import CueingProblem
+from cueing_bench.algorithms.design import DESIGN_DEFAULTS
 from cueing_bench.algorithms.mpc.linear import FEAS_TOL
 from cueing_bench.algorithms.mpc.model import accel_form, block_model, flap_model, terminal_lqr
 from cueing_bench.algorithms.mpc.qp import build_mpc, contact_time_s
@@ -243,25 +244,30 @@ def _feasible_states(mm, problem, n, seed):
     return out
 
 
+#: section 5's weights, given: the QPs these backends were measured on (at ``realtime`` the
+#: per-preset defaults of SPEC 12.6 would give another, better-conditioned QP)
+S5 = {k: DESIGN_DEFAULTS[k] for k in ("Q", "r1", "r2", "R", "Q_sus")}
+
+
 def _backends():
     out = [
-        ("mpc_daqp", lambda p: MPCDaqp(p), 1e-7),
-        ("mpc_osqp tight", lambda p: MPCOsqp(p, eps_abs=1e-10, eps_rel=1e-10,
+        ("mpc_daqp", lambda p: MPCDaqp(p, **S5), 1e-7),
+        ("mpc_osqp tight", lambda p: MPCOsqp(p, **S5, eps_abs=1e-10, eps_rel=1e-10,
                                              max_iter=200000), 1e-6),
         ("mpc_osqp tight lqr-variables", lambda p: MPCOsqp(
-            p, variables="lqr", eps_abs=1e-10, eps_rel=1e-10, max_iter=200000), 1e-6),
+            p, **S5, variables="lqr", eps_abs=1e-10, eps_rel=1e-10, max_iter=200000), 1e-6),
         # the defaults (eps 1e-6): the benchmark reports their accuracy (about 1e-4)
-        ("mpc_osqp default", lambda p: MPCOsqp(p, max_iter=200000), 2e-3),
-        ("mpc_qp daqp", lambda p: MPCQpsolvers(p, solver="daqp"), 1e-7),
-        ("mpc_qp proxqp", lambda p: MPCQpsolvers(p, solver="proxqp", solver_options={
+        ("mpc_osqp default", lambda p: MPCOsqp(p, **S5, max_iter=200000), 2e-3),
+        ("mpc_qp daqp", lambda p: MPCQpsolvers(p, **S5, solver="daqp"), 1e-7),
+        ("mpc_qp proxqp", lambda p: MPCQpsolvers(p, **S5, solver="proxqp", solver_options={
             "eps_abs": 1e-10, "eps_rel": 0.0}), 1e-6),
-        ("mpc_qp clarabel", lambda p: MPCQpsolvers(p, solver="clarabel"), 1e-6),
+        ("mpc_qp clarabel", lambda p: MPCQpsolvers(p, **S5, solver="clarabel"), 1e-6),
     ]
     for plugin in PLUGINS:
         if casadi.has_conic(plugin):
             tol = 1e-3 if plugin == "osqp" else 1e-6
             out.append((f"mpc_casadi {plugin}",
-                        lambda p, plugin=plugin: MPCCasadi(p, qp_solver=plugin), tol))
+                        lambda p, plugin=plugin: MPCCasadi(p, **S5, qp_solver=plugin), tol))
     return out
 
 
