@@ -22,6 +22,7 @@ from typing import Any, ClassVar
 
 import control as ct
 import numpy as np
+from cueing_bench.algorithms.design import REALTIME_PRESETS, REALTIME_TUNE_FILE
 from cueing_bench.algorithms.seat_channels import SeatChannels
 from cueing_bench.errors import ConfigError
 from cueing_bench.model.filters import LeadFilter
@@ -83,6 +84,12 @@ class ClassicalWashout(SeatChannels, CueingAlgorithm):
     }
     # wide enough for a first-order force follower: a low-pass far above the cushion's
     # band (omega up to 2000 rad/s, beyond Nyquist at 100 Hz) with the lag stage
+    #: SPEC 12.6, at 1 kHz: section 5's defaults, which no trial of the equal-budget 1 kHz
+    #: tune beat on its training objective (an empty table that names the tune)
+    preset_defaults: ClassVar[dict[str, dict[str, Any]]] = {p: {} for p in REALTIME_PRESETS}
+    preset_defaults_source: ClassVar[dict[str, str]] = {
+        p: f"kept: {REALTIME_TUNE_FILE} (no trial of 16 beat section 5's defaults on the "
+           "training objective)" for p in REALTIME_PRESETS}
     tunable: ClassVar[dict[str, Tunable]] = {
         "omega_radps": Tunable(0.5, 2000.0, log=True),
         "zeta": Tunable(0.2, 50.0, log=True),

@@ -50,7 +50,11 @@ def test_every_builtin_names_the_source_of_each_preset_default() -> None:
         assert set(cls.preset_defaults) == set(cls.preset_defaults_source), name
         for preset, table in cls.preset_defaults.items():
             assert set(table) <= set(cls.defaults), (name, preset)
-    assert get_algorithm("classical").preset_defaults == {}  # no trial beat its defaults
+    classical = get_algorithm("classical")  # no trial beat its defaults: kept, named
+    assert classical.preset_defaults == {"realtime": {}, "flight_realtime": {}}
+    assert classical.defaults_for("realtime") == classical.defaults
+    assert all(v.startswith("kept: examples/tune_realtime.toml")
+               for v in classical.preset_defaults_source.values())
 
 
 def test_an_instance_takes_the_presets_defaults_and_given_parameters_win() -> None:

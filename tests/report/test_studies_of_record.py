@@ -33,5 +33,5 @@ def test_a_realtime_report_names_where_its_defaults_come_from(tmp_path) -> None:
     md = (out / "report.md").read_text()
     assert "lqr on realtime: tuned: examples/tune\\_realtime.toml" in md or (
         "lqr on realtime: tuned: examples/tune_realtime.toml" in md)
-    assert "classical on realtime" not in md  # it has no table: section 5's defaults
+    assert "classical on realtime: kept" in md  # section 5's, which the tune kept
     assert "## Studies of record" in md
