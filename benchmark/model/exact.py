@@ -14,6 +14,7 @@ the first-order-hold discretisation, the sequence is filtered with ``scipy.signa
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,6 +72,35 @@ def foh_blocks(A: FloatArray, B: FloatArray, h_s: float) -> tuple[FloatArray, ..
     M[n, n + 1] = 1.0
     E = scipy.linalg.expm(M)
     return E[:n, :n], E[:n, n], E[:n, n + 1]
+
+
+@functools.lru_cache(maxsize=32)
+def _shared_foh_blocks(A_bytes: bytes, B_bytes: bytes, n: int,
+                       h_s: float) -> tuple[FloatArray, ...]:
+    """:func:`foh_blocks` of a model's ``A`` (n x n) and ``B`` (n x 1), given as bytes,
+    computed once per process (read-only): the same model and period in every row."""
+    A = np.frombuffer(A_bytes).reshape(n, n)
+    B = np.frombuffer(B_bytes).reshape(n, 1)
+    out = tuple(np.array(m) for m in foh_blocks(A, B, h_s))
+    for m in out:
+        m.setflags(write=False)
+    return out
+
+
+@functools.lru_cache(maxsize=32)
+def _state_filters(Ad_bytes: bytes, n: int) -> tuple[tuple[FloatArray, FloatArray], ...]:
+    """Per input ``j``: the transfer functions ``(num, den)`` from ``w_j`` to each state of
+    ``x_{k+1} = Ad x_k + w_k`` (``scipy.signal.ss2tf``), once per process (read-only)."""
+    Ad = np.frombuffer(Ad_bytes).reshape(n, n)
+    eye = np.eye(n)
+    out = []
+    for j in range(n):
+        num, den = scipy.signal.ss2tf(Ad, eye[:, [j]], eye, np.zeros((n, 1)))
+        num, den = np.array(num), np.array(den)
+        num.setflags(write=False)
+        den.setflags(write=False)
+        out.append((num, den))
+    return tuple(out)
 
 
 def _segment_contribution(A: FloatArray, B: FloatArray, a: float, b: float, h_s: float,
@@ -133,7 +163,7 @@ def affine_response(A: FloatArray, B: FloatArray, C: FloatArray, D: float,
         crossing = (a > 0.0) & (b < 0.0) | (a < 0.0) & (b > 0.0)
         a = np.maximum(a, 0.0)
         b = np.maximum(b, 0.0)
-    Ad, G0, G1 = foh_blocks(A, B, h)
+    Ad, G0, G1 = _shared_foh_blocks(A.tobytes(), B.tobytes(), n, h)
     # Injection into x_{k+1}: w_k = G0 a_k + G1 (b_k - a_k), plus exact corrections
     # where the floored input crosses zero inside the period.
     W = np.outer(a, G0) + np.outer(b - a, G1)
@@ -145,9 +175,7 @@ def affine_response(A: FloatArray, B: FloatArray, C: FloatArray, D: float,
     N = a.size
     X = np.zeros((N, n))
     if N > 1:
-        eye = np.eye(n)
-        for j in range(n):
-            num, den = scipy.signal.ss2tf(Ad, eye[:, [j]], eye, np.zeros((n, 1)))
+        for j, (num, den) in enumerate(_state_filters(Ad.tobytes(), n)):
             # num has a leading zero (strictly proper): x_k depends on w_0 .. w_{k-1}.
             for i in range(n):
                 X[:, i] += scipy.signal.lfilter(num[i], den, W[:, j])

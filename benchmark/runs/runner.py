@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from cueing_bench.errors import ConfigError, RunInterrupted
+from cueing_bench.model import flap_kernel
 from cueing_bench.runs.config import RunConfig, parse_value
 from cueing_bench.runs.executor import Executor, LocalExecutor
 from cueing_bench.runs.planning import RunPlan, plan_run
@@ -57,7 +58,12 @@ class RunSummary:
 
 
 def make_executor(cfg: RunConfig) -> Executor:
-    """The executor a run configuration asks for (``local`` or ``dask``)."""
+    """The executor a run configuration asks for (``local`` or ``dask``), after the flap
+    drive's kernel is compiled or loaded from its cache here, once, so that no worker
+    compiles it (the first run after an install says what that cost, on stderr)."""
+    notice = flap_kernel.compile_notice()
+    if notice:
+        print(notice, file=sys.stderr)
     if cfg.executor == "dask":
         from cueing_bench.runs.dask_executor import DaskExecutor
 

@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 from cueing_bench.data.dataset import Dataset
 from cueing_bench.errors import CueingBenchError, RowTimeoutError
 from cueing_bench.model.problem import CueingProblem
@@ -151,11 +153,13 @@ def _error_message(exc: BaseException) -> str:
 def _encode_timeseries(frame: pd.DataFrame, fmt: str) -> bytes:
     cols = list(TIMESERIES_COLUMNS) + list(TS_EXTRA)
     cols += [c for c in frame.columns if c not in cols]  # preload and four-flap columns
-    out = pd.DataFrame({c: frame[c].to_numpy() for c in cols})  # no attrs into the file
     buf = io.BytesIO()
-    if fmt == "parquet":
-        out.to_parquet(buf, index=False, compression="zstd")
+    if fmt == "parquet":  # straight to Arrow; no dictionary pages (float samples repeat
+        # rarely: the dictionary attempt cost 3/4 of the write and made the file larger)
+        table = pa.table({c: frame[c].to_numpy() for c in cols})
+        pq.write_table(table, buf, compression="zstd", use_dictionary=False)
     else:
+        out = pd.DataFrame({c: frame[c].to_numpy() for c in cols})  # no attrs into the file
         out.to_csv(buf, index=False, float_format="%.17g")
     return buf.getvalue()
 

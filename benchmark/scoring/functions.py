@@ -8,7 +8,9 @@ results column that says which function computes it.
 
 from __future__ import annotations
 
+import functools
 import math
+from collections import deque
 
 import numpy as np
 import scipy.signal
@@ -205,13 +207,33 @@ def low_pass(x: ArrayLike, sim_dt_s: float, *, cutoff_hz: float = LP_CUTOFF_HZ
         ``1 / (1 + (f / cutoff_hz)^4)``).
     """
     xv = as_array(x)
-    sos = scipy.signal.butter(2, cutoff_hz, btype="low", output="sos", fs=1.0 / sim_dt_s)
+    if xv.size < 2:
+        return xv.copy()
+    key = (xv.size, float(sim_dt_s), float(cutoff_hz), float(xv[0]), float(xv[-1]))
+    for k, seen, out in _LOW_PASS_SEEN:  # the vehicle's force: once per run, not per metric
+        if k == key and np.array_equal(seen, xv):
+            return out.copy()
+    sos = np.array(_butter_low(float(cutoff_hz), 1.0 / sim_dt_s))  # scipy wants it writable
     # pad by LP_PAD_CUTOFF_PERIODS periods of the cut-off (odd extension): the edge
     # transient of a short pad would otherwise be larger than a 2 Hz signal's passband
     padlen = min(round(LP_PAD_CUTOFF_PERIODS / (cutoff_hz * sim_dt_s)), max(xv.size - 1, 0))
-    if xv.size < 2:
-        return xv.copy()
-    return np.asarray(scipy.signal.sosfiltfilt(sos, xv, padtype="odd", padlen=padlen))
+    out = np.asarray(scipy.signal.sosfiltfilt(sos, xv, padtype="odd", padlen=padlen))
+    _LOW_PASS_SEEN.appendleft((key, xv.copy(), out.copy()))
+    return out
+
+
+#: The last few inputs of :func:`low_pass` and their results (private copies; a hit is
+#: an exact match of the whole input, so a result never depends on what ran before).
+_LOW_PASS_SEEN: deque[tuple[tuple[float, ...], NDArray[np.float64], NDArray[np.float64]]] = \
+    deque(maxlen=4)
+
+
+@functools.lru_cache(maxsize=16)
+def _butter_low(cutoff_hz: float, fs_hz: float) -> NDArray[np.float64]:
+    """The second-order sections of :func:`low_pass` (read-only)."""
+    sos = np.asarray(scipy.signal.butter(2, cutoff_hz, btype="low", output="sos", fs=fs_hz))
+    sos.setflags(write=False)
+    return sos
 
 
 def sustained_force_nrmse(force_seat_N: ArrayLike, force_vehicle_N: ArrayLike,

@@ -13,17 +13,16 @@ sample period. One flap is the case n = 1 of :class:`FlapLayout`; the four-flap 
 
 from __future__ import annotations
 
-import gc
-import math
 import operator
-import time
+from collections.abc import Hashable
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
 import pandas as pd
 from cueing_bench.data.dataset import Dataset
-from cueing_bench.errors import AlgorithmError, RowTimeoutError
+from cueing_bench.errors import AlgorithmError
 from cueing_bench.model.exact import hold_segments
 from cueing_bench.model.flap_drive import FlapSimulator
 from cueing_bench.model.perception import scored_models
@@ -43,8 +42,10 @@ from cueing_bench.model.seat_pressure import (
     patch_sensed,
     sensed_relative,
 )
+from cueing_bench.sim import reuse
 from cueing_bench.sim.algorithm import CueingAlgorithm
 from cueing_bench.sim.host import host_feed
+from cueing_bench.sim.stepper import run_steps
 from cueing_bench.sim.warmup import SETTLE_S, warm_up
 from numpy.typing import NDArray
 
@@ -57,8 +58,6 @@ TIMESERIES_COLUMNS: tuple[str, ...] = (
     "force_seat_N", "sensed_vehicle", "sensed_seat", "sensed_error",
 )
 
-#: Tolerance [rad] beyond which a command counts as leaving the angle limits.
-COMMAND_VIOLATION_TOL_RAD = 1e-9
 
 
 def sensed_seat_from_theta(problem: CueingProblem, theta_rad: NDArray[np.float64],
@@ -268,8 +267,8 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     """
     layout = FlapLayout.of(problem)
     scalar = layout.scalar
-    nf = len(layout.plants)
-    ds = dataset.resample(problem.sim_dt_s)
+    dataset_id, problem_id = reuse.dataset_key(dataset), reuse.problem_key(problem)
+    ds = reuse.resampled(dataset, problem.sim_dt_s, dataset_id)  # once per (dataset, problem)
     r = problem.steps_per_control
     h = problem.sim_dt_s
     dt = problem.dt_s
@@ -302,118 +301,23 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     if algorithm.needs_preview and preview_n < 1:
         raise AlgorithmError(f"{algorithm.algorithm_name()} sets needs_preview but declares "
                              f"preview_steps = {algorithm.preview_steps!r} (need >= 1)")
-    padded = np.concatenate([feed, np.repeat(feed[-1:], preview_n, axis=0)])
-    held_preview = (np.empty((preview_n, *feed.shape[1:])) if preview_n and problem.host_hz > 0
-                    else None)
+    padded = np.concatenate([feed, np.repeat(feed[-1:], preview_n, axis=0)]) if preview_n \
+        else None
     sample_seg, sample_age = _feedback_schedule(problem, n_ctrl)
+    log = run_steps(algorithm, reuse.packed_drives(problem_id, layout.plants, dt), neutral, feed,
+                    padded, preview_n, problem.host_hz > 0, sample_seg, sample_age, theta_max,
+                    n_settle, t[ctrl_idx], layout.flap_names, budget_s)
+    commands, theta_end, velocity, flags = log.commands, log.theta_end, log.velocity, log.flags
+    step_ns = log.step_ns
+    violations, violations_settle = log.violations, log.violations_settle
+    failures_settle = log.failures_settle
 
-    commands = np.empty((n_ctrl, nf))
-    theta_end = np.empty((n_ctrl, nf))
-    velocity = np.empty((n_ctrl, nf))
-    flags = np.empty((n_ctrl, nf), dtype=np.int64)
-    step_ns = np.empty(n_ctrl, dtype=np.int64)
-    fb_theta_v = np.empty(nf)  # the seat's feedback arrays, reused
-    fb_v_v = np.empty(nf)
-    neutral_0 = float(neutral[0])
-    lo_bad = -COMMAND_VIOLATION_TOL_RAD
-    hi_bad = theta_max + COMMAND_VIOLATION_TOL_RAD
-    clock = time.perf_counter_ns
-    # the four-flap interface passes arrays where the single-channel annotations say float
-    step: Any = algorithm.step
-    observe: Any = algorithm.observe
-    advances = [s.advance for s in servos]
-    advance_0 = advances[0]
-    hi_bad_0 = float(hi_bad[0])
-    name = algorithm.algorithm_name()
-    violations = violations_settle = failures_settle = 0
-    fb_theta: Any
-    fb_v: Any
-    deadline_ns = None if budget_s is None else clock() + int(budget_s * 1e9)
-    gc_was_on = gc.isenabled()
-    gc.disable()
-    try:
-        for k in range(n_ctrl):
-            if k == n_settle:  # t = 0: the counters cover the scored span only
-                violations_settle = violations
-                failures_settle = int(getattr(algorithm, "solver_failure_count", 0))
-            if deadline_ns is not None and k % 64 == 0 and clock() > deadline_ns:
-                raise RowTimeoutError(f"{name} exceeded the row budget of {budget_s:g} s at "
-                                      f"t = {t[ctrl_idx[k]]:.3f} s")
-            j = int(sample_seg[k])
-            if scalar:
-                d: Any = float(feed[k])
-                if j >= 0:
-                    fb_theta, fb_v, fb_age = float(theta_end[j, 0]), float(velocity[j, 0]), \
-                        sample_age
-                else:  # no segment has ended yet: the flap rests at neutral now
-                    fb_theta, fb_v, fb_age = neutral_0, 0.0, 0.0
-            else:
-                d = feed[k]
-                fb_theta, fb_v = fb_theta_v, fb_v_v
-                if j >= 0:
-                    fb_theta[:] = theta_end[j]
-                    fb_v[:] = velocity[j]
-                    fb_age = sample_age
-                else:  # no segment has ended yet: the flaps rest at neutral now
-                    fb_theta[:] = neutral
-                    fb_v[:] = 0.0
-                    fb_age = 0.0
-            try:
-                if preview_n:
-                    if held_preview is None:
-                        future = padded[k + 1:k + 1 + preview_n]
-                    else:  # a host delivered nothing beyond the held frame (SPEC 12.7)
-                        held_preview[...] = feed[k]
-                        future = held_preview
-                    t0 = clock()
-                    observe(fb_theta, fb_v, fb_age)
-                    cmd = step(d, future)
-                    t1 = clock()
-                else:
-                    t0 = clock()
-                    observe(fb_theta, fb_v, fb_age)
-                    cmd = step(d)
-                    t1 = clock()
-            except AlgorithmError:
-                raise
-            except Exception as exc:
-                raise AlgorithmError(f"{name}.step() raised at t = {t[ctrl_idx[k]]:.4f} s: "
-                                     f"{type(exc).__name__}: {exc}") from exc
-            step_ns[k] = t1 - t0
-            if scalar:  # plain floats: no numpy between two timed steps
-                try:
-                    x = float(cmd)
-                except (TypeError, ValueError):
-                    raise AlgorithmError(f"{name}.step() returned {type(cmd).__name__}, "
-                                         "not a number") from None
-                if not math.isfinite(x):
-                    raise AlgorithmError(f"{name}.step() returned a non-finite command "
-                                         f"({x}) at t = {t[ctrl_idx[k]]:.4f} s")
-                if x < lo_bad or x > hi_bad_0:
-                    violations += 1
-                commands[k, 0] = x
-                theta_end[k, 0], velocity[k, 0], flags[k, 0] = advance_0(x, dt)
-                continue
-            c = commands[k]
-            try:
-                c[:] = np.asarray(cmd, dtype=float).reshape(nf)
-            except (TypeError, ValueError):
-                raise AlgorithmError(f"{name}.step() returned {cmd!r}, not {nf} flap angles "
-                                     f"({', '.join(layout.flap_names or ())})") from None
-            if not np.all(np.isfinite(c)):
-                raise AlgorithmError(f"{name}.step() returned a non-finite command ({c}) "
-                                     f"at t = {t[ctrl_idx[k]]:.4f} s")
-            if np.any(c < lo_bad) or np.any(c > hi_bad):
-                violations += 1
-            for i in range(nf):
-                theta_end[k, i], velocity[k, i], flags[k, i] = advances[i](float(c[i]), dt)
-    finally:
-        if gc_was_on:
-            gc.enable()
-
+    vehicle_key = (dataset_id, problem_id, n0)
     cols = _columns(problem, layout, t, demand, commands, theta_end, velocity, flags,
-                    neutral, step_ns, ctrl_idx, lead_samples)
-    frame = pd.DataFrame({k: v[n0:] for k, v in cols.items()})  # t >= 0 only
+                    neutral, step_ns, ctrl_idx, lead_samples, vehicle_key)
+    # t >= 0 only; the frame owns its columns (the shared, read-only ones are copied)
+    frame = pd.DataFrame({k: v[n0:] if v.flags.writeable else v[n0:].copy()
+                          for k, v in cols.items()}, copy=False)
     return SimResult(frame=frame, step_time_ns=step_ns[n_settle:], n_steps=n_ctrl - n_settle,
                      command_violation_count=violations - violations_settle,
                      solver_failure_count=int(getattr(algorithm, "solver_failure_count", 0))
@@ -430,10 +334,11 @@ def _columns(problem: CueingProblem, layout: FlapLayout, t: NDArray[np.float64],
              demand: NDArray[np.float64], commands: NDArray[np.float64],
              theta_end: NDArray[np.float64], velocity: NDArray[np.float64],
              flags: NDArray[np.int64], neutral: NDArray[np.float64],
-             step_ns: NDArray[np.int64], ctrl_idx: NDArray[np.int64], lead_samples: int
-             ) -> dict[str, NDArray[Any]]:
+             step_ns: NDArray[np.int64], ctrl_idx: NDArray[np.int64], lead_samples: int,
+             vehicle_key: Hashable) -> dict[str, NDArray[Any]]:
     """The time-series columns of a run: the flaps on the simulation grid, their patch
-    forces and the channels' exact sensed pressures (SPEC sections 6 and 8)."""
+    forces and the channels' exact sensed pressures (SPEC sections 6 and 8); the vehicle's
+    are computed once per ``vehicle_key`` (:func:`~cueing_bench.sim.reuse.vehicle_sensed`)."""
     nf, n_sim = len(layout.plants), t.size
     r, h, dt = problem.steps_per_control, problem.sim_dt_s, problem.dt_s
     perception = problem.perception
@@ -467,11 +372,14 @@ def _columns(problem: CueingProblem, layout: FlapLayout, t: NDArray[np.float64],
         u = demand[:, spec.index]
         f_vehicle = spec.mass_kg * u
         vehicle = hold_segments(f_vehicle, h)
-        y_a = perception.sensed_from_steady(vehicle, float(f_vehicle[0]))
+        f0 = float(f_vehicle[0])
+        y_a = reuse.vehicle_sensed((vehicle_key, ch, ""),
+                                   partial(perception.sensed_from_steady, vehicle, f0))
         y_s = to_ch(layout.weights, sensed, row)
         for model in other_models:  # the same pair under each other scored model
             cols[channel_column(model_column("sensed_vehicle", model.name), ch)] = \
-                model.sensed_from_steady(vehicle, float(f_vehicle[0]))
+                reuse.vehicle_sensed((vehicle_key, ch, model.name),
+                                     partial(model.sensed_from_steady, vehicle, f0))
             cols[channel_column(model_column("sensed_seat", model.name), ch)] = to_ch(
                 layout.weights, other_sensed[model.name], row)
         cols[channel_column("demand_mps2", ch)] = u

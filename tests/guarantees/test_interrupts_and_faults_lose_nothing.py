@@ -356,3 +356,16 @@ def test_a_failed_metadata_write_saves_the_rows_before_it_and_counts_them(
                         datasets=plan.datasets, code_hashes=plan.code_hashes)
         rd.compute(plan.tasks, _CannedExecutor(outcomes))
     assert len(read_results(tmp_path)) == 3
+
+
+def test_an_import_interrupted_by_ctrl_c_counts_as_the_interrupt() -> None:
+    from cueing_bench._entry import _interrupted
+
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as ki:
+            raise ImportError("initialization failed") from ki  # a C extension's import
+    except ImportError as exc:
+        assert _interrupted(exc)
+    assert not _interrupted(ImportError("no module named x"))
