@@ -187,21 +187,21 @@ def _median(xs: list[float]) -> float:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--worker", nargs="*", help=argparse.SUPPRESS)
     ap.add_argument("--parent", default="HEAD~1", help="the commit to compare against")
     ap.add_argument("--result", default="WORKTREE", help="the commit measured (default: "
                     "the working tree)")
-    ap.add_argument("--presets", default=",".join(PRESETS))
+    ap.add_argument("--presets", default=",".join(PRESETS),
+                    help="comma-separated; 'none' measures only the throughput")
     ap.add_argument("--datasets", default="all", help="all, or the first N built-ins")
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--no-throughput", action="store_true", help="skip the sweep and tune")
     ap.add_argument("--out", default=None, help="Markdown report (default: stdout); the "
                     "measurements go to the same name with .json, after every block")
     ap.add_argument("--from-log", default=None, metavar="JSON",
-                    help="write the report of an earlier (or interrupted) run's log")
-    ns = ap.parse_args()
-    if ns.worker is not None:
-        mode, *rest = ns.worker
+                    help="write the report of an earlier (or interrupted) run's log "
+                    "(several: comma-separated, merged)")
+    if len(sys.argv) > 2 and sys.argv[1] == "--worker":  # a child (its args are its own)
+        mode, *rest = sys.argv[2:]
         if mode == "rows":
             print(json.dumps(worker_rows(rest[0], rest[1].split(","))))
         elif mode == "compile":
@@ -209,6 +209,7 @@ def main() -> int:
         elif mode == "cli":
             print(json.dumps(worker_cli(rest[1:], rest[0])))
         return 0
+    ns = ap.parse_args()
 
     sys.path.insert(0, str(REPO))
     from cueing_bench.data.catalog import builtin_datasets
@@ -216,10 +217,15 @@ def main() -> int:
     names = [getattr(d, "name", d) for d in builtin_datasets()]
     if ns.datasets != "all":
         names = names[:int(ns.datasets)]
-    presets = ns.presets.split(",")
+    presets = [p for p in ns.presets.split(",") if p and p != "none"]  # none: throughput
     log_path = Path(ns.out).with_suffix(".json") if ns.out else None
-    if ns.from_log:
-        log = json.loads(Path(ns.from_log).read_text())
+    if ns.from_log:  # one log, or several (comma-separated) merged
+        parts = [json.loads(Path(f).read_text()) for f in ns.from_log.split(",")]
+        log = {"rows": [r for p in parts for r in p["rows"]],
+               "sweep": [r for p in parts for r in p["sweep"]],
+               "tune": [r for p in parts for r in p["tune"]],
+               "compile": next((p["compile"] for p in parts if p["compile"]), {}),
+               "started": parts[0].get("started", "?")}
         presets = [p for p in presets if any(r["preset"] == p for r in log["rows"])]
         text = report(log, ns, names, presets, log.get("started", "?"))
         (Path(ns.out).write_text(text) if ns.out else print(text))

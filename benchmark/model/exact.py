@@ -173,12 +173,14 @@ def affine_response(A: FloatArray, B: FloatArray, C: FloatArray, D: float,
         W[k] = _segment_contribution(A, B, a_raw[k], b_raw[k], h, h)
     # States x_k = sum_{j<k} Ad^{k-1-j} w_j (x_0 = 0), each state component by lfilter.
     N = a.size
-    X = np.zeros((N, n))
+    XT = np.zeros((n, N))  # state components as rows: contiguous for lfilter
     if N > 1:
+        WT = np.ascontiguousarray(W.T)
         for j, (num, den) in enumerate(_state_filters(Ad.tobytes(), n)):
             # num has a leading zero (strictly proper): x_k depends on w_0 .. w_{k-1}.
             for i in range(n):
-                X[:, i] += scipy.signal.lfilter(num[i], den, W[:, j])
+                XT[i] += scipy.signal.lfilter(num[i], den, WT[j])
+    X = np.ascontiguousarray(XT.T)  # the layout the products below always had
     if offset_s == 0.0:
         y = X @ C[0]
         return y + D * a

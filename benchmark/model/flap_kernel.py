@@ -23,6 +23,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from cueing_bench.model.plant import GSeatPlant
@@ -47,6 +48,8 @@ def cache_dir() -> Path:
 if "numba" not in sys.modules and not os.environ.get("NUMBA_CACHE_DIR"):
     os.environ["NUMBA_CACHE_DIR"] = str(cache_dir())
 import numba  # noqa: E402  (the cache folder is read when numba is imported)
+from numba.core import types  # noqa: E402
+from numba.extending import intrinsic  # noqa: E402
 
 if not getattr(numba.config, "CACHE_DIR", ""):  # numba was imported before this module
     setattr(numba.config, "CACHE_DIR", str(cache_dir()))  # noqa: B010  (read at decoration)
@@ -74,7 +77,8 @@ HEADER = 18
 BUFFER_HEADER = 8
 # its slots: flaps, packed row width, offsets of the states, commands and feedback, the
 # next segment, and the feedback's distance back [control periods]
-_B_FLAPS, _B_WIDTH, _B_STATE, _B_COMMANDS, _B_FEEDBACK, _B_NEXT, _B_BACK = range(7)
+# and the buffer's length
+_B_FLAPS, _B_WIDTH, _B_STATE, _B_COMMANDS, _B_FEEDBACK, _B_NEXT, _B_BACK, _B_SIZE = range(8)
 #: Tolerance [rad] beyond which a command counts as leaving the angle limits.
 VIOLATION_TOL_RAD = 1e-9
 
@@ -290,6 +294,27 @@ def step_one(buf: NDArray[np.float64], command: float) -> tuple[float, float]:  
     return buf[f], buf[f + 1]
 
 
+@intrinsic
+def _f8_pointer(typingctx: Any, address: Any) -> Any:  # pragma: no cover - compiled
+    """An int64 address as a float64 pointer (for :func:`step_one_at`)."""
+    sig = types.CPointer(types.float64)(address)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+
+    return sig, codegen
+
+
+@_jit
+def step_one_at(address: int, command: float) -> tuple[float, float]:  # pragma: no cover
+    """:func:`step_one` on the buffer at ``address`` (``RunBuffer.address``): an integer
+    argument instead of an array skips numba's array unboxing, about a sixth of a call.
+    The caller keeps the buffer alive (:class:`RunBuffer` holds it)."""
+    ptr: Any = _f8_pointer(address)  # type: ignore[call-arg]
+    head = numba.carray(ptr, (BUFFER_HEADER,))
+    return step_one(numba.carray(ptr, (int(head[_B_SIZE]),)), command)
+
+
 @_jit
 def step_all(buf: NDArray[np.float64]) -> int:  # pragma: no cover - compiled
     """The next segment of every flap toward the commands [rad] in the buffer's command
@@ -402,6 +427,11 @@ class RunBuffer:
     fb_theta: NDArray[np.float64]
     fb_v: NDArray[np.float64]
 
+    @property
+    def address(self) -> int:
+        """The buffer's data address (valid while this object lives)."""
+        return int(self.buf.ctypes.data)
+
 
 def run_buffer(packed: NDArray[np.float64], n_ctrl: int, neutral: NDArray[np.float64],
                back: int) -> RunBuffer:
@@ -416,7 +446,7 @@ def run_buffer(packed: NDArray[np.float64], n_ctrl: int, neutral: NDArray[np.flo
     co = so + n_state
     fo = co + nf
     buf = np.zeros(fo + 2 * nf)
-    buf[:7] = (nf, width, so, co, fo, 0, back)
+    buf[:8] = (nf, width, so, co, fo, 0, back, buf.size)
     buf[BUFFER_HEADER:so] = packed.ravel()
     state = buf[so:co].reshape(n_ctrl + 1, nf, 4)
     state[0, :, 0] = neutral
@@ -428,7 +458,7 @@ def compile_notice() -> str | None:
     """Compile or load the kernel (:func:`ensure_compiled`); a one-line notice of the
     one-time cost when it was compiled, None when the cache served it."""
     seconds = ensure_compiled()
-    misses = sum(sum(f.stats.cache_misses.values()) for f in (step_one, step_all))
+    misses = sum(sum(f.stats.cache_misses.values()) for f in (step_one, step_one_at, step_all))
     if not misses:
         return None
     return (f"compiled the flap drive kernel in {seconds:.1f} s (once per install or "
@@ -443,6 +473,7 @@ def ensure_compiled() -> float:
         run = run_buffer(pack_plant([GSeatPlant()] * nf, 0.01), 2, np.zeros(nf), 1)
         if nf == 1:
             step_one(run.buf, 0.01)
+            step_one_at(run.address, 0.01)
         else:
             run.commands[:] = 0.01
             step_all(run.buf)

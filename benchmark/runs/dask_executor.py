@@ -3,13 +3,15 @@
 Same rules as :class:`cueing_bench.runs.executor.LocalExecutor`: workers only compute (the row, the
 design and the encoded time series travel back to the parent, which alone writes the
 results directory, so a cluster needs no shared file system); one row at a time per
-worker thread (``threads_per_worker = 1``) and at most one row in flight per worker, so a
-row's wall time is its own; a row past its budget has its worker restarted (status
-``timeout``); a worker that dies mid-row has its row retried once elsewhere, then the row
-is recorded as ``error`` (``distributed.scheduler.allowed-failures = 1`` and
-``worker-saturation = 1.0`` on the local cluster; an existing scheduler applies its own
-settings, which should be the same). Workers pin
-BLAS to one thread and import the suite when they start (a ``WorkerPlugin``). The local
+worker thread (``threads_per_worker = 1``) and at most one task in flight per worker, so a
+row's wall time is its own; short rows of built-in algorithms travel as one task of up to
+:data:`BATCH_ROWS` rows run one after another (:func:`batches`: one scheduling round trip
+for all of them); a row past its budget has its worker restarted (status ``timeout``); a
+worker that dies mid-row has its row retried once elsewhere, then the row is recorded as
+``error`` (``distributed.scheduler.allowed-failures = 1`` and ``worker-saturation = 1.0``
+on the local cluster; an existing scheduler applies its own settings, which should be the
+same); a lost or overdue batch is sent again row by row, where these rules apply. Workers
+pin BLAS to one thread and import the suite when they start (a ``WorkerPlugin``). The local
 cluster's workers run without dask's ``MALLOC_TRIM_THRESHOLD_`` and without its
 statistical profiler: with either a row runs markedly slower than in a local worker
 (``reports/studies/sweep_scaling.md``), so workers of an existing cluster should be
@@ -39,12 +41,50 @@ from cueing_bench.runs.executor import (
     timeout_outcome,
     worker_preload,
 )
-from cueing_bench.runs.tasks import RowOutcome, RowTask, _base_row, compute_row
+from cueing_bench.runs.tasks import RowOutcome, RowTask, _base_row, compute_row, compute_rows
+from cueing_bench.sim.algorithm_registry import is_builtin
 
-__all__ = ["CONNECT_TIMEOUT_S", "DaskExecutor"]
+__all__ = ["BATCH_DATA_S", "BATCH_ROWS", "CONNECT_TIMEOUT_S", "DaskExecutor", "batches"]
 
 #: How long [s] to wait for a scheduler to answer.
 CONNECT_TIMEOUT_S = 10.0
+#: Most rows sent as one Dask task (a task costs about 11 ms of round trips: eight short
+#: rows share it).
+BATCH_ROWS = 8
+#: Most recorded time [s] of the datasets of one batch: longer rows go alone (their round
+#: trip is a small part of them already).
+BATCH_DATA_S = 240.0
+
+
+def _batchable(task: RowTask) -> bool:
+    """A built-in algorithm's row on a short dataset (a plugin's row always goes alone,
+    so that its worker's fate is its own)."""
+    return (":" not in task.algorithm and is_builtin(task.algorithm)
+            and task.data.duration_s <= BATCH_DATA_S / 2)
+
+
+def batches(tasks: Sequence[RowTask], *, max_rows: int = BATCH_ROWS,
+            max_data_s: float = BATCH_DATA_S) -> list[list[RowTask]]:
+    """Consecutive short built-in rows grouped, at most ``max_rows`` and ``max_data_s``
+    seconds of data a batch; every other row alone. Order kept."""
+    out: list[list[RowTask]] = []
+    cur: list[RowTask] = []
+    cur_s = 0.0
+    for t in tasks:
+        if not _batchable(t):
+            if cur:
+                out.append(cur)
+                cur, cur_s = [], 0.0
+            out.append([t])
+            continue
+        if cur and (len(cur) >= max_rows or cur_s + t.data.duration_s > max_data_s):
+            out.append(cur)
+            cur, cur_s = [], 0.0
+        cur.append(t)
+        cur_s += t.data.duration_s
+    if cur:
+        out.append(cur)
+    return out
 
 
 def _dask() -> Any:
@@ -123,11 +163,15 @@ class DaskExecutor:
     n_workers : int, optional
         Workers of a ``LocalCluster`` started for the run (default: the machine's cores);
         ignored with ``scheduler``.
+    batch_rows : int
+        Most short rows sent as one task (:func:`batches`; 1: every row alone).
     """
 
-    def __init__(self, scheduler: str | None = None, n_workers: int | None = None) -> None:
+    def __init__(self, scheduler: str | None = None, n_workers: int | None = None, *,
+                 batch_rows: int = BATCH_ROWS) -> None:
         self.scheduler = scheduler
         self.n_workers = n_workers
+        self.batch_rows = max(1, int(batch_rows))
         self._client: Any = None
         self._cluster: Any = None
         self._uploaded: set[str] = set()
@@ -184,9 +228,10 @@ class DaskExecutor:
                 n = len(self._workers())
         return {"kind": "dask", "scheduler": self.scheduler or "LocalCluster",
                 "workers": n, "threads_per_worker": 1, "blas_threads": 1,
-                "isolation": "one row at a time per dask worker process; a row past its "
-                             "budget restarts its worker; a dead worker's row is retried "
-                             "once elsewhere",
+                "isolation": "one row at a time per dask worker process (short built-in "
+                             "rows in batches of up to 8, run one after another); a row "
+                             "past its budget restarts its worker; a dead worker's row is "
+                             "retried once elsewhere",
                 "timing_note": "step times are comparable only with one row per core; "
                                "workers on other machines time on their own CPUs"}
 
@@ -223,15 +268,19 @@ class DaskExecutor:
 
     # ------------------------------------------------------------------ rows
     def run(self, tasks: Sequence[RowTask]) -> Iterator[tuple[RowTask, RowOutcome]]:
-        """Compute ``tasks`` with at most one row in flight per worker."""
+        """Compute ``tasks`` with at most one task in flight per worker; short built-in
+        rows travel in batches (:func:`batches`), whose rows run one after another, so
+        a worker still computes one row at a time. A batch that is lost, or outlives the
+        sum of its rows' budgets, has its rows sent again one by one, where the budget
+        and the retry rule (a row whose worker dies is retried once) apply to each."""
         if not tasks:
             return
         distributed = _dask()
         self.prepare(tasks)
         client = self._client
-        pending = list(tasks)
+        pending = batches(tasks, max_rows=self.batch_rows)
         pending.reverse()
-        flight: dict[Any, tuple[RowTask, float]] = {}
+        flight: dict[Any, tuple[list[RowTask], float]] = {}
         retried: dict[Any, int] = {}
         finished = False
         capacity, capacity_t = 1, -math.inf
@@ -251,21 +300,29 @@ class DaskExecutor:
                                                               "cancelled", "lost")}
                 finished_rows: list[tuple[RowTask, RowOutcome]] = []
                 for fut in done:
-                    task, _ = flight.pop(fut)
-                    outcome = self._outcome(fut, task)
-                    if outcome is None:  # lost with a worker another row killed: once more
+                    batch, _ = flight.pop(fut)
+                    outcomes = self._outcomes(fut, batch)
+                    if outcomes is None and len(batch) > 1:  # lost: each row on its own
+                        pending.extend([t] for t in reversed(batch))
+                        continue
+                    if outcomes is None:  # lost with a worker another row killed: once more
+                        task = batch[0]
                         retried[task.key] = retried.get(task.key, 0) + 1
                         if retried[task.key] <= 1:
-                            pending.append(task)
+                            pending.append([task])
                             continue
-                        outcome = dead_worker_outcome(task, None, 2)
-                    finished_rows.append((task, outcome))
+                        outcomes = [dead_worker_outcome(task, None, 2)]
+                    finished_rows.extend(zip(batch, outcomes, strict=True))
                 now = time.perf_counter()
-                for fut, (task, t0) in list(flight.items()):
-                    if now - t0 > task.budget_s + GRACE_S:
+                for fut, (batch, t0) in list(flight.items()):
+                    if now - t0 > sum(t.budget_s for t in batch) + GRACE_S:
                         flight.pop(fut)
                         self._kill_row(fut)
-                        finished_rows.append((task, timeout_outcome(task, now - t0)))
+                        if len(batch) > 1:
+                            pending.extend([t] for t in reversed(batch))
+                        else:
+                            finished_rows.append((batch[0], timeout_outcome(batch[0],
+                                                                            now - t0)))
                 # the freed workers get their next rows before the parent records these
                 # (recording takes the parent tens of ms; the workers would idle meanwhile)
                 self._fill(client, pending, flight, capacity)
@@ -278,15 +335,43 @@ class DaskExecutor:
                         fut.cancel()
 
     @staticmethod
-    def _fill(client: Any, pending: list[RowTask], flight: dict[Any, tuple[RowTask, float]],
-              capacity: int) -> None:
-        """Submit pending rows until ``capacity`` are in flight (one per worker)."""
+    def _fill(client: Any, pending: list[list[RowTask]],
+              flight: dict[Any, tuple[list[RowTask], float]], capacity: int) -> None:
+        """Submit pending batches until ``capacity`` are in flight (one per worker)."""
         while pending and len(flight) < capacity:
-            task = pending.pop()
+            batch = pending.pop()
             # the dataset travels inside the task: scattered data would be lost with a
             # worker that dies, and a row must survive that
-            fut = client.submit(compute_row, task, pure=False)
-            flight[fut] = (task, time.perf_counter())
+            if len(batch) == 1:
+                fut = client.submit(compute_row, batch[0], pure=False)
+            else:
+                fut = client.submit(compute_rows, batch, pure=False)
+            flight[fut] = (batch, time.perf_counter())
+
+    def _outcomes(self, fut: Any, batch: list[RowTask]) -> list[RowOutcome] | None:
+        """The rows of a finished future (a batch's list, a single row's one), None when
+        it was lost: cancelled with another row's worker, or a batch whose worker died
+        (its rows are then sent one by one)."""
+        if len(batch) == 1:
+            one = self._outcome(fut, batch[0])
+            return None if one is None else [one]
+        distributed = _dask()
+        try:
+            out: list[RowOutcome] = fut.result()
+            return out
+        except distributed.KilledWorker:
+            return None
+        except Exception as exc:
+            if "Cancelled" in type(exc).__name__:
+                return None
+            rows = []
+            for task in batch:
+                row = _base_row(task)
+                row.update(status="error", message=f"dask task failed: "
+                                                   f"{type(exc).__name__}: {exc}"
+                           .replace("\n", " "))
+                rows.append(RowOutcome(row, {}, None, 0.0))
+            return rows
 
     def _outcome(self, fut: Any, task: RowTask) -> RowOutcome | None:
         """The row of a finished future; None when the scheduler cancelled it (its worker

@@ -31,7 +31,8 @@ from cueing_bench.scoring.metrics import QUALITY_COLUMNS, TIMING_COLUMNS, score
 from cueing_bench.sim.loop import TIMESERIES_COLUMNS, SimResult, run_closed_loop
 from cueing_bench.sim.per_channel import ChannelSupportError, build_algorithm
 
-__all__ = ["SOLVER_FAILURE_FRAC", "RowOutcome", "RowTask", "compute_row", "load_average"]
+__all__ = ["SOLVER_FAILURE_FRAC", "RowOutcome", "RowTask", "compute_row", "compute_rows",
+           "load_average"]
 
 #: Status of a row whose solver failed on more than this fraction of steps.
 SOLVER_FAILURE_FRAC = 0.01
@@ -155,9 +156,11 @@ def _encode_timeseries(frame: pd.DataFrame, fmt: str) -> bytes:
     cols += [c for c in frame.columns if c not in cols]  # preload and four-flap columns
     buf = io.BytesIO()
     if fmt == "parquet":  # straight to Arrow; no dictionary pages (float samples repeat
-        # rarely: the dictionary attempt cost 3/4 of the write and made the file larger)
+        # rarely: the dictionary attempt cost 3/4 of the write and made the file larger);
+        # zstd level 1: a third faster than the default level, a few % larger
         table = pa.table({c: frame[c].to_numpy() for c in cols})
-        pq.write_table(table, buf, compression="zstd", use_dictionary=False)
+        pq.write_table(table, buf, compression="zstd", compression_level=1,
+                       use_dictionary=False)
     else:
         out = pd.DataFrame({c: frame[c].to_numpy() for c in cols})  # no attrs into the file
         out.to_csv(buf, index=False, float_format="%.17g")
@@ -247,3 +250,10 @@ def compute_row(task: RowTask) -> RowOutcome:
                            f"{sim.n_steps} steps")
     blob = None if task.timeseries == "none" else _encode_timeseries(sim.frame, task.timeseries)
     return RowOutcome(row, design, blob, time.perf_counter() - t_start)
+
+
+def compute_rows(tasks: list[RowTask]) -> list[RowOutcome]:
+    """:func:`compute_row` of each task, one after another (a batch of short rows sent as
+    one Dask task: one scheduling round trip for all of them)."""
+    return [compute_row(t) for t in tasks]
+

@@ -24,7 +24,6 @@ import pandas as pd
 from cueing_bench.data.dataset import Dataset
 from cueing_bench.errors import AlgorithmError
 from cueing_bench.model.exact import hold_segments
-from cueing_bench.model.flap_drive import FlapSimulator
 from cueing_bench.model.perception import scored_models
 from cueing_bench.model.plant import LIMIT_ACCEL, LIMIT_ANGLE, LIMIT_RATE, GSeatPlant
 from cueing_bench.model.problem import CueingProblem
@@ -46,7 +45,7 @@ from cueing_bench.sim import reuse
 from cueing_bench.sim.algorithm import CueingAlgorithm
 from cueing_bench.sim.host import host_feed
 from cueing_bench.sim.stepper import run_steps
-from cueing_bench.sim.warmup import SETTLE_S, warm_up
+from cueing_bench.sim.warmup import SETTLE_S, warm_up_packed
 from numpy.typing import NDArray
 
 __all__ = ["TIMESERIES_COLUMNS", "FlapLayout", "SimResult", "flap_trajectory",
@@ -244,7 +243,7 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     -----
     The flight is in progress at t = 0 (SPEC 12.1). With a preload (``problem.preload_rad
     > 0``, SPEC 11.6) each flap first goes through phase 1 of the warm-up,
-    :func:`cueing_bench.sim.warmup.warm_up`, to rest at the preload. Then, after
+    :func:`cueing_bench.sim.warmup.warm_up_packed`, to rest at the preload. Then, after
     ``reset()``, phase 2: ``settle_s`` seconds of closed loop as usual with the demand held
     at the dataset's first sample; every state carries over to t = 0. The perception
     models run through phase 2: the vehicle's from steady state for the force ``m u(0)``,
@@ -290,8 +289,8 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     lead_samples = round(problem.command_lead_s / h)
     theta_max = np.array([p.limits.theta_max_rad for p in layout.plants])
 
-    servos = [FlapSimulator(p) for p in layout.plants]
-    neutral = np.array([warm_up(s, problem.preload_rad, dt) for s in servos])  # unscored
+    packed = reuse.packed_drives(problem_id, layout.plants, dt)
+    neutral = warm_up_packed(packed, layout.plants, problem.preload_rad, dt)  # unscored
     if reset:
         algorithm.reset()
     try:
@@ -304,7 +303,7 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     padded = np.concatenate([feed, np.repeat(feed[-1:], preview_n, axis=0)]) if preview_n \
         else None
     sample_seg, sample_age = _feedback_schedule(problem, n_ctrl)
-    log = run_steps(algorithm, reuse.packed_drives(problem_id, layout.plants, dt), neutral, feed,
+    log = run_steps(algorithm, packed, neutral, feed,
                     padded, preview_n, problem.host_hz > 0, sample_seg, sample_age, theta_max,
                     n_settle, t[ctrl_idx], layout.flap_names, budget_s)
     commands, theta_end, velocity, flags = log.commands, log.theta_end, log.velocity, log.flags

@@ -160,7 +160,8 @@ def run_steps(algorithm: CueingAlgorithm, packed: NDArray[np.float64],
     k = 0
     try:
         if flap_names is None:
-            kstep = _entry(flap_kernel.step_one)
+            kstep = _entry(flap_kernel.step_one_at)
+            address = run.address  # `run` keeps the buffer alive through the loop
             feed_list = feed.tolist()
             hi0 = float(hi_bad[0])
             fb_theta, fb_v = float(neutral[0]), 0.0
@@ -196,7 +197,7 @@ def run_steps(algorithm: CueingAlgorithm, packed: NDArray[np.float64],
                             raise AlgorithmError(f"{name}.step() returned a non-finite "
                                                  f"command ({x}) at t = {t_step[k]:.4f} s")
                         violations += 1
-                    fb_theta, fb_v = kstep(buf, x)
+                    fb_theta, fb_v = kstep(address, x)
         else:
             fb_t, fb_vv = run.fb_theta, run.fb_v  # reused: the seat's feedback
             kall = _entry(flap_kernel.step_all)

@@ -19,9 +19,15 @@ the scores cover t >= 0 only.
 
 from __future__ import annotations
 
-from cueing_bench.model.flap_drive import FlapSimulator
+from collections.abc import Sequence
 
-__all__ = ["RAMP_S", "SETTLE_S", "WARMUP_S", "warm_up"]
+import numpy as np
+from cueing_bench.model import flap_kernel
+from cueing_bench.model.flap_drive import FlapSimulator
+from cueing_bench.model.plant import GSeatPlant
+from numpy.typing import NDArray
+
+__all__ = ["RAMP_S", "SETTLE_S", "WARMUP_S", "warm_up", "warm_up_packed"]
 
 #: Length of phase 2 of the warm-up [s] (SPEC 12.1: W = 5 s of closed loop at u(0)).
 SETTLE_S = 5.0
@@ -55,12 +61,38 @@ def warm_up(sim: FlapSimulator, preload_rad: float, dt_s: float, *,
     sim.reset(0.0)
     if preload_rad == 0.0:
         return 0.0
-    n = max(1, round(duration_s / dt_s))
-    n_ramp = max(1, min(n, round(ramp_s / dt_s)))
-    for k in range(n):
-        sim.advance(preload_rad * min(1.0, (k + 1) / n_ramp), dt_s)
-    held = min(sim.plant.quantise_rad(min(max(preload_rad, 0.0),
-                                          sim.plant.limits.theta_max_rad)),
-               sim.plant.limits.theta_max_rad)
+    for command in _ramp(preload_rad, dt_s, duration_s, ramp_s):
+        sim.advance(command, dt_s)
+    held = _held_rad(sim.plant, preload_rad)
     sim.reset(held)  # at rest: the drive holds its target exactly (not within round-off)
     return held
+
+
+def warm_up_packed(packed: NDArray[np.float64], plants: Sequence[GSeatPlant],
+                   preload_rad: float, dt_s: float, *, duration_s: float = WARMUP_S,
+                   ramp_s: float = RAMP_S) -> NDArray[np.float64]:
+    """:func:`warm_up` of every flap at once, the drive being the compiled kernel of
+    ``packed`` (:func:`~cueing_bench.model.flap_kernel.pack_plant` of ``plants``, the
+    closed loop's): the same ramp and hold, the same rest angles [rad]."""
+    nf = len(plants)
+    if preload_rad == 0.0:
+        return np.zeros(nf)
+    ramp = _ramp(preload_rad, dt_s, duration_s, ramp_s)
+    run = flap_kernel.run_buffer(packed, len(ramp), np.zeros(nf), 1)
+    for command in ramp:
+        run.commands[:] = command
+        flap_kernel.step_all(run.buf)
+    return np.array([_held_rad(p, preload_rad) for p in plants])
+
+
+def _ramp(preload_rad: float, dt_s: float, duration_s: float, ramp_s: float) -> list[float]:
+    """Phase 1's commands [rad], one per control period: the ramp, then the hold."""
+    n = max(1, round(duration_s / dt_s))
+    n_ramp = max(1, min(n, round(ramp_s / dt_s)))
+    return [preload_rad * min(1.0, (k + 1) / n_ramp) for k in range(n)]
+
+
+def _held_rad(plant: GSeatPlant, preload_rad: float) -> float:
+    """The angle the drive holds for the preload [rad]: its quantised target."""
+    theta_max = plant.limits.theta_max_rad
+    return min(plant.quantise_rad(min(max(preload_rad, 0.0), theta_max)), theta_max)

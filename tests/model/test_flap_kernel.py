@@ -122,3 +122,17 @@ def test_the_cache_lives_in_the_users_cache_folder(monkeypatch, tmp_path) -> Non
     assert flap_kernel.cache_dir() == tmp_path / "mine" / "numba"
     assert flap_kernel.ensure_compiled() >= 0.0
     assert not flap_kernel.step_one.targetoptions.get("fastmath", False)
+
+
+@pytest.mark.parametrize(("preset", "kw"), [("flight", {}), ("four_flap", {"preload_deg": 4}),
+                                            ("default", {"preload_deg": 7.3})])
+def test_the_compiled_warm_up_ends_where_the_reference_does(preset: str, kw: dict) -> None:
+    from cueing_bench.sim.loop import FlapLayout
+    from cueing_bench.sim.warmup import warm_up, warm_up_packed
+
+    prob = CueingProblem.from_preset(preset, **kw)
+    plants = FlapLayout.of(prob).plants
+    packed = flap_kernel.pack_plant(list(plants), prob.dt_s)
+    got = warm_up_packed(packed, plants, prob.preload_rad, prob.dt_s)
+    want = [warm_up(FlapSimulator(p), prob.preload_rad, prob.dt_s) for p in plants]
+    assert prob.preload_rad > 0 and got.tolist() == want

@@ -46,3 +46,23 @@ def test_one_and_two_workers_give_the_rows_a_direct_run_gives() -> None:
 def test_describe_names_the_isolation_and_the_worker_count() -> None:
     d = LocalExecutor(jobs=3).describe()
     assert d["kind"] == "local" and d["workers"] == 3 and "isolation" in d
+
+
+def test_dask_batches_group_short_builtin_rows_and_leave_plugins_alone() -> None:
+    from types import SimpleNamespace
+
+    from cueing_bench.runs.dask_executor import BATCH_DATA_S, BATCH_ROWS, batches
+
+    def row(algorithm: str, seconds: float) -> SimpleNamespace:
+        return SimpleNamespace(algorithm=algorithm, data=SimpleNamespace(duration_s=seconds))
+
+    short = [row("lqr", 10.0) for _ in range(5 + BATCH_ROWS + 2)]
+    plugin = row("my_plugin:Algo", 10.0)
+    long = row("lqr", BATCH_DATA_S)
+    tasks = [*short[:5], plugin, *short[5:], long]
+    got = batches(tasks)  # type: ignore[arg-type]
+    assert [t for b in got for t in b] == tasks  # every row once, in order
+    assert [len(b) for b in got] == [5, 1, BATCH_ROWS, 2, 1]
+    assert got[1] == [plugin] and got[-1] == [long]
+    heavy = [row("lqr", 0.4 * BATCH_DATA_S) for _ in range(4)]
+    assert [len(b) for b in batches(heavy)] == [2, 2]  # at most BATCH_DATA_S of data
