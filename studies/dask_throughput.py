@@ -124,14 +124,20 @@ def main() -> int:
               "cost per row as fitted (the parent alone records rows: it bounds the "
               "throughput at 1 / p_parent), no network cost beyond a local cluster's "
               "(a remote cluster adds its round trip to c_task).", "",
-              "| row compute [s] | rows per task | rows/s at 64 workers (model) | bound by |",
-              "|---|---|---|---|"]
+              "Two readings of the parent's cost: *serial* (the fitted model: the parent's "
+              "cost adds to every row's wall time, as at 1-2 workers here) and *overlapped* "
+              "(the parent records while the workers compute: rows/s = min(W / (compute + "
+              "c_task / b), 1 / p_parent)); the truth at 64 workers lies between.", "",
+              "| row compute [s] | rows per task | rows/s, serial | rows/s, overlapped | "
+              "bound (overlapped) |", "|---|---|---|---|---|"]
     for compute_s in (0.01, 0.1, 1.0):
         for b in (1, BATCH_ROWS):
             per_row = compute_s / 64 + c_task / (b * 64) + p_parent
             par = 64 / (compute_s + c_task / b)
-            bound = "the parent" if 1 / max(p_parent, 1e-12) < par else "the workers"
-            lines.append(f"| {compute_s:g} | {b} | {1 / per_row:.0f} | {bound} |")
+            cap = 1 / max(p_parent, 1e-12)
+            bound = "the parent" if cap < par else "the workers"
+            lines.append(f"| {compute_s:g} | {b} | {1 / per_row:.0f} | {min(par, cap):.0f} | "
+                         f"{bound} |")
     Path(ns.out).write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0

@@ -239,7 +239,7 @@ def main() -> int:
 
     def save() -> None:
         if log_path is not None:
-            log_path.write_text(json.dumps(log, indent=1))
+            log_path.write_text(json.dumps(log, separators=(",", ":")))
 
     for side, tree in sides.items():
         log["compile"][side] = _child(tree, ["compile"],

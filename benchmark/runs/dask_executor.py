@@ -48,9 +48,9 @@ __all__ = ["BATCH_DATA_S", "BATCH_ROWS", "CONNECT_TIMEOUT_S", "DaskExecutor", "b
 
 #: How long [s] to wait for a scheduler to answer.
 CONNECT_TIMEOUT_S = 10.0
-#: Most rows sent as one Dask task (a task costs about 11 ms of round trips: eight short
-#: rows share it).
-BATCH_ROWS = 8
+#: Most rows sent as one Dask task (a task's round trip costs about 17 ms on a local
+#: cluster, reports/studies/dask_throughput.md: sixteen short rows share it).
+BATCH_ROWS = 16
 #: Most recorded time [s] of the datasets of one batch: longer rows go alone (their round
 #: trip is a small part of them already).
 BATCH_DATA_S = 240.0
@@ -229,7 +229,7 @@ class DaskExecutor:
         return {"kind": "dask", "scheduler": self.scheduler or "LocalCluster",
                 "workers": n, "threads_per_worker": 1, "blas_threads": 1,
                 "isolation": "one row at a time per dask worker process (short built-in "
-                             "rows in batches of up to 8, run one after another); a row "
+                             "rows in batches of up to 16, run one after another); a row "
                              "past its budget restarts its worker; a dead worker's row is "
                              "retried once elsewhere",
                 "timing_note": "step times are comparable only with one row per core; "
