@@ -58,7 +58,18 @@ __all__ = ["BUFFER_HEADER", "HEADER", "VIOLATION_TOL_RAD", "RunBuffer", "advance
            "cache_dir", "compile_notice", "ensure_compiled", "pack_plant", "run_buffer",
            "step_all", "step_one"]
 
-_jit = numba.njit(cache=True)
+def _cache_writable() -> bool:
+    """The cache folder exists or can be made, and can be written (else: no disk cache,
+    the kernel compiles in every process)."""
+    try:
+        folder = Path(getattr(numba.config, "CACHE_DIR", "") or cache_dir())
+        folder.mkdir(parents=True, exist_ok=True)
+        return os.access(folder, os.W_OK)
+    except OSError:
+        return False
+
+
+_jit = numba.njit(cache=_cache_writable())
 
 #: Degrees to radians, as :data:`cueing_bench.units.DEG` (the same float).
 _DEG = math.pi / 180.0

@@ -10,7 +10,8 @@ for all of them); a row past its budget has its worker restarted (status ``timeo
 worker that dies mid-row has its row retried once elsewhere, then the row is recorded as
 ``error`` (``distributed.scheduler.allowed-failures = 1`` and ``worker-saturation = 1.0``
 on the local cluster; an existing scheduler applies its own settings, which should be the
-same); a lost or overdue batch is sent again row by row, where these rules apply. Workers
+same); a batch that fails, is lost or outlives one row's budget is sent again row by
+row, where these rules apply. Workers
 pin BLAS to one thread and import the suite when they start (a ``WorkerPlugin``). The local
 cluster's workers run without dask's ``MALLOC_TRIM_THRESHOLD_`` and without its
 statistical profiler: with either a row runs markedly slower than in a local worker
@@ -229,7 +230,8 @@ class DaskExecutor:
         return {"kind": "dask", "scheduler": self.scheduler or "LocalCluster",
                 "workers": n, "threads_per_worker": 1, "blas_threads": 1,
                 "isolation": "one row at a time per dask worker process (short built-in "
-                             "rows in batches of up to 16, run one after another); a row "
+                             f"rows in batches of up to {self.batch_rows}, run one after "
+                             "another); a row "
                              "past its budget restarts its worker; a dead worker's row is "
                              "retried once elsewhere",
                 "timing_note": "step times are comparable only with one row per core; "
@@ -271,7 +273,7 @@ class DaskExecutor:
         """Compute ``tasks`` with at most one task in flight per worker; short built-in
         rows travel in batches (:func:`batches`), whose rows run one after another, so
         a worker still computes one row at a time. A batch that is lost, or outlives the
-        sum of its rows' budgets, has its rows sent again one by one, where the budget
+        largest budget of its rows, has its rows sent again one by one, where the budget
         and the retry rule (a row whose worker dies is retried once) apply to each."""
         if not tasks:
             return
@@ -315,7 +317,9 @@ class DaskExecutor:
                     finished_rows.extend(zip(batch, outcomes, strict=True))
                 now = time.perf_counter()
                 for fut, (batch, t0) in list(flight.items()):
-                    if now - t0 > sum(t.budget_s for t in batch) + GRACE_S:
+                    # a batch of short rows gets one row's budget: past it, its rows go
+                    # again one by one, each with its own
+                    if now - t0 > max(t.budget_s for t in batch) + GRACE_S:
                         flight.pop(fut)
                         self._kill_row(fut)
                         if len(batch) > 1:
@@ -350,28 +354,17 @@ class DaskExecutor:
 
     def _outcomes(self, fut: Any, batch: list[RowTask]) -> list[RowOutcome] | None:
         """The rows of a finished future (a batch's list, a single row's one), None when
-        it was lost: cancelled with another row's worker, or a batch whose worker died
-        (its rows are then sent one by one)."""
+        it was lost: a single row cancelled with another row's worker, or a batch that
+        did not return (its rows are then sent one by one, where a failing row fails
+        alone)."""
         if len(batch) == 1:
             one = self._outcome(fut, batch[0])
             return None if one is None else [one]
-        distributed = _dask()
         try:
             out: list[RowOutcome] = fut.result()
             return out
-        except distributed.KilledWorker:
+        except Exception:  # killed, cancelled or failed: each row on its own says which
             return None
-        except Exception as exc:
-            if "Cancelled" in type(exc).__name__:
-                return None
-            rows = []
-            for task in batch:
-                row = _base_row(task)
-                row.update(status="error", message=f"dask task failed: "
-                                                   f"{type(exc).__name__}: {exc}"
-                           .replace("\n", " "))
-                rows.append(RowOutcome(row, {}, None, 0.0))
-            return rows
 
     def _outcome(self, fut: Any, task: RowTask) -> RowOutcome | None:
         """The row of a finished future; None when the scheduler cancelled it (its worker

@@ -158,7 +158,8 @@ def _encode_timeseries(frame: pd.DataFrame, fmt: str) -> bytes:
     if fmt == "parquet":  # straight to Arrow; no dictionary pages (float samples repeat
         # rarely: the dictionary attempt cost 3/4 of the write and made the file larger);
         # zstd level 1: a third faster than the default level, a few % larger
-        table = pa.table({c: frame[c].to_numpy() for c in cols})
+        table = pa.table({c: pa.array(frame[c].to_numpy(), from_pandas=True)
+                          for c in cols})  # NaN as null, as pandas wrote it
         pq.write_table(table, buf, compression="zstd", compression_level=1,
                        use_dictionary=False)
     else:

@@ -211,7 +211,7 @@ def low_pass(x: ArrayLike, sim_dt_s: float, *, cutoff_hz: float = LP_CUTOFF_HZ
         return xv.copy()
     key = (xv.size, float(sim_dt_s), float(cutoff_hz), float(xv[0]), float(xv[-1]))
     for k, seen, out in _LOW_PASS_SEEN:  # the vehicle's force: once per run, not per metric
-        if k == key and np.array_equal(seen, xv):
+        if k == key and _same_bits(seen, xv):
             return out.copy()
     sos = np.array(_butter_low(float(cutoff_hz), 1.0 / sim_dt_s))  # scipy wants it writable
     # pad by LP_PAD_CUTOFF_PERIODS periods of the cut-off (odd extension): the edge
@@ -223,9 +223,16 @@ def low_pass(x: ArrayLike, sim_dt_s: float, *, cutoff_hz: float = LP_CUTOFF_HZ
 
 
 #: The last few inputs of :func:`low_pass` and their results (private copies; a hit is
-#: an exact match of the whole input, so a result never depends on what ran before).
+#: a bit-for-bit match of the whole input, so a result never depends on what ran before).
 _LOW_PASS_SEEN: deque[tuple[tuple[float, ...], NDArray[np.float64], NDArray[np.float64]]] = \
     deque(maxlen=4)
+
+
+def _same_bits(a: NDArray[np.float64], b: NDArray[np.float64]) -> bool:
+    """Bit-for-bit equal float64 arrays (-0.0 is not 0.0, a NaN equals its own bits)."""
+    return a.shape == b.shape and bool(np.array_equal(
+        np.ascontiguousarray(a, dtype=np.float64).view(np.int64),
+        np.ascontiguousarray(b, dtype=np.float64).view(np.int64)))
 
 
 @functools.lru_cache(maxsize=16)

@@ -7,13 +7,16 @@ read-only and a cached dataset is handed out as a shallow copy with its own meta
 no row can change what the next one reads (a row that tries gets a ``ValueError`` from
 numpy). The cache is small (:data:`MAX_ENTRIES` per kind, least recently used out) and
 keyed by content: the dataset's samples (:meth:`Dataset.content_hash
-<cueing_bench.data.dataset.Dataset.content_hash>`) and name, the problem's full
-description.
+<cueing_bench.data.dataset.Dataset.content_hash>`) and name, the problem's description
+with the content of its plants (cam tables included) and perception models
+(:func:`problem_key`); bounded in entries and bytes.
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
+import hashlib
 import json
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
@@ -22,14 +25,18 @@ from typing import Any, TypeVar
 import numpy as np
 from cueing_bench.data.dataset import Dataset
 from cueing_bench.model import flap_kernel
+from cueing_bench.model.perception import scored_models
+from cueing_bench.model.plant import CamMap
 from cueing_bench.model.problem import CueingProblem
 from numpy.typing import NDArray
 
-__all__ = ["MAX_ENTRIES", "clear", "dataset_key", "packed_drives", "problem_key",
+__all__ = ["MAX_BYTES", "MAX_ENTRIES", "clear", "dataset_key", "packed_drives", "problem_key",
            "resampled", "vehicle_sensed"]
 
-#: Entries kept per kind of value.
-MAX_ENTRIES = 8
+#: Entries kept per kind of value (the four-flap seat's vehicle pressures are 9 a row).
+MAX_ENTRIES = 32
+#: Bytes of arrays kept per kind of value (least recently used out beyond it).
+MAX_BYTES = 256 * 2**20
 
 T = TypeVar("T")
 _CACHES: dict[str, OrderedDict[Hashable, Any]] = {}
@@ -47,9 +54,20 @@ def _memo(kind: str, key: Hashable, make: Callable[[], T]) -> T:
         return cache[key]
     value = make()
     cache[key] = value
-    if len(cache) > MAX_ENTRIES:
+    while len(cache) > 1 and (len(cache) > MAX_ENTRIES
+                              or sum(_nbytes(v) for v in cache.values()) > MAX_BYTES):
         cache.popitem(last=False)
     return value
+
+
+def _nbytes(value: Any) -> int:
+    if isinstance(value, np.ndarray):
+        return int(value.nbytes)
+    return sum(int(a.nbytes) for a in (getattr(value, n, None) for n in _DATASET_ARRAYS)
+               if isinstance(a, np.ndarray))
+
+
+_DATASET_ARRAYS = ("t_s", "f_mps2", "platform_mps2", "heave_exact_mps2")
 
 
 def _frozen(a: NDArray[Any] | None) -> NDArray[Any] | None:
@@ -65,9 +83,30 @@ def dataset_key(ds: Dataset) -> tuple[str, str, str]:
     return ds.name, ds.kind, ds.content_hash()
 
 
+def _value_key(v: Any) -> Any:
+    if isinstance(v, CamMap):
+        return ("cam", v.content_hash())
+    if isinstance(v, np.ndarray):
+        return ("array", v.dtype.str, v.shape, v.tobytes())
+    if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        return (type(v).__qualname__, tuple((f.name, _value_key(getattr(v, f.name)))
+                                            for f in dataclasses.fields(v) if f.compare))
+    if isinstance(v, (tuple, list)):
+        return tuple(_value_key(x) for x in v)
+    return repr(v)
+
+
 def problem_key(problem: CueingProblem) -> str:
-    """A problem's identity for reuse: its full description (every parameter)."""
-    return json.dumps(problem.describe(), sort_keys=True, default=str)
+    """A problem's identity for reuse: its description plus the content of what it
+    simulates and scores with (every simulated plant's parameters and cam tables, the
+    perception model and the other scored models, coefficient by coefficient), hashed."""
+    plants = (problem.simulated_seat.flaps if problem.simulated_seat is not None
+              else (problem.simulated_plant,))
+    models = (problem.perception, *scored_models(problem.perception))
+    h = hashlib.sha256(json.dumps(problem.describe(), sort_keys=True, default=str).encode())
+    h.update(repr(_value_key(plants)).encode())
+    h.update(repr(_value_key(models)).encode())
+    return h.hexdigest()
 
 
 def resampled(ds: Dataset, dt_s: float, key: Hashable | None = None) -> Dataset:
@@ -78,7 +117,7 @@ def resampled(ds: Dataset, dt_s: float, key: Hashable | None = None) -> Dataset:
         out = ds.resample(dt_s)
         if out is ds:
             out = copy.copy(ds)
-        for name in ("t_s", "f_mps2", "platform_mps2", "heave_exact_mps2"):
+        for name in _DATASET_ARRAYS:
             object.__setattr__(out, name, _frozen(getattr(out, name)))
         return out
 

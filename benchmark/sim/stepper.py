@@ -21,6 +21,7 @@ import numpy as np
 from cueing_bench.errors import AlgorithmError, RowTimeoutError
 from cueing_bench.model import flap_kernel
 from cueing_bench.sim.algorithm import CueingAlgorithm
+from numba.core import types as numba_types
 from numpy.typing import NDArray
 
 __all__ = ["BUDGET_CHECK_STEPS", "COMMAND_VIOLATION_TOL_RAD", "StepLog", "run_steps"]
@@ -61,13 +62,15 @@ class StepLog:
     failures_settle: int
 
 
-def _entry(dispatcher: Any) -> Any:
-    """The compiled entry point of a kernel function (its one signature), which skips
-    numba's per-call type dispatch; the dispatcher itself if numba exposes none."""
+def _entry(dispatcher: Any, *arg_types: Any) -> Any:
+    """The compiled entry point of a kernel function for exactly ``arg_types`` (compiled
+    now if it is not yet), which skips numba's per-call type dispatch; the dispatcher
+    itself if numba exposes none."""
     try:
-        (sig,) = dispatcher.signatures
-        return dispatcher.overloads[sig].entry_point
-    except (AttributeError, KeyError, ValueError):
+        if arg_types not in dispatcher.overloads:
+            dispatcher.compile(arg_types)
+        return dispatcher.overloads[arg_types].entry_point
+    except (AttributeError, KeyError, TypeError):
         return dispatcher
 
 
@@ -160,7 +163,7 @@ def run_steps(algorithm: CueingAlgorithm, packed: NDArray[np.float64],
     k = 0
     try:
         if flap_names is None:
-            kstep = _entry(flap_kernel.step_one_at)
+            kstep = _entry(flap_kernel.step_one_at, numba_types.int64, numba_types.float64)
             address = run.address  # `run` keeps the buffer alive through the loop
             feed_list = feed.tolist()
             hi0 = float(hi_bad[0])
@@ -200,7 +203,7 @@ def run_steps(algorithm: CueingAlgorithm, packed: NDArray[np.float64],
                     fb_theta, fb_v = kstep(address, x)
         else:
             fb_t, fb_vv = run.fb_theta, run.fb_v  # reused: the seat's feedback
-            kall = _entry(flap_kernel.step_all)
+            kall = _entry(flap_kernel.step_all, numba_types.float64[::1])
             cbuf = run.commands
             for a, b in chunks:
                 if a == n_settle:

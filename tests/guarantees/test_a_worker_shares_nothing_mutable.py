@@ -78,3 +78,40 @@ def test_low_pass_memo_matches_scipy_and_never_confuses_inputs() -> None:
     np.testing.assert_array_equal(functions.low_pass(y, 1e-3),
                                   scipy.signal.sosfiltfilt(sos, y, padtype="odd",
                                                            padlen=padlen))
+
+
+def test_the_problem_key_sees_model_parameters_and_cam_tables() -> None:
+    import dataclasses
+
+    from cueing_bench.model.plant import CamMap
+
+    p1 = CueingProblem.from_preset("default")
+    p2 = dataclasses.replace(p1, perception=dataclasses.replace(p1.perception,
+                                                                delay_s=0.0))
+    assert reuse.problem_key(p1) != reuse.problem_key(p2)
+    cam = p1.plant.cam
+    other = CamMap(cam.disk_deg, cam.flap_deg * 0.9)  # same default source string
+    plant3 = dataclasses.replace(p1.plant, cam=other)
+    p3 = dataclasses.replace(p1, plant=plant3)
+    assert p3.simulated_plant.cam is other and p3.describe() == p1.describe()
+    assert reuse.problem_key(p1) != reuse.problem_key(p3)  # the table tells them apart
+    ds = load_dataset("sine_1hz")
+    reuse.clear()
+    simulate(p1, LQRWashout(p1.design_view()), ds)
+    warm = simulate(p2, LQRWashout(p2.design_view()), ds)  # after p1 in this process
+    reuse.clear()
+    fresh = simulate(p2, LQRWashout(p2.design_view()), ds)
+    np.testing.assert_array_equal(warm["sensed_vehicle"], fresh["sensed_vehicle"])
+    np.testing.assert_array_equal(warm["sensed_error"], fresh["sensed_error"])
+
+
+def test_low_pass_memo_tells_signed_zeros_apart() -> None:
+    zeros, negative = np.zeros(5000), -np.zeros(5000)
+    a = functions.low_pass(negative, 1e-3)
+    b = functions.low_pass(zeros, 1e-3)
+    sos = scipy.signal.butter(2, functions.LP_CUTOFF_HZ, btype="low", output="sos", fs=1000.0)
+    padlen = round(functions.LP_PAD_CUTOFF_PERIODS / (functions.LP_CUTOFF_HZ * 1e-3))
+    want = scipy.signal.sosfiltfilt(sos, zeros, padtype="odd", padlen=padlen)
+    assert b.tobytes() == want.tobytes()
+    assert a.tobytes() == scipy.signal.sosfiltfilt(sos, negative, padtype="odd",
+                                                   padlen=padlen).tobytes()

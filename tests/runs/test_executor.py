@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 
+import pytest
 from cueing_bench.runs.config import RunConfig
 from cueing_bench.runs.executor import LocalExecutor
 from cueing_bench.runs.planning import plan_run
@@ -66,3 +67,17 @@ def test_dask_batches_group_short_builtin_rows_and_leave_plugins_alone() -> None
     assert got[1] == [plugin] and got[-1] == [long]
     heavy = [row("lqr", 0.4 * BATCH_DATA_S) for _ in range(4)]
     assert [len(b) for b in batches(heavy)] == [2, 2]  # at most BATCH_DATA_S of data
+
+
+def test_a_dask_batch_that_fails_is_resent_row_by_row() -> None:
+    from types import SimpleNamespace
+
+    pytest.importorskip("distributed")
+    from cueing_bench.runs.dask_executor import DaskExecutor
+
+    class Failing:
+        def result(self):
+            raise MemoryError("outside compute_row's try")
+
+    batch = [SimpleNamespace(algorithm="lqr"), SimpleNamespace(algorithm="lqr")]
+    assert DaskExecutor()._outcomes(Failing(), batch) is None  # type: ignore[arg-type]
