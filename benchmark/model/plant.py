@@ -239,13 +239,9 @@ class CamMap:
         """SHA-256 (16 hex digits) of the table (the cam's identity in problem hashes)."""
         import hashlib
 
-        cached = self.__dict__.get("_content_hash")
-        if cached is None:  # the tables are read-only: hashed once
-            h = hashlib.sha256(self.disk_deg.tobytes())
-            h.update(self.flap_deg.tobytes())
-            cached = h.hexdigest()[:16]
-            object.__setattr__(self, "_content_hash", cached)
-        return str(cached)
+        h = hashlib.sha256(self.disk_deg.tobytes())
+        h.update(self.flap_deg.tobytes())
+        return h.hexdigest()[:16]
 
     @property
     def disk_max_deg(self) -> float:
