@@ -30,8 +30,9 @@ from cueing_bench.report.escape import md_escape
 from cueing_bench.results.table import read_meta, read_results, row_label
 from cueing_bench.scoring.metrics import METRICS, get_metric
 
-__all__ = ["KEY", "TIMING", "TOLERANCES", "Tolerance", "compare_dirs", "compare_rows",
-           "default_tolerances", "read_tolerances", "update_baseline"]
+__all__ = ["CONSTRAINTS", "KEY", "TIMING", "TOLERANCES", "Tolerance", "compare_dirs",
+           "compare_rows", "constraints_text", "default_tolerances", "library_changes",
+           "read_tolerances", "run_versions", "update_baseline"]
 
 
 @dataclass(frozen=True)
@@ -167,7 +168,8 @@ def _worse(tol: Tolerance, base: float | None, cur: float | None) -> tuple[bool,
 
 
 def compare_rows(baseline: pd.DataFrame, current: pd.DataFrame,
-                 tolerances: dict[str, Tolerance] | None = None
+                 tolerances: dict[str, Tolerance] | None = None, *,
+                 metas: tuple[Mapping[str, Any], Mapping[str, Any]] | None = None
                  ) -> tuple[list[dict[str, Any]], bool]:
     """Compare two row tables; return (changes, any regression).
 
@@ -177,6 +179,9 @@ def compare_rows(baseline: pd.DataFrame, current: pd.DataFrame,
         ``results.csv`` rows.
     tolerances : dict, optional
         The gate (default: :func:`default_tolerances`).
+    metas : (dict, dict), optional
+        The two runs' ``results.meta.json``: a changed code hash is then named as
+        algorithm code, harness code or library versions.
     """
     gate = default_tolerances() if tolerances is None else tolerances
     base = {tuple(r[k] for k in KEY): r for r in baseline.to_dict("records")}
@@ -197,7 +202,7 @@ def compare_rows(baseline: pd.DataFrame, current: pd.DataFrame,
             changes.append({**label, "metric": "row", "baseline": "missing",
                             "current": c["status"], "verdict": "new"})
             continue
-        cause = _cause(b, c)
+        cause = _cause(b, c, metas)
         label["cause"] = cause
         if b["status"] == "ok" and c["status"] != "ok":
             changes.append({**label, "metric": "status", "baseline": "ok",
@@ -230,11 +235,69 @@ _CAUSES = (("params_hash", "parameters changed"), ("dataset_hash", "dataset chan
            ("code_hash", "code changed"), ("code_version", "suite version changed"))
 
 
-def _cause(b: Mapping[Any, Any], c: Mapping[Any, Any]) -> str:
+def _cause(b: Mapping[Any, Any], c: Mapping[Any, Any],
+           metas: tuple[Mapping[str, Any], Mapping[str, Any]] | None = None) -> str:
     """Why a row may have changed: the provenance columns that differ (``inputs
-    unchanged`` when none does: the machine or the libraries' numerics)."""
-    words = [w for col, w in _CAUSES if str(b.get(col) or "") != str(c.get(col) or "")]
+    unchanged`` when none does: the machine or the libraries' numerics).
+
+    A row's ``code_hash`` covers its algorithm's code, the harness's code and the
+    numerical libraries' versions; with both runs' metadata (``metas``) a changed code
+    hash is split into those three causes.
+    """
+    words: list[str] = []
+    for col, word in _CAUSES:
+        if str(b.get(col) or "") == str(c.get(col) or ""):
+            continue
+        if col == "code_hash" and metas is not None:
+            words += _code_causes(str(c.get("algorithm") or ""), *metas) or [word]
+        else:
+            words.append(word)
     return ", ".join(words) or "inputs unchanged"
+
+
+def _code_causes(algorithm: str, base_meta: Mapping[str, Any],
+                 cur_meta: Mapping[str, Any]) -> list[str]:
+    """The parts of a changed code hash that the two runs' metadata tell apart."""
+    def code(meta: Mapping[str, Any]) -> Mapping[str, Any]:
+        c = meta.get("code")
+        return c if isinstance(c, dict) else {}
+
+    bc, cc = code(base_meta), code(cur_meta)
+    out: list[str] = []
+    b_alg, c_alg = bc.get("algorithms"), cc.get("algorithms")
+    if (isinstance(b_alg, dict) and isinstance(c_alg, dict)
+            and b_alg.get(algorithm) != c_alg.get(algorithm)):
+        out.append("algorithm code changed")
+    if bc.get("harness_hash") != cc.get("harness_hash"):
+        out.append("harness code changed")
+    if library_changes(base_meta, cur_meta):
+        out.append("library versions changed")
+    return out
+
+
+def run_versions(meta: Mapping[str, Any]) -> dict[str, str]:
+    """The suite's and the numerical libraries' versions a run was made with
+    (``cueing-bench`` first, then the libraries, then ``python``; uninstalled libraries
+    are left out)."""
+    out: dict[str, str] = {}
+    if meta.get("suite_version"):
+        out["cueing-bench"] = str(meta["suite_version"])
+    packages = meta.get("packages")
+    if isinstance(packages, dict):
+        out.update({str(k): str(v) for k, v in packages.items() if v})
+    machine = meta.get("machine")
+    if isinstance(machine, dict) and machine.get("python"):
+        out["python"] = str(machine["python"])
+    return out
+
+
+def library_changes(base_meta: Mapping[str, Any], cur_meta: Mapping[str, Any]
+                    ) -> list[str]:
+    """``name old → new`` for every version that differs between two runs (a library
+    installed in only one of them reads ``-`` on the other side)."""
+    b, c = run_versions(base_meta), run_versions(cur_meta)
+    return [f"{name} {b.get(name, '-')} → {c.get(name, '-')}"
+            for name in dict.fromkeys([*b, *c]) if b.get(name) != c.get(name)]
 
 
 def _num(v: Any) -> float | None:
@@ -253,8 +316,17 @@ def _fmt(v: Any) -> str:
     return md_escape(v)
 
 
+def _meta_or_empty(directory: Path) -> dict[str, Any]:
+    """A run's metadata, or ``{}`` for a table without one (versions then unknown)."""
+    try:
+        return read_meta(Path(directory))
+    except ResultsError:
+        return {}
+
+
 def _markdown(baseline: Path, current: Path, changes: list[dict[str, Any]], regression: bool,
-              n_rows: int, gate: dict[str, Tolerance], present: set[str]) -> str:
+              n_rows: int, gate: dict[str, Tolerance], present: set[str],
+              versions: list[str] | None = None) -> str:
     gated = [c for c in changes if c["verdict"] != "timing (not gated)"]
     timing = [c for c in changes if c["verdict"] == "timing (not gated)"]
     n_reg = sum(c["verdict"] == "REGRESSION" for c in changes)
@@ -265,6 +337,9 @@ def _markdown(baseline: Path, current: Path, changes: list[dict[str, Any]], regr
                                         for m, t in gate.items() if m in present)
              + (f" ({len(gate) - len(present)} more gated metrics are empty in both tables)"
                 if len(present) < len(gate) else ""), ""]
+    if versions:
+        lines += ["**Versions differ** from the baseline's (its values may move for that "
+                  "reason alone): " + md_escape("; ".join(versions)) + ".", ""]
     if gated:
         lines += ["| dataset | algorithm | preset | metric | baseline | current | verdict | "
                   "cause |", "|---|---|---|---|---|---|---|---|"]
@@ -319,26 +394,48 @@ def compare_dirs(baseline: Path, current: Path, *, output: str = "md",
         raise ConfigError(f"--format {output!r} unknown; allowed: md, json")
     gate = default_tolerances() if tolerances is None else tolerances
     base, cur = _load(baseline), _load(current)
-    changes, regression = compare_rows(base, cur, gate)
+    metas = (_meta_or_empty(baseline), _meta_or_empty(current))
+    changes, regression = compare_rows(base, cur, gate, metas=metas)
+    versions = library_changes(*metas)
+    present = {m for m in gate if any(
+        m in t.columns and pd.to_numeric(t[m], errors="coerce").notna().any()
+        for t in (base, cur))}
     out = stream or sys.stdout
     if output == "json":
         n_reg = sum(c["verdict"] == "REGRESSION" for c in changes)
         doc = {"baseline": str(baseline), "current": str(current), "regression": regression,
                "n_regressions": n_reg, "rows": len(cur),
+               "versions": {"baseline": run_versions(metas[0]),
+                            "current": run_versions(metas[1]), "changed": versions},
                "tolerances": {m: {"better": t.better, "rel": t.rel, "abs": t.abs}
-                              for m, t in gate.items()},
+                              for m, t in gate.items() if m in present},
                "changes": [{k: _json_value(v) for k, v in c.items()} for c in changes]}
         out.write(json.dumps(doc, indent=2) + "\n")
     else:
-        present = {m for m in gate if any(
-            m in t.columns and pd.to_numeric(t[m], errors="coerce").notna().any()
-            for t in (base, cur))}
-        out.write(_markdown(baseline, current, changes, regression, len(cur), gate, present))
+        out.write(_markdown(baseline, current, changes, regression, len(cur), gate, present,
+                            versions))
     return 1 if regression else 0
 
 
 # ---------------------------------------------------------------------- baseline
-_BASELINE_FILES = ("results.csv", "results.meta.json", "leaderboard.json")
+#: The baseline's pip constraints: the numerical libraries' versions it was made with.
+CONSTRAINTS = "constraints.txt"
+_BASELINE_FILES = ("results.csv", "results.meta.json", "leaderboard.json", CONSTRAINTS)
+
+
+def constraints_text(meta: Mapping[str, Any]) -> str:
+    """The pip constraints file of a baseline: one ``name==version`` line per numerical
+    library of its run (``pip install -c constraints.txt ...`` installs the same ones; the
+    gate's pip cache is keyed on this file), the suite's and Python's versions as
+    comments."""
+    versions = run_versions(meta)
+    suite = versions.pop("cueing-bench", "unknown")
+    python = versions.pop("python", "unknown")
+    lines = ["# The versions this baseline was made with (written by cuebench baseline).",
+             f"# cueing-bench {suite} ({meta.get('code_version') or suite}), Python {python}",
+             "# pip install -c constraints.txt installs the same numerical libraries.",
+             *(f"{name}=={version}" for name, version in sorted(versions.items()))]
+    return "\n".join(lines) + "\n"
 
 
 def _check_consistent(directory: Path) -> None:
@@ -367,10 +464,11 @@ def update_baseline(source: Path, target: Path, *, keep: bool = True) -> Path | 
 
     ``results.csv`` and ``results.meta.json`` are copied into a staging directory beside
     the target, checked there (a readable, non-empty table whose problems and algorithms
-    the metadata describe), and ``leaderboard.json`` is rebuilt from the copy; other
-    files of the old target are carried over. Then the old target is renamed to
-    ``<target>.prev`` and the staging directory to the target, so the target is always
-    either the old or the new baseline, never a mix.
+    the metadata describe), ``leaderboard.json`` is rebuilt from the copy and
+    ``constraints.txt`` records the numerical libraries' versions of the run
+    (:func:`constraints_text`); other files of the old target are carried over. Then the
+    old target is renamed to ``<target>.prev`` and the staging directory to the target, so
+    the target is always either the old or the new baseline, never a mix.
 
     Parameters
     ----------
@@ -412,6 +510,8 @@ def update_baseline(source: Path, target: Path, *, keep: bool = True) -> Path | 
             shutil.copyfile(src / name, stage / name)
         _check_consistent(stage)  # the copy itself: a consistent snapshot
         build_leaderboard(stage)
+        (stage / CONSTRAINTS).write_text(constraints_text(read_meta(stage)),
+                                         encoding="utf-8")
         if tgt.is_dir():
             for entry in tgt.iterdir():
                 if entry.name in _BASELINE_FILES:

@@ -158,3 +158,106 @@ def test_workflow_example_writes_the_summary_and_fails_on_regression(tmp_path) -
     summary = (tmp_path / "summary.md").read_text()
     assert "REGRESSION" in summary and "| sensed_nrmse |" in summary
     assert (work / "cuebench-compare.json").read_text().lstrip().startswith("{")
+
+
+# ---------------------------------------------------------------- the two workflows
+WORKFLOWS = ROOT / ".github" / "workflows"
+#: The current majors of the official actions (December 2026).
+MAJORS = {"actions/checkout": "v7", "actions/setup-python": "v6",
+          "actions/upload-artifact": "v7", "actions/download-artifact": "v8",
+          "actions/upload-pages-artifact": "v5", "actions/deploy-pages": "v5",
+          "pypa/gh-action-pypi-publish": "release/v1"}
+
+
+def _load_workflow(name: str) -> dict:
+    yaml = pytest.importorskip("yaml")
+    return yaml.safe_load((WORKFLOWS / name).read_text())
+
+
+def _uses(wf: dict) -> list[str]:
+    return [s["uses"] for job in wf["jobs"].values() for s in job.get("steps", [])
+            if "uses" in s]
+
+
+def test_both_workflows_validate_against_the_github_workflow_schema(tmp_path) -> None:
+    exe = shutil.which("check-jsonschema") or str(Path(sys.executable).parent
+                                                  / "check-jsonschema")
+    files = sorted(str(p) for p in WORKFLOWS.glob("*.yml"))
+    assert len(files) == 2
+    proc = subprocess.run([exe, "--builtin-schema", "vendor.github-workflows", *files],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    # and the schema check can fail: a workflow with a misspelt key is refused
+    bad = tmp_path / "bad-workflow.yml"
+    bad.write_text((WORKFLOWS / "release.yml").read_text().replace("runs-on:", "run-on:"))
+    refused = subprocess.run([exe, "--builtin-schema", "vendor.github-workflows", str(bad)],
+                             capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 1
+
+
+def test_the_gate_runs_once_per_pull_request_read_only_and_cached() -> None:
+    wf = _load_workflow("cuebench-gate.yml")
+    on = wf[True] if True in wf else wf["on"]  # YAML 1.1 reads the key `on` as true
+    assert "pull_request" in on and on["push"] == {"branches": ["main"]}
+    assert wf["permissions"] == {"contents": "read"}
+    assert "pull_request.number" in wf["concurrency"]["group"]
+    setup = next(s for s in wf["jobs"]["gate"]["steps"]
+                 if s.get("uses", "").startswith("actions/setup-python"))
+    assert setup["with"]["cache"] == "pip"
+    assert setup["with"]["cache-dependency-path"].endswith("/constraints.txt")
+    install = next(s["run"] for s in wf["jobs"]["gate"]["steps"] if s.get("name") == "Install")
+    assert '-c "$CUEBENCH_BASELINE/constraints.txt"' in install
+    assert '"$CUEBENCH_SUITE"' in install
+    # the suite is pinned to the release tag of this version
+    version = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    assert wf["env"]["CUEBENCH_SUITE"] == (
+        f"cueing-bench @ git+https://github.com/cueing-bench/cueing-bench@v{version}")
+    # Pages: only the deploy job may write, and only to Pages
+    assert wf["jobs"]["pages"]["permissions"] == {"pages": "write", "id-token": "write"}
+    assert "permissions" not in wf["jobs"]["gate"]
+
+
+def test_the_release_workflow_builds_checks_and_publishes_with_trusted_publishing() -> None:
+    wf = _load_workflow("release.yml")
+    on = wf[True] if True in wf else wf["on"]
+    assert on == {"push": {"tags": ["v*"]}}
+    assert wf["permissions"] == {"contents": "read"}
+    build = "\n".join(s.get("run", "") for s in wf["jobs"]["build"]["steps"])
+    assert "twine check --strict" in build and "python -m build" in build
+    assert 'release_pins.py --check "$GITHUB_REF_NAME"' in build
+    publish = wf["jobs"]["publish"]
+    assert publish["permissions"] == {"id-token": "write"}
+    assert publish["environment"]["name"] == "pypi"
+    assert any(u.startswith("pypa/gh-action-pypi-publish") for u in _uses(wf))
+    assert not any("password" in (s.get("with") or {}) for s in publish["steps"])
+
+
+def test_every_official_action_is_at_its_current_major() -> None:
+    for name in ("cuebench-gate.yml", "release.yml"):
+        for use in _uses(_load_workflow(name)):
+            action, _, ref = use.partition("@")
+            assert action in MAJORS, f"{name}: {use} (add its current major to MAJORS)"
+            assert ref == MAJORS[action], f"{name}: {use}, current major {MAJORS[action]}"
+
+
+def test_release_pins_agree_and_a_mismatch_is_refused(tmp_path) -> None:
+    version = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    script = ROOT / ".ci" / "release_pins.py"
+    ok = subprocess.run([sys.executable, str(script), "--check", f"v{version}"],
+                        capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stderr
+    bad = subprocess.run([sys.executable, str(script), "--check", "v99.0.0"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 1 and "cuebench-gate.yml" in bad.stderr
+    # --write on a copy of the files it edits sets every pin
+    copy = tmp_path / "repo"
+    for rel in ("pyproject.toml", "CITATION.cff", "README.md", "docs/ci.md",
+                ".github/workflows/cuebench-gate.yml", ".ci/release_pins.py"):
+        (copy / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(ROOT / rel, copy / rel)
+    wrote = subprocess.run([sys.executable, str(copy / ".ci" / "release_pins.py"), "--write",
+                            "9.8.7"], capture_output=True, text=True)
+    assert wrote.returncode == 0, wrote.stderr
+    gate = (copy / ".github/workflows/cuebench-gate.yml").read_text()
+    assert "cueing-bench@v9.8.7" in gate and f"@v{version}" not in gate
+    assert 'version = "9.8.7"' in (copy / "pyproject.toml").read_text()

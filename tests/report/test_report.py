@@ -139,6 +139,11 @@ def test_committed_baseline_matches_the_ci_config() -> None:
 
     keys = {(r["dataset"], row_label(r["algorithm"], r["variant"])) for r in lb["rows"]}
     assert keys == {(d, a) for d in cfg["datasets"] for a in cfg["algorithms"]}
+    # the committed constraints are those of the baseline's own run
+    meta = json.loads((root / "reports" / "baseline" / "results.meta.json").read_text())
+    pins = dict(ln.split("==") for ln in (root / "reports" / "baseline" / "constraints.txt")
+                .read_text().splitlines() if ln and not ln.startswith("#"))
+    assert pins == {k: v for k, v in meta["packages"].items() if v}
 
 
 def _chromium() -> str | None:
@@ -343,6 +348,13 @@ def test_baseline_is_atomic_keeps_the_previous_one_and_rebuilds_the_leaderboard(
     # the target's leaderboard is rebuilt from the copied table (the source's may be stale)
     lb = json.loads((target / "leaderboard.json").read_text())
     assert lb["results_hash"] == _digest(target / "results.csv")
+    # the constraints pin the run's own library versions (read from importlib here)
+    from importlib import metadata
+
+    pins = dict(ln.split("==") for ln in (target / "constraints.txt").read_text().splitlines()
+                if ln and not ln.startswith("#"))
+    assert pins["numpy"] == metadata.version("numpy")
+    assert pins["casadi"] == metadata.version("casadi")
     # --no-keep drops the previous one
     assert _cli("baseline", str(old), "--to", str(target), "--no-keep").returncode == 0
     assert not prev.exists()
