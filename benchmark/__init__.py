@@ -3,7 +3,9 @@
 Public API (SPEC sections 10 and 12.8), imported from ``cueing_bench``:
 :func:`get_perception`, :class:`CueingProblem`, :class:`CueingAlgorithm`, :class:`Tunable`,
 :class:`PerceptionModel`, :func:`get_algorithm`, :func:`load_dataset`, :class:`Dataset`,
-:func:`simulate`, :func:`run`, :func:`check_algorithm` and the error classes. The names
+:func:`simulate`, :func:`simulate_result` (a :class:`SimulationResult` with ``.frame``,
+``.score()``, ``.plot()`` and the counters), :func:`run`, :func:`check_algorithm` and the
+error classes. The names
 are imported on first use, so ``import cueing_bench`` (and the command line's start)
 stays light.
 
@@ -32,6 +34,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from cueing_bench.model.perception import PerceptionModel, get_perception
     from cueing_bench.model.problem import CueingProblem
     from cueing_bench.runs.runner import run
+    from cueing_bench.runs.simulation import SimulationResult, simulate_result
     from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable
     from cueing_bench.sim.algorithm_registry import get_algorithm
     from cueing_bench.sim.checker import check_algorithm
@@ -60,6 +63,8 @@ _LAZY: dict[str, str] = {
     "check_algorithm": "cueing_bench.sim.checker",
     "simulate": "cueing_bench.sim.loop",
     "run": "cueing_bench.runs.runner",
+    "SimulationResult": "cueing_bench.runs.simulation",
+    "simulate_result": "cueing_bench.runs.simulation",
 }
 
 __all__ = [
@@ -72,6 +77,7 @@ __all__ = [
     "DatasetError",
     "PerceptionModel",
     "ResultsError",
+    "SimulationResult",
     "Tunable",
     "__version__",
     "check_algorithm",
@@ -80,6 +86,7 @@ __all__ = [
     "load_dataset",
     "run",
     "simulate",
+    "simulate_result",
 ]
 
 
