@@ -139,8 +139,49 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--keep", action=argparse.BooleanOptionalAction, default=True,
                    help="keep the previous baseline as <target>.prev (default: keep)")
 
+    _history_parsers(sub)
+
     sub.add_parser("cite", help="print the BibTeX entry to cite cueing-bench")
     return p
+
+
+def _history_parsers(sub: Any) -> None:
+    """``cuebench history add|show|plot`` and ``cuebench site``."""
+    store = "reports/history.sqlite"
+    h = sub.add_parser("history", help="the leaderboard history across commits and "
+                       "releases (one append-only SQLite file)")
+    hs = h.add_subparsers(dest="history_command", metavar="ACTION", required=True)
+    ha = hs.add_parser("add", help="append a results directory's leaderboard (refused when "
+                       "the same results.csv is already in)")
+    ha.add_argument("dir", metavar="RESULTS_DIR")
+    rel = ha.add_mutually_exclusive_group()
+    rel.add_argument("--release", default=None, metavar="TAG",
+                     help="mark the entry as release TAG (default: a release, tagged with "
+                          "the suite version, when the code version is the bare suite "
+                          "version and the checkout was clean)")
+    rel.add_argument("--no-release", action="store_true", help="never mark it a release")
+    ha.add_argument("--commit", default=None, metavar="SHA",
+                    help="the commit to key the entry by (default: the suite checkout's, "
+                         "from results.meta.json; in your own repository: $GITHUB_SHA)")
+    show = hs.add_parser("show", help="table of each algorithm's headline value over time")
+    show.add_argument("--format", default="md", choices=["md", "csv", "json"], dest="output",
+                      help="Markdown (default), CSV or JSON")
+    plot = hs.add_parser("plot", help="figure of each algorithm's trend (PNG, SVG or PDF)")
+    plot.add_argument("--out", required=True, metavar="FILE.png|svg|pdf")
+    for q in (ha, show, plot):
+        q.add_argument("--store", default=store, metavar="FILE",
+                       help=f"the history store (default {store})")
+    for q in (show, plot):
+        q.add_argument("--metric", default="sgm", choices=["sgm", "score"],
+                       help="SGM of cue_nrmse (default) or the normalised score")
+    st = sub.add_parser("site", help="build a static leaderboard site (index.html, history "
+                        "plot) in OUT")
+    st.add_argument("out", metavar="OUT")
+    st.add_argument("--store", default=None, metavar="FILE",
+                    help=f"the history store (default {store}; optional with --results)")
+    st.add_argument("--results", default=None, metavar="DIR",
+                    help="show this results directory's leaderboard and link its reports "
+                         "(default: the latest history entry's)")
 
 
 def _executor_options(r: argparse.ArgumentParser) -> None:
@@ -364,6 +405,47 @@ def _cmd_baseline(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_history(args: argparse.Namespace) -> int:
+    from cueing_bench.results.history import read_history
+
+    store = Path(args.store)
+    if args.history_command == "add":
+        from cueing_bench.report.leaderboard import current_leaderboard
+        from cueing_bench.results.history import add_run, check_store
+
+        check_store(store, writer=True)  # a bad store fails before the results are read
+        directory = Path(args.dir)
+        if not directory.is_dir():
+            raise ConfigError(f"{directory}: not a results directory")
+        entry = add_run(store, directory, current_leaderboard(directory),
+                        release=args.release, auto_release=not args.no_release,
+                        commit=args.commit)
+        print(f"added {directory} to {store} as entry id {entry.id}: {entry.code_version}, "
+              f"commit {entry.short_commit}, {entry.date_utc}, "
+              + (f"release {entry.release}" if entry.release else "not a release"))
+        return 0
+    if args.history_command == "show":
+        from cueing_bench.report.history_table import format_history
+
+        sys.stdout.write(format_history(read_history(store), metric=args.metric,
+                                        fmt=args.output))
+        return 0
+    from cueing_bench.report.history_plot import write_history_plot
+
+    out = write_history_plot(read_history(store), Path(args.out), metric=args.metric)
+    print(f"history plot written to {out}")
+    return 0
+
+
+def _cmd_site(args: argparse.Namespace) -> int:
+    from cueing_bench.report.site import build_site
+
+    index = build_site(Path(args.out), store=None if args.store is None else Path(args.store),
+                       results=None if args.results is None else Path(args.results))
+    print(f"site written to {index}")
+    return 0
+
+
 def _cmd_cite() -> int:
     from cueing_bench.report.citation import bibtex
 
@@ -406,6 +488,10 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_compare(args)
         if args.command == "baseline":
             return _cmd_baseline(args)
+        if args.command == "history":
+            return _cmd_history(args)
+        if args.command == "site":
+            return _cmd_site(args)
         if args.command == "cite":
             return _cmd_cite()
     except RunInterrupted as exc:

@@ -87,7 +87,7 @@ jobs:
         if: vars.CUEBENCH_PAGES == 'true' && github.event_name == 'push'
         run: |
           cp "$CUEBENCH_HISTORY" site-history.sqlite 2>/dev/null || true
-          cuebench history add "$CUEBENCH_OUT" --store site-history.sqlite
+          cuebench history add "$CUEBENCH_OUT" --store site-history.sqlite --commit "$GITHUB_SHA"
           cuebench site site --store site-history.sqlite --results "$CUEBENCH_OUT"
       - name: Keep the site for Pages
         if: vars.CUEBENCH_PAGES == 'true' && github.event_name == 'push'
