@@ -11,10 +11,14 @@ flap some periods back, can correct the state at the sample's time
 
 from __future__ import annotations
 
-import control as ct
+from typing import TYPE_CHECKING
+
 import numpy as np
 from cueing_bench.model.history import HISTORY_PERIODS
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:  # pragma: no cover
+    import control as ct
 
 __all__ = ["LeadFilter"]
 
@@ -107,5 +111,6 @@ class LeadFilter:
 
 def zoh(sys: ct.StateSpace, h: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Exact zero-order-hold ``(A_d, B_d)`` over ``h`` seconds (python-control)."""
+    import control as ct
     d = ct.sample_system(sys, h, method="zoh")
     return np.asarray(d.A, dtype=float), np.asarray(d.B, dtype=float)

@@ -26,15 +26,17 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import control as ct
 import numpy as np
 import scipy.signal
 from cueing_bench.errors import ConfigError
 from cueing_bench.model.exact import AffineSegments, affine_response
 from cueing_bench.registry import Registry
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:  # pragma: no cover
+    import control as ct
 
 __all__ = [
     "BUILTIN_MODELS",
@@ -96,6 +98,7 @@ class PerceptionModel:
     @property
     def lti(self) -> ct.TransferFunction:
         """Delay-free part ``G(s)`` as a python-control transfer function."""
+        import control as ct
         return ct.tf(list(self.num), list(self.den))
 
     def companion(self) -> tuple[NDArray[np.float64], ...]:
@@ -111,6 +114,7 @@ class PerceptionModel:
             Order of the Pade approximant (numerator and denominator). Ignored when the
             model has no delay.
         """
+        import control as ct
         if self.delay_s == 0.0:
             return self.lti
         if pade_order < 1:
@@ -142,6 +146,7 @@ class PerceptionModel:
         """``E = ||P(s)/s||_2^2``: the energy of the response to a unit force step (model
         units squared x s per N^2, SPEC 12.2); ``inf`` when ``P(0) != 0``. The delay does
         not change it. Computed with :func:`control.norm`."""
+        import control as ct
         num = np.trim_zeros(np.asarray(self.num, dtype=float), "f")
         if num[-1] != 0.0:
             return math.inf

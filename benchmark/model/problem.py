@@ -22,9 +22,8 @@ import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import control as ct
 import numpy as np
 import scipy.signal
 from cueing_bench.errors import ConfigError
@@ -39,6 +38,9 @@ from cueing_bench.model.plant import CamMap, CushionParams, FlapLimits, GSeatPla
 from cueing_bench.model.seat import CHANNELS, SeatPlant
 from cueing_bench.units import DEG
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:  # pragma: no cover
+    import control as ct
 
 __all__ = ["CueingProblem", "DesignModel"]
 
@@ -97,6 +99,7 @@ class DesignModel:
 
     def discrete(self, dt_s: float) -> ct.StateSpace:
         """Exact zero-order-hold discretisation at ``dt_s`` [s]."""
+        import control as ct
         return ct.sample_system(self.continuous, dt_s, method="zoh")
 
 
@@ -422,6 +425,7 @@ class CueingProblem:
             theta_dot - m x_n``), and the output ``z_sus`` [N] after ``theta_dot``. None
             (default): the model of section 4, unchanged.
         """
+        import control as ct
         gamma = self.gamma_radps if gamma_radps is None else float(gamma_radps)
         if not (math.isfinite(gamma) and gamma > 0):
             raise ConfigError(f"gamma_radps must be > 0, got {gamma}")

@@ -193,8 +193,10 @@ def _loop(problem: CueingProblem, algo: CueingAlgorithm, ds: Dataset) -> Any:
         raise _TimeLimit from None
 
 
-def _commands(problem: CueingProblem, algo: CueingAlgorithm, ds: Dataset) -> np.ndarray:
-    res = _loop(problem, algo, ds)
+def _commands(problem: CueingProblem, algo: CueingAlgorithm, ds: Dataset,
+              res: Any = None) -> np.ndarray:
+    """The commands of a closed loop (of ``res`` when given, else of a new run)."""
+    res = _loop(problem, algo, ds) if res is None else res
     frame = res.frame
     cols = ([flap_column("theta_cmd", f, "rad") for f in FLAP_NAMES]
             if problem.seat is not None else ["theta_cmd_rad"])
@@ -217,6 +219,10 @@ class _Context:
         self.errors: dict[str, str] = {}
         self.skipped: dict[str, str] = {}
         self.warnings: dict[str, list[str]] = {}
+        #: Closed loops of the per-preset instances, by (preset, signal): the rules that
+        #: run the same instance on the same signal share one run (the harness resets
+        #: the instance before each run, so a second one would be the same closed loop).
+        self.runs: dict[tuple[str, str], Any] = {}
         for preset in presets:
             prob = CueingProblem.from_preset(preset)
             try:
@@ -225,6 +231,15 @@ class _Context:
                 self.skipped[preset] = str(exc)
             except Exception as exc:
                 self.errors[preset] = f"{type(exc).__name__}: {exc}"
+
+
+    def instance_run(self, preset: str, ds: Dataset) -> Any:
+        """The closed loop of ``preset``'s instance on ``ds`` (run once, then shared)."""
+        key = (preset, ds.name)
+        if key not in self.runs:
+            prob, algo = self.instances[preset]
+            self.runs[key] = _loop(prob, algo, ds)
+        return self.runs[key]
 
 
 def _constructs(ctx: _Context) -> list[str]:
@@ -255,7 +270,7 @@ def _finite(ctx: _Context) -> list[str]:
     for preset, (prob, algo) in ctx.instances.items():
         for ds in _signals(prob, ctx.duration_s):
             try:
-                cmd = _commands(prob, algo, ds)
+                cmd = _commands(prob, algo, ds, ctx.instance_run(preset, ds))
             except AlgorithmError as exc:
                 out.append(f"{preset}/{ds.name}: {exc}")
                 continue
@@ -290,7 +305,8 @@ def _within_limits(ctx: _Context) -> list[str]:
                     ctx.skipped[f"{preset}{label}"] = str(exc)
                     continue
                 for ds in _signals(problem, ctx.duration_s):
-                    res = _loop(problem, a, ds)
+                    res = (ctx.instance_run(preset, ds) if a is algo
+                           else _loop(problem, a, ds))
                     if res.command_violation_count:
                         out.append(f"{preset}{label}/{ds.name}: {res.command_violation_count} "
                                    "commands outside the angle limits")
@@ -304,8 +320,8 @@ def _deterministic(ctx: _Context) -> list[str]:
     for preset, (prob, algo) in ctx.instances.items():
         ds = _signals(prob, ctx.duration_s)[1]
         try:
-            a = _commands(prob, algo, ds)
-            b = _commands(prob, algo, ds)  # reset() by the harness in between
+            a = _commands(prob, algo, ds, ctx.instance_run(preset, ds))
+            b = _commands(prob, algo, ds)  # a new run: reset() by the harness first
             c = _commands(prob, _build(ctx.cls, prob), ds)
         except Exception as exc:
             out.append(f"{preset}: {type(exc).__name__}: {exc}")
