@@ -18,8 +18,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 #: Files that pin the suite by URL (``...cueing-bench@vX.Y.Z``) or by name (``==X.Y.Z``).
 PINNED = (".github/workflows/cuebench-gate.yml", "README.md", "docs/ci.md")
-_URL = re.compile(r"(git\+https://github\.com/cueing-bench/cueing-bench@v)([0-9][0-9A-Za-z.+-]*)")
-_NAME = re.compile(r"(cueing-bench==)([0-9][0-9A-Za-z.+-]*)")
+_URL = re.compile(r"(git\+https://github\.com/cueing-bench/cueing-bench@v)"
+                  r"([0-9]+(?:\.[0-9A-Za-z]+)*)")
+_NAME = re.compile(r"(cueing-bench==)([0-9]+(?:\.[0-9A-Za-z]+)*)")
 _PYPROJECT = re.compile(r'(?m)^(version = ")([^"]+)(")')
 _CITATION = re.compile(r'(?m)^(version: "?)([^"\n]+?)("?)$')
 
@@ -66,6 +67,10 @@ def write(version: str) -> None:
             f.write_text(_NAME.sub(rf"\g<1>{version}", text))
 
 
+#: A release version (PEP 440 public versions: 1.2.3, 1.2.3rc1, 1.2.3.post1).
+_VERSION = re.compile(r"^[0-9]+\.[0-9]+\.[0-9]+(?:(?:a|b|rc)[0-9]+)?(?:\.post[0-9]+)?$")
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     g = p.add_mutually_exclusive_group(required=True)
@@ -73,8 +78,13 @@ def main() -> int:
     g.add_argument("--write", metavar="VERSION", help="the new version, e.g. 0.3.0")
     args = p.parse_args()
     if args.write:
-        write(args.write)
-        return check(f"v{args.write}")
+        version = args.write.removeprefix("v")
+        if not _VERSION.match(version):
+            print(f"release pins: {args.write!r} is not a release version (X.Y.Z)",
+                  file=sys.stderr)
+            return 2
+        write(version)
+        return check(f"v{version}")
     return check(args.check)
 
 

@@ -405,7 +405,22 @@ def _cmd_baseline(args: argparse.Namespace) -> int:
     return 0
 
 
+def _os_error(exc: OSError) -> CueingBenchError:
+    """A file-system error as the one-line error of a command (file and reason)."""
+    from cueing_bench.errors import ResultsError
+
+    where = exc.filename if exc.filename is not None else "output"
+    return ResultsError(f"{where}: {exc.strerror or exc}")
+
+
 def _cmd_history(args: argparse.Namespace) -> int:
+    try:
+        return _history(args)
+    except OSError as exc:
+        raise _os_error(exc) from None
+
+
+def _history(args: argparse.Namespace) -> int:
     from cueing_bench.results.history import read_history
 
     store = Path(args.store)
@@ -440,8 +455,12 @@ def _cmd_history(args: argparse.Namespace) -> int:
 def _cmd_site(args: argparse.Namespace) -> int:
     from cueing_bench.report.site import build_site
 
-    index = build_site(Path(args.out), store=None if args.store is None else Path(args.store),
-                       results=None if args.results is None else Path(args.results))
+    try:
+        index = build_site(Path(args.out),
+                           store=None if args.store is None else Path(args.store),
+                           results=None if args.results is None else Path(args.results))
+    except OSError as exc:
+        raise _os_error(exc) from None
     print(f"site written to {index}")
     return 0
 

@@ -16,6 +16,7 @@ on:
   pull_request:          # one run per pull request (its pushes re-run it)
   push:
     branches: [main]     # and the default branch after a merge
+    tags: ["v*"]         # and releases (marked as such in the site's history)
   workflow_dispatch:
 
 permissions:
@@ -23,7 +24,8 @@ permissions:
 
 concurrency:
   group: cuebench-gate-${{ github.event.pull_request.number || github.ref }}
-  cancel-in-progress: true
+  # a new push to a pull request replaces its running gate; runs on main all finish
+  cancel-in-progress: ${{ github.event_name == 'pull_request' }}
 
 env:
   CUEBENCH_CONFIG: reports/ci.toml      # your run file (algorithms, datasets, preset)
@@ -45,9 +47,14 @@ jobs:
       - uses: actions/checkout@v7
       - uses: actions/setup-python@v6
         with:
-          python-version: "3.12"
+          # the Python the baseline was made with (constraints.txt says which)
+          python-version: "3.11"
           cache: pip
-          cache-dependency-path: ${{ env.CUEBENCH_BASELINE }}/constraints.txt
+          # (the run file as a second key: a baseline older than constraints.txt still
+          # installs; cuebench baseline writes the file)
+          cache-dependency-path: |
+            ${{ env.CUEBENCH_BASELINE }}/constraints.txt
+            ${{ env.CUEBENCH_CONFIG }}
       - name: Install
         run: |
           constraints=()
@@ -86,9 +93,14 @@ jobs:
       - name: Build the leaderboard site
         if: vars.CUEBENCH_PAGES == 'true' && github.event_name == 'push'
         run: |
+          # the committed history plus this run (a copy: commit reports/history.sqlite,
+          # cuebench history add, to keep entries across runs)
           cp "$CUEBENCH_HISTORY" site-history.sqlite 2>/dev/null || true
-          cuebench history add "$CUEBENCH_OUT" --store site-history.sqlite --commit "$GITHUB_SHA"
-          cuebench site site --store site-history.sqlite --results "$CUEBENCH_OUT"
+          release=(--no-release)
+          if [ "$GITHUB_REF_TYPE" = tag ]; then release=(--release "$GITHUB_REF_NAME"); fi
+          cuebench history add "$CUEBENCH_OUT" --store site-history.sqlite \
+            --commit "$GITHUB_SHA" "${release[@]}"
+          cuebench site site --store site-history.sqlite
       - name: Keep the site for Pages
         if: vars.CUEBENCH_PAGES == 'true' && github.event_name == 'push'
         uses: actions/upload-pages-artifact@v5

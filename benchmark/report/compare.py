@@ -271,7 +271,7 @@ def _code_causes(algorithm: str, base_meta: Mapping[str, Any],
     if bc.get("harness_hash") != cc.get("harness_hash"):
         out.append("harness code changed")
     if library_changes(base_meta, cur_meta):
-        out.append("library versions changed")
+        out.append("library or Python versions changed")
     return out
 
 

@@ -17,6 +17,7 @@ no manifest is refused, so a user's folder is never overwritten.
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import tempfile
@@ -73,8 +74,17 @@ window.addEventListener('load',function(){
 })();"""
 
 
-def _cell(text: Any, sort_value: float | int | None = None) -> str:
-    v = "" if sort_value is None else f' data-v="{sort_value!r}"'
+def _sort_number(value: Any) -> str | None:
+    """The sort key of a cell: a finite number (not a bool) as text, else None (a value
+    of any other type from a file never reaches the page's attributes)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    return format(float(value), ".17g") if math.isfinite(value) else None
+
+
+def _cell(text: Any, sort_value: Any = None) -> str:
+    key = _sort_number(sort_value)
+    v = "" if key is None else f' data-v="{html_escape(key)}"'
     return f"<td{v}>{html_escape(text)}</td>"
 
 
@@ -91,7 +101,9 @@ def _ci(v: Any) -> tuple[float | None, float | None]:
     return (v[0], v[1]) if isinstance(v, (list, tuple)) and len(v) == 2 else (None, None)
 
 
-def _scope_cells(v: dict[str, Any], label: str) -> list[str]:
+def _scope_cells(v: Any, label: str) -> list[str]:
+    if not isinstance(v, dict):  # a malformed group or class entry: shown as empty
+        v = {}
     score, sgm = v.get("score"), v.get("sgm", v.get("sgm_cue_nrmse"))
     return [_cell("-" if v.get("rank") is None else v["rank"], v.get("rank")), _cell(label),
             _cell(interval_text((score, *_ci(v.get("score_ci95")))), score),
@@ -122,14 +134,16 @@ def _leaderboard_html(ranking: list[dict[str, Any]]) -> list[str]:
                              e.get("success_rate"), (int, float)) else "-",
                              e.get("success_rate")),
                          _cell(f"{e.get('ok', '-')} / {e.get('rows', '-')}", e.get("ok")),
-                         _cell("-" if e.get("step_time_p99_us") is None
-                               else f"{e['step_time_p99_us']:.3g}", e.get("step_time_p99_us"))])
+                         _cell(f"{e['step_time_p99_us']:.3g}"
+                               if _sort_number(e.get("step_time_p99_us")) is not None
+                               else "-", e.get("step_time_p99_us"))])
         out.append(_table(f"lb-{n}", head, rows))
         for member, title in (("groups", "Dataset group"), ("classes", "Manoeuvre class")):
-            names = sorted({g for e in entries for g in (e.get(member) or {})})
+            names = sorted({str(g) for e in entries if isinstance(e.get(member), dict)
+                            for g in e[member]})
             for k, name in enumerate(names):
                 rows = [_scope_cells(e[member][name], str(e.get("label"))) for e in entries
-                        if name in (e.get(member) or {})]
+                        if isinstance(e.get(member), dict) and name in e[member]]
                 out.append(f"<h3>{title} {html_escape(name)}</h3>")
                 out.append(_table(f"lb-{n}-{member}-{k}", _SCOPE_HEAD, rows))
     return out

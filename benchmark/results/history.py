@@ -301,9 +301,12 @@ def check_store(path: Path, *, writer: bool = False) -> bool:
 # ---------------------------------------------------------------------- adding
 def default_release(suite_version: str, code_version: str, dirty: bool | None) -> str | None:
     """The release tag an entry gets by default: the suite version when the run's code
-    is a release (its code version is the bare suite version, with no ``+commit`` local
-    part, and the checkout, if any, was clean), else None (not a release)."""
-    if "+" in suite_version or code_version != suite_version or dirty:
+    is a release checkout (its code version is the bare suite version, with no
+    ``+commit`` local part, and a git checkout said it was clean), else None. A suite
+    installed from a wheel records no checkout (``dirty`` None): its entries are no
+    release of their own (every run of a user's repository would be), so the gate
+    passes ``--release TAG`` on its tags and ``--no-release`` otherwise."""
+    if "+" in suite_version or code_version != suite_version or dirty is not False:
         return None
     return suite_version
 

@@ -5,6 +5,12 @@ takes the problem, the dataset's kind and step time and the step timings, all of
 run already knows. :class:`SimulationResult` keeps them together, so that
 ``result.score()`` takes no argument and gives the metrics ``cuebench run`` records for
 the same row (the row's counters included), and ``result.plot()`` draws the run.
+
+"The same row" holds when the algorithm is built as a run builds it:
+``build_algorithm(cls, problem.design_view(), **params)`` (the design view is the problem
+itself unless ``design.*`` overrides are set; on a four-flap problem a single-channel
+class is wrapped per channel). ``get_algorithm(name)(problem)`` is that on the
+single-channel presets without design overrides (``default``, ``thesis``, ``flight``).
 """
 
 from __future__ import annotations

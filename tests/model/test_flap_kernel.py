@@ -97,14 +97,15 @@ def test_bucket_interp_is_bisect_interp() -> None:
         plant = GSeatPlant(cam=cam)
         row = flap_kernel.pack_plant([plant], 0.01)[0]
         d, f = cam.disk_deg, cam.flap_deg
+        d_list, f_list = d.tolist(), f.tolist()
         xs = np.concatenate([rng.uniform(-5, f[-1] + 5, 2000), f, f[:-1] + 1e-12])
         for x in xs:
-            want = _interp(float(x), f.tolist(), d.tolist())
+            want = _interp(float(x), f_list, d_list)
             got = flap_kernel._flap_to_disk_bel(row, float(x))
             assert _bits(got) == _bits(want), x
         for x in np.concatenate([rng.uniform(-5, d[-1] + 5, 2000), d]):
             assert _bits(flap_kernel._disk_to_flap_true(row, float(x))) == _bits(
-                _interp(float(x), d.tolist(), f.tolist()))
+                _interp(float(x), d_list, f_list))
 
 
 def test_a_feedback_from_the_segment_being_run_is_refused() -> None:

@@ -57,11 +57,11 @@ def test_a_changed_code_hash_is_split_into_its_causes() -> None:
     base = pd.DataFrame([_row()])
     cur = pd.DataFrame([_row(code_hash="x", cue_nrmse=0.2)])
     cases = {("2.4.6", "h", "a1"): "code changed",  # the metadata cannot tell: the word stays
-             ("2.5.0", "h", "a1"): "library versions changed",
+             ("2.5.0", "h", "a1"): "library or Python versions changed",
              ("2.4.6", "h2", "a1"): "harness code changed",
              ("2.4.6", "h", "a2"): "algorithm code changed",
              ("2.5.0", "h2", "a2"): ("algorithm code changed, harness code changed, "
-                                     "library versions changed")}
+                                     "library or Python versions changed")}
     for (numpy, harness, lqr), cause in cases.items():
         changes, _ = compare_rows(base, cur, metas=(_meta(), _meta(numpy, harness, lqr)))
         assert {c["cause"] for c in changes} == {cause}, (numpy, harness, lqr)

@@ -27,8 +27,9 @@ def _bin(venv: Path) -> Path:
 @pytest.fixture(scope="module")
 def wheel_bin(tmp_path_factory) -> Path:
     """The bin folder of a fresh venv holding the suite from a wheel built from this
-    checkout; its dependencies are this environment's (a path line appended after the
-    install: no network, and this environment's editable suite stays invisible)."""
+    checkout (pip builds it in an isolated environment: setuptools from the package
+    index); its dependencies are this environment's (a path line appended after the
+    install, so this environment's editable suite stays invisible)."""
     work = tmp_path_factory.mktemp("wheel")
     src = work / "src"
     shutil.copytree(ROOT, src, ignore=lambda _d, names: [
@@ -67,7 +68,7 @@ def test_the_gate_in_a_scratch_repository_passes_and_fails_on_a_regression(
     (repo / "reports").mkdir(parents=True)
     (repo / "reports" / "ci.toml").write_text(
         'preset = "default"\nalgorithms = ["none", "lqr"]\ndatasets = ["thesis_step"]\n'
-        'out = "reports/ci"\ntimeseries = "none"\n')
+        'out = "reports/ci"\ntimeseries = "none"\njobs = 1\n')
     env = {**os.environ, **wf["env"], "CUEBENCH_INSTALL": "",
            "PATH": f"{wheel_bin}{os.pathsep}{os.environ.get('PATH', '')}",
            "GITHUB_STEP_SUMMARY": str(tmp_path / "summary.md"), "MPLBACKEND": "Agg"}

@@ -183,7 +183,7 @@ def test_both_workflows_validate_against_the_github_workflow_schema(tmp_path) ->
     exe = shutil.which("check-jsonschema") or str(Path(sys.executable).parent
                                                   / "check-jsonschema")
     files = sorted(str(p) for p in WORKFLOWS.glob("*.yml"))
-    assert len(files) == 2
+    assert {Path(f).name for f in files} >= {"cuebench-gate.yml", "release.yml"}
     proc = subprocess.run([exe, "--builtin-schema", "vendor.github-workflows", *files],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -198,13 +198,17 @@ def test_both_workflows_validate_against_the_github_workflow_schema(tmp_path) ->
 def test_the_gate_runs_once_per_pull_request_read_only_and_cached() -> None:
     wf = _load_workflow("cuebench-gate.yml")
     on = wf[True] if True in wf else wf["on"]  # YAML 1.1 reads the key `on` as true
-    assert "pull_request" in on and on["push"] == {"branches": ["main"]}
+    assert "pull_request" in on and on["push"]["branches"] == ["main"]  # no PR twice
+    assert on["push"]["tags"] == ["v*"]
     assert wf["permissions"] == {"contents": "read"}
     assert "pull_request.number" in wf["concurrency"]["group"]
     setup = next(s for s in wf["jobs"]["gate"]["steps"]
                  if s.get("uses", "").startswith("actions/setup-python"))
     assert setup["with"]["cache"] == "pip"
-    assert setup["with"]["cache-dependency-path"].endswith("/constraints.txt")
+    keys = setup["with"]["cache-dependency-path"].splitlines()
+    assert keys[0] == "${{ env.CUEBENCH_BASELINE }}/constraints.txt"
+    assert "cancel-in-progress" in wf["concurrency"]
+    assert "pull_request" in str(wf["concurrency"]["cancel-in-progress"])  # main finishes
     install = next(s["run"] for s in wf["jobs"]["gate"]["steps"] if s.get("name") == "Install")
     assert '-c "$CUEBENCH_BASELINE/constraints.txt"' in install
     assert '"$CUEBENCH_SUITE"' in install

@@ -138,9 +138,11 @@ def test_every_string_is_escaped(runs, tmp_path) -> None:
     path = tmp_path / "h.sqlite"
     lb = json.loads((runs["r1"] / "leaderboard.json").read_text())
     evil = '<script>alert("x")</script>'
+    attr = '"><img src=x onerror=alert(1)>'  # a value that would close a data-v attribute
     for e in lb["ranking"]:
         e["label"] = e["label"] + evil
-        e["groups"] = {evil: next(iter(e["groups"].values()))}
+        e["groups"] = {evil: next(iter(e["groups"].values())), "bad": "not a table"}
+        e["ok"], e["step_time_p99_us"], e["success_rate"] = attr, attr, True
     add_run(path, runs["r1"], lb, release="<b>v1</b>")
     out = tmp_path / "site"
     assert main(["site", str(out), "--store", str(path)]) == 0
@@ -148,6 +150,8 @@ def test_every_string_is_escaped(runs, tmp_path) -> None:
     assert evil not in index and "<b>v1</b>" not in index
     assert "&lt;script&gt;alert(&quot;x&quot;)&lt;/script&gt;" in index
     assert index.count("<script>") == 1  # the sorter only
+    assert "<img src=x" not in index and "onerror=alert(1)>" not in index
+    assert 'data-v="True"' not in index  # a bool is no sort key
 
 
 def test_a_rebuild_keeps_the_users_files_and_a_foreign_folder_is_refused(
@@ -236,3 +240,16 @@ def test_site_renders_and_sorts_in_headless_chromium(site, tmp_path) -> None:
         after = [float(v or "nan") for v, _t in _column(parsed, table, "sgm")]
         assert after == sorted(before, reverse=order == "desc")
         assert after != before  # the script really moved the rows
+
+
+def test_a_site_or_plot_that_cannot_be_written_is_one_line(store, tmp_path, capsys) -> None:
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    for args in (["site", str(blocker / "site"), "--store", str(store)],
+                 ["history", "plot", "--store", str(store), "--out",
+                  str(blocker / "h.png")],
+                 ["history", "add", str(store.parent), "--store", str(blocker / "h.sqlite")]):
+        capsys.readouterr()
+        assert main(args) == 2, args
+        err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+        assert len(err) == 1 and err[0].startswith("cuebench "), (args, err)
