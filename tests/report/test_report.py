@@ -19,8 +19,19 @@ from cueing_bench.runs.runner import RunConfig, run
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cueing_bench", *args], capture_output=True,
-                          text=True)
+    """``cuebench ARGS`` in this process (compare, baseline and report start in a second
+    here; the console script's own start-up and one-line errors are tested in
+    tests/test_cli.py and tests/guarantees/)."""
+    import contextlib
+    import io
+
+    from cueing_bench.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(list(args))
+    return subprocess.CompletedProcess(["cuebench", *args], code, out.getvalue(),
+                                       err.getvalue())
 
 
 @pytest.fixture(scope="module")
