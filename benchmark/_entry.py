@@ -15,6 +15,7 @@ import signal
 import sys
 
 from cueing_bench.errors import INTERRUPTED, INTERRUPTED_MESSAGE
+from cueing_bench.registry import caused_by_interrupt
 
 __all__ = ["main"]
 
@@ -26,19 +27,6 @@ def _leave(code: int) -> None:
     os._exit(code)
 
 
-def _interrupted(exc: BaseException) -> bool:
-    """The exception is, or was caused by, a Ctrl-C: a C extension whose import is
-    interrupted raises ``ImportError`` from the ``KeyboardInterrupt``."""
-    seen: set[int] = set()
-    cur: BaseException | None = exc
-    while cur is not None and id(cur) not in seen:
-        if isinstance(cur, KeyboardInterrupt):
-            return True
-        seen.add(id(cur))
-        cur = cur.__cause__ or cur.__context__
-    return False
-
-
 def main() -> int:
     """Run ``cuebench`` (``cueing_bench.cli.main``) and return its exit code."""
     try:
@@ -47,7 +35,7 @@ def main() -> int:
         code = cli_main()
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # done: a late Ctrl-C changes nothing
     except (KeyboardInterrupt, ImportError) as exc:
-        if not _interrupted(exc):
+        if not caused_by_interrupt(exc):
             raise
         with contextlib.suppress(Exception):
             print(f"cuebench: {INTERRUPTED_MESSAGE}", file=sys.stderr)

@@ -34,10 +34,10 @@ import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from importlib import metadata
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, NoReturn, TypeVar
 
-__all__ = ["BUILTIN_DISTRIBUTION", "EntrySpec", "PluginWarning", "Registry", "did_you_mean",
-           "import_path", "import_target"]
+__all__ = ["BUILTIN_DISTRIBUTION", "EntrySpec", "PluginWarning", "Registry",
+           "caused_by_interrupt", "did_you_mean", "import_path", "import_target"]
 
 #: The distribution whose entries are the built-in ones.
 BUILTIN_DISTRIBUTION = "cueing-bench"
@@ -109,16 +109,12 @@ def import_target(target: str, *, what: str, error: Callable[[str], Exception]) 
         sys.path.insert(0, cwd)  # resolve against the current directory, as python -m does
     try:
         module = importlib.import_module(module_name)
-    except ModuleNotFoundError as exc:
-        if exc.name is not None and module_name.startswith(exc.name):
-            raise error(f"{what}: cannot import module {module_name!r} (not found from "
-                        f"{cwd}; add its folder to PYTHONPATH or install its package)"
-                        ) from None
-        raise error(f"{what}: cannot import module {module_name!r} "
-                    f"({type(exc).__name__}: {exc})") from None
+    except KeyboardInterrupt:
+        raise
     except Exception as exc:
-        raise error(f"{what}: cannot import module {module_name!r} "
-                    f"({type(exc).__name__}: {exc})") from None
+        if caused_by_interrupt(exc):  # Ctrl-C inside a C extension's import: an interrupt
+            raise KeyboardInterrupt from exc
+        _import_failed(error, what, module_name, cwd, exc)
     obj: Any = module
     for part in attr.split("."):
         try:
@@ -248,3 +244,27 @@ class Registry(Generic[T]):
                 continue
             good.append(spec)
         return good, bad
+
+
+def caused_by_interrupt(exc: BaseException) -> bool:
+    """The exception is, or was caused by, a Ctrl-C: a C extension whose import is
+    interrupted raises ``ImportError`` from the ``KeyboardInterrupt``."""
+    seen: set[int] = set()
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        if isinstance(cur, KeyboardInterrupt):
+            return True
+        seen.add(id(cur))
+        cur = cur.__cause__ or cur.__context__
+    return False
+
+
+def _import_failed(error: Callable[[str], Exception], what: str, module_name: str, cwd: str,
+                   exc: Exception) -> NoReturn:
+    """Raise the one-line error of a module that cannot be imported."""
+    if (isinstance(exc, ModuleNotFoundError) and exc.name is not None
+            and module_name.startswith(exc.name)):
+        raise error(f"{what}: cannot import module {module_name!r} (not found from "
+                    f"{cwd}; add its folder to PYTHONPATH or install its package)") from None
+    raise error(f"{what}: cannot import module {module_name!r} "
+                f"({type(exc).__name__}: {exc})") from None

@@ -21,9 +21,12 @@ The guarantees (README, "What a run guarantees"):
 
 from __future__ import annotations
 
+import contextlib
+import signal
 import sys
+import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -57,11 +60,35 @@ class RunSummary:
         return 0 if self.n_failed == 0 else 1
 
 
+@contextlib.contextmanager
+def _sigint_deferred() -> Iterator[None]:
+    """Hold a Ctrl-C until the block ends, then raise it. numba's compiler and its cache
+    call back into Python from C, where a ``KeyboardInterrupt`` is swallowed and printed
+    as a traceback ("Exception ignored ..."); deferred, it interrupts the run at the
+    next line instead (exit 130, nothing written)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, _frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if not caught:
+        return
+    if callable(previous):  # Python's default handler raises KeyboardInterrupt
+        previous(signal.SIGINT, None)
+    elif previous == signal.SIG_DFL:
+        raise KeyboardInterrupt
+
+
 def make_executor(cfg: RunConfig) -> Executor:
     """The executor a run configuration asks for (``local`` or ``dask``), after the flap
     drive's kernel is compiled or loaded from its cache here, once, so that no worker
     compiles it (the first run after an install says what that cost, on stderr)."""
-    notice = flap_kernel.compile_notice()
+    with _sigint_deferred():  # a Ctrl-C while numba compiles: raised when it is done
+        notice = flap_kernel.compile_notice()
     if notice:
         print(notice, file=sys.stderr)
     if cfg.executor == "dask":

@@ -358,8 +358,9 @@ def test_a_failed_metadata_write_saves_the_rows_before_it_and_counts_them(
     assert len(read_results(tmp_path)) == 3
 
 
-def test_an_import_interrupted_by_ctrl_c_counts_as_the_interrupt() -> None:
-    from cueing_bench._entry import _interrupted
+def test_an_import_interrupted_by_ctrl_c_counts_as_the_interrupt(tmp_path,
+                                                                 monkeypatch) -> None:
+    from cueing_bench.registry import caused_by_interrupt, import_target
 
     try:
         try:
@@ -367,5 +368,40 @@ def test_an_import_interrupted_by_ctrl_c_counts_as_the_interrupt() -> None:
         except KeyboardInterrupt as ki:
             raise ImportError("initialization failed") from ki  # a C extension's import
     except ImportError as exc:
-        assert _interrupted(exc)
-    assert not _interrupted(ImportError("no module named x"))
+        assert caused_by_interrupt(exc)
+    assert not caused_by_interrupt(ImportError("no module named x"))
+    # an algorithm module whose import is interrupted so: the interrupt, never the
+    # one-line "cannot import module" error (which would exit 2 and let a half-imported
+    # C extension crash the interpreter's shutdown)
+    (tmp_path / "ctrl_c_mod.py").write_text(
+        "try:\n    raise KeyboardInterrupt\nexcept KeyboardInterrupt as ki:\n"
+        "    raise ImportError('initialization failed') from ki\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(KeyboardInterrupt):
+        import_target("ctrl_c_mod:Thing", what="algorithm 'x'", error=ValueError)
+    (tmp_path / "broken_mod.py").write_text("raise ImportError('really broken')\n")
+    with pytest.raises(ValueError, match="cannot import module 'broken_mod'"):
+        import_target("broken_mod:Thing", what="algorithm 'x'", error=ValueError)
+
+
+def test_ctrl_c_while_the_kernel_compiles_is_raised_after_it(monkeypatch) -> None:
+    """numba calls back into Python from C while it compiles and caches: a Ctrl-C there
+    would be swallowed and printed; the runner holds it until the compile is done."""
+    import os
+    import signal as sig
+
+    from cueing_bench.runs import runner
+
+    done = []
+
+    def compile_with_a_ctrl_c() -> None:
+        os.kill(os.getpid(), sig.SIGINT)  # delivered in the middle of the "compile"
+        done.append("compiled")
+
+    monkeypatch.setattr(runner.flap_kernel, "compile_notice", compile_with_a_ctrl_c)
+    from cueing_bench.runs.config import RunConfig
+
+    with pytest.raises(KeyboardInterrupt):
+        runner.make_executor(RunConfig(algorithms=["none"], datasets=["thesis_step"]))
+    assert done == ["compiled"]  # the compile ran to its end first
+    assert sig.getsignal(sig.SIGINT) is sig.default_int_handler
