@@ -367,20 +367,56 @@ def _pathways(sens: dict[str, Any], refs: set[str], title_suffix: str) -> Figure
 
 
 def _cd_diagram(tests: dict[str, Any], title_suffix: str) -> Figure | None:
+    """Critical-difference diagram (Demsar 2006): mean ranks on a top axis, each label
+    joined to its rank by an elbow (the better half on the left), and one bar per group
+    of labels the Nemenyi test does not separate (:func:`nemenyi_cliques`), bars stacked
+    so that none overlaps another on its level."""
     if not tests or tests.get("nemenyi_p") is None:
         return None
-    import scikit_posthocs  # lazily: it imports seaborn and pyplot
+    from cueing_bench.scoring.stats import nemenyi_cliques
 
-    labels = tests["labels"]
-    ranks = pd.Series({lb: tests["mean_rank"][lb] for lb in labels})
-    sig = pd.DataFrame(tests["nemenyi_p"], index=labels, columns=labels)
+    labels = list(tests["labels"])
+    rank = {lb: float(tests["mean_rank"][lb]) for lb in labels}
+    cliques = [c for c in nemenyi_cliques(labels, tests["nemenyi_p"], tests["alpha"])
+               if len(c) > 1]
+    bars = sorted((min(rank[x] for x in c), max(rank[x] for x in c)) for c in cliques)
+    levels: list[list[tuple[float, float]]] = []
+    placed: list[tuple[float, float, int]] = []
+    for lo, hi in bars:
+        for i, taken in enumerate(levels):
+            if not any(lo <= b and a <= hi for a, b in taken):
+                taken.append((lo, hi))
+                placed.append((lo, hi, i))
+                break
+        else:
+            levels.append([(lo, hi)])
+            placed.append((lo, hi, len(levels) - 1))
+    ordered = sorted(labels, key=lambda lb: rank[lb])
+    split = (len(ordered) + 1) // 2
+    left, right = ordered[:split], ordered[split:][::-1]
+    lo_r, hi_r = rank[ordered[0]], rank[ordered[-1]]
+    span = max(hi_r - lo_r, 1.0)
+    margin = 0.1 * span
     fig, ax = _figure(7.5, 1.9 + 0.22 * len(labels))
-    scikit_posthocs.critical_difference_diagram(
-        ranks, sig, ax=ax, alpha=tests["alpha"], label_props={"fontsize": 8},
-        label_fmt_left="{label} ({rank:.3g})", label_fmt_right="({rank:.3g}) {label}")
-    lo, hi = float(ranks.min()), float(ranks.max())
-    span = max(hi - lo, 1.0)
-    ax.set_xlim(lo - 0.35 * span, hi + 0.35 * span)  # room for the labels beside the ranks
+    for spine in ("right", "left", "bottom"):
+        ax.spines[spine].set_visible(False)
+    ax.yaxis.set_visible(False)
+    ax.xaxis.set_ticks_position("top")
+    ax.spines["top"].set_position("zero")
+    for lo, hi, level in placed:
+        ax.plot([lo, hi], [-level - 1, -level - 1], color="k", lw=2, zorder=3)
+    y = -len(levels) - 1
+    for side, members, x_text, ha in (("left", left, lo_r - margin, "right"),
+                                      ("right", right, hi_r + margin, "left")):
+        for k, lb in enumerate(members):
+            yk = y - k
+            color = f"C{labels.index(lb) % 10}"
+            ax.plot([x_text, rank[lb], rank[lb]], [yk, yk, 0], color=color, lw=1)
+            ax.scatter([rank[lb]], [0], color=color, zorder=3, s=14)
+            text = (f"{lb} ({rank[lb]:.3g})" if side == "left" else f"({rank[lb]:.3g}) {lb}")
+            ax.text(x_text, yk, text, ha=ha, va="center", fontsize=8, color=color)
+    ax.set_ylim(y - max(len(left), len(right)), 0.8)
+    ax.set_xlim(lo_r - 0.35 * span, hi_r + 0.35 * span)  # room for the labels
     p = tests.get("p_value")
     cd = tests.get("critical_difference")
     cd_text = f", critical difference {cd:.3g} ranks" if cd is not None else ""

@@ -5,8 +5,10 @@ depends on the average chosen.
 All functions take a *score matrix*: a DataFrame with one row per algorithm label and one
 column per dataset, each cell the value that algorithm is scored with on that dataset
 (lower is better; NaN where it was not run). Nothing here reads files or live objects.
-The tests are not written by hand: the Friedman test is ``scipy.stats.friedmanchisquare``
-and the pairwise post-hoc test is ``scikit_posthocs.posthoc_nemenyi_friedman``.
+The Friedman test is ``scipy.stats.friedmanchisquare``; the Nemenyi post-hoc p-values
+(:func:`nemenyi_friedman_pvalues`) are Demsar's statistic on scipy's studentized range
+distribution (the tests compare them with scikit-posthocs 0.19, which the suite used
+before, to 1e-9).
 """
 
 from __future__ import annotations
@@ -28,7 +30,9 @@ __all__ = [
     "complete_block",
     "friedman_nemenyi",
     "kendall_tau",
+    "nemenyi_cliques",
     "nemenyi_critical_difference",
+    "nemenyi_friedman_pvalues",
     "paired_sgm_ratio",
     "resample_indices",
     "shifted_geometric_mean",
@@ -293,11 +297,68 @@ def friedman_nemenyi(matrix: pd.DataFrame, *, rtol: float = TIE_RTOL,
         res = scipy.stats.friedmanchisquare(*data)
     out["statistic"] = float(res.statistic)
     out["p_value"] = float(res.pvalue)
-    import scikit_posthocs  # lazily: it imports seaborn and pyplot
-
-    pvals = scikit_posthocs.posthoc_nemenyi_friedman(data.T)
-    out["nemenyi_p"] = [[float(pvals.iat[i, j]) for j in range(k)] for i in range(k)]
+    pvals = nemenyi_friedman_pvalues(data.T)
+    out["nemenyi_p"] = [[float(pvals[i, j]) for j in range(k)] for i in range(k)]
     return out
+
+
+def nemenyi_friedman_pvalues(blocks: Any) -> np.ndarray:
+    """Pairwise p-values of the Nemenyi post-hoc test after a Friedman test (Demsar
+    2006): ranks within each block (ties averaged), the mean rank ``R_i`` of each group,
+    ``q = |R_i - R_j| / sqrt(k (k + 1) / (6 N))`` and ``p = P(Q > q sqrt(2))`` for the
+    studentized range with ``k`` groups and infinite degrees of freedom
+    (:data:`scipy.stats.studentized_range`).
+
+    Parameters
+    ----------
+    blocks : array_like, shape (N, k)
+        One row per block (dataset), one column per group (algorithm).
+
+    Returns
+    -------
+    ndarray, shape (k, k)
+        Symmetric, 1 on the diagonal.
+    """
+    values = np.asarray(blocks, dtype=float)
+    n, k = values.shape
+    mean_ranks = scipy.stats.rankdata(values, axis=1, method="average").mean(axis=0)
+    upper = np.triu_indices(k, 1)
+    q = np.abs(mean_ranks[upper[0]] - mean_ranks[upper[1]]) / math.sqrt(
+        k * (k + 1.0) / (6.0 * n))
+    p = np.ones((k, k))
+    p[upper] = scipy.stats.studentized_range.sf(q * math.sqrt(2.0), k, np.inf)
+    p[(upper[1], upper[0])] = p[upper]
+    return p
+
+
+def nemenyi_cliques(labels: list[str], pvalues: Any, alpha: float) -> list[set[str]]:
+    """The groups of labels the Nemenyi test does not separate: the maximal cliques of
+    the graph that joins two labels when their p-value is not below ``alpha`` (a
+    critical-difference diagram draws one bar per clique of two or more).
+
+    Bron-Kerbosch with pivoting, in the labels' order, so the cliques come out in a
+    fixed order.
+    """
+    p = np.asarray(pvalues, dtype=float)
+    joined = {a: {b for j, b in enumerate(labels) if j != i and not p[i, j] < alpha}
+              for i, a in enumerate(labels)}
+    order = {lb: i for i, lb in enumerate(labels)}
+    found: list[set[str]] = []
+
+    def expand(clique: set[str], candidates: set[str], visited: set[str]) -> None:
+        if not candidates and not visited:
+            found.append(clique)
+            return
+        pivot = max(candidates | visited,
+                    key=lambda v: (len(candidates & joined[v]), -order[v]))
+        for v in sorted(candidates - joined[pivot], key=order.__getitem__):
+            expand(clique | {v}, candidates & joined[v], visited & joined[v])
+            candidates = candidates - {v}
+            visited = visited | {v}
+
+    if labels:
+        expand(set(), set(labels), set())
+    return found
 
 
 def kendall_tau(a: Any, b: Any) -> float:
