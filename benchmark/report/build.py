@@ -379,8 +379,10 @@ def _blocks(out: Path, results: pd.DataFrame, meta: dict[str, Any], lb: dict[str
             b.append(("img", (name, caption)))
     if tex:
         b.append(("h2", "LaTeX tables"))
-        b.append(_p("Booktabs tables (\\usepackage{booktabs}) of the leaderboard, the "
-                    "aggregation sensitivity and every metric are in tables/: ",
+        b.append(_p("Booktabs tables (\\usepackage{booktabs}) of the leaderboard "
+                    "(leaderboard.tex fits one column of a two-column article; "
+                    "leaderboard_full.tex is the whole table), the aggregation "
+                    "sensitivity and every metric are in tables/: ",
                     Text(", ".join(tex)), "."))
     b.append(("h2", "Studies of record"))
     b.append(_p("The suite's own measurements, in its repository ", Text(REPOSITORY_URL),

@@ -17,8 +17,9 @@ from cueing_bench.report.manifest import SuiteFiles
 from cueing_bench.results.table import atomic_write, row_label
 from cueing_bench.scoring.metrics import METRICS, QUALITY_COLUMNS
 
-__all__ = ["aggregation_frame", "fmt", "interval", "leaderboard_frame", "metric_frame",
-           "pathway_frame", "sensitivity_frame", "write_latex_tables"]
+__all__ = ["aggregation_frame", "compact_leaderboard_frame", "fmt", "interval",
+           "leaderboard_frame", "metric_frame", "pathway_frame", "sensitivity_frame",
+           "write_latex_tables"]
 
 
 def fmt(v: Any, digits: int = 4) -> str:
@@ -33,10 +34,30 @@ def fmt(v: Any, digits: int = 4) -> str:
 
 
 def interval(pair: Any, digits: int = 3) -> str:
-    """``lo-hi`` of a ``[lo, hi]`` pair (``-`` when undefined)."""
+    """``[lo, hi]`` of a ``[lo, hi]`` pair (``-`` when undefined; brackets, not a hyphen,
+    which would read as a minus sign)."""
     if not pair or pair[0] is None or pair[1] is None:
         return "-"
-    return f"{float(pair[0]):.{digits}g}-{float(pair[1]):.{digits}g}"
+    return f"[{float(pair[0]):.{digits}g}, {float(pair[1]):.{digits}g}]"
+
+
+def compact_leaderboard_frame(lb: dict[str, Any], problem_hash: str, *,
+                              max_groups: int = 3) -> pd.DataFrame:
+    """The leaderboard of one problem configuration narrow enough for one column of a
+    two-column article: the algorithm, its headline score with the 95 % interval as
+    ``x [lo, hi]``, and at most ``max_groups`` group scores without intervals."""
+    entries = [e for e in lb.get("ranking", []) if e.get("problem_hash") == problem_hash]
+    groups = [g for g in ("synthetic", "flight")
+              if any(g in e.get("groups", {}) for e in entries)]
+    groups += sorted({g for e in entries for g in e.get("groups", {})} - set(groups))
+    rows = []
+    for e in entries:
+        row = {"algorithm": e["label"],
+               "score [95 % CI]": f"{fmt(e.get('score'), 3)} {interval(e.get('score_ci95'))}"}
+        for g in groups[:max_groups]:
+            row[g] = fmt(e.get("groups", {}).get(g, {}).get("score"), 3)
+        rows.append(row)
+    return pd.DataFrame(rows)
 
 
 def _rank_text(e: dict[str, Any]) -> str:
@@ -193,11 +214,27 @@ def metric_frame(results: pd.DataFrame, metric: str, problem_hash: str) -> pd.Da
     return out.reset_index()
 
 
+def _numeric_column(values: pd.Series) -> bool:
+    """A column of numbers (``-`` for empty, an interval or a unit allowed after them):
+    right-aligned in LaTeX."""
+    def number(text: str) -> bool:
+        head = text.split(" ", 1)[0].rstrip("%")
+        try:
+            float(head)
+        except ValueError:
+            return head == "-" or text.startswith("[")
+        return True
+
+    cells = [str(v) for v in values]
+    return bool(cells) and all(number(c) for c in cells) and any(c != "-" for c in cells)
+
+
 def _latex(frame: pd.DataFrame, caption: str, label: str) -> str:
     styler = frame.style.hide(axis="index")
     styler = styler.format(escape="latex").format_index(escape="latex", axis=1)
+    spec = "".join("r" if _numeric_column(frame[c]) else "l" for c in frame.columns)
     return str(styler.to_latex(hrules=True, caption=caption, label=label,
-                               position_float="centering", column_format="l" * frame.shape[1]))
+                               position_float="centering", column_format=spec))
 
 
 def _write_text(path: Path, text: str) -> None:
@@ -209,8 +246,10 @@ def _write_text(path: Path, text: str) -> None:
 
 def write_latex_tables(out: Path, results: pd.DataFrame, lb: dict[str, Any]) -> list[str]:
     """Write ``tables/*.tex`` (booktabs: ``\\toprule``, ``\\midrule``, ``\\bottomrule``;
-    needs ``\\usepackage{booktabs}``): per problem configuration the leaderboard, the
-    aggregation sensitivity and one table per quality metric. Only the previous build's
+    needs ``\\usepackage{booktabs}``): per problem configuration the compact leaderboard
+    (``leaderboard.tex``: one column of a two-column article), the full one
+    (``leaderboard_full.tex``), the aggregation sensitivity and one table per quality
+    metric; numbers right-aligned. Only the previous build's
     files are deleted (``tables/.cuebench-manifest.json``). Returns the file names."""
     files = SuiteFiles(Path(out) / "tables")
     files.clear_previous()
@@ -222,9 +261,13 @@ def write_latex_tables(out: Path, results: pd.DataFrame, lb: dict[str, Any]) -> 
             suffix = f"__{p_hash[:8]}" if multi else ""
             where = f" (problem {p_hash[:8]})" if multi else ""
             jobs: list[tuple[str, pd.DataFrame, str]] = [
-                (f"leaderboard{suffix}", leaderboard_frame(lb, p_hash, full=False),
-                 f"Leaderboard{where}: shifted geometric mean of sensed\\_nrmse with 95 \\% "
-                 "bootstrap intervals over datasets"),
+                (f"leaderboard{suffix}", compact_leaderboard_frame(lb, p_hash),
+                 f"Leaderboard{where}: normalised score (1 = the best) with its 95 \\% "
+                 "bootstrap interval over datasets, and the score per dataset group"),
+                (f"leaderboard_full{suffix}", leaderboard_frame(lb, p_hash, full=False),
+                 f"Leaderboard{where}: scores and shifted geometric means of "
+                 f"{str(lb.get('metric', 'cue_nrmse')).replace('_', chr(92) + '_')} "
+                 "with 95 \\% bootstrap intervals over datasets"),
                 (f"aggregation{suffix}", aggregation_frame(lb, p_hash),
                  f"Aggregation sensitivity{where}: ranks under four averages"),
             ]

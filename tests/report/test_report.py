@@ -203,7 +203,7 @@ def test_report_opens_with_a_summary_and_writes_booktabs_tables(run_dir) -> None
     best = next(e for e in lb["ranking"] if e["rank"] == 1)
     assert f"Best on all 2 datasets: **{best['label']}**" in summary
     lo, hi = best["sgm_ci95"]
-    assert f"{lo:.3g}-{hi:.3g}" in summary  # the interval of the best
+    assert f"[{lo:.3g}, {hi:.3g}]" in summary  # the interval of the best, in brackets
     assert "median sensed_corr" in summary and "median lag_s" in summary
     assert "Best on synthetic 2 datasets" in summary
     page = (run_dir / "report.html").read_text()
