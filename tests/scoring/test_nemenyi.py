@@ -78,11 +78,11 @@ def test_friedman_nemenyi_reports_them() -> None:
 
 
 def test_the_diagram_draws_one_bar_per_clique_and_keeps_its_text_inside(tmp_path) -> None:
-    from cueing_bench.report.figures import _cd_diagram
+    from cueing_bench.report.cd_diagram import critical_difference_figure
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     matrix = pd.DataFrame(SCORES, index=LABELS, columns=[f"d{j}" for j in range(12)])
-    fig = _cd_diagram(friedman_nemenyi(matrix, rtol=0.0), "")
+    fig = critical_difference_figure(friedman_nemenyi(matrix, rtol=0.0), "")
     assert fig is not None
     ax = fig.axes[0]
     bars = [ln for ln in ax.lines if ln.get_linewidth() == 2]
