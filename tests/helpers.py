@@ -98,3 +98,26 @@ def __getattr__(name):
     if name == "FlakyOsqp":
         return flaky_osqp_class()
     raise AttributeError(name)
+
+
+def headless_chromium(tmp_path) -> tuple[str, list[str]]:
+    """The headless chromium of the browser tests and its flags (a profile in
+    ``tmp_path``): a failure in CI when it is missing (.ci/run installs it), a skip
+    elsewhere."""
+    import os
+    import shutil
+
+    import pytest
+
+    browser = next((shutil.which(n) for n in (os.environ.get("CHROMIUM"), "chromium",
+                                               "chromium-browser") if n and shutil.which(n)),
+                   None)
+    if browser is None:
+        if os.environ.get("CI"):
+            pytest.fail("chromium is missing in CI (.ci/run installs it)")
+        pytest.skip("chromium not installed (CI installs Debian's chromium)")
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+             "--disable-background-networking", "--disable-component-update",
+             "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}",
+             "--virtual-time-budget=10000", "--enable-logging=stderr", "--v=0"]
+    return browser, flags

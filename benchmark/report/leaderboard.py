@@ -36,6 +36,7 @@ import numpy as np
 import pandas as pd
 from cueing_bench.errors import ResultsError
 from cueing_bench.model.perception import BUILTIN_MODELS
+from cueing_bench.results.table import finite_or_none as _num
 from cueing_bench.results.table import read_meta, read_results, row_label, write_json
 from cueing_bench.scoring.functions import cue_nrmse
 from cueing_bench.scoring.metrics import HEADLINE, QUALITY_COLUMNS
@@ -227,14 +228,6 @@ def sensitivity(table: pd.DataFrame, references: set[str]) -> dict[str, list[dic
 
 def _pair(lo: Any, hi: Any) -> list[float | None]:
     return [_num(lo), _num(hi)]
-
-
-def _num(v: Any) -> float | None:
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        return None
-    return x if math.isfinite(x) else None
 
 
 def _scores(matrix: pd.DataFrame, ranked: list[str],

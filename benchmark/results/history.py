@@ -22,7 +22,6 @@ corrupting the file; the rollback journal (not WAL) keeps the store one file.
 from __future__ import annotations
 
 import json
-import math
 import sqlite3
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
@@ -32,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from cueing_bench.errors import ResultsError
-from cueing_bench.results.table import json_text, read_meta
+from cueing_bench.results.table import finite_or_none, json_text, read_meta
 
 __all__ = [
     "APPLICATION_ID",
@@ -328,17 +327,9 @@ def _utc(text: Any, where: Path) -> str:
     return when.astimezone(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
-def _num(v: Any) -> float | None:
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        return None
-    return x if math.isfinite(x) else None
-
-
 def _ci(v: Any) -> tuple[float | None, float | None]:
     if isinstance(v, (list, tuple)) and len(v) == 2:
-        return _num(v[0]), _num(v[1])
+        return finite_or_none(v[0]), finite_or_none(v[1])
     return None, None
 
 
@@ -365,8 +356,8 @@ def _score_rows(entry_id: int, lb: Mapping[str, Any], where: Path) -> list[tuple
             rank = v.get("rank")
             n = v.get("n_datasets")
             rows.append((*key, scope, name, rank if isinstance(rank, int) else None,
-                         n if isinstance(n, int) else None, _num(v.get("score")),
-                         *_ci(v.get("score_ci95")), _num(v.get("sgm")),
+                         n if isinstance(n, int) else None, finite_or_none(v.get("score")),
+                         *_ci(v.get("score_ci95")), finite_or_none(v.get("sgm")),
                          *_ci(v.get("sgm_ci95"))))
     return rows
 

@@ -40,6 +40,7 @@ __all__ = [
     "RowKey",
     "atomic_write",
     "file_hash",
+    "finite_or_none",
     "read_meta",
     "read_results",
     "row_label",
@@ -359,3 +360,13 @@ class ResultsTable:
         """Atomically write ``results.csv``."""
         frame = self.frame()
         atomic_write(self.path, lambda p: frame.to_csv(p, index=False, float_format="%.17g"))
+
+
+def finite_or_none(v: Any) -> float | None:
+    """``v`` as a finite float, or None (unparseable, NaN or infinite): how a number read
+    from a results or leaderboard file is stored in JSON and the history."""
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None

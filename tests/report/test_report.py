@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 from cueing_bench.report.leaderboard import shifted_geometric_mean
 from cueing_bench.runs.runner import RunConfig, run
+from helpers import headless_chromium
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
@@ -157,24 +158,9 @@ def test_committed_baseline_matches_the_ci_config() -> None:
     assert pins == {k: v for k, v in meta["packages"].items() if v}
 
 
-def _chromium() -> str | None:
-    for name in (os.environ.get("CHROMIUM"), "chromium", "chromium-browser"):
-        if name and shutil.which(name):
-            return shutil.which(name)
-    return None
-
-
 @pytest.mark.browser
 def test_report_html_renders_in_headless_chromium(run_dir, tmp_path) -> None:
-    browser = _chromium()
-    if browser is None:
-        if os.environ.get("CI"):
-            pytest.fail("chromium is missing in CI (.ci/run installs it)")
-        pytest.skip("chromium not installed (CI installs Debian's chromium)")
-    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-             "--disable-background-networking", "--disable-component-update",
-             "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}",
-             "--virtual-time-budget=10000", "--enable-logging=stderr", "--v=0"]
+    browser, flags = headless_chromium(tmp_path)
     url = (run_dir / "report.html").resolve().as_uri()
     dom = subprocess.run([browser, *flags, "--dump-dom", url], capture_output=True, text=True,
                          timeout=120)

@@ -5,7 +5,6 @@ headless-browser check (images load, no console error, sorting works)."""
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import subprocess
 from html.parser import HTMLParser
@@ -15,6 +14,7 @@ import pytest
 from cueing_bench.cli import main
 from cueing_bench.report.manifest import MANIFEST
 from cueing_bench.results.history import add_run
+from helpers import headless_chromium
 from history_runs import make_runs
 
 
@@ -198,24 +198,9 @@ def test_a_failure_leaves_no_half_site(store, tmp_path, monkeypatch) -> None:
 
 
 # ---------------------------------------------------------------------- browser
-def _chromium() -> str | None:
-    for name in (os.environ.get("CHROMIUM"), "chromium", "chromium-browser"):
-        if name and shutil.which(name):
-            return shutil.which(name)
-    return None
-
-
 @pytest.mark.browser
 def test_site_renders_and_sorts_in_headless_chromium(site, tmp_path) -> None:
-    browser = _chromium()
-    if browser is None:
-        if os.environ.get("CI"):
-            pytest.fail("chromium is missing in CI (.ci/run installs it)")
-        pytest.skip("chromium not installed (CI installs Debian's chromium)")
-    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-             "--disable-background-networking", "--disable-component-update",
-             "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}",
-             "--virtual-time-budget=10000", "--enable-logging=stderr", "--v=0"]
+    browser, flags = headless_chromium(tmp_path)
     url = (site / "index.html").resolve().as_uri()
     n_img = (site / "index.html").read_text().count("<img ")
     assert n_img == 1
