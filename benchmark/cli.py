@@ -113,6 +113,9 @@ def _parser() -> argparse.ArgumentParser:
     tu = sub.add_parser("tune", help="equal-budget tuning (Optuna) on the training sets, "
                         "then default vs tuned on held-out sets (TUNE.toml)")
     tu.add_argument("spec", metavar="TUNE.toml")
+    tu.add_argument("--trials", type=int, default=None, metavar="N",
+                    help="trials per algorithm (overrides the file's trials; trial 0 is "
+                    "the defaults)")
     _spec_file_options(tu)
 
     k = sub.add_parser("check", help="check an algorithm (name or module:Class) against the "
@@ -335,11 +338,15 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from cueing_bench.runs.tune import TuneSpec, run_tune
+    from cueing_bench.runs.tune import TuneSpec, checked_trials, run_tune
 
     spec = TuneSpec.from_toml(args.spec)
     _apply_run_options(spec.run, args)
+    if args.trials is not None:
+        spec.trials = checked_trials(args.trials, "--trials")
     summary = run_tune(spec, progress=not args.quiet, verbose=bool(args.verbose))
+    for line in summary.warnings:
+        print(f"warning: {line}", file=sys.stderr)
     for algo, s in summary.held_out.items():
         print(f"{algo}: held-out SGM cue_nrmse {s['default_test']:.4g} (default) -> "
               f"{s['tuned_test']:.4g} (tuned)")

@@ -3,8 +3,11 @@
 Every algorithm gets the same number of trials (default 50) of a seeded Optuna TPE
 sampler over the parameters it declares ``tunable`` (bounds and scale, or choices), on the
 training datasets; its best parameters are then scored, beside its defaults, on held-out
-datasets it never saw. The defaults are a candidate too: when no trial beats them on the
-training objective, the tuned parameters are the defaults and ``tune.md`` says so. The
+datasets it never saw. The defaults are trial 0 of every study (:mod:`.tune_study`), so
+the tuned parameters are never worse than the defaults on the training objective; where
+a default lies outside the search space they are scored beside the study and the better
+of the two is kept, and ``tune.md`` says so. Tuned parameters worse than the defaults on
+the held-out sets are a warning (stderr and ``tune.md``). The
 objective is the leaderboard's: the shifted geometric mean
 (shift 0.01) of ``cue_nrmse`` over the training sets with something to cue (SPEC 12.2),
 a failed row counting as the
@@ -13,8 +16,10 @@ rows of every tuned algorithm and ``none``, computed first).
 
 Trials run on the run executors (local processes or Dask) in fixed-order batches of
 ``batch`` trials (ask, compute, tell), with the sampler re-seeded from ``(seed, batch)``,
-so a seed reproduces the study and a resumed study (Optuna's SQLite storage
-``tune.db`` in the out directory; finished rows are skipped) continues exactly. Outputs:
+so a seed reproduces the study and a study resumed at a batch boundary (Optuna's SQLite
+storage ``tune.db`` in the out directory; finished rows are skipped) continues exactly;
+batches end at multiples of ``batch`` trials, trial 0 (the defaults) included. Progress:
+``ALGO: trial k/N`` on stderr after every trial (``--trials N`` overrides the file). Outputs:
 ``tuned.toml`` (a run file that reproduces the tuned rows as variants) and ``tune.md``
 ("default vs tuned, held-out", with seeded bootstrap intervals over datasets).
 
@@ -39,26 +44,34 @@ Tune file::
 from __future__ import annotations
 
 import math
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from cueing_bench.data.catalog import builtin_datasets
 from cueing_bench.errors import ConfigError, RunInterrupted
-from cueing_bench.report.leaderboard import FAILURE_PENALTY, SHIFT, shifted_geometric_mean
-from cueing_bench.results.table import DEFAULT_VARIANT, atomic_write, write_json
+from cueing_bench.report.leaderboard import FAILURE_PENALTY, shifted_geometric_mean
 from cueing_bench.runs.config import RunConfig
 from cueing_bench.runs.planning import RunPlan, plan_run
 from cueing_bench.runs.runner import make_executor
 from cueing_bench.runs.store import ResultsDir, progress_printer
 from cueing_bench.runs.tasks import RowTask
+from cueing_bench.runs.tune_outputs import (
+    EDGE_FRAC,
+    TUNED,
+    at_bound,
+    idle_row,
+    sgm_interval,
+    write_outputs,
+)
 from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable, refuse_removed_parameters
 from cueing_bench.sim.algorithm_registry import get_algorithm
 from cueing_bench.tomlfile import read_toml
 
-__all__ = ["EDGE_FRAC", "TuneSpec", "TuneSummary", "at_bound", "run_tune", "sgm_interval"]
+__all__ = ["EDGE_FRAC", "MAX_TRIALS", "TUNED", "TuneSpec", "TuneSummary", "at_bound",
+           "checked_trials", "idle_row", "run_tune", "sgm_interval", "workers_of"]
 
 _RUN_KEYS = ("out", "preset", "problem", "jobs", "executor", "scheduler", "dask_workers",
              "budget_s", "timeseries")
@@ -66,23 +79,6 @@ _KEYS = (*_RUN_KEYS, "algorithms", "trials", "seed", "batch", "train", "test", "
          "params", "bootstrap", "defaults")
 #: Values of the tune file's ``defaults`` key.
 DEFAULTS_FROM = ("preset", "section5")
-TUNED = "tuned"
-
-
-def sgm_interval(values: Any, *, seed: int = 0, n_resamples: int = 2000
-                 ) -> tuple[float, float]:
-    """Seeded 95 % bootstrap interval of the shifted geometric mean over datasets (the
-    leaderboard's, :func:`cueing_bench.scoring.stats.bootstrap_sgm`)."""
-    import pandas as pd
-    from cueing_bench.scoring.stats import bootstrap_sgm
-
-    x = np.asarray(values, dtype=float)
-    if x.size < 2:
-        return (math.nan, math.nan)
-    b = bootstrap_sgm(pd.DataFrame([x], index=["x"]), shift=SHIFT, n_resamples=n_resamples,
-                      seed=seed)
-    lo, hi = b[["sgm_lo", "sgm_hi"]].to_numpy(dtype=float)[0]
-    return float(lo), float(hi)
 
 
 def _space_of(cls: type[CueingAlgorithm], where: str, override: Any) -> dict[str, Tunable]:
@@ -170,7 +166,7 @@ class TuneSpec:
                                   f"got {v!r}")
             return v
 
-        trials = integer("trials", 50, 1, 100000)
+        trials = checked_trials(data.get("trials", 50), f"{where}: trials")
         seed = integer("seed", 1, 0, 2**31 - 1)
         batch = data.get("batch")
         if batch is not None:
@@ -221,27 +217,21 @@ class TuneSpec:
                    spaces, {k: dict(v) for k, v in params.items()}, boot, defaults)
 
 
-#: A tuned value within this fraction of its range from a bound is flagged in tune.md.
-EDGE_FRAC = 0.02
+#: The largest number of trials per algorithm a tune file or ``--trials`` may ask for.
+MAX_TRIALS = 100000
 
 
-def at_bound(value: Any, space: Tunable, frac: float = EDGE_FRAC) -> bool:
-    """Whether a tuned numeric value ends within ``frac`` of its range from a bound
-    (measured in log space where the range is logarithmic); False for choices."""
-    if space.choices is not None or isinstance(value, bool) or space.low is None \
-            or space.high is None:
-        return False
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        return False
-    lo, hi = space.low, space.high
-    if space.log:
-        if v <= 0:
-            return True
-        v, lo, hi = math.log(v), math.log(lo), math.log(hi)
-    pos = (v - lo) / (hi - lo)
-    return pos <= frac or pos >= 1.0 - frac
+def checked_trials(value: Any, where: str) -> int:
+    """``value`` as a number of trials (1 to :data:`MAX_TRIALS`).
+
+    Raises
+    ------
+    ConfigError
+        Not an integer in range (the message names ``where``).
+    """
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_TRIALS:
+        raise ConfigError(f"{where} must be an integer from 1 to {MAX_TRIALS}, got {value!r}")
+    return value
 
 
 def _suggest(trial: Any, space: dict[str, Tunable]) -> dict[str, Any]:
@@ -265,6 +255,9 @@ class TuneSummary:
     held_out: dict[str, dict[str, float]]
     n_rows: int
     elapsed_s: float
+    #: one line each: an algorithm whose tuned parameters score worse than its
+    #: defaults on the held-out datasets
+    warnings: list[str] = field(default_factory=list)
 
 
 class _Tuner:
@@ -275,6 +268,7 @@ class _Tuner:
         self.executor = make_executor(spec.run)
         self.store = ResultsDir(Path(spec.run.out))
         self.penalty_ref: dict[str, float] = {}
+        self.studies = {}
 
     def plan(self, algorithms: list[str], variants: list[dict[str, Any]],
              datasets: list[str], with_defaults: bool) -> RunPlan:
@@ -306,7 +300,7 @@ class _Tuner:
         vals = []
         for t in tasks:
             row = self.store.table.find(t.key)
-            if _idle(row):  # nothing to cue: out of the objective, as out of the leaderboard
+            if idle_row(row):  # nothing to cue: out of the objective, as out of the leaderboard
                 continue
             good = (row is not None and row["status"] == "ok"
                     and row.get("cue_nrmse") is not None
@@ -317,6 +311,8 @@ class _Tuner:
 
     progress = True
     verbose = False
+    #: the finished Optuna study of each algorithm (for tune.md's figures)
+    studies: dict[str, Any]
 
 
 def _sampler(seed: int, batch_index: int) -> Any:
@@ -348,7 +344,7 @@ def run_tune(spec: TuneSpec, *, progress: bool = True, verbose: bool = False) ->
     # validate everything before writing: the plans of the default and held-out rows
     defaults_train = tuner.plan([*spec.algorithms, "none"], [], spec.train, True)
     tuner.plan(spec.algorithms, [], spec.test, True)
-    batch = spec.batch or _workers(spec)
+    batch = max(1, spec.batch or workers_of(spec))
     best: dict[str, dict[str, Any]] = {}
     try:
         tuner.executor.prepare(defaults_train.tasks)
@@ -363,16 +359,21 @@ def run_tune(spec: TuneSpec, *, progress: bool = True, verbose: bool = False) ->
                                                        float(value))
             storage = f"sqlite:///{(store.out / 'tune.db').resolve()}"
             kept: dict[str, tuple[float, float]] = {}
+            beside: dict[str, list[str]] = {}
             for algo in spec.algorithms:
-                best[algo], best_value = _tune_one(spec, tuner, algo, storage, batch)
+                cls_ = get_algorithm(algo)
+                base = (cls_.defaults if spec.defaults == "section5"
+                        else cls_.defaults_for(str(spec.run.preset)))
+                defaults = {k: base[k] for k in spec.spaces[algo]}
                 default_value = tuner.score([t for t in defaults_train.tasks
                                              if t.algorithm == algo])
+                best[algo], best_value, outside = _tune_one(spec, tuner, algo, storage,
+                                                            batch, defaults, default_value)
+                if outside:
+                    beside[algo] = outside
                 if not best_value < default_value:  # the defaults are a candidate too
                     kept[algo] = (default_value, best_value)
-                    cls_ = get_algorithm(algo)
-                    base = (cls_.defaults if spec.defaults == "section5"
-                            else cls_.defaults_for(str(spec.run.preset)))
-                    best[algo] = {k: base[k] for k in spec.spaces[algo]}
+                    best[algo] = defaults
             variants = [{"name": TUNED, "algorithm": a, "params": {**spec.params.get(a, {}),
                                                                   **best[a]}}
                         for a in spec.algorithms]
@@ -380,39 +381,48 @@ def run_tune(spec: TuneSpec, *, progress: bool = True, verbose: bool = False) ->
             tuner.compute(held, "held-out")
             train_tuned = tuner.plan(spec.algorithms, variants, spec.train, False)
             tuner.compute(train_tuned, "train")
-            summary = _write_outputs(spec, tuner, held, train_tuned, defaults_train, best,
-                                     kept)
+            summary, warnings = write_outputs(spec, tuner, held, train_tuned,
+                                              defaults_train, best, kept, beside, batch)
     except KeyboardInterrupt:
         raise RunInterrupted(store.out, store.saved, 0) from None
     finally:
         tuner.executor.close()
     return TuneSummary(store.out, best, summary, len(store.table.rows),
-                       time.perf_counter() - start)
+                       time.perf_counter() - start, warnings)
 
 
-def _workers(spec: TuneSpec) -> int:
+def workers_of(spec: TuneSpec) -> int:
     if spec.run.executor == "dask":
         return spec.run.dask_workers or 2
     return spec.run.jobs
 
 
-def _tune_one(spec: TuneSpec, tuner: _Tuner, algo: str, storage: str, batch: int
-              ) -> tuple[dict[str, Any], float]:
-    """The best trial's parameters and training objective of ``algo``'s study."""
+def _tune_one(spec: TuneSpec, tuner: _Tuner, algo: str, storage: str, batch: int,
+              defaults: dict[str, Any], default_value: float
+              ) -> tuple[dict[str, Any], float, list[str]]:
+    """The best trial's parameters and training objective of ``algo``'s study, and the
+    defaults that lie outside its search space (then not trial 0: scored beside it)."""
     import optuna
+    from cueing_bench.runs.tune_study import add_defaults_trial, outside_space
 
     study = optuna.create_study(study_name=f"{algo}", storage=storage, direction="minimize",
                                 load_if_exists=True, sampler=_sampler(spec.seed, 0))
     space = spec.spaces[algo]
     fixed = spec.params.get(algo, {})
-    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    n_done = len(done)
     for t in study.trials:  # a trial asked but never told (an interrupt): finish it now
         if t.state == optuna.trial.TrialState.RUNNING:
             study.tell(t.number, state=optuna.trial.TrialState.FAIL)
+    in_study = add_defaults_trial(study, defaults, space, default_value)
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    n_done = len(done)
+    say = _trial_printer(algo, spec.trials, tuner.progress)
+    if in_study and n_done == 1:
+        say(1, "the defaults", default_value, default_value)
     while n_done < spec.trials:
-        k = min(batch, spec.trials - n_done)
-        study.sampler = _sampler(spec.seed, n_done // max(batch, 1) + 1)
+        # batches end at multiples of ``batch`` trials, trial 0 included, so a study
+        # resumed at such a boundary is the uninterrupted study
+        k = min(batch - n_done % batch, spec.trials - n_done)
+        study.sampler = _sampler(spec.seed, n_done // batch + 1)
         trials = [study.ask() for _ in range(k)]
         points = [_suggest(tr, space) for tr in trials]
         variants = [{"name": f"trial{tr.number:04d}", "algorithm": algo,
@@ -421,122 +431,25 @@ def _tune_one(spec: TuneSpec, tuner: _Tuner, algo: str, storage: str, batch: int
         tuner.compute(plan, f"{algo} trials {n_done + 1}-{n_done + k}")
         for tr, v in zip(trials, variants, strict=True):
             mine = [t for t in plan.tasks if t.variant == v["name"]]
-            study.tell(tr, tuner.score(mine))
-        n_done += k
+            value = tuner.score(mine)
+            study.tell(tr, value)
+            n_done += 1
+            say(n_done, v["name"], value, float(study.best_value))
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     best_trial = min(complete, key=lambda t: (t.value, t.number))
-    value = best_trial.value
-    return dict(best_trial.params), math.nan if value is None else float(value)
+    best_value = best_trial.value
+    outside = [] if in_study else outside_space(defaults, space)
+    tuner.studies[algo] = study
+    return (dict(best_trial.params), math.nan if best_value is None else float(best_value),
+            outside)
 
 
-def _idle(row: dict[str, Any] | None) -> bool:
-    """A stored ok row of a dataset with nothing to cue (SPEC 12.2): left out of the
-    objective and the held-out scores, as the leaderboard leaves it out."""
-    if row is None or row.get("status") != "ok":
-        return False
-    try:
-        return float(row.get("nothing_to_cue", 0.0) or 0.0) == 1.0
-    except (TypeError, ValueError):
-        return False
+def _trial_printer(algo: str, n_trials: int, progress: bool) -> Any:
+    """``algo: trial k/N ...`` on stderr after each trial (nothing with ``-q``)."""
 
+    def say(k: int, what: str, value: float, best: float) -> None:
+        if progress:
+            print(f"{algo}: trial {k}/{n_trials} ({what}) objective {value:.4g}, best so "
+                  f"far {best:.4g}", file=sys.stderr, flush=True)
 
-def _group_scores(tuner: _Tuner, plan: RunPlan, variant: str, algo: str) -> list[float]:
-    vals = []
-    for t in plan.tasks:
-        if t.algorithm != algo or t.variant != variant:
-            continue
-        row = tuner.store.table.find(t.key)
-        if _idle(row):
-            continue
-        ok = row is not None and row["status"] == "ok" and row.get("cue_nrmse") is not None
-        vals.append(float(row["cue_nrmse"]) if ok and row is not None
-                    else FAILURE_PENALTY * tuner.penalty_ref.get(t.dataset, 1.0))
-    return vals
-
-
-def _write_outputs(spec: TuneSpec, tuner: _Tuner, held: RunPlan, train_tuned: RunPlan,
-                   defaults_train: RunPlan, best: dict[str, dict[str, Any]],
-                   kept: dict[str, tuple[float, float]]) -> dict[str, dict[str, float]]:
-    out = tuner.store.out
-    summary: dict[str, dict[str, float]] = {}
-    lines = ["# Tuning: default vs tuned parameters", "",
-             f"Equal budget: {spec.trials} trials per algorithm (Optuna TPE, seed {spec.seed},"
-             f" batches of {spec.batch or _workers(spec)}), objective the shifted geometric "
-             f"mean of cue_nrmse over {len(spec.train)} training datasets; held out: "
-             f"{len(spec.test)} datasets never seen while tuning ({', '.join(spec.test)}). "
-             f"Intervals: seeded bootstrap (95 %, {spec.bootstrap} resamples) over datasets.",
-             "", "## Held-out datasets", "",
-             "| algorithm | default SGM [95 % CI] | tuned SGM [95 % CI] | tuned / default |",
-             "|---|---|---|---|"]
-    for algo in spec.algorithms:
-        d = _group_scores(tuner, held, DEFAULT_VARIANT, algo)
-        t = _group_scores(tuner, held, TUNED, algo)
-        sd, st = shifted_geometric_mean(d), shifted_geometric_mean(t)
-        ci_d = sgm_interval(d, seed=spec.seed, n_resamples=spec.bootstrap)
-        ci_t = sgm_interval(t, seed=spec.seed, n_resamples=spec.bootstrap)
-        dtr = shifted_geometric_mean(_group_scores(tuner, defaults_train, DEFAULT_VARIANT, algo))
-        ttr = shifted_geometric_mean(_group_scores(tuner, train_tuned, TUNED, algo))
-        summary[algo] = {"default_test": sd, "tuned_test": st, "default_train": dtr,
-                         "tuned_train": ttr, "default_test_ci_low": ci_d[0],
-                         "default_test_ci_high": ci_d[1], "tuned_test_ci_low": ci_t[0],
-                         "tuned_test_ci_high": ci_t[1]}
-        lines.append(f"| {algo} | {sd:.4g} [{ci_d[0]:.4g}, {ci_d[1]:.4g}] | {st:.4g} "
-                     f"[{ci_t[0]:.4g}, {ci_t[1]:.4g}] | {st / sd:.3f} |")
-    lines += ["", "## Training datasets", "", "| algorithm | default SGM | tuned SGM |",
-              "|---|---|---|"]
-    for algo in spec.algorithms:
-        s = summary[algo]
-        lines.append(f"| {algo} | {s['default_train']:.4g} | {s['tuned_train']:.4g} |")
-    lines += ["", "## Best parameters", ""]
-    edge: list[str] = []
-    for algo in spec.algorithms:
-        if algo in kept:
-            d_val, t_val = kept[algo]
-            lines.append(f"- **{algo}**: its defaults (no trial beat them on the training "
-                         f"objective: default {d_val:.4g}, best trial {t_val:.4g}; raise "
-                         f"trials or narrow the space)")
-            continue
-        lines.append(f"- **{algo}**: " + ", ".join(f"{k} = {v:.6g}" if isinstance(v, float)
-                                                  else f"{k} = {v}"
-                                                  for k, v in best[algo].items()))
-        space = spec.spaces.get(algo, {})
-        edge += [f"{algo}.{k} = {v:.6g} is within {100 * EDGE_FRAC:g} % of its range "
-                 f"[{space[k].low:g}, {space[k].high:g}]{' (log scale)' if space[k].log else ''}"
-                 for k, v in best[algo].items() if k in space and at_bound(v, space[k])]
-    if edge:
-        lines += ["", "## Values at a bound", "", "A tuned value this close to a bound of "
-                  "its range may want a wider range (or marks a degenerate optimum):", ""]
-        lines += [f"- {e}" for e in edge]
-    text = "\n".join(lines) + "\n"
-    atomic_write(out / "tune.md", lambda p: p.write_text(text, encoding="utf-8"))
-    write_json(out / "tune.json", {"best": best, "summary": summary, "train": spec.train,
-                                   "defaults_kept": sorted(kept),
-                                   "test": spec.test, "trials": spec.trials, "seed": spec.seed})
-    atomic_write(out / "tuned.toml", lambda p: p.write_text(_tuned_toml(spec, best),
-                                                            encoding="utf-8"))
-    return summary
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    return '"' + str(v).replace("\\", "\\\\").replace('"', '\\"') + '"'
-
-
-def _tuned_toml(spec: TuneSpec, best: dict[str, dict[str, Any]]) -> str:
-    lines = ["# Reproduces the tuned rows of `cuebench tune` as variants:",
-             "#   cuebench run --config tuned.toml",
-             f'preset = "{spec.run.preset}"',
-             "algorithms = [" + ", ".join(f'"{a}"' for a in spec.algorithms) + "]",
-             "datasets = [" + ", ".join(f'"{d}"' for d in spec.test) + "]"]
-    if spec.run.problem:
-        lines.append("[problem]")
-        lines += [f'"{k}" = {_toml_value(v)}' for k, v in spec.run.problem.items()]
-    for algo in spec.algorithms:
-        params = {**spec.params.get(algo, {}), **best[algo]}
-        lines += ["", "[[variants]]", f'name = "{TUNED}"', f'algorithm = "{algo}"',
-                  "params = { " + ", ".join(f"{k} = {_toml_value(v)}"
-                                             for k, v in params.items()) + " }"]
-    return "\n".join(lines) + "\n"
+    return say

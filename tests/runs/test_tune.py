@@ -79,8 +79,19 @@ def test_tune_outputs_and_held_out_scores(tune_dirs) -> None:
         # the held-out sets were never used by a trial
         trials = res[(res["algorithm"] == algo) & res["variant"].str.startswith("trial")]
         assert not set(trials["dataset"]) & {"jsbsim_737_rudder_kick", "step_8mps2"}
-        assert trials["variant"].nunique() == 3
-    assert "default vs tuned" in (a / "tune.md").read_text()
+        # three trials, trial 0 the defaults (no rows) where they lie inside the space
+        assert trials["variant"].nunique() == 3 - (algo not in
+                                                   summary["defaults_outside_space"])
+    md = (a / "tune.md").read_text()
+    assert "default vs tuned" in md
+    for algo in ("classical", "lqr"):  # Optuna's figures, linked from tune.md
+        for kind in ("history", "importance"):
+            name = f"figures/tune_{kind}_{algo}.png"
+            assert f"]({name})" in md and (a / name).stat().st_size > 5000
+        # the held-out warning is raised exactly when tuned is worse than the default
+        s = summary["summary"][algo]
+        assert any(w.startswith(f"{algo}:") for w in summary["warnings"]) == (
+            s["tuned_test"] > s["default_test"])
     run = run_cli("run", "--config", str(a / "tuned.toml"), "--out", str(a / "again"),
                "--no-report", "-q")
     assert run.returncode == 0, run.stderr
@@ -139,7 +150,10 @@ Q_sus = {{ low = 1e-5, high = 1.1e-5 }}
     assert summary["defaults_kept"] == ["lqr"]
     assert summary["best"]["lqr"] == {"Q": 5.5e6, "r1": 1.25e4, "r2": 1e3, "R": 1e-4,
                                       "Q_sus": 0.0}  # section 5's, written out
-    assert "its defaults (no trial beat them" in (out / "tune.md").read_text()
+    md = (out / "tune.md").read_text()
+    assert "its defaults (no trial beat them" in md
+    assert "its defaults lie outside the search space (Q = 5500000.0 not in" in md
+    assert summary["defaults_outside_space"]["lqr"][0].startswith("Q = 5500000.0 not in")
     res = read_results(out)
     res = res[res["algorithm"] == "lqr"]
     trials = res[res["variant"].str.startswith("trial")]
@@ -167,3 +181,60 @@ def test_section5_defaults_bypass_the_presets_table(tmp_path) -> None:
         assert task.full_params["Q"] == (table_q if q is None else q)
     with pytest.raises(Exception, match="defaults must be one of preset, section5"):
         TuneSpec.from_dict({**tomllib.loads(body), "defaults": "thesis"}, "t.toml")
+
+
+def test_the_defaults_are_trial_0_and_tuned_is_never_worse_on_training(tmp_path) -> None:
+    """A 4-trial tune (``--trials`` over the file's 1): trial 0 of the classical study is
+    its defaults with the objective recomputed here from the default rows, the sampled
+    trials are the other three, and no algorithm's tuned training score is worse than its
+    default one; the progress says ``trial k/4``."""
+    import optuna
+
+    spec = tmp_path / "t.toml"
+    spec.write_text(f"""
+out = "{tmp_path / 'out'}"
+algorithms = ["classical", "lqr"]
+trials = 1
+seed = 11
+jobs = 2
+train = ["thesis_step", "sine_1hz", "jsbsim_c172_elevator_doublet"]
+test = ["step_8mps2"]
+""")
+    proc = run_cli("tune", str(spec), "--trials", "4")
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "out"
+    for k in range(1, 5):
+        assert f"classical: trial {k}/4 " in proc.stderr
+    assert "classical: trial 1/4 (the defaults)" in proc.stderr
+    res = read_results(out)
+    summary = json.loads((out / "tune.json").read_text())
+    for algo in ("classical", "lqr"):
+        s = summary["summary"][algo]
+        assert s["tuned_train"] <= s["default_train"]
+        default = res[(res["algorithm"] == algo) & (res["variant"] == "default")
+                      & res["dataset"].isin(["thesis_step", "sine_1hz",
+                                             "jsbsim_c172_elevator_doublet"])]
+        scored = default[default["nothing_to_cue"] != 1.0]
+        assert s["default_train"] == pytest.approx(
+            shifted_geometric_mean(scored["cue_nrmse"]), rel=1e-12)
+    study = optuna.load_study(study_name="classical", storage=f"sqlite:///{out / 'tune.db'}")
+    assert len(study.trials) == 4
+    from cueing_bench import get_algorithm
+
+    cls_ = get_algorithm("classical")
+    zero = study.trials[0]
+    assert zero.params == {k: cls_.defaults_for("default")[k] for k in zero.params}
+    assert zero.value == pytest.approx(summary["summary"]["classical"]["default_train"],
+                                       rel=1e-12)
+    sampled = res[(res["algorithm"] == "classical") & res["variant"].str.startswith("trial")]
+    assert sorted(sampled["variant"].unique()) == ["trial0001", "trial0002", "trial0003"]
+    # lqr's defaults lie outside its declared space (Q_sus = 0 on a log range)
+    assert "lqr" in summary["defaults_outside_space"]
+
+
+def test_trials_option_is_checked(tmp_path) -> None:
+    spec = tmp_path / "t.toml"
+    spec.write_text(f'out = "{tmp_path / "out"}"\nalgorithms = ["lqr"]\n')
+    assert_only_line_error(run_cli("tune", str(spec), "--trials", "0"),
+                           "--trials must be an integer from 1 to")
+    assert not (tmp_path / "out").exists()
