@@ -5,7 +5,10 @@ geometric mean of ``cue_nrmse`` over all, synthetic and flight datasets (failed 
 the leaderboard's failure penalty) and the flap usage (mean ``rate_peak_frac`` and
 ``limit_active_frac``): ``sweep_points.csv``. Figures: the score against each swept key,
 per dataset group, one line per combination of the other keys; the Pareto front of the
-score against flap usage. ``sweep.md`` lists both. Drawn from the files only, with
+score against flap usage, each point labelled with its parameters. Figures are drawn per
+algorithm and problem point (a problem grid is another plant: its points are never mixed
+into another point's curves or front); linear axes use scientific tick labels.
+``sweep.md`` lists both. Drawn from the files only, with
 explicit matplotlib figures (no global state).
 """
 
@@ -26,7 +29,8 @@ from cueing_bench.results.table import atomic_write, read_meta, read_results, ro
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-__all__ = ["build_sweep_report", "pareto_front", "point_table"]
+__all__ = ["LABEL_ALL_MAX", "build_sweep_report", "format_number", "pareto_front",
+           "point_table"]
 
 _GROUPS = ("all", "synthetic", "flight")
 _STYLE: dict[str, Any] = {"figure.dpi": 110, "axes.grid": True, "grid.alpha": 0.3, "font.size": 9,
@@ -90,14 +94,25 @@ def _numeric(values: pd.Series) -> bool:
     return bool(pd.to_numeric(values, errors="coerce").notna().all())
 
 
-def _key_figures(table: pd.DataFrame, algo: str, keys: list[str], fig_dir: Path
-                 ) -> list[tuple[str, str]]:
+def _point_label(variant: str) -> str:
+    """A sweep point's parameters as a label (its variant name, ``default`` for none)."""
+    return "defaults" if variant == "default" else variant.replace(",", ", ")
+
+
+def _sci_axis(ax: Any, axis: str) -> None:
+    """Scientific tick labels on a linear axis (``5.5e7``, never ``55000000.0``); a log
+    axis keeps matplotlib's ``10^k`` labels."""
+    if (ax.get_xscale() if axis == "x" else ax.get_yscale()) == "linear":
+        ax.ticklabel_format(axis=axis, style="sci", scilimits=(-3, 4), useMathText=True)
+
+
+def _key_figures(table: pd.DataFrame, algo: str, where: str, suffix: str, keys: list[str],
+                 fig_dir: Path) -> list[tuple[str, str]]:
     out = []
     table = table.copy()
-    for k in keys:  # a point that leaves a key at the preset's value; text keys as text
-        if table[k].isna().any():
-            table[k] = table[k].astype(object).where(table[k].notna(), "preset")
-        if not _numeric(table[k]) or table[k].map(lambda v: isinstance(v, bool)).any():
+    for k in keys:  # text keys as text, numbers (and bools) as they are
+        if not _numeric(table[k].dropna()) or table[k].map(
+                lambda v: isinstance(v, bool)).any():
             table[k] = table[k].astype(str)
     for key in keys:
         if table[key].nunique() < 2:
@@ -105,7 +120,7 @@ def _key_figures(table: pd.DataFrame, algo: str, keys: list[str], fig_dir: Path
         others = [k for k in keys if k != key and table[k].nunique() > 1]
         fig = Figure(figsize=(8.0, 3.2))
         axes = fig.subplots(1, 2, sharey=True)
-        numeric = _numeric(table[key])
+        numeric = _numeric(table[key].dropna())
         for ax, group in zip(axes, ("synthetic", "flight"), strict=True):
             col = f"sgm_cue_nrmse_{group}"
             combos = table.groupby(others, dropna=False) if others else [((), table)]
@@ -114,26 +129,42 @@ def _key_figures(table: pd.DataFrame, algo: str, keys: list[str], fig_dir: Path
                     break
                 part = part.sort_values(key)
                 x = part[key].astype(float) if numeric else part[key].astype(str)
-                lbl = ", ".join(f"{k}={v}" for k, v in zip(
+                lbl = ", ".join(f"{k}={format_number(v)}" for k, v in zip(
                     others, combo if isinstance(combo, tuple) else (combo,), strict=True))
                 ax.plot(x, part[col], marker="o", lw=1.2, label=lbl or algo)
-            if numeric and (table[key].astype(float) > 0).all() and (
-                    table[key].astype(float).max() / table[key].astype(float).min() >= 20):
+            vals = table[key].dropna().astype(float) if numeric else None
+            if vals is not None and (vals > 0).all() and vals.max() / vals.min() >= 20:
                 ax.set_xscale("log")
+            if numeric:
+                _sci_axis(ax, "x")
             ax.set(xlabel=key, title=f"{group} datasets")
         axes[0].set_ylabel("SGM cue_nrmse (lower is better)")
         if others or len(axes[0].lines) > 1:
             axes[1].legend(loc="best")
-        fig.suptitle(f"{algo}: score against {key}", fontsize=10)
-        name = _save(fig, fig_dir / f"sweep_{safe_slug(algo)}_{safe_slug(key)}.png")
-        out.append((name, f"{algo}: SGM cue_nrmse against {key}"))
+        fig.suptitle(f"{algo}: score against {key} ({where})", fontsize=10)
+        name = _save(fig, fig_dir / f"sweep_{safe_slug(algo)}_{safe_slug(key)}{suffix}.png")
+        out.append((name, f"{algo}: SGM cue_nrmse against {key} ({where})"))
     return out
 
 
-def _pareto_figure(table: pd.DataFrame, algo: str, fig_dir: Path) -> tuple[str, str]:
-    fig = Figure(figsize=(8.0, 3.4))
+def format_number(v: Any) -> str:
+    """A parameter value for a label: ``5.5e+07``, ``0.25``, ``True``, text as is."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.number)):
+        return str(v)
+    return f"{float(v):.4g}"
+
+
+#: Above this many points only the Pareto front's points carry a label.
+LABEL_ALL_MAX = 30
+
+
+def _pareto_figure(table: pd.DataFrame, algo: str, where: str, suffix: str, fig_dir: Path
+                   ) -> tuple[str, str]:
+    """The score against flap usage of one algorithm's points on one problem point."""
+    fig = Figure(figsize=(8.0, 3.8))
     axes = fig.subplots(1, 2, sharey=True)
     y = table["sgm_cue_nrmse_all"].to_numpy(dtype=float)
+    labels = [_point_label(str(v)) for v in table["variant"]]
     for ax, col, xl in zip(axes, ("rate_peak_frac_mean", "limit_active_frac_mean"),
                            ("mean peak flap rate / limit", "mean fraction of samples "
                             "at a limit"), strict=True):
@@ -145,14 +176,27 @@ def _pareto_figure(table: pd.DataFrame, algo: str, fig_dir: Path) -> tuple[str, 
         ax.step(x[front], y[front], where="post", color="C3", lw=1.4,
                 label="Pareto front")
         ax.scatter(x[front], y[front], s=28, color="C3", zorder=3)
+        shown = idx if len(idx) <= LABEL_ALL_MAX else front
+        for i in shown:
+            ax.annotate(labels[i], (x[i], y[i]), fontsize=6, xytext=(3, 3),
+                        textcoords="offset points", color="C3" if i in front else "0.3")
         ax.set(xlabel=xl)
-        ax.ticklabel_format(axis="x", style="sci", scilimits=(-2, 3))
+        _sci_axis(ax, "x")
         ax.xaxis.set_major_locator(mpl.ticker.MaxNLocator(5))
     axes[0].set_ylabel("SGM cue_nrmse, all datasets")
     axes[0].legend(loc="best")
-    fig.suptitle(f"{algo}: cue error against flap usage", fontsize=10)
-    name = _save(fig, fig_dir / f"pareto_{safe_slug(algo)}.png")
-    return name, f"{algo}: Pareto front of the score against flap usage"
+    fig.suptitle(f"{algo}: cue error against flap usage ({where})", fontsize=10)
+    name = _save(fig, fig_dir / f"pareto_{safe_slug(algo)}{suffix}.png")
+    return name, (f"{algo}: Pareto front of the score against flap usage ({where}"
+                  + ("" if len(idx) <= LABEL_ALL_MAX else "; front points labelled") + ")")
+
+
+def _problem_point(part: pd.DataFrame) -> str:
+    """The problem point of a group of sweep points, as ``key=value, ...``."""
+    first = part.iloc[0]
+    swept = [f"{c.removeprefix('problem.')}={format_number(first[c])}" for c in part.columns
+             if c.startswith("problem.") and not pd.isna(first[c])]
+    return ", ".join(swept) if swept else "the preset's problem"
 
 
 def build_sweep_report(out: Path) -> Path:
@@ -177,14 +221,20 @@ def build_sweep_report(out: Path) -> Path:
     fig_dir.mkdir(parents=True, exist_ok=True)
     figs: list[tuple[str, str]] = []
     with mpl.rc_context(_STYLE):  # type: ignore[arg-type]
-        for algo, part in table.groupby("algorithm", sort=True):
-            keys = [c for c in part.columns if c not in (
-                "algorithm", "variant", "problem_hash", "rows", "ok")
-                and not c.startswith(("sgm_", "rate_peak", "limit_active"))
-                and part[c].notna().any()]
-            figs += _key_figures(part, str(algo), keys, fig_dir)
-            if len(part) >= 2:
-                figs.append(_pareto_figure(part, str(algo), fig_dir))
+        for algo, by_algo in table.groupby("algorithm", sort=True):
+            n_problems = by_algo["problem_hash"].nunique()
+            # one set of figures per problem point: a point of another plant is never
+            # drawn beside (or on the front of) this one's
+            for p_hash, part in by_algo.groupby("problem_hash", sort=True):
+                where = _problem_point(part)
+                suffix = f"__{str(p_hash)[:8]}" if n_problems > 1 else ""
+                keys = [c for c in part.columns if c not in (
+                    "algorithm", "variant", "problem_hash", "rows", "ok")
+                    and not c.startswith(("sgm_", "rate_peak", "limit_active", "problem."))
+                    and part[c].notna().any()]
+                figs += _key_figures(part, str(algo), where, suffix, keys, fig_dir)
+                if len(part) >= 2:
+                    figs.append(_pareto_figure(part, str(algo), where, suffix, fig_dir))
     lines = [f"# Sweep: {len(table)} points", "",
              f"Source: `{sweep.get('source', '-')}`, preset {sweep.get('preset', '-')}, "
              f"{len(sweep.get('datasets', []))} datasets. Score: shifted geometric mean "

@@ -279,14 +279,26 @@ class ResultsDir:
         return self.table.frame(keys)
 
 
+def format_duration(seconds: float) -> str:
+    """``42 s``, ``3 min 05 s`` or ``2 h 07 min``."""
+    s = max(0, round(seconds))
+    if s < 60:
+        return f"{s} s"
+    if s < 3600:
+        return f"{s // 60} min {s % 60:02d} s"
+    return f"{s // 3600} h {s % 3600 // 60:02d} min"
+
+
 def progress_printer(total: int, *, progress: bool, verbose: bool, unit: str = "row"
                      ) -> tuple[Callable[[int, RowTask, RowOutcome], None], Callable[[], None]]:
-    """A per-row callback and a closer: a tqdm bar on a terminal, else a line per row."""
+    """A per-row callback and a closer: a tqdm bar on a terminal (with its rate and ETA),
+    else a line per row ending in the elapsed time and the ETA of the rest."""
     bar: Any = None
     if progress and not verbose and sys.stderr.isatty():
         from tqdm import tqdm
 
         bar = tqdm(total=total, unit=unit, file=sys.stderr, dynamic_ncols=True)
+    t0 = time.perf_counter()
 
     def on_row(n_done: int, task: RowTask, outcome: RowOutcome) -> None:
         row = outcome.row
@@ -299,7 +311,10 @@ def progress_printer(total: int, *, progress: bool, verbose: bool, unit: str = "
             if row["status"] != "ok":
                 bar.write(line)
         elif progress:
-            print(line, file=sys.stderr, flush=True)
+            elapsed = time.perf_counter() - t0
+            eta = elapsed / n_done * (total - n_done) if 0 < n_done <= total else 0.0
+            print(f"{line}; elapsed {format_duration(elapsed)}, ETA {format_duration(eta)}",
+                  file=sys.stderr, flush=True)
 
     def close() -> None:
         if bar is not None:

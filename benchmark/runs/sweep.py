@@ -39,7 +39,6 @@ from cueing_bench.runs.config import RunConfig
 from cueing_bench.runs.planning import RunPlan, plan_run
 from cueing_bench.runs.runner import make_executor
 from cueing_bench.runs.store import ResultsDir, progress_printer
-from cueing_bench.runs.tasks import RowOutcome, RowTask
 from cueing_bench.sim.algorithm import refuse_removed_parameters
 from cueing_bench.sim.algorithm_registry import get_algorithm
 from cueing_bench.tomlfile import read_toml
@@ -259,7 +258,6 @@ def run_sweep(spec: SweepSpec, *, rerun: bool = False, progress: bool = True,
     cfg = spec.run
     executor = make_executor(cfg)
     store = ResultsDir(Path(cfg.out))
-    point_of = {t.key: (t.algorithm, t.variant, t.problem_hash) for t in tasks}
     try:
         executor.prepare(tasks)
         with store:
@@ -271,25 +269,12 @@ def run_sweep(spec: SweepSpec, *, rerun: bool = False, progress: bool = True,
                                timeseries=cfg.timeseries, problems=[p.problem for p in plans],
                                datasets=list(datasets.values()), code_hashes=hashes)
             todo = store.pending(tasks, rerun)
-            left: dict[tuple[str, str, str], int] = {}
-            for t in todo:
-                left[point_of[t.key]] = left.get(point_of[t.key], 0) + 1
-            tick, close_bar = progress_printer(len(left), progress=progress, verbose=verbose,
-                                               unit="point")
-            n_points_done = 0
-
-            def on_row(n: int, task: RowTask, outcome: RowOutcome) -> None:
-                nonlocal n_points_done
-                pt = point_of[task.key]
-                left[pt] -= 1
-                if verbose or left[pt] == 0:
-                    if left[pt] == 0:
-                        n_points_done += 1
-                    tick(n_points_done, task, outcome)
-
+            # progress counts rows (a point is several rows), with an ETA
+            tick, close_bar = progress_printer(len(todo), progress=progress, verbose=verbose,
+                                               unit="row")
             rows_t0 = time.perf_counter()
             try:
-                store.compute(todo, executor, on_row=on_row)
+                store.compute(todo, executor, on_row=tick)
             finally:
                 close_bar()
             rows_wall_s = time.perf_counter() - rows_t0

@@ -34,9 +34,10 @@ def sweep_dir(tmp_path_factory) -> Path:
     d = tmp_path_factory.mktemp("sweep")
     spec = d / "sweep.toml"
     spec.write_text(SWEEP.format(out=d / "out"))
-    proc = run_cli("sweep", str(spec), "--jobs", "2", "-q")
+    proc = run_cli("sweep", str(spec), "--jobs", "2")
     assert proc.returncode == 0, proc.stderr
     assert "8 points, 24 rows" in proc.stdout
+    (d / "progress.txt").write_text(proc.stderr)
     return d
 
 
@@ -71,8 +72,14 @@ def test_sweep_table_scores_equal_an_independent_computation(sweep_dir) -> None:
 
 def test_sweep_writes_figures_and_resumes(sweep_dir) -> None:
     figs = {p.name for p in (sweep_dir / "out" / "figures").glob("*.png")}
+    res = read_results(sweep_dir / "out")
+    hashes = sorted(h[:8] for h in res.loc[res["algorithm"] == "classical",
+                                           "problem_hash"].unique())
+    # lqr sweeps one problem point: one set of figures; classical two: one front each
     assert {"sweep_lqr_Q.png", "sweep_lqr_r1.png", "pareto_lqr.png",
-            "sweep_classical_omega_radps.png", "pareto_classical.png"} <= figs
+            *(f"sweep_classical_omega_radps__{h}.png" for h in hashes),
+            *(f"pareto_classical__{h}.png" for h in hashes)} <= figs
+    assert "pareto_classical.png" not in figs
     md = (sweep_dir / "out" / "sweep.md").read_text()
     assert "Pareto" in md and "8 points" in md
     again = run_cli("sweep", str(sweep_dir / "sweep.toml"), "-q")
@@ -117,3 +124,77 @@ def test_sweep_on_a_two_worker_local_cluster_equals_the_local_sweep(sweep_dir, t
                                                     "dataset"]).reset_index(drop=True)
     for col in ("sensed_nrmse", "sensed_rmse", "rate_peak_frac", "limit_active_frac"):
         assert a[col].equals(b[col]), col
+
+
+def test_progress_counts_rows_with_an_eta(sweep_dir) -> None:
+    import re
+
+    lines = [ln for ln in (sweep_dir / "progress.txt").read_text().splitlines()
+             if ln.startswith("[")]
+    assert len(lines) == 24  # every row, not every point
+    assert [int(re.match(r"\[(\d+)/24\]", ln).group(1)) for ln in lines] == list(
+        range(1, 25))
+    duration = r"\d+ (s|min \d\d s|h \d\d min)"
+    assert all(re.search(rf"; elapsed {duration}, ETA {duration}$", ln) for ln in lines), lines
+    assert lines[-1].endswith("ETA 0 s")
+
+
+def test_one_pareto_front_per_problem_point_with_labelled_points(tmp_path) -> None:
+    """A sweep over weights crossed with a problem grid: each problem point gets its own
+    front, drawn from its own points only, each point annotated with its parameters."""
+    import matplotlib.figure
+    from cueing_bench.report import sweep as sweep_report
+
+    drawn: list[tuple[str, list[str], list[float]]] = []
+    real = sweep_report._pareto_figure
+
+    def spy(table, algo, where, suffix, fig_dir):
+        drawn.append((where, list(table["problem_hash"].unique()),
+                      list(table["sgm_cue_nrmse_all"])))
+        return real(table, algo, where, suffix, fig_dir)
+
+    spec = tmp_path / "sweep.toml"
+    spec.write_text(f"""
+out = "{tmp_path / 'out'}"
+datasets = ["thesis_step", "sine_2hz"]
+[[sweep]]
+algorithm = "lqr"
+grid = {{ Q = [1e5, 5.5e6, 5.5e7] }}
+problem_grid = {{ stiffness_Npm = [1.6e4, 2.4e4] }}
+""")
+    from cueing_bench.runs.sweep import SweepSpec, run_sweep
+
+    sweep_report._pareto_figure = spy
+    texts: list[str] = []
+    real_save = sweep_report._save
+
+    def keep_text(fig: matplotlib.figure.Figure, path: Path) -> str:
+        texts.extend(t.get_text() for ax in fig.axes for t in ax.texts)
+        texts.append(fig._suptitle.get_text() if fig._suptitle else "")
+        return real_save(fig, path)
+
+    sweep_report._save = keep_text
+    try:
+        run_sweep(SweepSpec.from_toml(spec), progress=False)
+    finally:
+        sweep_report._pareto_figure, sweep_report._save = real, real_save
+    assert len(drawn) == 2
+    assert all(len(hashes) == 1 for _, hashes, _ in drawn)
+    assert drawn[0][1] != drawn[1][1]
+    assert sorted(w for w, _, _ in drawn) == ["stiffness_Npm=1.6e+04", "stiffness_Npm=2.4e+04"]
+    table = pd.read_csv(tmp_path / "out" / "sweep_points.csv")
+    for _, (h,), scores in drawn:
+        assert np.allclose(sorted(scores), sorted(table.loc[table["problem_hash"] == h,
+                                                  "sgm_cue_nrmse_all"]), rtol=1e-5)
+    for label in ("Q=100000", "Q=5.5e+06", "Q=5.5e+07"):  # as the variant names write them
+        assert texts.count(label) == 4  # two panels of two fronts
+    figs = {p.name for p in (tmp_path / "out" / "figures").glob("pareto_*.png")}
+    assert figs == {f"pareto_lqr__{h[:8]}.png" for _, (h,), _ in drawn}
+
+
+@pytest.mark.parametrize("seconds, text", [(0.4, "0 s"), (59.4, "59 s"), (60, "1 min 00 s"),
+                                           (185, "3 min 05 s"), (7620, "2 h 07 min")])
+def test_format_duration(seconds, text) -> None:
+    from cueing_bench.runs.store import format_duration
+
+    assert format_duration(seconds) == text
