@@ -17,18 +17,15 @@ each output: HTML and Markdown in ``report.md``, HTML in ``report.html``, LaTeX 
 
 from __future__ import annotations
 
-import base64
-import html
-import re
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
-from cueing_bench.report.escape import html_escape, md_escape
+from cueing_bench.report.escape import md_escape
 from cueing_bench.report.figures import draw_all
 from cueing_bench.report.leaderboard import FAILURE_PENALTY, SHIFT, build_leaderboard
-from cueing_bench.report.studies import REPOSITORY_URL, studies_of_record
+from cueing_bench.report.page import Block, Inline, Link, Text, render_html, render_md
+from cueing_bench.report.studies import REPOSITORY_URL, STUDIES_OF_RECORD
 from cueing_bench.report.tables import (
     aggregation_frame,
     class_frame,
@@ -65,41 +62,7 @@ KNOWN_LIMITATIONS = [
 ]
 
 
-@dataclass(frozen=True)
-class Text:
-    """User-provided text inside a report paragraph: always escaped, never markup."""
-
-    value: str
-
-
-#: A paragraph: trusted markup strings (``**bold**`` only) and :class:`Text` parts.
-Inline = tuple[str | Text, ...]
-Block = tuple[str, Any]
-
-def _md_inline(parts: Inline) -> str:
-    return "".join(md_escape(p.value) if isinstance(p, Text) else p for p in parts)
-
-
-def _html_inline(parts: Inline) -> str:
-    """HTML of a paragraph: ``**`` in the trusted parts toggles bold across parts (so
-    ``"**", Text(name), "**"`` makes a user's name bold); user text is escaped."""
-    out: list[str] = []
-    bold = False
-    for p in parts:
-        if isinstance(p, Text):
-            out.append(html_escape(p.value))
-            continue
-        for i, piece in enumerate(p.split("**")):
-            if i:
-                out.append("</strong>" if bold else "<strong>")
-                bold = not bold
-            out.append(html.escape(piece))
-    if bold:
-        out.append("</strong>")
-    return "".join(out)
-
-
-def _p(*parts: str | Text) -> Block:
+def _p(*parts: str | Text | Link) -> Block:
     return ("p", tuple(parts))
 
 
@@ -118,33 +81,6 @@ def metric_definitions() -> list[Inline]:
         gate = m.describe_gate() if m.kind == "quality" else "timing, never gated"
         out.append((f"**{m.name}** [{m.unit}; {better}; gate {gate}{scope}]: {m.doc}",))
     return out
-
-
-def _ablation_sentence(out: Path) -> Inline | None:
-    """A pointer to the ablation study when ``reports/studies/ablation.md`` sits beside
-    the results directory (``reports/<run>/../studies/ablation.md``)."""
-    p = out.resolve().parent / "studies" / "ablation.md"
-    if not p.is_file():
-        return None
-    try:
-        lines = p.read_text(encoding="utf-8").splitlines()
-    except (OSError, UnicodeDecodeError):
-        return None
-    para = ""
-    for ln in lines:
-        s = ln.strip()
-        if not s:
-            if para:
-                break
-            continue
-        if s.startswith(("#", "|", "```", "<!--", "- ", "* ", "!")):
-            if para:
-                break
-            continue
-        para = f"{para} {s}".strip()
-    first = re.split(r"(?<=[.!?])\s", para, maxsplit=1)[0][:400] if para else ""
-    tail: tuple[str | Text, ...] = (": ", Text(first)) if first else (".",)
-    return ("The ablation study is in reports/studies/ablation.md", *tail)
 
 
 def _best_sentence(entries: list[dict[str, Any]], group: str | None, n_datasets: int
@@ -220,9 +156,8 @@ def _summary(lb: dict[str, Any], out: Path, multi: bool) -> list[Block]:
                           "The ranking depends on the average chosen: see the aggregation "
                           "sensitivity table.",))
         b.append(("list", lines))
-    abl = _ablation_sentence(out)
-    if abl:
-        b.append(("p", abl))
+    b.append(_p("Everything above is measured by this run. The suite's own studies are "
+                "listed, not quoted, under Studies of record."))
     return b
 
 
@@ -305,7 +240,10 @@ def _blocks(out: Path, results: pd.DataFrame, meta: dict[str, Any], lb: dict[str
                         "resamples within each manoeuvre class; the synthetic sets are a "
                         "diagnostic group, shown apart (synthetic SGM and the class table) "
                         "and not in the headline."))
-        b.append(_table(leaderboard_frame(lb, p_hash)))
+        frame = leaderboard_frame(lb, p_hash)
+        b.append(("leaderboard", ([str(c) for c in frame.columns],
+                                  [[str(v) for v in row]
+                                   for row in frame.itertuples(index=False)])))
         by_class = class_frame(lb, p_hash)
         if not by_class.empty:
             b.append(_p("Per manoeuvre class (number of datasets with something to cue): "
@@ -341,7 +279,8 @@ def _blocks(out: Path, results: pd.DataFrame, meta: dict[str, Any], lb: dict[str
                         "averages of its scored cue_nrmse values."))
             b.append(_table(agg))
         for name, caption in figs["problems"].get(p_hash, []):
-            if name.startswith(("scores_", "critical_difference", "heatmap_", "pathways")):
+            if name.startswith(("scores_", "critical_difference", "heatmap_", "pathways",
+                                "accuracy_compute", "performance_profile")):
                 b.append(("img", (name, caption)))
     failed = results[results["status"] != "ok"]
     if len(failed):
@@ -367,7 +306,7 @@ def _blocks(out: Path, results: pd.DataFrame, meta: dict[str, Any], lb: dict[str
                     "distribution) are skipped."))
     for p_hash in problems:
         for name, caption in figs["problems"].get(p_hash, []):
-            if name.startswith("step_time"):
+            if name.startswith(("step_time", "frequency_response")):
                 b.append(("h3", caption))
                 b.append(("img", (name, caption)))
     for name, caption in figs["run"]:
@@ -387,7 +326,9 @@ def _blocks(out: Path, results: pd.DataFrame, meta: dict[str, Any], lb: dict[str
     b.append(("h2", "Studies of record"))
     b.append(_p("The suite's own measurements, in its repository ", Text(REPOSITORY_URL),
                 ", not findings of this run (each regenerated by the command given):"))
-    b.append(("list", [(Text(x),) for x in studies_of_record()]))
+    b.append(("list", [(Link(s.path, f"{REPOSITORY_URL}/blob/main/{s.path}"),
+                        f": {s.shows} (command: ", Text(s.command), ")")
+                       for s in STUDIES_OF_RECORD]))
     b.append(("h2", "Known limitations"))
     b.append(("list", [(x,) for x in KNOWN_LIMITATIONS]))
     return b
@@ -448,68 +389,6 @@ def _preset_default_notes(results: pd.DataFrame, meta: dict[str, Any]) -> list[s
     return out
 
 
-def _render_md(blocks: list[Block]) -> str:
-    lines: list[str] = []
-    for kind, val in blocks:
-        if kind in ("h1", "h2", "h3"):
-            lines += ["#" * int(kind[1]) + " " + md_escape(val), ""]
-        elif kind == "p":
-            lines += [_md_inline(val), ""]
-        elif kind == "list":
-            lines += [f"- {_md_inline(item)}" for item in val] + [""]
-        elif kind == "table":
-            head, rows = val
-            lines.append("| " + " | ".join(md_escape(h) for h in head) + " |")
-            lines.append("|" + "---|" * len(head))
-            for r in rows:
-                lines.append("| " + " | ".join(md_escape(c) for c in r) + " |")
-            lines.append("")
-        elif kind == "img":
-            name, caption = val
-            lines += [f"![{md_escape(caption)}](figures/{name})", ""]
-    return "\n".join(lines)
-
-
-def _td(text: str) -> str:
-    # short cells (numbers, intervals such as 0.0961-0.354) never wrap
-    cls = ' class="nw"' if len(text) <= 24 else ""
-    return f"<td{cls}>{html.escape(text)}</td>"
-
-
-def _render_html(blocks: list[Block], fig_dir: Path) -> str:
-    body: list[str] = []
-    for kind, val in blocks:
-        if kind in ("h1", "h2", "h3"):
-            body.append(f"<{kind}>{html.escape(val)}</{kind}>")
-        elif kind == "p":
-            body.append(f"<p>{_html_inline(val)}</p>")
-        elif kind == "list":
-            body.append("<ul>" + "".join(f"<li>{_html_inline(i)}</li>" for i in val) + "</ul>")
-        elif kind == "table":
-            head, rows = val
-            th = "".join(f"<th>{html.escape(h)}</th>" for h in head)
-            trs = "".join("<tr>" + "".join(_td(str(c)) for c in r) + "</tr>" for r in rows)
-            body.append(f"<table><thead><tr>{th}</tr></thead><tbody>{trs}</tbody></table>")
-        elif kind == "img":
-            name, caption = val
-            data = base64.b64encode((fig_dir / name).read_bytes()).decode()
-            body.append(f'<figure><img class="figure" alt="{html.escape(caption)}" '
-                        f'src="data:image/png;base64,{data}"><figcaption>'
-                        f"{html.escape(caption)}</figcaption></figure>")
-    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;"
-             "color:#222}table{border-collapse:collapse;margin:0.6em 0;font-size:0.85em;"
-             "display:block;overflow-x:auto;max-width:100%}"
-             "td,th{border:1px solid #bbb;padding:2px 6px;text-align:left}"
-             "th{background:#eee}img.figure{max-width:100%}figure{margin:1em 0}"
-             "figcaption{font-size:0.85em;color:#555}td.nw{white-space:nowrap}")
-    script = ("window.addEventListener('load',function(){var im=document.images,ok=0;"
-              "for(var i=0;i<im.length;i++){if(im[i].complete&&im[i].naturalWidth>0)ok++;}"
-              "document.body.setAttribute('data-images-loaded',ok+'/'+im.length);});")
-    return ("<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
-            "<title>cueing-bench report</title><style>" + style + "</style></head><body>"
-            + "\n".join(body) + "<script>" + script + "</script></body></html>\n")
-
-
 def build_report(out: Path, *, figure_formats: tuple[str, ...] = ("png",)) -> Path:
     """(Re)build ``leaderboard.json``, figures, LaTeX tables, ``report.md`` and
     ``report.html`` of a results directory.
@@ -542,8 +421,8 @@ def build_report(out: Path, *, figure_formats: tuple[str, ...] = ("png",)) -> Pa
     figs = draw_all(out, results, meta, lb, formats=tuple(figure_formats))
     tex = write_latex_tables(out, results, lb)
     blocks = _blocks(out, results, meta, lb, figs, tex)
-    md = _render_md(blocks)
-    page = _render_html(blocks, out / "figures")
+    md = render_md(blocks)
+    page = render_html(blocks, out / "figures")
     atomic_write(out / "report.md", lambda p: p.write_text(md, encoding="utf-8"))
     atomic_write(out / "report.html", lambda p: p.write_text(page, encoding="utf-8"))
     return out / "report.md"

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from cueing_bench.report.palette import algorithm_style
 from cueing_bench.scoring.stats import nemenyi_cliques
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -57,7 +58,7 @@ def critical_difference_figure(tests: dict[str, Any], title_suffix: str = ""
                                       ("right", right, hi_r + margin, "left")):
         for k, lb in enumerate(members):
             yk = y - k
-            color = f"C{labels.index(lb) % 10}"
+            color = algorithm_style(lb)["color"]
             ax.plot([x_text, rank[lb], rank[lb]], [yk, yk, 0], color=color, lw=1)
             ax.scatter([rank[lb]], [0], color=color, zorder=3, s=14)
             text = (f"{lb} ({rank[lb]:.3g})" if side == "left" else f"({rank[lb]:.3g}) {lb}")

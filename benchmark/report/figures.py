@@ -26,21 +26,23 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
 
+import cueing_bench.report.analysis_figures as af
 import matplotlib
 import numpy as np
 import pandas as pd
 import scipy.signal
-from cueing_bench.model.seat import FLAP_NAMES, SCORE_CHANNELS, channel_column, flap_column
 from cueing_bench.report.cd_diagram import critical_difference_figure
 from cueing_bench.report.manifest import SuiteFiles
+from cueing_bench.report.palette import algorithm_style
 from cueing_bench.report.selection import figure_datasets
+from cueing_bench.report.trace_figures import SAME_CURVE_FRAC, dataset_figures
 from cueing_bench.results.table import row_label, safe_slug, timeseries_file
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
 
-__all__ = ["FIGURE_FORMATS", "STYLE", "FigureItem", "draw_all", "iter_figures",
-           "timeseries_path"]
+__all__ = ["FIGURE_FORMATS", "SAME_CURVE_FRAC", "STYLE", "FigureItem", "draw_all",
+           "heatmap_order", "iter_figures", "timeseries_path"]
 
 #: Formats a figure can be saved in (PNG is always written: the HTML report embeds it).
 FIGURE_FORMATS = ("png", "svg", "pdf")
@@ -51,9 +53,6 @@ STYLE: dict[str, Any] = {
     "svg.hashsalt": "cueing-bench",
 }
 _MAX_POINTS = 3000
-#: Curves closer than this fraction of the plotted range are drawn as one.
-SAME_CURVE_FRAC = 1e-3
-_DEG = 180.0 / math.pi
 
 
 @dataclass
@@ -117,164 +116,51 @@ def _style() -> Any:
     return matplotlib.rc_context(cast(Any, STYLE))
 
 
-# ---------------------------------------------------------------------- per dataset
-def _groups_of_identical(series: dict[str, pd.DataFrame], columns: list[str],
-                         scale: float) -> list[list[str]]:
-    """Labels grouped where every column agrees within SAME_CURVE_FRAC * scale."""
-    groups: list[list[str]] = []
-    tol = SAME_CURVE_FRAC * scale if scale > 0 else 0.0
-    for lb, df in series.items():
-        for g in groups:
-            ref = series[g[0]]
-            if len(ref) == len(df) and all(
-                    float(np.max(np.abs(ref[c].to_numpy() - df[c].to_numpy()), initial=0.0))
-                    <= tol for c in columns):
-                g.append(lb)
-                break
-        else:
-            groups.append([lb])
-    return groups
-
-
-def _scale(series: dict[str, pd.DataFrame], columns: list[str]) -> float:
-    return max((float(np.max(np.abs(df[c].to_numpy()), initial=0.0))
-                for df in series.values() for c in columns), default=0.0)
-
-
-def _style_of(colors: dict[str, str], group: list[str]) -> dict[str, Any]:
-    return {"color": colors[group[0]], "label": " = ".join(group)}
-
-
-def _dataset_figures(dataset: str, series: dict[str, pd.DataFrame], colors: dict[str, str],
-                     prob: dict[str, Any], kind: str) -> list[tuple[str, str, Figure]]:
-    first = next(iter(series.values()))
-    theta_max = float(prob.get("theta_max_rad", 16.5 / _DEG) or 16.5 / _DEG)
-    rate_max = prob.get("rate_max_radps")
-    rate_max = float(rate_max) if rate_max is not None else math.nan
-    peak = float(np.max(np.abs(first["sensed_vehicle"].to_numpy()), initial=0.0)) or 1.0
-    out: list[tuple[str, str, Figure]] = []
-    kind_word = "step" if kind == "step" else "trajectory"
-
-    # sensed pressure, normalised to the vehicle's peak (the perception model's output is
-    # dimensionless; its scale means nothing to a reader)
-    scale = max(_scale(series, ["sensed_seat"]), peak)
-    fig, ax = _figure(7.5, 3.4)
-    for g in _groups_of_identical(series, ["sensed_seat"], scale):
-        df = series[g[0]]
-        ax.plot(df["t_s"], df["sensed_seat"] / peak, lw=1.1, **_style_of(colors, g))
-    ax.plot(first["t_s"], first["sensed_vehicle"] / peak, "k--", lw=1.3, zorder=5,
-            label="vehicle (target)")
-    ax.set(xlabel="time [s]", ylabel="sensed pressure / max |vehicle| [-]",
-           title=f"{dataset}: sensed pressure, vehicle vs seat")
-    ax.legend(ncol=2, loc="best")
-    out.append(("sensed", f"{dataset}: vehicle vs seat sensed pressure (normalised to the "
-                "vehicle's peak)", fig))
-
-    fig, ax = _figure(7.5, 3.0)
-    scale = _scale(series, ["sensed_error"])
-    for g in _groups_of_identical(series, ["sensed_error"], scale):
-        df = series[g[0]]
-        ax.plot(df["t_s"], df["sensed_error"] / peak, lw=1.0, **_style_of(colors, g))
-    ax.axhline(0.0, color="k", lw=0.8, zorder=5)
-    ax.set(xlabel="time [s]", ylabel="sensed error / max |vehicle| [-]",
-           title=f"{dataset}: sensed pressure error e = y_s - y_a")
-    ax.legend(ncol=2, loc="best")
-    out.append(("error", f"{dataset}: sensed error (normalised to the vehicle's peak)", fig))
-
-    fig, (a1, a2) = _figure(7.5, 4.6, nrows=2, sharex=True)
-    cols = ["theta_rad", "theta_dot_radps"]
-    for g in _groups_of_identical(series, cols, _scale(series, cols)):
-        df = series[g[0]]
-        style = _style_of(colors, g)
-        a1.plot(df["t_s"], df["theta_rad"] * _DEG, lw=1.0, **style)
-        a2.plot(df["t_s"], df["theta_dot_radps"] * _DEG, lw=0.9, color=style["color"])
-    th = theta_max * _DEG
-    a1.axhspan(th, th * 1.15, color="red", alpha=0.12, label="angle limit")
-    a1.axhspan(-th * 0.1, 0.0, color="red", alpha=0.12)
-    a1.set(ylabel="flap angle [deg]", title=f"{dataset}: flap angle and rate with limits")
-    if math.isfinite(rate_max):
-        r = rate_max * _DEG
-        a2.axhspan(r, r * 1.2, color="red", alpha=0.12, label="rate limit")
-        a2.axhspan(-r * 1.2, -r, color="red", alpha=0.12)
-        a2.legend(loc="upper right")
-    a2.set(xlabel="time [s]", ylabel="flap rate [deg/s]")
-    a1.legend(ncol=2, loc="best")
-    out.append(("flap", f"{dataset}: flap angle and rate (limits shaded)", fig))
-
-    if "sensed_seat_lateral" in first.columns:
-        out += _seat_figures(dataset, series, colors, prob)
-
-    fig, (a1, a2) = _figure(7.5, 4.4, nrows=2, sharex=True)
-    a1.plot(first["t_s"], first["demand_mps2"], "k", lw=1.2)
-    a1.set(ylabel="heave demand [m/s^2]", title=f"{dataset}: {kind_word} response")
-    for g in _groups_of_identical(series, ["theta_rad"], _scale(series, ["theta_rad"])):
-        df = series[g[0]]
-        a2.plot(df["t_s"], df["theta_rad"] * _DEG, lw=1.0, **_style_of(colors, g))
-    a2.set(xlabel="time [s]", ylabel="flap angle [deg]")
-    a2.legend(ncol=2, loc="best")
-    out.append(("response", f"{dataset}: flap {kind_word} response", fig))
-    return out
-
-
-def _seat_figures(dataset: str, series: dict[str, pd.DataFrame], colors: dict[str, str],
-                  prob: dict[str, Any]) -> list[tuple[str, str, Figure]]:
-    """The four-flap seat's figures: each channel's sensed pressure (vehicle vs seat, each
-    normalised to its vehicle peak) and each flap's angle with its limits shaded."""
-    first = next(iter(series.values()))
-    out: list[tuple[str, str, Figure]] = []
-    fig, axes = _figure(7.5, 6.6, nrows=3, sharex=True)
-    for ax, ch in zip(axes, SCORE_CHANNELS, strict=True):
-        ys, ya = channel_column("sensed_seat", ch), channel_column("sensed_vehicle", ch)
-        peak = float(np.max(np.abs(first[ya].to_numpy()), initial=0.0))
-        norm = peak or max(_scale(series, [ys]), 1e-300)
-        for g in _groups_of_identical(series, [ys], max(_scale(series, [ys]), peak)):
-            df = series[g[0]]
-            ax.plot(df["t_s"], df[ys] / norm, lw=1.0, **_style_of(colors, g))
-        ax.plot(first["t_s"], first[ya] / norm, "k--", lw=1.2, zorder=5,
-                label="vehicle (target)")
-        ax.set(ylabel=f"{ch} [-]",
-               title=f"{ch} channel" + ("" if peak else ": no vehicle cue (normalised to "
-                                        "the largest seat signal, which is spurious)"))
-        ax.legend(ncol=2, loc="best", fontsize=7)
-    axes[-1].set_xlabel("time [s]")
-    fig.suptitle(f"{dataset}: sensed pressure per channel, vehicle vs seat (normalised)",
-                 fontsize=10)
-    out.append(("sensed_channels", f"{dataset}: sensed pressure of each channel (heave, "
-                "lateral, surge), vehicle vs seat, normalised to the channel's vehicle peak",
-                fig))
-
-    seat = prob.get("seat") or {}
-    limits = {str(f.get("name")): float(f.get("theta_max_rad") or 16.5 / _DEG)
-              for f in seat.get("flaps", [])}
-    fig, axes = _figure(7.5, 7.2, nrows=len(FLAP_NAMES), sharex=True)
-    for ax, flap in zip(axes, FLAP_NAMES, strict=True):
-        col = flap_column("theta", flap, "rad")
-        for g in _groups_of_identical(series, [col], _scale(series, [col])):
-            df = series[g[0]]
-            ax.plot(df["t_s"], df[col] * _DEG, lw=1.0, **_style_of(colors, g))
-        th = limits.get(flap, 16.5 / _DEG) * _DEG
-        ax.axhspan(th, th * 1.12, color="red", alpha=0.12, label="angle limits")
-        ax.axhspan(-th * 0.12, 0.0, color="red", alpha=0.12)
-        ax.set_ylim(-th * 0.12, th * 1.12)
-        ax.set(ylabel=f"{flap} [deg]")
-        ax.legend(ncol=3, loc="best", fontsize=7)
-    axes[-1].set_xlabel("time [s]")
-    fig.suptitle(f"{dataset}: angle of each flap with its limits (shaded)", fontsize=10)
-    out.append(("flaps", f"{dataset}: angle of each of the four flaps (limits shaded; the "
-                "pan flaps carry heave and lateral)", fig))
-    return out
-
-
 # ---------------------------------------------------------------------- per problem
-def _heatmap(table: pd.DataFrame, title_suffix: str) -> Figure:
+def heatmap_order(table: pd.DataFrame, entries: list[dict[str, Any]],
+                  groups: dict[str, list[str]], classes: dict[str, str]
+                  ) -> tuple[list[str], list[tuple[str, list[str]]]]:
+    """The heat map's columns by rank (the leaderboard's order, references last, then any
+    label without a score) and its rows by dataset group (synthetic, then flight, then
+    any other), each group ordered by manoeuvre class and name."""
+    ranked = sorted((e for e in entries if e.get("label") in table.columns),
+                    key=lambda e: (bool(e.get("reference")), e.get("rank") or math.inf,
+                                   e.get("sgm_cue_nrmse") or math.inf, e["label"]))
+    cols = list(dict.fromkeys([e["label"] for e in ranked]
+                              + sorted(str(c) for c in table.columns)))
+    group_of = {d: g for g, names in groups.items() for d in names}
+    order = [g for g in ("synthetic", "flight") if g in groups] + sorted(
+        set(group_of.values()) - {"synthetic", "flight"})
+    rows: list[tuple[str, list[str]]] = []
+    for g in [*order, "other"]:
+        names = [str(d) for d in table.index if group_of.get(str(d), "other") == g]
+        if names:
+            rows.append((g, sorted(names, key=lambda d: (classes.get(d, ""), d))))
+    return cols, rows
+
+
+def _heatmap(table: pd.DataFrame, entries: list[dict[str, Any]],
+             groups: dict[str, list[str]], classes: dict[str, str], title_suffix: str
+             ) -> Figure:
+    cols, row_groups = heatmap_order(table, entries, groups, classes)
+    index = [d for _, names in row_groups for d in names]
+    table = table.reindex(index=index, columns=cols)
     n_rows, n_cols = table.shape
-    fig, ax = _figure(max(6.5, 2.8 + 0.9 * n_cols), 1.6 + 0.3 * n_rows)
+    fig, ax = _figure(max(6.5, 2.8 + 0.9 * n_cols), 1.8 + 0.3 * n_rows)
     values = table.to_numpy(dtype=float)
     data = np.log10(values + 1e-6)
     im = ax.imshow(data, cmap="viridis_r", aspect="auto")
     ax.set_xticks(range(n_cols), [str(c) for c in table.columns], rotation=30, ha="right")
     ax.set_yticks(range(n_rows), [str(i) for i in table.index])
     ax.grid(False)
+    start = 0
+    group_colour = {"synthetic": "0.35", "flight": "#1f4e9c"}
+    for g, names in row_groups:
+        for k in range(start, start + len(names)):
+            ax.get_yticklabels()[k].set_color(group_colour.get(g, "k"))
+        if start:
+            ax.axhline(start - 0.5, color="w", lw=2.5)
+        start += len(names)
     mid = float(np.nanmean(data)) if np.isfinite(data).any() else 0.0
     for i in range(n_rows):
         for j in range(n_cols):
@@ -282,7 +168,9 @@ def _heatmap(table: pd.DataFrame, title_suffix: str) -> Figure:
             ax.text(j, i, "-" if math.isnan(v) else f"{v:.3g}", ha="center", va="center",
                     fontsize=7, color="w" if not math.isnan(v) and data[i, j] > mid else "k")
     fig.colorbar(im, ax=ax, label="log10 cue_nrmse")
-    ax.set_title(f"cue_nrmse per algorithm and dataset{title_suffix} (lower is better)")
+    parts = ", ".join(f"{g} ({len(n)})" for g, n in row_groups)
+    ax.set_title(f"cue_nrmse per algorithm and dataset{title_suffix} (lower is better)\n"
+                 f"columns by rank; rows by group: {parts}", fontsize=9)
     return fig
 
 
@@ -309,7 +197,7 @@ def _intervals(entries: list[dict[str, Any]], groups: list[str], title_suffix: s
                 point, (lo, hi) = g["sgm"], g["sgm_ci95"]
             if point is None:
                 continue
-            color = "0.5" if e.get("reference") else "C0"
+            color = "0.5" if e.get("reference") else algorithm_style(e["label"])["color"]
             if lo is not None and hi is not None:
                 ax.plot([lo, hi], [i, i], color=color, lw=2.0, solid_capstyle="butt")
                 drawn += [lo, hi]
@@ -356,7 +244,9 @@ def _pathways(sens: dict[str, Any], refs: set[str], title_suffix: str) -> Figure
         spots.setdefault((round(float(xs[i]), 4), round(float(ys[i]), 4)), []).append(lb)
     for (x, y), names in spots.items():
         ref = all(n in refs for n in names)
-        ax.plot([x], [y], "o", color="0.5" if ref else "C0", ms=5, zorder=2)
+        style = algorithm_style(names[0])
+        ax.plot([x], [y], style["marker"], color="0.5" if ref else style["color"], ms=6,
+                zorder=2)
         ax.annotate(", ".join(names), (x, y), fontsize=7, xytext=(4, 3),
                     textcoords="offset points")
     ax.set_xlabel("SGM sensed_nrmse (onset pathway)")
@@ -385,7 +275,9 @@ def _step_times(out: Path, rows: pd.DataFrame, dt_s: float, title_suffix: str
     names = sorted(per_label)
     data = [np.concatenate(per_label[n]) for n in names]
     fig, ax = _figure(7.5, 3.6)
-    ax.boxplot(data, whis=(1, 99), showfliers=False)
+    boxes = ax.boxplot(data, whis=(1, 99), showfliers=False, patch_artist=True)
+    for patch, name in zip(boxes["boxes"], names, strict=True):
+        patch.set(facecolor=algorithm_style(name)["color"], alpha=0.55)
     ax.set_xticks(range(1, len(names) + 1), names, rotation=20, ha="right")
     ax.set_yscale("log")
     if math.isfinite(dt_s):
@@ -446,49 +338,10 @@ def iter_figures(out: Path, results: pd.DataFrame, meta: dict[str, Any],
                                     zip(results["algorithm"], results["variant"], strict=True)])
     problems = sorted(results["problem_hash"].unique())
     multi = len(problems) > 1
-    meta_problems = meta.get("problems", {}) or {}
     ts_dir = out / "timeseries"
     has_ts = ts_dir.is_dir() and any(ts_dir.iterdir())
     for p_hash in problems:
-        rows = results[results["problem_hash"] == p_hash]
-        suffix = f"__{p_hash[:8]}" if multi else ""
-        title_suffix = f" (problem {p_hash[:8]})" if multi else ""
-        prob = meta_problems.get(p_hash, {}) or {}
-        table = rows.pivot_table(index="dataset", columns="label", values="cue_nrmse",
-                                 aggfunc="first", dropna=False)
-        with _style():
-            heat = _heatmap(table, title_suffix)
-        yield FigureItem(f"heatmap_cue_nrmse{suffix}", f"cue_nrmse heat map"
-                         f"{title_suffix}", "problem", p_hash, "", heat)
-        entries = [e for e in lb.get("ranking", []) if e.get("problem_hash") == p_hash]
-        pinfo: dict[str, Any] = next(
-            (p for p in lb.get("problems", []) if p.get("problem_hash") == p_hash), {})
-        groups = [g for g in ("synthetic", "flight") if g in (pinfo.get("datasets") or {})]
-        with _style():
-            fig = _intervals(entries, groups, title_suffix)
-        if fig is not None:
-            yield FigureItem(f"scores_cue_nrmse{suffix}", "scores with 95 % bootstrap "
-                             f"intervals per dataset group{title_suffix}", "problem", p_hash,
-                             "", fig)
-        with _style():
-            fig = _pathways(pinfo.get("sensitivity") or {}, set(pinfo.get("references") or ()),
-                            title_suffix)
-        if fig is not None:
-            yield FigureItem(f"pathways{suffix}", "onset against sustained pathway per "
-                             f"algorithm{title_suffix}", "problem", p_hash, "", fig)
-        with _style():
-            fig = critical_difference_figure(pinfo.get("friedman") or {}, title_suffix)
-        if fig is not None:
-            yield FigureItem(f"critical_difference{suffix}", "critical-difference diagram "
-                             f"of the mean ranks{title_suffix}", "problem", p_hash, "", fig)
-        if has_ts:
-            dt = prob.get("dt_s")
-            dt_s = float(dt) if dt is not None else math.nan
-            with _style():
-                fig = _step_times(out, rows, dt_s, title_suffix)
-            if fig is not None:
-                yield FigureItem(f"step_time{suffix}", "per-step compute time vs deadline"
-                                 f"{title_suffix}", "problem", p_hash, "", fig)
+        yield from _problem_items(out, results, meta, lb, p_hash, multi, has_ts)
     with _style():
         fig = _bode(meta)
     if fig is not None:
@@ -497,27 +350,109 @@ def iter_figures(out: Path, results: pd.DataFrame, meta: dict[str, Any],
     if not has_ts:
         return
     for p_hash in problems:
-        rows = results[results["problem_hash"] == p_hash]
-        suffix = f"__{p_hash[:8]}" if multi else ""
-        prob = meta_problems.get(p_hash, {}) or {}
-        true = prob.get("true_plant")
-        plant: dict[str, Any] = true if isinstance(true, dict) else prob
-        labels = sorted(rows["label"].unique())
-        colors = {lb_: f"C{i % 10}" for i, lb_ in enumerate(labels)}
-        for ds in figure_datasets(rows):
-            series: dict[str, pd.DataFrame] = {}
-            for rec in rows[rows["dataset"] == ds].sort_values("label").itertuples():
-                p = timeseries_path(out, ds, str(rec.algorithm), str(rec.variant), p_hash)
-                if p is not None:
-                    series[str(rec.label)] = _thin(_read_ts(p))
-            if not series:
-                continue
-            kind = str((meta.get("datasets", {}) or {}).get(ds, {}).get("kind", "trajectory"))
-            with _style():
-                figs = _dataset_figures(ds, series, colors, plant, kind)
-            for stem, caption, fig in figs:
-                yield FigureItem(f"{stem}_{safe_slug(ds)}{suffix}", caption, "dataset",
-                                 p_hash, ds, fig)
+        yield from _dataset_items(out, results, meta, p_hash, multi)
+
+
+def _problem_items(out: Path, results: pd.DataFrame, meta: dict[str, Any],
+                   lb: dict[str, Any], p_hash: str, multi: bool, has_ts: bool
+                   ) -> Iterator[FigureItem]:
+    """The figures of one problem configuration."""
+    rows = results[results["problem_hash"] == p_hash]
+    suffix = f"__{p_hash[:8]}" if multi else ""
+    title_suffix = f" (problem {p_hash[:8]})" if multi else ""
+    prob = (meta.get("problems", {}) or {}).get(p_hash, {}) or {}
+    dt = prob.get("dt_s")
+    dt_s = float(dt) if dt is not None else math.nan
+    entries = [e for e in lb.get("ranking", []) if e.get("problem_hash") == p_hash]
+    pinfo: dict[str, Any] = next(
+        (p for p in lb.get("problems", []) if p.get("problem_hash") == p_hash), {})
+    ds_groups = pinfo.get("datasets") or {}
+    classes = ({str(d): str(c) for d, c in zip(rows["dataset"], rows["dataset_class"],
+                                                 strict=True)}
+               if "dataset_class" in rows.columns else {})
+    table = rows.pivot_table(index="dataset", columns="label", values="cue_nrmse",
+                             aggfunc="first", dropna=False)
+    refs = set(pinfo.get("references") or ())
+
+    def item(stem: str, caption: str, fig: Figure | None) -> Iterator[FigureItem]:
+        if fig is not None:
+            yield FigureItem(f"{stem}{suffix}", f"{caption}{title_suffix}", "problem", p_hash,
+                             "", fig)
+
+    with _style():
+        yield from item("heatmap_cue_nrmse", "cue_nrmse heat map (columns by rank, rows by "
+                        "dataset group)", _heatmap(table, entries, ds_groups, classes,
+                                                   title_suffix))
+    groups = [g for g in ("synthetic", "flight") if g in ds_groups]
+    with _style():
+        yield from item("scores_cue_nrmse", "scores with 95 % bootstrap intervals per "
+                        "dataset group", _intervals(entries, groups, title_suffix))
+    with _style():
+        yield from item("pathways", "onset against sustained pathway per algorithm",
+                        _pathways(pinfo.get("sensitivity") or {}, refs, title_suffix))
+    with _style():
+        yield from item("critical_difference", "critical-difference diagram of the mean "
+                        "ranks", critical_difference_figure(pinfo.get("friedman") or {},
+                                                            title_suffix))
+    with _style():
+        yield from item("accuracy_compute", "accuracy against compute: headline score vs "
+                        "median step time", af.accuracy_vs_compute(entries, rows, dt_s,
+                                                                   title_suffix))
+    ranked = [str(x) for x in pinfo.get("ranked") or []]
+    with _style():
+        yield from item("performance_profile", "performance profile (Dolan-More) of "
+                        "cue_nrmse over the datasets", af.profile_figure(rows, ranked,
+                                                                         title_suffix))
+    if has_ts:
+        with _style():
+            yield from item("step_time", "per-step compute time vs deadline",
+                            _step_times(out, rows, dt_s, title_suffix))
+        with _style():
+            yield from item("frequency_response", "closed-loop frequency response from the "
+                            "periodic datasets", _frequency_response(out, rows, p_hash,
+                                                                     title_suffix))
+
+
+def _frequency_response(out: Path, rows: pd.DataFrame, p_hash: str, title_suffix: str
+                        ) -> Figure | None:
+    periodic = af.periodic_datasets(sorted(rows["dataset"].unique()))
+    points: dict[str, list[tuple[str, pd.DataFrame]]] = {}
+    for rec in rows[rows["dataset"].isin(periodic) & (rows["status"] == "ok")].itertuples():
+        p = timeseries_path(out, str(rec.dataset), str(rec.algorithm), str(rec.variant),
+                            p_hash)
+        if p is not None:
+            frame = _read_ts(p)
+            gen = periodic[str(rec.dataset)]
+            points.setdefault(str(rec.label), []).append((gen, af.frequency_points(frame, gen)))
+    return af.frequency_response(points, title_suffix) if points else None
+
+
+def _dataset_items(out: Path, results: pd.DataFrame, meta: dict[str, Any], p_hash: str,
+                   multi: bool) -> Iterator[FigureItem]:
+    """The time-history figures of the datasets :func:`figure_datasets` picks."""
+    rows = results[results["problem_hash"] == p_hash]
+    suffix = f"__{p_hash[:8]}" if multi else ""
+    prob = (meta.get("problems", {}) or {}).get(p_hash, {}) or {}
+    true = prob.get("true_plant")
+    plant: dict[str, Any] = true if isinstance(true, dict) else prob
+    for ds in figure_datasets(rows):
+        full: dict[str, pd.DataFrame] = {}
+        for rec in rows[rows["dataset"] == ds].sort_values("label").itertuples():
+            p = timeseries_path(out, ds, str(rec.algorithm), str(rec.variant), p_hash)
+            if p is not None:
+                full[str(rec.label)] = _read_ts(p)
+        if not full:
+            continue
+        kind = str((meta.get("datasets", {}) or {}).get(ds, {}).get("kind", "trajectory"))
+        with _style():
+            figs = dataset_figures(ds, {k: _thin(v) for k, v in full.items()}, plant, kind)
+            events = af.event_windows(ds, full)
+        if events is not None:
+            figs.append(("events", f"{ds}: the {af.EVENT_WINDOW_S:g} s around each "
+                         "algorithm's largest sensed error", events))
+        for stem, caption, fig in figs:
+            yield FigureItem(f"{stem}_{safe_slug(ds)}{suffix}", caption, "dataset", p_hash,
+                             ds, fig)
 
 
 def draw_all(out: Path, results: pd.DataFrame, meta: dict[str, Any], lb: dict[str, Any], *,

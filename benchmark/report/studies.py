@@ -25,6 +25,10 @@ class Study:
 
 
 STUDIES_OF_RECORD: tuple[Study, ...] = (
+    Study("reports/studies/ablation.md",
+          "how much of the MPC's lead over the open-loop filter measured feedback and "
+          "constraint handling each make, nominal and under model error",
+          "python studies/ablation.py"),
     Study("reports/studies/v2_classes.md",
           "the v2 headline per manoeuvre class: where the MPC beats the best linear "
           "baseline, where it does not, and the pathway behind each loss",

@@ -9,10 +9,11 @@ import sys
 import warnings
 from pathlib import Path
 
+import matplotlib.colors
 import matplotlib.text
 import numpy as np
 import pytest
-from cueing_bench.report.figures import iter_figures
+from cueing_bench.report.figures import iter_figures, timeseries_path
 from cueing_bench.report.leaderboard import build_leaderboard
 from cueing_bench.results.table import read_meta, read_results
 from cueing_bench.runs.runner import RunConfig, run
@@ -42,10 +43,16 @@ def _small_copy(src: Path, dst: Path, keep: str | None = "thesis_step") -> Path:
     return dst
 
 
+_ITEMS: dict[Path, list] = {}
+
+
 def _items(out: Path) -> list:
-    meta = read_meta(out)
-    return list(iter_figures(out, read_results(out, meta), meta,
-                             build_leaderboard(out, write=False)))
+    """Every figure of a run, drawn once per run and process (the tests only read them)."""
+    if out not in _ITEMS:
+        meta = read_meta(out)
+        _ITEMS[out] = list(iter_figures(out, read_results(out, meta), meta,
+                                        build_leaderboard(out, write=False)))
+    return _ITEMS[out]
 
 
 def _drawn_texts(fig) -> list[matplotlib.text.Text]:
@@ -71,7 +78,9 @@ def test_every_figure_renders_with_all_text_on_the_canvas(fig_run) -> None:
     names = {i.name for i in items}
     for expected in ("heatmap_cue_nrmse", "scores_cue_nrmse", "critical_difference",
                      "step_time", "bode_lqr", "sensed_thesis_step", "error_thesis_step",
-                     "flap_step_8mps2", "response_jsbsim_c172_elevator_doublet"):
+                     "flap_step_8mps2", "response_jsbsim_c172_elevator_doublet",
+                     "accuracy_compute", "performance_profile", "frequency_response",
+                     "events_thesis_step", "events_jsbsim_c172_elevator_doublet"):
         assert expected in names, sorted(names)
     for item in items:
         fig = item.figure
@@ -94,17 +103,75 @@ def test_every_figure_renders_with_all_text_on_the_canvas(fig_run) -> None:
 
 
 def test_identical_curves_are_drawn_once_and_the_target_stays_visible(fig_run) -> None:
+    """Four distinct curves (mpc_osqp = mpc_qp count once): small multiples, one panel
+    per algorithm with the same axes, the target on top in each, the palette's colour."""
+    from cueing_bench.report.palette import algorithm_style
+
     item = next(i for i in _items(fig_run) if i.name == "sensed_thesis_step")
-    ax = item.figure.axes[0]
-    lines = {ln.get_label(): ln for ln in ax.get_lines()}
-    assert "mpc_osqp = mpc_qp" in lines, sorted(lines)
-    assert "mpc_osqp" not in lines and "mpc_qp" not in lines
-    target = lines["vehicle (target)"]
-    assert target.get_zorder() > max(ln.get_zorder() for lb, ln in lines.items()
-                                     if lb != "vehicle (target)")
-    assert target.get_linestyle() in ("--", "-.", ":")
-    # lqr and classical differ: drawn separately
-    assert "lqr" in lines and "classical" in lines
+    axes = [ax for ax in item.figure.axes if ax.get_visible()]
+    assert len(axes) == 4  # classical, lqr, mpc_osqp = mpc_qp, none
+    labels = []
+    for ax in axes:
+        lines = {ln.get_label(): ln for ln in ax.get_lines()}
+        target = lines.pop("vehicle (target)")
+        (label, curve), = lines.items()  # one algorithm per panel
+        labels.append(label)
+        assert target.get_zorder() > curve.get_zorder()
+        assert target.get_linestyle() in ("--", "-.", ":")
+        assert ax.get_title(loc="left") == label
+        first = label.split(" = ")[0]
+        assert matplotlib.colors.same_color(curve.get_color(),
+                                            algorithm_style(first)["color"])
+        assert ax.get_ylim() == axes[0].get_ylim() and ax.get_xlim() == axes[0].get_xlim()
+    assert sorted(labels) == ["classical", "lqr", "mpc_osqp = mpc_qp", "none"]
+
+
+def test_three_curves_or_fewer_share_one_axis(fig_run, tmp_path) -> None:
+    import pandas as pd
+    from cueing_bench.report.trace_figures import dataset_figures
+
+    series = {}
+    for algo in ("lqr", "classical", "none"):
+        path = timeseries_path(fig_run, "thesis_step", algo, "default",
+                               read_results(fig_run)["problem_hash"].iloc[0])
+        series[algo] = pd.read_parquet(path)
+    figs = dict((stem, fig) for stem, _, fig in dataset_figures("thesis_step", series, {},
+                                                                "step"))
+    (ax,) = figs["sensed"].axes
+    assert {ln.get_label() for ln in ax.get_lines()} == {"lqr", "classical", "none",
+                                                         "vehicle (target)"}
+
+
+def test_one_colour_per_algorithm_in_every_figure(fig_run) -> None:
+    """lqr has the palette's colour in the traces, the score intervals, the step-time
+    boxes, the critical-difference diagram and the new figures."""
+    from cueing_bench.report.palette import algorithm_style
+
+    want = algorithm_style("lqr")["color"]
+    items = {i.name: i.figure for i in _items(fig_run)}
+
+    def colours(fig) -> list:
+        out = []
+        for ax in fig.axes:
+            panel = ax.get_title(loc="left").split(":")[0].split(" = ")[0]  # small multiples
+            out += [ln.get_color() for ln in ax.get_lines() if ln.get_label() == "lqr"
+                    or (panel == "lqr" and not str(ln.get_label()).startswith("vehicle"))]
+            out += [t.get_color() for t in ax.texts if t.get_text().startswith("lqr")]
+        return out
+
+    for name in ("sensed_thesis_step", "flap_step_8mps2", "critical_difference",
+                 "accuracy_compute", "performance_profile", "frequency_response",
+                 "events_thesis_step"):
+        got = colours(items[name])
+        assert got, name
+        assert any(matplotlib.colors.same_color(c, want) for c in got), (name, got)
+    fig = items["scores_cue_nrmse"]
+    ax = fig.axes[0]
+    labels = [t.get_text() for t in ax.get_yticklabels()]
+    i = labels.index("lqr")
+    dots = [ln for ln in ax.get_lines() if len(ln.get_ydata()) == 1
+            and ln.get_ydata()[0] == i]
+    assert dots and all(matplotlib.colors.same_color(d.get_color(), want) for d in dots)
 
 
 def test_flap_rate_is_in_degrees_per_second_like_the_angle(fig_run) -> None:
@@ -112,7 +179,8 @@ def test_flap_rate_is_in_degrees_per_second_like_the_angle(fig_run) -> None:
     from cueing_bench.report.figures import timeseries_path
 
     item = next(i for i in _items(fig_run) if i.name == "flap_step_8mps2")
-    a1, a2 = item.figure.axes[:2]
+    panels = {ax.get_title(loc="left"): ax for ax in item.figure.axes}
+    a1, a2 = panels["lqr: flap angle [deg]"], panels["lqr: flap rate [deg/s]"]
     assert "[deg]" in a1.get_ylabel() and "[deg/s]" in a2.get_ylabel()
     path = timeseries_path(fig_run, "step_8mps2", "lqr", "default",
                            read_results(fig_run)["problem_hash"].iloc[0])

@@ -163,7 +163,7 @@ def test_committed_baseline_leaderboard_is_built_from_its_results() -> None:
     load_leaderboard(root / "reports" / "baseline")  # raises when stale
 
 
-def test_report_of_two_problem_configurations_and_the_ablation_pointer(tmp_path) -> None:
+def test_report_of_two_problem_configurations_and_no_quoted_study(tmp_path) -> None:
     from cueing_bench.report.build import build_report
 
     reports = tmp_path / "reports"
@@ -181,8 +181,10 @@ def test_report_of_two_problem_configurations_and_the_ablation_pointer(tmp_path)
     summary = md.split("## Summary", 1)[1].split("\n## ", 1)[0]
     assert summary.count("Preset **default** (problem p1aaaaaa)") == 1
     assert summary.count("Preset **default** (problem p2bbbbbb)") == 1
-    assert "The ablation study is in reports/studies/ablation.md: Feedback explains most " \
-           "of the gap." in summary
+    # a study beside the run is the repository's, not this run's: linked, never quoted
+    assert "Feedback explains" not in md and "ablation" not in summary
+    assert "[reports/studies/ablation.md](<https://github.com/cueing-bench/cueing-bench/" \
+           "blob/main/reports/studies/ablation.md>)" in md.split("## Studies of record")[1]
     assert "Best on flight 2 datasets: **classical**" in summary
     assert "**mpc_osqp** and **mpc_qp** (tied" in summary
     assert "### Preset default, problem p1aaaaaa" in md
@@ -193,10 +195,6 @@ def test_report_of_two_problem_configurations_and_the_ablation_pointer(tmp_path)
         assert (d / "tables" / name).exists(), name
     for name in ("heatmap_cue_nrmse__p1aaaaaa.png", "critical_difference__p2bbbbbb.png"):
         assert (d / "figures" / name).exists(), name
-    # no ablation file: no sentence
-    (reports / "studies" / "ablation.md").unlink()
-    build_report(d)
-    assert "ablation" not in (d / "report.md").read_text().split("## Run", 1)[0]
 
 
 def test_nothing_to_cue_datasets_are_left_out_and_listed() -> None:

@@ -467,3 +467,56 @@ def test_report_deletes_only_the_files_the_suite_wrote(run_dir, tmp_path) -> Non
     assert not stale.exists()
     assert (out / "results.csv").exists()
     assert (out / "figures" / "my_notes.png").exists()
+
+
+@pytest.fixture(scope="module")
+def svg_report(run_dir, tmp_path_factory) -> Path:
+    """The run's report rebuilt with SVG figures beside the PNGs."""
+    import shutil
+
+    from cueing_bench.report.build import build_report
+
+    out = tmp_path_factory.mktemp("svg") / "run"
+    shutil.copytree(run_dir, out)
+    build_report(out, figure_formats=("png", "svg"))
+    return out
+
+
+def test_report_html_embeds_svg_when_drawn_and_has_contents(svg_report) -> None:
+    import re
+
+    page = (svg_report / "report.html").read_text()
+    n_img = page.count("<img ")
+    assert n_img > 5 and page.count('src="data:image/svg+xml;base64,') == n_img
+    assert "data:image/png" not in page
+    ids = set(re.findall(r'<h[123] id="([^"]+)"', page))
+    links = re.findall(r'<nav class="toc">.*?</nav>', page, re.S)[0]
+    targets = re.findall(r'href="#([^"]+)"', links)
+    assert {"summary", "leaderboard", "figures", "studies-of-record"} <= set(targets)
+    assert set(targets) <= ids and len(ids) == page.count("<h2 ") + page.count("<h3 ") + 1
+    md = (svg_report / "report.md").read_text()
+    assert "- [Leaderboard](#leaderboard)" in md and '<a id="leaderboard"></a>' in md
+
+
+@pytest.mark.browser
+@pytest.mark.parametrize("width_px", [1280, 800])
+def test_report_reads_in_a_browser_at_1280_and_800_px(svg_report, tmp_path, width_px) -> None:
+    """No page-wide sideways scroll at either width, every table's box inside the page,
+    and at 1280 px the leaderboard fits without scrolling; every SVG image loads."""
+    import re
+
+    browser, flags = headless_chromium(tmp_path)
+    url = (svg_report / "report.html").resolve().as_uri()
+    dom = subprocess.run([browser, *flags, f"--window-size={width_px},1000", "--dump-dom",
+                          url], capture_output=True, text=True, timeout=120)
+    body = re.search(r"<body[^>]*>", dom.stdout)
+    assert body, dom.stderr[-2000:]
+    attrs = dict(re.findall(r'(data-[a-z-]+)="([^"]*)"', body.group(0)))
+    n_img = (svg_report / "report.html").read_text().count("<img ")
+    assert attrs["data-images-loaded"] == f"{n_img}/{n_img}"
+    scroll, client = map(int, attrs["data-page-width"].split("/"))
+    assert scroll <= client and client <= width_px
+    assert attrs["data-tables-outside"] == "0"
+    lb_scroll, lb_client = map(int, attrs["data-leaderboard-width"].split("/"))
+    if width_px >= 1280:
+        assert lb_scroll <= lb_client  # the leaderboard fits: no scrolling needed
