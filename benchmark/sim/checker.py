@@ -30,6 +30,11 @@ Rules
     No command leaves the flap's (every flap's) angle limits, also with
     ``preload_deg = 4`` (an algorithm that refuses the preload with a
     :class:`~cueing_bench.errors.ConfigError` is listed as skipped there).
+``lateral_both_ways``
+    On ``four_flap`` the lateral command (half the difference of the two pan flaps)
+    does not sit flat at its lowest or highest value for more than 20 % of a lateral
+    sine (or never moves): a lateral cue of either sign is given (a clip to
+    ``[0, theta_max]`` on the lateral channel holds it at 0 through the negative half).
 ``fits_control_period``
     The median wall time of ``observe()`` + ``step()`` (over :data:`TIMING_STEPS` steps
     of a step demand, after :data:`TIMING_WARMUP_STEPS` untimed ones) is within the
@@ -315,6 +320,45 @@ def _within_limits(ctx: _Context) -> list[str]:
     return out
 
 
+#: A lateral command that sits flat at its lowest (or highest) value for more than this
+#: fraction of a lateral sine is clipped on one side (``lateral_both_ways``).
+ONE_SIDED_FRAC = 0.2
+
+
+def _lateral_both_ways(ctx: _Context) -> list[str]:
+    """On the four-flap seat a lateral demand of either sign is cued: on the lateral sine
+    the lateral command ``(theta_seat_left - theta_seat_right) / 2`` does not sit flat at
+    its lowest or highest value for more than :data:`ONE_SIDED_FRAC` of the time (a clip
+    to ``[0, theta_max]`` on the lateral channel holds it at 0 through every negative
+    half-wave). A constant offset is allowed (the perception is blind to it), as is an
+    algorithm that cues no lateral at all (a command that never moves)."""
+    if "four_flap" not in ctx.instances:
+        return []
+    prob, algo = ctx.instances["four_flap"]
+    ds = _signals(prob, ctx.duration_s)[1]
+    try:
+        cmd = _commands(prob, algo, ds, ctx.instance_run("four_flap", ds))
+    except Exception as exc:
+        return [f"four_flap: {type(exc).__name__}: {exc}"]
+    left, right = FLAP_NAMES.index("seat_left"), FLAP_NAMES.index("seat_right")
+    lateral = (cmd[:, left] - cmd[:, right]) / 2.0
+    lateral = lateral[len(lateral) // 10:]  # after the start from rest
+    span = float(np.ptp(lateral)) if lateral.size else 0.0
+    if span <= 1e-9:
+        return []
+    tol = 1e-6 * span
+    out = []
+    for side, value in (("lowest", float(lateral.min())), ("highest", float(lateral.max()))):
+        frac = float(np.mean(np.abs(lateral - value) <= tol))
+        if frac > ONE_SIDED_FRAC:
+            sign = "negative" if side == "lowest" else "positive"
+            out.append(f"four_flap/{ds.name}: the lateral command sits flat at its {side} "
+                       f"value ({value:.3g} rad) for {100 * frac:.0f} % of a lateral sine: "
+                       f"{sign} lateral cues are lost (a clip to [0, theta_max] on the "
+                       "lateral channel? It is signed: see docs/plugins.md)")
+    return out
+
+
 def _deterministic(ctx: _Context) -> list[str]:
     out = []
     for preset, (prob, algo) in ctx.instances.items():
@@ -434,13 +478,14 @@ RULES: dict[str, Callable[[_Context], list[str]]] = {
     "problem_untouched": _problem_untouched,
     "feedback_interface": _feedback,
     "within_limits": _within_limits,
+    "lateral_both_ways": _lateral_both_ways,
 }
 
 
 #: The rules that run closed loops: not run when the time rule failed (they would take
 #: longer than real time).
 LOOP_RULES = frozenset({"finite_commands", "deterministic", "problem_untouched",
-                        "feedback_interface", "within_limits"})
+                        "feedback_interface", "within_limits", "lateral_both_ways"})
 
 
 def check_algorithm(cls: type[CueingAlgorithm] | str, *, presets: tuple[str, ...] = PRESETS,

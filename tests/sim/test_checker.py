@@ -33,6 +33,7 @@ def test_every_registered_algorithm_keeps_the_contract(name) -> None:
     ("MutatesProblem", "problem_untouched"),
     ("ObserveRaises", "feedback_interface"),
     ("ObserveWrongSignature", "feedback_interface"),
+    ("ClipsLateral", "lateral_both_ways"),
 ])
 def test_each_rule_catches_its_broken_plugin(cls, rule) -> None:
     report = check_algorithm(f"cueing_bench_dummy.broken:{cls}", raise_on_failure=False)
@@ -80,3 +81,26 @@ def test_check_verbose_lists_every_rule() -> None:
     for rule in RULES:
         assert f"PASS  {rule}" in proc.stdout, (rule, proc.stdout)
     assert "rules passed" in proc.stdout
+
+
+def test_the_plugin_guide_example_is_the_tested_plugin_and_keeps_lateral_cues() -> None:
+    """docs/plugins.md's example is tests/plugins' StaticGain, word for word; on the
+    four-flap seat's lateral channel it commands below its neutral for a negative demand
+    (the 0.2 guide's clip to [0, theta_max] could not)."""
+    import re
+    from pathlib import Path
+
+    from cueing_bench import CueingProblem, get_algorithm
+
+    root = Path(__file__).resolve().parents[2]
+    guide = (root / "docs" / "plugins.md").read_text()
+    example = re.search(r"```python\n# my_cueing/__init__.py\n(.*?)```", guide, re.S).group(1)
+    plugin = (root / "tests" / "plugins" / "cueing_bench_dummy" / "__init__.py").read_text()
+    body = plugin.split("from cueing_bench import CueingAlgorithm\n", 1)[1]
+    assert re.sub(r"\s+", " ", body).strip() in re.sub(r"\s+", " ", example)
+    lateral = CueingProblem.from_preset("four_flap", preload_deg=4.0).channel_problem(
+        "lateral")
+    algo = get_algorithm("dummy_static")(lateral)
+    for _ in range(200):
+        theta = algo.step(-3.0)
+    assert theta < lateral.preload_rad - 0.01

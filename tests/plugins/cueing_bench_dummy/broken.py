@@ -9,12 +9,14 @@ from cueing_bench import CueingAlgorithm
 
 
 class Good(CueingAlgorithm):
-    """A static map theta = gain * 0.035 * max(u, 0) that keeps every rule."""
+    """A static map theta = gain * 0.035 * max(u, 0) that keeps every rule (signed,
+    theta = gain * 0.035 * u, on the four-flap seat's lateral channel)."""
 
     defaults = {"gain": 1.0}
 
     def step(self, demand, future=None):
-        return self.params["gain"] * 0.035 * max(demand, 0.0)
+        u = demand if self.problem.channel == "lateral" else max(demand, 0.0)
+        return self.params["gain"] * 0.035 * u
 
 
 class FailsOnThesis(Good):
@@ -104,3 +106,23 @@ class TwiceTooSlow(Good):
     def step(self, demand, future=None):
         time.sleep(2.0 * self.problem.dt_s)
         return super().step(demand, future)
+
+
+class ClipsLateral(CueingAlgorithm):
+    """The 0.2 plugin guide's example: theta = gain m u / (r k) through a lag of tau_s,
+    clipped to [0, theta_max] on every channel, so that negative lateral cues are lost."""
+
+    defaults = {"gain": 1.0, "tau_s": 0.1}
+
+    def setup(self):
+        c = self.problem.plant.cushion
+        self._k = self.params["gain"] * c.mass_kg / (c.lever_m_per_rad * c.stiffness_Npm)
+        self._a = math.exp(-self.problem.dt_s / self.params["tau_s"])
+        self._theta_max = self.problem.plant.limits.theta_max_rad
+
+    def reset(self):
+        self._y = 0.0
+
+    def step(self, demand, future=None):
+        self._y = self._a * self._y + (1.0 - self._a) * self._k * demand
+        return min(max(self._y, 0.0), self._theta_max)
