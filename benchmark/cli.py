@@ -203,6 +203,9 @@ def _spec_file_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--jobs", type=int, default=None, metavar="N",
                    help="local worker processes (overrides the file's jobs)")
     _executor_options(p)
+    p.add_argument("--figure-format", default=None, metavar="FMT[,FMT]",
+                   help="figure formats: png (default, always written), svg, pdf, "
+                   "comma-separated (overrides the file's figure_format)")
     p.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
                    help="no progress output")
     p.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
@@ -318,7 +321,7 @@ def _apply_run_options(cfg: Any, args: argparse.Namespace) -> None:
         cfg.out = Path(args.out)
     if getattr(args, "jobs", None) is not None:
         cfg.jobs = args.jobs
-    for key in ("executor", "scheduler", "dask_workers"):
+    for key in ("executor", "scheduler", "dask_workers", "figure_format"):
         if getattr(args, key, None) is not None:
             setattr(cfg, key, getattr(args, key))
     cfg.check(where="command line")

@@ -83,10 +83,21 @@ def point_table(results: pd.DataFrame, meta: dict[str, Any], sweep: dict[str, An
     return pd.DataFrame(rows)
 
 
-def _save(fig: Figure, path: Path) -> str:
+def _save(fig: Figure, path: Path, formats: tuple[str, ...] = ("png",)) -> str:
+    """Save the figure as ``path`` (PNG) and beside it in every other format asked."""
     FigureCanvasAgg(fig)
     fig.tight_layout()
-    atomic_write(path, lambda p: fig.savefig(p, format="png"))
+    for ext in ("png", *[f for f in formats if f != "png"]):
+        target = path.with_suffix(f".{ext}")
+        meta: dict[str, Any] = ({"Date": None} if ext == "svg" else
+                                {"CreationDate": None, "ModDate": None} if ext == "pdf"
+                                else {})
+        kwargs: dict[str, Any] = {"format": ext, **({"metadata": meta} if meta else {})}
+
+        def write(p: Path, kwargs: dict[str, Any] = kwargs) -> None:
+            fig.savefig(p, **kwargs)
+
+        atomic_write(target, write)
     return path.name
 
 
@@ -107,7 +118,8 @@ def _sci_axis(ax: Any, axis: str) -> None:
 
 
 def _key_figures(table: pd.DataFrame, algo: str, where: str, suffix: str, keys: list[str],
-                 fig_dir: Path) -> list[tuple[str, str]]:
+                 fig_dir: Path, formats: tuple[str, ...] = ("png",)
+                 ) -> list[tuple[str, str]]:
     out = []
     table = table.copy()
     for k in keys:  # text keys as text, numbers (and bools) as they are
@@ -142,7 +154,8 @@ def _key_figures(table: pd.DataFrame, algo: str, where: str, suffix: str, keys: 
         if others or len(axes[0].lines) > 1:
             axes[1].legend(loc="best")
         fig.suptitle(f"{algo}: score against {key} ({where})", fontsize=10)
-        name = _save(fig, fig_dir / f"sweep_{safe_slug(algo)}_{safe_slug(key)}{suffix}.png")
+        name = _save(fig, fig_dir / f"sweep_{safe_slug(algo)}_{safe_slug(key)}{suffix}.png",
+                     formats)
         out.append((name, f"{algo}: SGM cue_nrmse against {key} ({where})"))
     return out
 
@@ -158,8 +171,8 @@ def format_number(v: Any) -> str:
 LABEL_ALL_MAX = 30
 
 
-def _pareto_figure(table: pd.DataFrame, algo: str, where: str, suffix: str, fig_dir: Path
-                   ) -> tuple[str, str]:
+def _pareto_figure(table: pd.DataFrame, algo: str, where: str, suffix: str, fig_dir: Path,
+                   formats: tuple[str, ...] = ("png",)) -> tuple[str, str]:
     """The score against flap usage of one algorithm's points on one problem point."""
     fig = Figure(figsize=(8.0, 3.8))
     axes = fig.subplots(1, 2, sharey=True)
@@ -186,7 +199,7 @@ def _pareto_figure(table: pd.DataFrame, algo: str, where: str, suffix: str, fig_
     axes[0].set_ylabel("SGM cue_nrmse, all datasets")
     axes[0].legend(loc="best")
     fig.suptitle(f"{algo}: cue error against flap usage ({where})", fontsize=10)
-    name = _save(fig, fig_dir / f"pareto_{safe_slug(algo)}{suffix}.png")
+    name = _save(fig, fig_dir / f"pareto_{safe_slug(algo)}{suffix}.png", formats)
     return name, (f"{algo}: Pareto front of the score against flap usage ({where}"
                   + ("" if len(idx) <= LABEL_ALL_MAX else "; front points labelled") + ")")
 
@@ -199,8 +212,9 @@ def _problem_point(part: pd.DataFrame) -> str:
     return ", ".join(swept) if swept else "the preset's problem"
 
 
-def build_sweep_report(out: Path) -> Path:
-    """Write ``sweep_points.csv``, the sweep figures and ``sweep.md`` of a sweep directory.
+def build_sweep_report(out: Path, formats: tuple[str, ...] = ("png",)) -> Path:
+    """Write ``sweep_points.csv``, the sweep figures (PNG, and each of ``formats``) and
+    ``sweep.md`` of a sweep directory.
 
     Raises
     ------
@@ -232,9 +246,10 @@ def build_sweep_report(out: Path) -> Path:
                     "algorithm", "variant", "problem_hash", "rows", "ok")
                     and not c.startswith(("sgm_", "rate_peak", "limit_active", "problem."))
                     and part[c].notna().any()]
-                figs += _key_figures(part, str(algo), where, suffix, keys, fig_dir)
+                figs += _key_figures(part, str(algo), where, suffix, keys, fig_dir, formats)
                 if len(part) >= 2:
-                    figs.append(_pareto_figure(part, str(algo), where, suffix, fig_dir))
+                    figs.append(_pareto_figure(part, str(algo), where, suffix, fig_dir,
+                                               formats))
     lines = [f"# Sweep: {len(table)} points", "",
              f"Source: `{sweep.get('source', '-')}`, preset {sweep.get('preset', '-')}, "
              f"{len(sweep.get('datasets', []))} datasets. Score: shifted geometric mean "

@@ -28,20 +28,29 @@ def _title(ax: Any, title: str) -> None:
     ax.set_title(title, loc="left")
 
 
-def _save(ax: Any, path: Path) -> None:
+def _save(ax: Any, path: Path, formats: tuple[str, ...]) -> None:
+    """Save as ``path`` (PNG) and beside it in every other format, then close it."""
     import matplotlib.pyplot as plt
 
     fig = ax.figure
     try:
         fig.set_size_inches(7.0, 3.8)
-        atomic_write(path, lambda p: fig.savefig(p, format="png", dpi=110,
-                                                 bbox_inches="tight"))
+        for ext in ("png", *[f for f in formats if f != "png"]):
+            meta = ({"metadata": {"Date": None}} if ext == "svg" else
+                    {"metadata": {"CreationDate": None, "ModDate": None}} if ext == "pdf"
+                    else {})
+            kwargs: dict[str, Any] = {"format": ext, "dpi": 110, "bbox_inches": "tight", **meta}
+
+            def write(p: Path, kwargs: dict[str, Any] = kwargs) -> None:
+                fig.savefig(p, **kwargs)
+
+            atomic_write(path.with_suffix(f".{ext}"), write)
     finally:
         plt.close(fig)
 
 
-def draw_tune_figures(out: Path, studies: dict[str, Any], algorithms: list[str]
-                      ) -> list[str]:
+def draw_tune_figures(out: Path, studies: dict[str, Any], algorithms: list[str],
+                      formats: tuple[str, ...] = ("png",)) -> list[str]:
     """Draw every study's figures into ``out/figures`` and return ``tune.md``'s section.
 
     Parameters
@@ -52,6 +61,8 @@ def draw_tune_figures(out: Path, studies: dict[str, Any], algorithms: list[str]
         The finished Optuna study of each algorithm.
     algorithms : list of str
         The order of the sections.
+    formats : tuple of str
+        Formats besides PNG (always written): ``svg``, ``pdf``.
     """
     import optuna
     from optuna.visualization import matplotlib as ovm
@@ -74,7 +85,7 @@ def draw_tune_figures(out: Path, studies: dict[str, Any], algorithms: list[str]
             ax = ovm.plot_optimization_history(study, target_name="SGM cue_nrmse")
             _title(ax, f"{algo}: optimisation history (training objective)")
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-            _save(ax, fig_dir / name)
+            _save(ax, fig_dir / name, formats)
             drawn.append((name, f"{algo}: optimisation history"))
             name = f"tune_importance_{slug}.png"
             try:
@@ -83,7 +94,7 @@ def draw_tune_figures(out: Path, studies: dict[str, Any], algorithms: list[str]
                 lines.append(f"- {algo}: no parameter-importance figure ({exc})")
             else:
                 _title(ax, f"{algo}: parameter importances (fANOVA)")
-                _save(ax, fig_dir / name)
+                _save(ax, fig_dir / name, formats)
                 drawn.append((name, f"{algo}: parameter importances"))
         for name, caption in drawn:
             lines += ["", f"![{caption}](figures/{name})"]

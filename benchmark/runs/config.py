@@ -183,6 +183,11 @@ class RunConfig:
             return self.preset
         return "flight" if self.selected_suite() == "v2" else "default"
 
+    def figure_formats(self) -> tuple[str, ...]:
+        """``figure_format`` as a tuple (``("png", "svg")``); checked by :meth:`check`."""
+        return tuple(f.strip().lower() for f in str(self.figure_format).split(",")
+                     if f.strip())
+
     def check(self, where: str = "run") -> None:
         """Validate every field's type and range (raises :class:`ConfigError`)."""
 

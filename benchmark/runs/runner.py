@@ -201,8 +201,7 @@ def run(config: RunConfig | None = None, *, preset: str | None = None,
                 if cfg.report:
                     from cueing_bench.report.build import build_report
 
-                    build_report(store.out, figure_formats=tuple(
-                        f.strip() for f in cfg.figure_format.split(",")))
+                    build_report(store.out, figure_formats=cfg.figure_formats())
     except KeyboardInterrupt:
         raise RunInterrupted(store.out, store.saved, len(plan.tasks)) from None
     n_failed = int((~frame["status"].isin(("ok", "skipped"))).sum())  # skipped: declared

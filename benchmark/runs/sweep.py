@@ -46,7 +46,8 @@ from cueing_bench.tomlfile import read_toml
 __all__ = ["SweepPoint", "SweepSpec", "SweepSummary", "run_sweep"]
 
 _RUN_KEYS = ("out", "preset", "problem", "datasets", "dataset_files", "timeseries", "jobs",
-             "executor", "scheduler", "dask_workers", "budget_s", "timing_repeats")
+             "executor", "scheduler", "dask_workers", "budget_s", "timing_repeats",
+             "figure_format")
 _BLOCK_KEYS = ("algorithm", "params", "grid", "points", "problem_grid", "problem_points")
 
 
@@ -280,7 +281,7 @@ def run_sweep(spec: SweepSpec, *, rerun: bool = False, progress: bool = True,
             rows_wall_s = time.perf_counter() - rows_t0
             frame = store.frame([t.key for t in tasks])
             write_json(store.out / "sweep.json", _sweep_json(spec, plans))
-            build_sweep_report(store.out)
+            build_sweep_report(store.out, cfg.figure_formats())
     except KeyboardInterrupt:
         raise RunInterrupted(store.out, store.saved, len(tasks)) from None
     finally:

@@ -74,7 +74,7 @@ __all__ = ["EDGE_FRAC", "MAX_TRIALS", "TUNED", "TuneSpec", "TuneSummary", "at_bo
            "checked_trials", "idle_row", "run_tune", "sgm_interval", "workers_of"]
 
 _RUN_KEYS = ("out", "preset", "problem", "jobs", "executor", "scheduler", "dask_workers",
-             "budget_s", "timeseries")
+             "budget_s", "timeseries", "figure_format")
 _KEYS = (*_RUN_KEYS, "algorithms", "trials", "seed", "batch", "train", "test", "space",
          "params", "bootstrap", "defaults")
 #: Values of the tune file's ``defaults`` key.

@@ -156,7 +156,8 @@ def write_outputs(spec: Any, tuner: Any, held: RunPlan, train_tuned: RunPlan,
         lines += ["", "## Values at a bound", "", "A tuned value this close to a bound of "
                   "its range may want a wider range (or marks a degenerate optimum):", ""]
         lines += [f"- {e}" for e in edge]
-    lines += draw_tune_figures(out, tuner.studies, spec.algorithms)
+    lines += draw_tune_figures(out, tuner.studies, spec.algorithms,
+                               spec.run.figure_formats())
     text = "\n".join(lines) + "\n"
     atomic_write(out / "tune.md", lambda p: p.write_text(text, encoding="utf-8"))
     write_json(out / "tune.json", {"best": best, "summary": summary, "train": spec.train,

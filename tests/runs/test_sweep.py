@@ -148,15 +148,16 @@ def test_one_pareto_front_per_problem_point_with_labelled_points(tmp_path) -> No
     drawn: list[tuple[str, list[str], list[float]]] = []
     real = sweep_report._pareto_figure
 
-    def spy(table, algo, where, suffix, fig_dir):
+    def spy(table, algo, where, suffix, fig_dir, *formats):
         drawn.append((where, list(table["problem_hash"].unique()),
                       list(table["sgm_cue_nrmse_all"])))
-        return real(table, algo, where, suffix, fig_dir)
+        return real(table, algo, where, suffix, fig_dir, *formats)
 
     spec = tmp_path / "sweep.toml"
     spec.write_text(f"""
 out = "{tmp_path / 'out'}"
 datasets = ["thesis_step", "sine_2hz"]
+figure_format = "png,svg"
 [[sweep]]
 algorithm = "lqr"
 grid = {{ Q = [1e5, 5.5e6, 5.5e7] }}
@@ -168,10 +169,10 @@ problem_grid = {{ stiffness_Npm = [1.6e4, 2.4e4] }}
     texts: list[str] = []
     real_save = sweep_report._save
 
-    def keep_text(fig: matplotlib.figure.Figure, path: Path) -> str:
+    def keep_text(fig: matplotlib.figure.Figure, path: Path, *formats) -> str:
         texts.extend(t.get_text() for ax in fig.axes for t in ax.texts)
         texts.append(fig._suptitle.get_text() if fig._suptitle else "")
-        return real_save(fig, path)
+        return real_save(fig, path, *formats)
 
     sweep_report._save = keep_text
     try:
@@ -190,6 +191,8 @@ problem_grid = {{ stiffness_Npm = [1.6e4, 2.4e4] }}
         assert texts.count(label) == 4  # two panels of two fronts
     figs = {p.name for p in (tmp_path / "out" / "figures").glob("pareto_*.png")}
     assert figs == {f"pareto_lqr__{h[:8]}.png" for _, (h,), _ in drawn}
+    for png in (tmp_path / "out" / "figures").glob("*.png"):  # every figure in each format
+        assert b"<svg" in png.with_suffix(".svg").read_bytes()[:2000], png.name
 
 
 @pytest.mark.parametrize("seconds, text", [(0.4, "0 s"), (59.4, "59 s"), (60, "1 min 00 s"),

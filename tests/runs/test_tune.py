@@ -200,9 +200,11 @@ jobs = 2
 train = ["thesis_step", "sine_1hz", "jsbsim_c172_elevator_doublet"]
 test = ["step_8mps2"]
 """)
-    proc = run_cli("tune", str(spec), "--trials", "4")
+    proc = run_cli("tune", str(spec), "--trials", "4", "--figure-format", "png,pdf")
     assert proc.returncode == 0, proc.stderr
     out = tmp_path / "out"
+    for kind in ("history", "importance"):
+        assert (out / "figures" / f"tune_{kind}_lqr.pdf").read_bytes()[:5] == b"%PDF-"
     for k in range(1, 5):
         assert f"classical: trial {k}/4 " in proc.stderr
     assert "classical: trial 1/4 (the defaults)" in proc.stderr
