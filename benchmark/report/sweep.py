@@ -55,6 +55,8 @@ def point_table(results: pd.DataFrame, meta: dict[str, Any], sweep: dict[str, An
     groups = {d: v.get("group", "file") for d, v in meta.get("datasets", {}).items()}
     res = results.assign(label=[row_label(a, v) for a, v in
                                 zip(results["algorithm"], results["variant"], strict=True)])
+    if sweep.get("datasets"):  # rows of an earlier spec's datasets are not this sweep's
+        res = res[res["dataset"].isin(set(sweep["datasets"]))]
     # datasets with nothing to cue are left out, as the leaderboard leaves them out
     if "nothing_to_cue" in res.columns:
         idle = set(res.loc[pd.to_numeric(res["nothing_to_cue"], errors="coerce") == 1.0,

@@ -305,9 +305,9 @@ def read_meta(directory: Path) -> dict[str, Any]:
         data = json.loads(p.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ResultsError(f"{p}: invalid JSON ({exc})") from None
-    if not isinstance(data, dict):
-        raise ResultsError(f"{p}: not a results metadata file (a JSON object is expected)")
-    return data
+    from cueing_bench.results.meta_schema import validate_meta
+
+    return validate_meta(data, p)
 
 
 RowKey = tuple[str, str, str, str, str]

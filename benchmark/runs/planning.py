@@ -76,8 +76,14 @@ def _run_file_variants(cfg: RunConfig) -> dict[str, dict[str, Any]]:
     return out
 
 
-def _select_rows(cfg: RunConfig, problem: CueingProblem) -> list[tuple[str, str, dict[str, Any]]]:
-    """``(algorithm, variant, params)`` of every selected row of one dataset."""
+def _select_rows(cfg: RunConfig, problem: CueingProblem, validate: str = "rows"
+                 ) -> list[tuple[str, str, dict[str, Any]]]:
+    """``(algorithm, variant, params)`` of every selected row of one dataset.
+
+    ``validate``: ``rows`` builds every built-in row's algorithm with its parameters (a
+    bad value is a ConfigError before anything runs); ``values`` builds one per distinct
+    parameter value (``{key: value}`` on the defaults), for sweeps of thousands of
+    points (a value that is only bad in combination then fails its own rows)."""
     if cfg.algorithms is None:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -114,6 +120,7 @@ def _select_rows(cfg: RunConfig, problem: CueingProblem) -> list[tuple[str, str,
         if algo not in default_names:
             raise ConfigError(f"--param {algo}.*: algorithm {algo!r} is not in the run "
                               f"(selected: {', '.join(sorted(default_names)) or 'none'})")
+    built: set[tuple[str, str, str]] = set()
     for name, variant, params in rows:
         cls = get_algorithm(name)
         unknown = sorted(set(params) - set(cls.defaults))
@@ -125,13 +132,20 @@ def _select_rows(cfg: RunConfig, problem: CueingProblem) -> list[tuple[str, str,
                               f"{', '.join(sorted(cls.defaults)) or 'none'}")
         if not is_builtin(name):
             continue  # a plugin's own setup runs only in its (isolated) rows
-        try:  # the built-ins check their values here, before anything runs, built as
-            # their rows build them (per channel where the harness wraps them)
-            build_algorithm(cls, problem.design_view(), **params)
-        except ConfigError:
-            raise
-        except Exception:
-            pass
+        checks = [params] if validate == "rows" else [
+            {k: v} for k, v in params.items() if (name, k, repr(v)) not in built]
+        for one in checks:
+            if validate != "rows":
+                built.update((name, k, repr(v)) for k, v in one.items())
+            try:  # the built-ins check their values here, before anything runs, built
+                # as their rows build them (per channel where the harness wraps them)
+                build_algorithm(cls, problem.design_view(), **one)
+            except ConfigError as exc:
+                if validate == "rows":
+                    raise
+                raise ConfigError(f"variant {row_label(name, variant)}: {exc}") from None
+            except Exception:
+                pass
     return rows
 
 
@@ -174,8 +188,11 @@ def _select_datasets(cfg: RunConfig, sim_dt_s: float) -> list[tuple[str, str, Da
     return datasets
 
 
-def plan_run(cfg: RunConfig) -> RunPlan:
+def plan_run(cfg: RunConfig, *, validate: str = "rows") -> RunPlan:
     """Validate ``cfg`` completely and build the row tasks; nothing is written.
+
+    ``validate = "values"`` (sweeps) checks each distinct parameter value once instead of
+    building every row's algorithm (:func:`_select_rows`).
 
     Raises
     ------
@@ -191,7 +208,7 @@ def plan_run(cfg: RunConfig) -> RunPlan:
         raise ConfigError(f"--out {out}: exists and is not a directory")
     problem = CueingProblem.from_preset(cfg.preset, **cfg.problem)
     datasets = _select_datasets(cfg, problem.sim_dt_s)
-    rows = _select_rows(cfg, problem)
+    rows = _select_rows(cfg, problem, validate)
     desc = problem.describe()
     version = code_version()
     sys_path = tuple(import_path())

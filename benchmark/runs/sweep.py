@@ -28,6 +28,7 @@ plus the run options ``jobs``, ``executor``, ``scheduler``, ``dask_workers``,
 from __future__ import annotations
 
 import itertools
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -87,6 +88,25 @@ class SweepPoint:
         return row_label(self.algorithm, self.variant)
 
 
+#: Default largest number of points a sweep file may define (file key ``max_points``).
+MAX_POINTS = 20000
+
+
+def _count(where: str, block: Any) -> int:
+    """The number of points a block defines, from its grid sizes (nothing is built)."""
+    if not isinstance(block, dict):
+        return 0
+    n = 1
+    for key, listed in (("grid", "points"), ("problem_grid", "problem_points")):
+        grid, pts = block.get(key), block.get(listed)
+        if isinstance(grid, dict):
+            for values in grid.values():
+                n *= len(values) if isinstance(values, list) else 1
+        elif isinstance(pts, list):
+            n *= len(pts)
+    return n
+
+
 def _product(where: str, grid: Any) -> list[dict[str, Any]]:
     if not isinstance(grid, dict) or not grid:
         raise ConfigError(f"{where} must be a non-empty table of lists, got {grid!r}")
@@ -130,15 +150,24 @@ class SweepSpec:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "sweep") -> SweepSpec:
-        unknown = sorted(set(data) - set(_RUN_KEYS) - {"sweep"})
+        unknown = sorted(set(data) - set(_RUN_KEYS) - {"sweep", "max_points"})
         if unknown:
             raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}; allowed: "
-                              f"{', '.join(sorted((*_RUN_KEYS, 'sweep')))}")
+                              f"{', '.join(sorted((*_RUN_KEYS, 'sweep', 'max_points')))}")
         cfg = RunConfig.from_table(data, _RUN_KEYS, where, out=Path("reports/sweep"),
                                    timeseries="none", report=False)
         blocks = data.get("sweep")
         if not isinstance(blocks, list) or not blocks:
             raise ConfigError(f"{where}: needs at least one [[sweep]] block")
+        limit = data.get("max_points", MAX_POINTS)
+        if isinstance(limit, bool) or not isinstance(limit, int) or limit < 1:
+            raise ConfigError(f"{where}: max_points must be a positive integer, got {limit!r}")
+        counts = [_count(f"{where}: sweep[{i}]", b) for i, b in enumerate(blocks)]
+        if sum(counts) > limit:
+            raise ConfigError(f"{where}: the sweep defines {sum(counts)} points ("
+                              + " + ".join(str(c) for c in counts) + f"), more than "
+                              f"max_points = {limit}; set max_points = {sum(counts)} in the "
+                              "sweep file to run it")
         points: list[SweepPoint] = []
         for i, block in enumerate(blocks):
             points.extend(_block_points(f"{where}: sweep[{i}]", block, cfg))
@@ -171,7 +200,7 @@ class SweepSpec:
                 else:
                     cfg.variants.append({"name": pt.variant, "algorithm": pt.algorithm,
                                          "params": pt.params})
-            plans.append(plan_run(cfg))
+            plans.append(plan_run(cfg, validate="values"))
         return plans
 
 
@@ -254,8 +283,19 @@ def run_sweep(spec: SweepSpec, *, rerun: bool = False, progress: bool = True,
     from cueing_bench.report.sweep import build_sweep_report
 
     start = time.perf_counter()
-    plans = spec.plans()
+    status = progress and sys.stderr.isatty()  # a status line, erased (bad input: 1 line)
+    if status:
+        print(f"planning {len(spec.points)} points ...", end="", file=sys.stderr, flush=True)
+    try:
+        plans = spec.plans()
+    finally:
+        if status:
+            print("\r\033[K", end="", file=sys.stderr, flush=True)
     tasks = [t for plan in plans for t in plan.tasks]
+    if progress:
+        print(f"planned {len(tasks)} rows of {len(spec.points)} points on {len(plans)} "
+              f"problem configuration(s) in {time.perf_counter() - start:.1f} s",
+              file=sys.stderr, flush=True)
     cfg = spec.run
     executor = make_executor(cfg)
     store = ResultsDir(Path(cfg.out))

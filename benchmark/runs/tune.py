@@ -66,6 +66,7 @@ from cueing_bench.runs.tune_outputs import (
     sgm_interval,
     write_outputs,
 )
+from cueing_bench.runs.tune_resume import SPEC_ATTR, check_resume, study_spec
 from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable, refuse_removed_parameters
 from cueing_bench.sim.algorithm_registry import get_algorithm
 from cueing_bench.tomlfile import read_toml
@@ -345,6 +346,8 @@ def run_tune(spec: TuneSpec, *, progress: bool = True, verbose: bool = False) ->
     defaults_train = tuner.plan([*spec.algorithms, "none"], [], spec.train, True)
     tuner.plan(spec.algorithms, [], spec.test, True)
     batch = max(1, spec.batch or workers_of(spec))
+    specs = {a: study_spec(spec, a, batch) for a in spec.algorithms}
+    check_resume(Path(spec.run.out) / "tune.db", specs)  # before any work
     best: dict[str, dict[str, Any]] = {}
     try:
         tuner.executor.prepare(defaults_train.tasks)
@@ -368,7 +371,8 @@ def run_tune(spec: TuneSpec, *, progress: bool = True, verbose: bool = False) ->
                 default_value = tuner.score([t for t in defaults_train.tasks
                                              if t.algorithm == algo])
                 best[algo], best_value, outside = _tune_one(spec, tuner, algo, storage,
-                                                            batch, defaults, default_value)
+                                                            batch, defaults, default_value,
+                                                            specs[algo])
                 if outside:
                     beside[algo] = outside
                 if not best_value < default_value:  # the defaults are a candidate too
@@ -398,7 +402,7 @@ def workers_of(spec: TuneSpec) -> int:
 
 
 def _tune_one(spec: TuneSpec, tuner: _Tuner, algo: str, storage: str, batch: int,
-              defaults: dict[str, Any], default_value: float
+              defaults: dict[str, Any], default_value: float, stored: dict[str, Any]
               ) -> tuple[dict[str, Any], float, list[str]]:
     """The best trial's parameters and training objective of ``algo``'s study, and the
     defaults that lie outside its search space (then not trial 0: scored beside it)."""
@@ -407,6 +411,7 @@ def _tune_one(spec: TuneSpec, tuner: _Tuner, algo: str, storage: str, batch: int
 
     study = optuna.create_study(study_name=f"{algo}", storage=storage, direction="minimize",
                                 load_if_exists=True, sampler=_sampler(spec.seed, 0))
+    study.set_user_attr(SPEC_ATTR, stored)  # checked by check_resume on the next run
     space = spec.spaces[algo]
     fixed = spec.params.get(algo, {})
     for t in study.trials:  # a trial asked but never told (an interrupt): finish it now

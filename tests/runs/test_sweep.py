@@ -201,3 +201,82 @@ def test_format_duration(seconds, text) -> None:
     from cueing_bench.runs.store import format_duration
 
     assert format_duration(seconds) == text
+
+
+def test_a_changed_sweep_computes_only_new_points_and_reports_only_its_own(tmp_path) -> None:
+    """Rerun with another grid and another dataset list on the same out directory: only
+    the new rows are computed, and sweep_points.csv holds this spec's points over this
+    spec's datasets, never the earlier spec's."""
+    spec = tmp_path / "s.toml"
+    body = """
+out = "{out}"
+datasets = {datasets}
+[[sweep]]
+algorithm = "lqr"
+grid = {{ Q = {grid} }}
+"""
+    out = tmp_path / "out"
+    spec.write_text(body.format(out=out, datasets='["thesis_step", "sine_2hz"]',
+                                grid="[1e5, 5.5e6]"))
+    assert run_cli("sweep", str(spec), "-q").returncode == 0
+    spec.write_text(body.format(out=out, datasets='["thesis_step"]', grid="[5.5e6, 5.5e7]"))
+    proc = run_cli("sweep", str(spec), "-q")
+    assert proc.returncode == 0, proc.stderr
+    assert "2 points, 2 rows" in proc.stdout and "(1 run," in proc.stdout  # Q=5.5e7 only
+    table = pd.read_csv(out / "sweep_points.csv")
+    assert sorted(table["Q"]) == [5.5e6, 5.5e7]
+    assert (table["rows"] == 1).all()  # thesis_step only, not the earlier sine_2hz row
+    res = read_results(out)
+    one = res[(res["variant"] == "Q=5.5e+06") & (res["dataset"] == "thesis_step")]
+    assert table.loc[table["Q"] == 5.5e6, "sgm_cue_nrmse_all"].iloc[0] == pytest.approx(
+        float(one["cue_nrmse"].iloc[0]), rel=1e-5)
+
+
+def test_a_sweep_too_large_is_counted_and_refused_before_it_is_built(tmp_path) -> None:
+    """4 parameters x 1000 values: 10^12 points, counted from the grid sizes (never built:
+    no MemoryError), refused in one line with the count and the key that raises the
+    limit; with max_points raised past the count the same file would plan."""
+    import time
+
+    values = "[" + ", ".join(str(1.0 + i) for i in range(1000)) + "]"
+    spec = tmp_path / "big.toml"
+    spec.write_text(f'out = "{tmp_path / "out"}"\ndatasets = ["thesis_step"]\n'
+                    f'[[sweep]]\nalgorithm = "lqr"\n'
+                    f"grid = {{ Q = {values}, r1 = {values}, r2 = {values}, R = {values} }}\n")
+    t0 = time.perf_counter()
+    proc = run_cli("sweep", str(spec))
+    assert time.perf_counter() - t0 < 60.0
+    assert_only_line_error(proc, "defines 1000000000000 points")
+    assert "max_points = 20000" in proc.stderr
+    assert "set max_points = 1000000000000" in proc.stderr
+    assert not (tmp_path / "out").exists()
+    spec.write_text(spec.read_text().replace("datasets", "max_points = 0\ndatasets"))
+    assert_only_line_error(run_cli("sweep", str(spec)), "max_points must be a positive")
+
+
+def test_a_sweep_of_many_points_checks_each_value_once(tmp_path) -> None:
+    """Planning a sweep builds one algorithm per distinct parameter value, not per
+    point; a bad value is still refused up front, naming its point."""
+    from cueing_bench.runs import planning
+    from cueing_bench.runs.sweep import SweepSpec
+
+    spec = tmp_path / "s.toml"
+    spec.write_text(f'out = "{tmp_path / "out"}"\ndatasets = ["thesis_step"]\n'
+                    '[[sweep]]\nalgorithm = "lqr"\n'
+                    "grid = { Q = [1e5, 2e5, 3e5, 4e5, 5e5], r1 = [1e3, 2e3, 3e3, 4e3] }\n")
+    built = []
+    real = planning.build_algorithm
+
+    def counting(cls, problem, **params):
+        built.append(params)
+        return real(cls, problem, **params)
+
+    planning.build_algorithm = counting
+    try:
+        plans = SweepSpec.from_toml(spec).plans()
+    finally:
+        planning.build_algorithm = real
+    assert sum(len(p.tasks) for p in plans) == 20
+    assert len(built) == 9 and all(len(p) == 1 for p in built)  # 5 Q values + 4 r1 values
+    spec.write_text(spec.read_text().replace("r1 = [1e3", "r1 = [-1e3"))
+    assert_only_line_error(run_cli("sweep", str(spec)), "variant lqr[Q=100000,r1=-1000]")

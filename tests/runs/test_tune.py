@@ -240,3 +240,63 @@ def test_trials_option_is_checked(tmp_path) -> None:
     assert_only_line_error(run_cli("tune", str(spec), "--trials", "0"),
                            "--trials must be an integer from 1 to")
     assert not (tmp_path / "out").exists()
+
+
+RESUME = """
+out = "{out}"
+algorithms = ["lqr"]
+trials = {trials}
+seed = {seed}
+batch = 1
+jobs = 1
+train = {train}
+test = ["step_8mps2"]
+[space.lqr]
+Q = {{ low = {low}, high = 1e8 }}
+"""
+
+
+def _resume_file(path: Path, out: Path, **kw) -> Path:
+    args = {"trials": 2, "seed": 7, "train": '["thesis_step", "sine_1hz"]', "low": 1e5, **kw}
+    path.write_text(RESUME.format(out=out, **args))
+    return path
+
+
+@pytest.fixture(scope="module")
+def tuned_once(tmp_path_factory) -> Path:
+    d = tmp_path_factory.mktemp("resume")
+    proc = run_cli("tune", str(_resume_file(d / "t.toml", d / "out")), "-q")
+    assert proc.returncode == 0, proc.stderr
+    return d / "out"
+
+
+@pytest.mark.parametrize("change, named", [
+    ({"seed": 8}, "seed 7 -> 8"),
+    ({"low": 1.46e6}, "space.Q"),
+    ({"train": '["thesis_step"]'}, 'train ["thesis_step", "sine_1hz"] -> ["thesis_step"]'),
+    ({"trials": 1}, "already holds 2 finished trials"),
+])
+def test_a_resume_under_another_spec_is_refused_before_any_work(tuned_once, tmp_path, change,
+                                                                named) -> None:
+    import shutil
+
+    out = tmp_path / "out"
+    shutil.copytree(tuned_once, out)
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    proc = run_cli("tune", str(_resume_file(tmp_path / "t.toml", out, **change)))
+    assert_only_line_error(proc, named)
+    assert "start afresh" in proc.stderr or "raise trials" in proc.stderr
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before
+
+
+def test_a_damaged_study_storage_is_one_line_and_left_as_it_was(tuned_once, tmp_path) -> None:
+    import shutil
+
+    out = tmp_path / "out"
+    shutil.copytree(tuned_once, out)
+    db = out / "tune.db"
+    db.write_bytes(b"SQLite format 3\x00" + b"\x13" * 3000)
+    damaged = db.read_bytes()
+    proc = run_cli("tune", str(_resume_file(tmp_path / "t.toml", out)))
+    assert_only_line_error(proc, "tune.db: not a readable Optuna study storage")
+    assert db.read_bytes() == damaged
