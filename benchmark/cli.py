@@ -506,11 +506,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "tune":
             return _cmd_tune(args)
         if args.command == "check":
-            from cueing_bench.sim.checker import TIME_LIMIT_S, check_algorithm
+            from cueing_bench.sim.check_child import check_in_child
+            from cueing_bench.sim.checker import TIME_LIMIT_S
 
             limit = TIME_LIMIT_S if args.time_limit is None else args.time_limit
-            report = check_algorithm(args.algorithm, raise_on_failure=False,
-                                     time_limit_s=limit)
+            if not limit > 0:
+                raise ConfigError(f"--time-limit must be > 0 s, got {limit:g}")
+            report = check_in_child(args.algorithm, limit)  # a plugin cannot end the check
             print(report.verbose() if getattr(args, "verbose", False) else report.summary())
             return 0 if report.ok else 1
         if args.command == "compare":

@@ -127,7 +127,8 @@ class CheckReport:
     def verbose(self) -> str:
         """Every rule with its result and time, the skipped presets and the warnings."""
         lines = []
-        for rule in RULES:
+        extra = [r for r in (*self.failures, *self.passed) if r not in RULES]
+        for rule in (*RULES, *dict.fromkeys(extra)):
             t = self.elapsed_s.get(rule)
             took = f" ({t:.1f} s)" if t is not None else ""
             if rule in self.failures:
@@ -142,7 +143,8 @@ class CheckReport:
                 lines.append(f"      warning: {w}")
         lines += [f"SKIP  {what}: {why}" for what, why in self.skipped.items()]
         verdict = "OK" if self.ok else f"{len(self.failures)} rule(s) failed"
-        lines.append(f"{self.algorithm}: {verdict} ({len(self.passed)} of {len(RULES)} "
+        n_rules = len(RULES) + len(dict.fromkeys(extra))
+        lines.append(f"{self.algorithm}: {verdict} ({len(self.passed)} of {n_rules} "
                      f"rules passed, {sum(self.elapsed_s.values()):.1f} s)")
         return "\n".join(lines)
 
@@ -490,7 +492,8 @@ LOOP_RULES = frozenset({"finite_commands", "deterministic", "problem_untouched",
 
 def check_algorithm(cls: type[CueingAlgorithm] | str, *, presets: tuple[str, ...] = PRESETS,
                     duration_s: float = 1.0, raise_on_failure: bool = True,
-                    time_limit_s: float = TIME_LIMIT_S, timing: bool = True) -> CheckReport:
+                    time_limit_s: float = TIME_LIMIT_S, timing: bool = True,
+                    on_rule: Callable[[str], None] | None = None) -> CheckReport:
     """Check an algorithm class (or a registered name / ``module:Class``) against the
     interface contract (the rules of this module).
 
@@ -511,6 +514,9 @@ def check_algorithm(cls: type[CueingAlgorithm] | str, *, presets: tuple[str, ...
     timing : bool
         Run the time rule ``fits_control_period`` (default). False lists it as not run:
         for a test suite on a loaded machine, where a measured time is no unit test.
+    on_rule : callable, optional
+        Called with each rule's name before it runs (the CLI's child process notes it,
+        :mod:`cueing_bench.sim.check_child`).
 
     Raises
     ------
@@ -550,6 +556,8 @@ def check_algorithm(cls: type[CueingAlgorithm] | str, *, presets: tuple[str, ...
                     "feedback_interface"):
                 continue
             t0 = time.perf_counter()
+            if on_rule is not None:
+                on_rule(rule)
             try:
                 problems = fn(ctx)
             except _TimeLimit:

@@ -104,3 +104,28 @@ def test_the_plugin_guide_example_is_the_tested_plugin_and_keeps_lateral_cues() 
     for _ in range(200):
         theta = algo.step(-3.0)
     assert theta < lateral.preload_rad - 0.01
+
+
+@pytest.mark.parametrize("cls, limit, message", [
+    ("ExitsInStep", "300", "ended with exit code 0 during rule"),
+    ("StrayThread", "300", "non-daemon thread(s) still running after the check (stray-worker"),
+    ("HangsInStep", "4", "did not finish within its time limit of 4 s"),
+])
+def test_check_fails_a_plugin_that_ends_or_blocks_its_host(cls, limit, message) -> None:
+    """Issue 25, class 5: cuebench check runs the plugin in a child process; a child that
+    exits early, hangs or leaves threads behind is the failed rule host_survives (exit 1,
+    one line), and the check ends within its time limit plus the start-up grace."""
+    import time
+
+    from cueing_bench.sim.check_child import STARTUP_GRACE_S
+
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "cueing_bench", "check", "--time-limit",
+                           limit, f"cueing_bench_dummy.broken:{cls}"], capture_output=True,
+                          text=True, timeout=600)
+    elapsed = time.perf_counter() - t0
+    assert proc.returncode == 1, (proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    line = next(ln for ln in proc.stdout.splitlines() if "host_survives" in ln)
+    assert message in line, proc.stdout
+    assert elapsed < float(limit) + STARTUP_GRACE_S + 15.0

@@ -126,3 +126,29 @@ class ClipsLateral(CueingAlgorithm):
     def step(self, demand, future=None):
         self._y = self._a * self._y + (1.0 - self._a) * self._k * demand
         return min(max(self._y, 0.0), self._theta_max)
+
+
+class ExitsInStep(Good):
+    """Ends its host process from inside step() (os._exit(0)): gain as Good's."""
+
+    def step(self, demand, future=None):
+        import os
+
+        os._exit(0)
+
+
+class StrayThread(Good):
+    """Starts a non-daemon thread that never ends, in setup(): gain as Good's."""
+
+    def setup(self):
+        import threading
+
+        threading.Thread(target=lambda: time.sleep(10**6), name="stray-worker",
+                         daemon=False).start()
+
+
+class HangsInStep(Good):
+    """Blocks forever in its first step() (a deadlock): gain as Good's."""
+
+    def step(self, demand, future=None):
+        time.sleep(10**6)
