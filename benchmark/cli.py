@@ -427,6 +427,8 @@ def _cmd_history(args: argparse.Namespace) -> int:
     try:
         return _history(args)
     except OSError as exc:
+        if exc.filename is None:  # standard output's: the entry point's one line
+            raise
         raise _os_error(exc) from None
 
 
@@ -470,6 +472,8 @@ def _cmd_site(args: argparse.Namespace) -> int:
                            store=None if args.store is None else Path(args.store),
                            results=None if args.results is None else Path(args.results))
     except OSError as exc:
+        if exc.filename is None:  # standard output's: the entry point's one line
+            raise
         raise _os_error(exc) from None
     print(f"site written to {index}")
     return 0
@@ -531,8 +535,6 @@ def main(argv: list[str] | None = None) -> int:
     except CueingBenchError as exc:
         print(f"cuebench {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
-    except BrokenPipeError:  # output piped into head & co.
-        return 0
     except KeyboardInterrupt:
         print(f"cuebench {args.command}: {INTERRUPTED_MESSAGE}", file=sys.stderr)
         return INTERRUPTED

@@ -499,6 +499,9 @@ def update_baseline(source: Path, target: Path, *, keep: bool = True) -> Path | 
         raise ResultsError(f"{src}: source and target of the baseline are the same directory")
     if tgt.exists() and not tgt.is_dir():
         raise ResultsError(f"{tgt}: exists and is not a directory")
+    if tgt.is_symlink() and not tgt.exists():
+        raise ResultsError(f"{tgt}: a dangling symbolic link (to {os.readlink(tgt)}); "
+                           "remove it or give --to a directory")
     _check_consistent(src)  # refuse early, before anything is staged
     tgt.parent.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(prefix=f".{tgt.name}.", suffix=".tmp", dir=tgt.parent))

@@ -98,6 +98,11 @@ def _worker_main(conn: Connection) -> None:
             return
         try:
             outcome: Any = compute_row(task)
+        except KeyboardInterrupt:  # raised by the algorithm: this worker ignores SIGINT
+            row = _base_row(task)
+            row.update(status="error", message=f"{task.label} raised KeyboardInterrupt "
+                       "inside the algorithm (not a Ctrl-C: workers ignore SIGINT)")
+            outcome = RowOutcome(row, {}, None, 0.0)
         except Exception as exc:  # a harness fault: report it as the row's error
             row = _base_row(task)
             tb = traceback.format_exception_only(type(exc), exc)[-1].strip()

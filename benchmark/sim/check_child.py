@@ -28,7 +28,7 @@ import threading
 from dataclasses import asdict
 from pathlib import Path
 
-from cueing_bench.sim.checker import RULES, CheckReport
+from cueing_bench.sim.checker import CheckReport
 
 __all__ = ["HOST_RULE", "STARTUP_GRACE_S", "check_in_child"]
 

@@ -152,3 +152,10 @@ class HangsInStep(Good):
 
     def step(self, demand, future=None):
         time.sleep(10**6)
+
+
+class InterruptsInStep(Good):
+    """Raises KeyboardInterrupt from inside step() (not a Ctrl-C): gain as Good's."""
+
+    def step(self, demand, future=None):
+        raise KeyboardInterrupt
