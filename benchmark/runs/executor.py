@@ -33,6 +33,7 @@ from multiprocessing.connection import Connection, wait
 from typing import Any, Protocol
 
 from cueing_bench.runs.tasks import RowOutcome, RowTask, _base_row, compute_row
+from cueing_bench.sim.algorithm_registry import is_builtin
 
 __all__ = ["BLAS_ENV", "Executor", "LocalExecutor", "dead_worker_outcome", "timeout_outcome",
            "worker_preload"]
@@ -120,6 +121,8 @@ class _Worker:
     conn: Connection
     task: RowTask | None = None
     started: float = 0.0
+    #: the third-party algorithm this worker has run (it serves no other one after it)
+    ran_plugin: str | None = None
 
     def kill(self) -> None:
         with contextlib.suppress(Exception):
@@ -288,12 +291,22 @@ class LocalExecutor:
                         w.kill()
                 self._workers = [w for w in workers if w.task is None]
 
-    @staticmethod
-    def _assign(workers: list[_Worker], pending: deque[RowTask]) -> None:
-        """Send the next pending row to every idle worker."""
-        for w in workers:
+    def _assign(self, workers: list[_Worker], pending: deque[RowTask]) -> None:
+        """Send the next pending row to every idle worker.
+
+        Row isolation: a worker that has run a third-party algorithm serves no other
+        algorithm afterwards (it is replaced by a fresh one), so nothing a plugin does
+        to the process (class attributes, module globals, numpy's or the random state)
+        reaches another algorithm's row; the built-ins share warm workers."""
+        for i, w in enumerate(workers):
             if w.task is None and pending:
-                w.task = pending.popleft()
+                task = pending.popleft()
+                if w.ran_plugin is not None and w.ran_plugin != task.algorithm:
+                    w.kill()
+                    workers[i] = w = self._start()
+                if not is_builtin(task.algorithm):
+                    w.ran_plugin = task.algorithm
+                w.task = task
                 w.started = time.perf_counter()
                 # a dead worker is found by run() through its sentinel
                 with contextlib.suppress(OSError, ValueError):

@@ -9,6 +9,7 @@ design and, if asked for, the encoded time series. Only the parent writes files.
 from __future__ import annotations
 
 import io
+import json
 import math
 import os
 import sys
@@ -185,6 +186,36 @@ def _timing(runs: list[SimResult], dt_s: float) -> dict[str, float]:
     }
 
 
+def _check_planned_params(task: RowTask, cls: Any) -> None:
+    """The row computes with the parameters it was planned with: the class's defaults
+    here, updated with the row's, equal the planned full parameters (a plugin that edited
+    a class's ``defaults`` in the planning process or in this one is caught here, and the
+    row fails naming it instead of recording other numbers than it computed).
+
+    Raises
+    ------
+    AlgorithmError
+        The parameters differ (the message names the keys).
+    """
+    from cueing_bench.errors import AlgorithmError
+
+    here = cls.defaults_for(task.preset)
+    here.update(task.params)
+    planned = task.full_params
+
+    def canon(v: Any) -> str:
+        return json.dumps(v, sort_keys=True, default=repr)
+
+    diff = sorted(k for k in set(here) | set(planned)
+                  if canon(here.get(k)) != canon(planned.get(k)))
+    if diff:
+        shown = ", ".join(f"{k}: planned {planned.get(k)!r}, here {here.get(k)!r}"
+                          for k in diff[:3])
+        raise AlgorithmError(f"{task.label}: the parameters in this process differ from "
+                             f"the planned ones ({shown}): code that ran before this row "
+                             f"changed {task.algorithm}'s defaults; not computed")
+
+
 def compute_row(task: RowTask) -> RowOutcome:
     """Compute one row; algorithm faults become the row's status, never an exception.
 
@@ -210,6 +241,7 @@ def compute_row(task: RowTask) -> RowOutcome:
     deadline = time.perf_counter() + task.budget_s
     try:
         cls = get_algorithm(task.algorithm)
+        _check_planned_params(task, cls)
         view = problem.design_view()  # the algorithm's own copy: the harness scores on its
         t0 = time.perf_counter()
         algo = build_algorithm(cls, view, **task.params)  # per channel where it must be

@@ -159,3 +159,23 @@ class InterruptsInStep(Good):
 
     def step(self, demand, future=None):
         raise KeyboardInterrupt
+
+
+class MutatesShared(Good):
+    """Edits what other rows share in its process, in setup(): a built-in's class
+    attribute (lqr's defaults), a module global of the suite, numpy's error and print
+    state and the random states; gain as Good's."""
+
+    def setup(self):
+        import random
+
+        import cueing_bench.model.seat as seat
+        from cueing_bench import get_algorithm
+
+        lqr = get_algorithm("lqr")
+        lqr.defaults["Q"] = lqr.defaults["Q"] * 1e-3
+        seat.FLAP_NAMES = tuple(reversed(seat.FLAP_NAMES))
+        np.seterr(all="ignore")
+        np.set_printoptions(precision=2)
+        np.random.seed(1)  # noqa: NPY002 - the legacy global state is the point
+        random.seed(1)
