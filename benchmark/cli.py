@@ -12,7 +12,7 @@ import os
 import sys
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from cueing_bench.errors import (
     INTERRUPTED,
@@ -33,10 +33,19 @@ def _kv(text: str, option: str) -> tuple[str, str]:
     return key.strip(), value.strip()
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (``cuebench run: error: argument
+    --timeseries: invalid choice ...``) and exit 2, not the usage block."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message.splitlines()[0]} (see {self.prog} "
+                     "--help)\n")
+
+
 def _parser() -> argparse.ArgumentParser:
     from cueing_bench.results.provenance import code_version
 
-    p = argparse.ArgumentParser(
+    p = _OneLineParser(
         prog="cuebench",
         description="Benchmark suite for G-seat force cueing algorithms.")
     p.add_argument("--version", action="version", version=f"cuebench {code_version()}")
@@ -275,7 +284,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     cfg.dataset_files = list(cfg.dataset_files) + list(args.dataset_file)
     for item in args.param:
         key, value = _kv(item, "--param")
-        algo, dot, name = key.partition(".")
+        # ALGO.KEY; ALGO may be a dotted module:Class (pkg.sub:Class.KEY)
+        algo, dot, name = key.rpartition(".") if ":" in key else key.partition(".")
+        if ":" in key and ":" not in algo:
+            algo, dot, name = "", "", ""
         if not dot or not name:
             raise ConfigError(f"--param {item!r}: expected ALGO.KEY=VALUE")
         cfg.params.setdefault(algo, {})[name] = parse_value(value)

@@ -26,7 +26,10 @@ NaN or infinite cells, duplicate or decreasing time, a gap (a time step more tha
 
 from __future__ import annotations
 
+import csv
 import math
+import re
+import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -59,6 +62,13 @@ DEFAULT_SUITE = "v2"
 GAP_FACTOR = 10.0
 #: Largest plausible specific-force magnitude [g]; above it a dataset is rejected.
 MAX_ABS_G = 100.0
+#: Longest dataset name [bytes of UTF-8] (time-series files are named after it).
+MAX_NAME_BYTES = 120
+#: Median fz [g] of a recording in m/s^2 whose values look like g (level flight reads
+#: -1 g; a g file read as m/s^2 reads about -0.1 g) and of a file declared in g whose
+#: values look like m/s^2 (about -9.81 g).
+G_LIKE_MEDIAN_G = (-0.2, -0.05)
+MPS2_LIKE_MEDIAN_G = -5.0
 
 _UNITS = {"m/s^2": 1.0, "m/s2": 1.0, "mps2": 1.0, "m s^-2": 1.0, "g": G0_MPS2}
 _FORCE_COLUMNS = ("fx", "fy", "fz")
@@ -260,10 +270,15 @@ def _check_name(name: str, path: Path) -> str:
     """A dataset name becomes part of file names: no separators, control characters or
     leading dots."""
     if (not name or name.strip() != name or name.startswith(".") or any(
-            c in name for c in "/\\") or any(ord(c) < 32 or ord(c) == 127 for c in name)):
+            c in name for c in "/\\") or any(ord(c) < 32 or ord(c) == 127 for c in name)
+            or any(unicodedata.category(c) in ("Zl", "Zp", "Cc", "Cf") for c in name)):
         raise DatasetError(f"{path}: dataset name {name!r} is not allowed (no path "
-                           "separators, control characters, leading dots or surrounding "
-                           "spaces)")
+                           "separators, control or format characters, leading dots or "
+                           "surrounding spaces)")
+    if len(name.encode("utf-8")) > MAX_NAME_BYTES:
+        raise DatasetError(f"{path}: dataset name of {len(name.encode('utf-8'))} bytes is "
+                           f"longer than {MAX_NAME_BYTES} (it becomes part of file names); "
+                           "give a shorter '# name:' or file name")
     return name
 
 
@@ -282,7 +297,12 @@ def _read_csv(path: Path) -> tuple[pd.DataFrame, dict[str, str], int]:
     except (gzip.BadGzipFile, EOFError, OSError, zlib.error) as exc:
         what = getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
         raise DatasetError(f"{path}: cannot read ({what})") from None
-    lines = text.splitlines()
+    text = text.removeprefix("\ufeff")  # a byte-order mark hides no metadata line
+    # lines end where the CSV parser ends them (\n, \r\n, \r), not at Unicode line
+    # separators inside a value (str.splitlines would split there)
+    lines = re.split(r"\r\n|\n|\r", text)
+    if lines and lines[-1] == "":
+        lines.pop()
     meta: dict[str, str] = {}
     n_comment = 0
     for line in lines:
@@ -306,6 +326,14 @@ def _read_csv(path: Path) -> tuple[pd.DataFrame, dict[str, str], int]:
         raise DatasetError(f"{path}: empty file (no header row)") from None
     except pd.errors.ParserError as exc:
         raise DatasetError(f"{path}: malformed CSV ({exc})") from None
+    names = next(csv.reader([lines[n_comment]], skipinitialspace=True))
+    names = [c.strip() for c in names]
+    seen: dict[str, int] = {}
+    for i, c in enumerate(names):
+        if c in seen:
+            raise DatasetError(f"{path}: column {c!r} appears twice in the header (columns "
+                               f"{seen[c] + 1} and {i + 1}, line {n_comment + 1}); keep one")
+        seen[c] = i
     frame.columns = [str(c).strip() for c in frame.columns]
     return frame, meta, n_comment + 1  # file line of the header
 
@@ -411,6 +439,15 @@ def load_file(path: str | Path, name: str | None = None) -> Dataset:
         if platform is not None:
             platform[:, 1:] *= -1.0
     med_fz_g = float(np.median(force[:, 2])) / G0_MPS2
+    said = "declared" if "units" in meta else "the default, no '# units:' line"
+    if scale == 1.0 and G_LIKE_MEDIAN_G[0] <= med_fz_g <= G_LIKE_MEDIAN_G[1]:
+        raise DatasetError(f"{p}: column fz has a median of {med_fz_g * G0_MPS2:+.3g} in "
+                           f"m/s^2 ({said}); level flight reads -9.81 m/s^2: the values "
+                           "look like g, declare '# units: g'")
+    if scale != 1.0 and med_fz_g <= MPS2_LIKE_MEDIAN_G:
+        raise DatasetError(f"{p}: column fz has a median of {med_fz_g:+.3g} g (units g "
+                           "declared); level flight reads -1 g: the values look like m/s^2, "
+                           "declare '# units: m/s^2'")
     if med_fz_g > Z_UP_MEDIAN_G:
         raise DatasetError(f"{p}: column fz has a median of {med_fz_g:+.2f} g, but body "
                            "axes are z down (level flight reads fz = -9.81 m/s^2 = -1 g); "

@@ -214,11 +214,18 @@ class CamMap:
             Missing file or column, non-numeric cell, or a table that is not monotone.
         """
         p = Path(path)
+        if p.exists() and not p.is_file():  # a FIFO or a device would block or never end
+            raise ConfigError(f"{p}: not a regular file (a cam table is a CSV file)")
+        if p.is_file() and p.stat().st_size > 16 * 2**20:
+            raise ConfigError(f"{p}: {p.stat().st_size / 2**20:.0f} MiB is too large for a "
+                              "cam table (16 MiB at most)")
         try:
-            with p.open(newline="") as fh:
+            with p.open(newline="", encoding="utf-8-sig") as fh:
                 rows = [r for r in csv.reader(line for line in fh if not line.startswith("#"))]
         except OSError as exc:
             raise ConfigError(f"{p}: cannot read cam table ({exc.strerror})") from None
+        except UnicodeDecodeError:
+            raise ConfigError(f"{p}: not a text CSV cam table") from None
         if not rows:
             raise ConfigError(f"{p}: empty cam table")
         header = [h.strip() for h in rows[0]]

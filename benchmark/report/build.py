@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
+from cueing_bench.errors import ResultsError
 from cueing_bench.report.escape import md_escape
 from cueing_bench.report.figures import draw_all
 from cueing_bench.report.leaderboard import FAILURE_PENALTY, SHIFT, build_leaderboard
@@ -414,6 +415,10 @@ def build_report(out: Path, *, figure_formats: tuple[str, ...] = ("png",)) -> Pa
     """
     out = Path(out)
     meta = read_meta(out)
+    for sub in ("figures", "tables"):
+        if (out / sub).exists() and not (out / sub).is_dir():
+            raise ResultsError(f"{out / sub}: exists and is not a directory (the report "
+                               "writes its figures and tables there); move it away")
     lb = build_leaderboard(out)  # writes leaderboard.json with the hash of results.csv
     results = read_results(out, meta)
     results = results.assign(label=[row_label(a, v) for a, v in

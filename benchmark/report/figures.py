@@ -95,7 +95,18 @@ def timeseries_path(out: Path, dataset: str, algorithm: str, variant: str = "def
 
 
 def _read_ts(path: Path) -> pd.DataFrame:
-    return pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
+    """A row's time series; a damaged file is a one-line :class:`ResultsError`."""
+    from cueing_bench.errors import ResultsError
+
+    try:
+        frame = pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
+    except Exception as exc:  # pyarrow, pandas and OS errors of a damaged file
+        first = (str(exc).strip().splitlines() or [""])[0][:160]
+        raise ResultsError(f"{path}: unreadable time series ({type(exc).__name__}: "
+                           f"{first}); rerun the row with --rerun or delete the file") from None
+    if "t_s" not in frame.columns:
+        raise ResultsError(f"{path}: not a time series of the suite (no column t_s)")
+    return frame
 
 
 def _thin(df: pd.DataFrame) -> pd.DataFrame:

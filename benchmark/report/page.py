@@ -82,14 +82,15 @@ def html_inline(parts: Inline) -> str:
 
 def anchors(blocks: list[Block]) -> dict[int, str]:
     """A unique anchor (``id``) for every heading block, by block index: the heading
-    lower-cased, runs of other characters as ``-`` (``sec`` for an empty one), ``-2``,
+    lower-cased, runs of characters other than letters and digits (any script) as ``-``
+    (``sec`` for an empty one), ``-2``,
     ``-3`` ... for repeats."""
     seen: dict[str, int] = {}
     out = {}
     for i, (kind, val) in enumerate(blocks):
         if kind not in ("h1", "h2", "h3"):
             continue
-        slug = re.sub(r"[^a-z0-9]+", "-", str(val).lower()).strip("-") or "sec"
+        slug = re.sub(r"[\W_]+", "-", str(val).lower()).strip("-") or "sec"
         n = seen.get(slug, 0) + 1
         seen[slug] = n
         out[i] = slug if n == 1 else f"{slug}-{n}"

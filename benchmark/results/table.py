@@ -91,6 +91,9 @@ RESULT_COLUMNS: tuple[str, ...] = (ID_COLUMNS + QUALITY_COLUMNS + NOTE_COLUMNS
                                    + TIMING_COLUMNS + RUN_COLUMNS)
 #: The row key (SPEC 11.4).
 KEY: tuple[str, ...] = ("dataset", "algorithm", "variant", "preset", "problem_hash")
+#: The spellings of a missing number in a numeric column (pandas' defaults).
+_NUMERIC_NA = ["", "#N/A", "#N/A N/A", "#NA", "-1.#IND", "-1.#QNAN", "-NaN", "-nan", "1.#IND",
+               "1.#QNAN", "<NA>", "N/A", "NA", "NULL", "NaN", "None", "n/a", "nan", "null"]
 #: Row statuses (SPEC section 6).
 STATUSES: tuple[str, ...] = ("ok", "error", "solver_failure", "timeout", "skipped")
 _TEXT_COLUMNS = ("dataset", "algorithm", "variant", "preset", "problem_hash", "params_hash",
@@ -254,8 +257,12 @@ def read_results(path: Path, meta: Mapping[str, Any] | None = None) -> pd.DataFr
     if not p.is_file():
         raise ResultsError(f"{p}: no results file")
     try:
-        frame = pd.read_csv(p, dtype={c: str for c in _TEXT_COLUMNS}, keep_default_na=True,
-                            encoding="utf-8")
+        # names are text, never NA: a dataset called "NA" or "null" stays itself; only
+        # an empty text cell is missing, and numeric columns keep pandas' NA spellings
+        header = pd.read_csv(p, nrows=0, encoding="utf-8").columns
+        na = {str(c): ([""] if c in _TEXT_COLUMNS else _NUMERIC_NA) for c in header}
+        frame = pd.read_csv(p, dtype={c: str for c in _TEXT_COLUMNS}, keep_default_na=False,
+                            na_values=na, encoding="utf-8")
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError,
             ValueError) as exc:
         raise ResultsError(f"{p}: unreadable results table ({type(exc).__name__}: "

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from cueing_bench.data.catalog import builtin_datasets, load_dataset
+from cueing_bench.data.catalog import builtin_datasets, load_dataset, load_file
 from cueing_bench.data.dataset import Dataset
-from cueing_bench.errors import ConfigError
+from cueing_bench.errors import ConfigError, DatasetError
 from cueing_bench.model.overrides import PRESETS
 from cueing_bench.model.problem import CueingProblem
 from cueing_bench.results.provenance import algorithm_code_hash, code_version, row_code_hash
@@ -149,19 +149,23 @@ def _select_rows(cfg: RunConfig, problem: CueingProblem, validate: str = "rows"
     return rows
 
 
-_LOADED: dict[tuple[str, float, int], Dataset] = {}
+_LOADED: dict[tuple[str, bool, float, int], Dataset] = {}
 
 
-def _load_cached(name: str) -> Dataset:
+def _load_cached(name: str, *, as_file: bool = False) -> Dataset:
     """Load a dataset once per process (a tune plans many batches on the same sets);
-    files are keyed by path, modification time and size, so an edited file reloads."""
+    files are keyed by path, modification time and size, so an edited file reloads.
+    ``as_file``: ``name`` is a path (``--dataset-file``), even where a built-in dataset
+    has the same name."""
     p = Path(name)
     stamp = (p.stat().st_mtime, p.stat().st_size) if p.is_file() else (0.0, 0)
-    key = (name, *stamp)
+    key = (name, as_file, *stamp)
     if key not in _LOADED:
         if len(_LOADED) > 64:
             _LOADED.clear()
-        _LOADED[key] = load_dataset(name)
+        if as_file and not p.exists():
+            raise DatasetError(f"--dataset-file {name}: no such file")
+        _LOADED[key] = load_file(p) if as_file else load_dataset(name)
     return _LOADED[key]
 
 
@@ -175,7 +179,7 @@ def _select_datasets(cfg: RunConfig, sim_dt_s: float) -> list[tuple[str, str, Da
     for d in ds_names:
         datasets.append((d, d, _load_cached(d)))  # raises DatasetError naming it
     for f in cfg.dataset_files:
-        ds = _load_cached(f)
+        ds = _load_cached(str(f), as_file=True)
         datasets.append((ds.name, str(f), ds))
     seen: set[str] = set()
     for name, source, ds in datasets:

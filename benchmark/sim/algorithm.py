@@ -195,6 +195,12 @@ class CueingAlgorithm:
             raise ConfigError(f"{self.algorithm_name()}: unknown parameter(s) "
                               f"{', '.join(unknown)}; allowed: {allowed}")
         merged = self.defaults_for(problem.preset)
+        for key, value in params.items():  # a boolean is not a number (--param Q=true)
+            default = merged.get(key)
+            if isinstance(value, bool) and isinstance(default, (int, float)) and not \
+                    isinstance(default, bool):
+                raise ConfigError(f"{self.algorithm_name()}: parameter {key} must be a "
+                                  f"number (default {default!r}), got {value!r}")
         merged.update(params)
         self.problem = problem
         self.params: Mapping[str, Any] = MappingProxyType(merged)
