@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 from cueing_bench.errors import ResultsError
 from cueing_bench.report.leaderboard import FAILURE_PENALTY, shifted_geometric_mean
+from cueing_bench.report.palette import algorithm_style
 from cueing_bench.results.table import atomic_write, read_meta, read_results, row_label, safe_slug
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -180,6 +181,7 @@ def _pareto_figure(table: pd.DataFrame, algo: str, where: str, suffix: str, fig_
     axes = fig.subplots(1, 2, sharey=True)
     y = table["sgm_cue_nrmse_all"].to_numpy(dtype=float)
     labels = [_point_label(str(v)) for v in table["variant"]]
+    style = algorithm_style(algo)  # the algorithm's colour and marker, as everywhere
     for ax, col, xl in zip(axes, ("rate_peak_frac_mean", "limit_active_frac_mean"),
                            ("mean peak flap rate / limit", "mean fraction of samples "
                             "at a limit"), strict=True):
@@ -188,13 +190,15 @@ def _pareto_figure(table: pd.DataFrame, algo: str, where: str, suffix: str, fig_
         finite = np.isfinite(x) & np.isfinite(y)
         idx = np.flatnonzero(finite)
         front = idx[pareto_front(x[finite], y[finite])]
-        ax.step(x[front], y[front], where="post", color="C3", lw=1.4,
+        ax.step(x[front], y[front], where="post", color=style["color"], lw=1.4,
                 label="Pareto front")
-        ax.scatter(x[front], y[front], s=28, color="C3", zorder=3)
+        ax.scatter(x[front], y[front], s=30, color=style["color"], marker=style["marker"],
+                   zorder=3)
         shown = idx if len(idx) <= LABEL_ALL_MAX else front
         for i in shown:
             ax.annotate(labels[i], (x[i], y[i]), fontsize=6, xytext=(3, 3),
-                        textcoords="offset points", color="C3" if i in front else "0.3")
+                        textcoords="offset points",
+                        color=style["color"] if i in front else "0.3")
         ax.set(xlabel=xl)
         _sci_axis(ax, "x")
         ax.xaxis.set_major_locator(mpl.ticker.MaxNLocator(5))

@@ -229,7 +229,8 @@ class DaskExecutor:
                 n = len(self._workers())
         return {"kind": "dask", "scheduler": self.scheduler or "LocalCluster",
                 "workers": n, "threads_per_worker": 1, "blas_threads": 1,
-                "isolation": "one row at a time per dask worker process (short built-in "
+                "isolation": "one row at a time per dask worker process, restarted after "
+                             "a third-party algorithm's row (short built-in "
                              f"rows in batches of up to {self.batch_rows}, run one after "
                              "another); a row "
                              "past its budget restarts its worker; a dead worker's row is "
@@ -304,6 +305,8 @@ class DaskExecutor:
                 for fut in done:
                     batch, _ = flight.pop(fut)
                     outcomes = self._outcomes(fut, batch)
+                    if not is_builtin(batch[0].algorithm):  # row isolation: the plugin's
+                        self._retire(fut)  # worker starts afresh before another row
                     if outcomes is None and len(batch) > 1:  # lost: each row on its own
                         pending.extend([t] for t in reversed(batch))
                         continue
@@ -382,6 +385,17 @@ class DaskExecutor:
             row.update(status="error", message=f"dask task failed: {type(exc).__name__}: "
                                                f"{exc}".replace("\n", " "))
             return RowOutcome(row, {}, None, 0.0)
+
+    def _retire(self, fut: Any) -> None:
+        """Restart the worker that ran a third-party algorithm's row (``fut``), so that
+        nothing the plugin did to that process reaches another row."""
+        client = self._client
+        try:
+            owners = sorted({w for ws in client.who_has(fut).values() for w in ws})
+            if owners:
+                client.restart_workers(owners, timeout=30)
+        except Exception:
+            pass
 
     def _kill_row(self, fut: Any) -> None:
         """Restart the worker running ``fut`` (a hung row cannot be stopped otherwise)."""

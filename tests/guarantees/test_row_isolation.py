@@ -14,12 +14,14 @@ QUALITY = ["cue_nrmse", "sensed_nrmse", "sensed_rmse", "sustained_force_nrmse",
            "theta_peak_frac", "rate_peak_frac", "limit_active_frac", "lag_s"]
 
 
-@pytest.mark.parametrize("jobs", ["1", "2"])
+@pytest.mark.parametrize("executor", ["1", "2", "dask"])
 def test_a_plugin_that_mutates_shared_state_cannot_change_a_later_lqr_row(tmp_path,
-                                                                           jobs) -> None:
+                                                                           executor) -> None:
     alone = tmp_path / "alone"
     mixed = tmp_path / "mixed"
-    common = ["--datasets", "thesis_step,sine_2hz", "--no-report", "-q", "--jobs", jobs]
+    how = (["--executor", "dask", "--dask-workers", "1"] if executor == "dask"
+           else ["--jobs", executor])
+    common = ["--datasets", "thesis_step,sine_2hz", "--no-report", "-q", *how]
     assert run_cli("run", "--algorithms", "lqr", "--out", str(alone), *common).returncode == 0
     proc = run_cli("run", "--algorithms", "cueing_bench_dummy.broken:MutatesShared,lqr",
                    "--out", str(mixed), *common)
