@@ -8,10 +8,13 @@ row's wall time is its own; short rows of built-in algorithms travel as one task
 :data:`BATCH_ROWS` rows run one after another (:func:`batches`: one scheduling round trip
 for all of them); a row past its budget has its worker restarted (status ``timeout``); a
 worker that dies mid-row has its row retried once elsewhere, then the row is recorded as
-``error`` (``distributed.scheduler.allowed-failures = 1`` and ``worker-saturation = 1.0``
-on the local cluster; an existing scheduler applies its own settings, which should be the
-same); a batch that fails, is lost or outlives one row's budget is sent again row by
-row, where these rules apply. Workers
+``error``; a worker process that has run a third-party algorithm's row computes no other
+algorithm's (:func:`_isolated` refuses them, the worker is restarted and the rows are
+sent again, which counts as no retry). The local cluster sets
+``distributed.scheduler.allowed-failures = 1`` and ``worker-saturation = 1.0`` (an
+existing scheduler applies its own settings, which should be the same). A batch that
+fails, is lost or outlives one row's budget is sent again row by row, where these rules
+apply. Workers
 pin BLAS to one thread and import the suite when they start (a ``WorkerPlugin``). The local
 cluster's workers run without dask's ``MALLOC_TRIM_THRESHOLD_`` and without its
 statistical profiler: with either a row runs markedly slower than in a local worker
@@ -42,7 +45,7 @@ from cueing_bench.runs.executor import (
     timeout_outcome,
     worker_preload,
 )
-from cueing_bench.runs.tasks import RowOutcome, RowTask, _base_row, compute_row, compute_rows
+from cueing_bench.runs.tasks import RowOutcome, RowTask, _base_row, compute_rows
 from cueing_bench.sim.algorithm_registry import is_builtin
 
 __all__ = ["BATCH_DATA_S", "BATCH_ROWS", "CONNECT_TIMEOUT_S", "DaskExecutor", "batches"]
@@ -154,6 +157,39 @@ def _importable(targets: list[str], sys_path: list[str]) -> dict[str, str]:
     return bad
 
 
+#: What a worker process has run that no other algorithm may follow: the name of the
+#: third-party algorithm it computed a row of (set in the worker, by :func:`_isolated`).
+_PROCESS_RAN: dict[str, str] = {}
+
+
+def _isolated(tasks: list[RowTask]) -> list[RowOutcome] | tuple[str, str]:
+    """The rows of ``tasks`` on this worker, unless it has run another algorithm's
+    third-party row: then ``("tainted", address)`` and nothing is computed (row
+    isolation: the parent restarts the worker and sends the rows again)."""
+    ran = _PROCESS_RAN.get("plugin")
+    if ran is not None and any(t.algorithm != ran for t in tasks):
+        from distributed import get_worker
+
+        return ("tainted", get_worker().address)
+    if not is_builtin(tasks[0].algorithm):  # before the row: a plugin that fails taints too
+        _PROCESS_RAN["plugin"] = tasks[0].algorithm
+    return compute_rows(tasks)
+
+
+#: How often one batch may find its worker tainted before it is recorded as an error.
+MAX_TAINTED_BOUNCES = 20
+
+
+def _isolation_outcome(task: RowTask) -> RowOutcome:
+    """The ``error`` row of a task that found only workers a third-party algorithm had
+    run on (their restart failed every time)."""
+    row = _base_row(task)
+    row.update(status="error", message=f"no dask worker free of another algorithm's "
+                                       f"third-party row after {MAX_TAINTED_BOUNCES} "
+                                       "restarts; not computed")
+    return RowOutcome(row, {}, None, 0.0)
+
+
 class DaskExecutor:
     """Rows on a Dask cluster.
 
@@ -229,8 +265,9 @@ class DaskExecutor:
                 n = len(self._workers())
         return {"kind": "dask", "scheduler": self.scheduler or "LocalCluster",
                 "workers": n, "threads_per_worker": 1, "blas_threads": 1,
-                "isolation": "one row at a time per dask worker process, restarted after "
-                             "a third-party algorithm's row (short built-in "
+                "isolation": "one row at a time per dask worker process; a worker that "
+                             "ran a third-party algorithm's row computes no other "
+                             "algorithm's (it is restarted first; short built-in "
                              f"rows in batches of up to {self.batch_rows}, run one after "
                              "another); a row "
                              "past its budget restarts its worker; a dead worker's row is "
@@ -285,6 +322,7 @@ class DaskExecutor:
         pending.reverse()
         flight: dict[Any, tuple[list[RowTask], float]] = {}
         retried: dict[Any, int] = {}
+        bounced: dict[Any, int] = {}
         finished = False
         capacity, capacity_t = 1, -math.inf
         try:
@@ -304,9 +342,17 @@ class DaskExecutor:
                 finished_rows: list[tuple[RowTask, RowOutcome]] = []
                 for fut in done:
                     batch, _ = flight.pop(fut)
+                    tainted = self._tainted(fut)
+                    if tainted is not None:  # row isolation: a fresh worker, then again
+                        key = batch[0].key
+                        bounced[key] = bounced.get(key, 0) + 1
+                        if bounced[key] <= MAX_TAINTED_BOUNCES:
+                            self._retire(tainted)
+                            pending.append(batch)
+                            continue
+                        finished_rows.extend((t, _isolation_outcome(t)) for t in batch)
+                        continue
                     outcomes = self._outcomes(fut, batch)
-                    if not is_builtin(batch[0].algorithm):  # row isolation: the plugin's
-                        self._retire(fut)  # worker starts afresh before another row
                     if outcomes is None and len(batch) > 1:  # lost: each row on its own
                         pending.extend([t] for t in reversed(batch))
                         continue
@@ -349,10 +395,7 @@ class DaskExecutor:
             batch = pending.pop()
             # the dataset travels inside the task: scattered data would be lost with a
             # worker that dies, and a row must survive that
-            if len(batch) == 1:
-                fut = client.submit(compute_row, batch[0], pure=False)
-            else:
-                fut = client.submit(compute_rows, batch, pure=False)
+            fut = client.submit(_isolated, batch, pure=False)
             flight[fut] = (batch, time.perf_counter())
 
     def _outcomes(self, fut: Any, batch: list[RowTask]) -> list[RowOutcome] | None:
@@ -369,13 +412,25 @@ class DaskExecutor:
         except Exception:  # killed, cancelled or failed: each row on its own says which
             return None
 
+    @staticmethod
+    def _tainted(fut: Any) -> str | None:
+        """The address of the worker that refused ``fut``'s rows (it ran another
+        algorithm's third-party row), or None."""
+        try:
+            out = fut.result()  # done already
+        except Exception:
+            return None
+        if isinstance(out, tuple) and len(out) == 2 and out[0] == "tainted":
+            return str(out[1])
+        return None
+
     def _outcome(self, fut: Any, task: RowTask) -> RowOutcome | None:
         """The row of a finished future; None when the scheduler cancelled it (its worker
         went down with another row), so that it is submitted once more."""
         distributed = _dask()
         try:
-            out: RowOutcome = fut.result()
-            return out
+            out: list[RowOutcome] = fut.result()
+            return out[0]
         except distributed.KilledWorker:
             return dead_worker_outcome(task, None, 2)
         except Exception as exc:
@@ -386,16 +441,11 @@ class DaskExecutor:
                                                f"{exc}".replace("\n", " "))
             return RowOutcome(row, {}, None, 0.0)
 
-    def _retire(self, fut: Any) -> None:
-        """Restart the worker that ran a third-party algorithm's row (``fut``), so that
-        nothing the plugin did to that process reaches another row."""
-        client = self._client
-        try:
-            owners = sorted({w for ws in client.who_has(fut).values() for w in ws})
-            if owners:
-                client.restart_workers(owners, timeout=30)
-        except Exception:
-            pass
+    def _retire(self, address: str) -> None:
+        """Restart the worker at ``address``, which has run a third-party algorithm's row,
+        so that nothing the plugin did to that process reaches another row."""
+        with contextlib.suppress(Exception):
+            self._client.restart_workers([address], timeout=30)
 
     def _kill_row(self, fut: Any) -> None:
         """Restart the worker running ``fut`` (a hung row cannot be stopped otherwise)."""

@@ -32,7 +32,7 @@ from types import MappingProxyType
 from typing import Any, ClassVar
 
 import numpy as np
-from cueing_bench.errors import ConfigError
+from cueing_bench.errors import AlgorithmError, ConfigError
 from cueing_bench.model.problem import CueingProblem
 from numpy.typing import NDArray
 
@@ -120,6 +120,41 @@ def params_hash(name: str, params: Mapping[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def _defaults_text(cls: type) -> dict[str, str]:
+    """``cls.defaults`` and ``cls.preset_defaults``, one canonical JSON text per key."""
+    out = {f"defaults.{k}": json.dumps(_jsonable(v), sort_keys=True, default=repr)
+           for k, v in getattr(cls, "defaults", {}).items()}
+    for preset, entry in getattr(cls, "preset_defaults", {}).items():
+        for k, v in entry.items():
+            out[f"preset_defaults.{preset}.{k}"] = json.dumps(_jsonable(v), sort_keys=True,
+                                                               default=repr)
+    return out
+
+
+def _check_declared_defaults(cls: type) -> None:
+    """Refuse an instance of ``cls`` whose defaults were edited after its class statement
+    (row isolation in one process: code that ran before, e.g. a plugin editing a
+    built-in's ``defaults``, cannot make a row compute other numbers than the class
+    declares).
+
+    Raises
+    ------
+    AlgorithmError
+        The defaults differ from the declared ones (the message names the keys).
+    """
+    declared: dict[str, str] = getattr(cls, "_declared_defaults", {})
+    here = _defaults_text(cls)
+    if here == declared:
+        return
+    changed = sorted(k for k in set(here) | set(declared) if here.get(k) != declared.get(k))
+    shown = ", ".join(f"{k}: declared {declared.get(k, '(none)')}, now "
+                      f"{here.get(k, '(none)')}" for k in changed[:3])
+    name = getattr(cls, "name", "") or cls.__name__
+    raise AlgorithmError(f"{name}: its defaults were changed after its class was defined "
+                         f"({shown}): code that ran before in this process edited them; "
+                         "define a subclass or pass parameters instead")
+
+
 class CueingAlgorithm:
     """Base class of all cueing algorithms.
 
@@ -183,8 +218,16 @@ class CueingAlgorithm:
     #: whose false value makes the harness run it per channel instead (the linear MPCs'
     #: ``mimo``), so that both runs of one algorithm can be compared; None: no switch.
     seat_switch: ClassVar[str | None] = None
+    #: ``defaults`` and ``preset_defaults`` as the class statement declared them (set
+    #: for every subclass; an instance refuses defaults edited since).
+    _declared_defaults: ClassVar[dict[str, str]] = {}
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls._declared_defaults = _defaults_text(cls)  # as the class statement wrote them
 
     def __init__(self, problem: CueingProblem, **params: Any) -> None:
+        _check_declared_defaults(type(self))
         if not isinstance(problem, CueingProblem):
             raise ConfigError(f"{type(self).__name__}: the first argument must be a "
                               f"CueingProblem, got {type(problem).__name__}")

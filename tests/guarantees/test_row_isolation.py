@@ -45,3 +45,34 @@ def test_a_plugin_that_mutates_a_builtin_on_import_cannot_skew_its_row(tmp_path)
     res = read_results(out).set_index("algorithm")
     assert res.loc["lqr", "status"] == "error"
     assert "differ from the planned ones (Q: planned" in res.loc["lqr", "message"]
+
+
+def test_an_in_process_instance_refuses_defaults_edited_since_the_class_statement() -> None:
+    """The Python API runs in the caller's process: an lqr built after other code edited
+    ``LQRWashout.defaults`` (or a preset's entry) is refused, naming the key, instead of
+    computing with other parameters than lqr declares; restored, it builds again and
+    equals an lqr built before the edit."""
+    from cueing_bench import CueingProblem, get_algorithm
+    from cueing_bench.errors import AlgorithmError
+
+    lqr = get_algorithm("lqr")
+    problem = CueingProblem.from_preset("default")
+    before = dict(lqr(problem).params)
+    q = lqr.defaults["Q"]
+    try:
+        lqr.defaults["Q"] = q * 1e-3
+        with pytest.raises(AlgorithmError, match=r"defaults\.Q: declared"):
+            lqr(problem)
+    finally:
+        lqr.defaults["Q"] = q
+    preset = next(iter(lqr.preset_defaults))
+    entry = lqr.preset_defaults[preset]
+    saved = dict(entry)
+    try:
+        entry["r1"] = 123.0
+        with pytest.raises(AlgorithmError, match=rf"preset_defaults\.{preset}\.r1"):
+            lqr(problem)
+    finally:
+        entry.clear()
+        entry.update(saved)
+    assert dict(lqr(problem).params) == before
