@@ -21,6 +21,9 @@ switch), styled inside :func:`matplotlib.rc_context`. Curves that are identical 
 from __future__ import annotations
 
 import math
+import re
+import sys
+import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -491,6 +494,7 @@ def draw_all(out: Path, results: pd.DataFrame, meta: dict[str, Any], lb: dict[st
     listing: dict[str, Any] = {"problems": {}, "run": [], "datasets": {}, "timeseries": False}
     ts_dir = Path(out) / "timeseries"
     listing["timeseries"] = ts_dir.is_dir() and any(ts_dir.iterdir())
+    missing: set[str] = set()  # characters the figure font has no glyph for
     try:
         for item in iter_figures(out, results, meta, lb):
             with _style():
@@ -503,7 +507,7 @@ def draw_all(out: Path, results: pd.DataFrame, meta: dict[str, Any], lb: dict[st
                         kwargs["metadata"] = {"Date": None}
                     elif ext == "pdf":
                         kwargs["metadata"] = {"CreationDate": None, "ModDate": None}
-                    item.figure.savefig(path, **kwargs)
+                    _save_quietly(item.figure, path, kwargs, missing)
             entry = (f"{item.name}.png", item.caption)
             if item.section == "problem":
                 listing["problems"].setdefault(item.problem_hash, []).append(entry)
@@ -515,4 +519,31 @@ def draw_all(out: Path, results: pd.DataFrame, meta: dict[str, Any], lb: dict[st
             item.figure.clear()
     finally:
         files.commit()
+    if missing:  # one line, not one warning per character and figure
+        shown = "".join(sorted(missing)[:12])
+        print(f"figures: {len(missing)} character(s) of the names ({shown}) have no glyph "
+              "in the figure font and show as boxes; the Markdown and HTML reports have "
+              "them", file=sys.stderr)
     return listing
+
+
+_GLYPH = re.compile(r"Glyph \d+ \((.*)\) missing from font")
+
+
+def _save_quietly(fig: Figure, path: Path, kwargs: dict[str, Any], missing: set[str]) -> None:
+    """``fig.savefig(path, **kwargs)``; matplotlib's warning per character the font
+    cannot draw is collected in ``missing`` instead (other warnings pass through)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fig.savefig(path, **kwargs)
+    for w in caught:
+        m = _GLYPH.search(str(w.message))
+        if m:
+            name = m.group(1)
+            try:  # '\\N{CJK UNIFIED IDEOGRAPH-98DE}' -> the character
+                missing.add(name.encode().decode("unicode_escape") if name.startswith("\\N")
+                            else name)
+            except UnicodeDecodeError:
+                missing.add(name)
+            continue
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)

@@ -80,12 +80,24 @@ def test_a_name_too_long_for_a_file_name_is_one_line(tmp_path) -> None:
     assert_only_line_error(proc, "longer than 120")
 
 
-def test_a_unicode_dataset_name_is_in_the_report(tmp_path) -> None:
-    f = _flight(tmp_path / "u.csv", head="# name: Überflug été\n")
+@pytest.mark.parametrize("name", ["Überflug été", "飞行✈Δ-测试"])
+def test_a_unicode_dataset_name_is_in_the_report(tmp_path, name) -> None:
+    """The name is in the tables, its section and its own contents anchor (letters kept:
+    two CJK names no longer both become ``#dataset``), and a font without its glyphs
+    costs one line on stderr, not a warning per character and figure."""
+    f = _flight(tmp_path / "u.csv", head=f"# name: {name}\n")
     out = tmp_path / "run"
-    assert run_cli("run", "--algorithms", "lqr", "--dataset-file", str(f), "--out", str(out),
-                   "-q", "--jobs", "1", "--timeseries", "none").returncode == 0
-    assert "| Überflug été |" in (out / "report.md").read_text(encoding="utf-8")
+    proc = run_cli("run", "--algorithms", "lqr", "--dataset-file", str(f), "--out", str(out),
+                   "-q", "--jobs", "1")
+    assert proc.returncode == 0, proc.stderr
+    text = (out / "report.md").read_text(encoding="utf-8")
+    assert f"| {name} |" in text
+    assert f"### Dataset {name}" in text
+    letters = "".join(ch for ch in name.lower() if ch.isalnum())
+    anchor = next(line for line in text.splitlines() if f"[Dataset {name}](#" in line)
+    assert "".join(ch for ch in anchor.split("](#")[1] if ch.isalnum()) == "dataset" + letters
+    assert "UserWarning" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) <= 1, proc.stderr
 
 
 def test_dataset_file_is_a_path_even_where_a_builtin_has_its_name(tmp_path) -> None:
