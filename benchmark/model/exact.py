@@ -165,17 +165,22 @@ def affine_response(A: FloatArray, B: FloatArray, C: FloatArray, D: float,
         b = np.maximum(b, 0.0)
     Ad, G0, G1 = _shared_foh_blocks(A.tobytes(), B.tobytes(), n, h)
     # Injection into x_{k+1}: w_k = G0 a_k + G1 (b_k - a_k), plus exact corrections
-    # where the floored input crosses zero inside the period.
-    W = np.outer(a, G0) + np.outer(b - a, G1)
+    # where the floored input crosses zero inside the period; built as rows, one per
+    # state component (contiguous for lfilter): the same products and sums as the outer
+    # products ``a G0^T + (b - a) G1^T`` (IEEE multiplication commutes), transposed.
+    N = a.size
+    slope = b - a
+    WT = np.empty((n, N))
+    for i in range(n):
+        np.multiply(a, G0[i], out=WT[i])
+        WT[i] += slope * G1[i]
     a_raw = np.asarray(u.start, dtype=float)
     b_raw = np.asarray(u.end, dtype=float)
     for k in np.flatnonzero(crossing):
-        W[k] = _segment_contribution(A, B, a_raw[k], b_raw[k], h, h)
+        WT[:, k] = _segment_contribution(A, B, a_raw[k], b_raw[k], h, h)
     # States x_k = sum_{j<k} Ad^{k-1-j} w_j (x_0 = 0), each state component by lfilter.
-    N = a.size
     XT = np.zeros((n, N))  # state components as rows: contiguous for lfilter
     if N > 1:
-        WT = np.ascontiguousarray(W.T)
         for j, (num, den) in enumerate(_state_filters(Ad.tobytes(), n)):
             # num has a leading zero (strictly proper): x_k depends on w_0 .. w_{k-1}.
             for i in range(n):

@@ -23,6 +23,7 @@ gum_1s -> modified_borah.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -51,6 +52,26 @@ __all__ = [
 ]
 
 PERCEPTION_GROUP = "cueing_bench.perception"
+
+
+@functools.lru_cache(maxsize=64)
+def _companion(num: tuple[float, ...], den: tuple[float, ...]) -> tuple[NDArray[np.float64], ...]:
+    """``scipy.signal.tf2ss`` of ``num / den`` (controllable companion form), once per
+    process for each transfer function (read-only arrays: every model of it shares
+    them)."""
+    mats = scipy.signal.tf2ss(np.asarray(num), np.asarray(den))
+    for m in mats:
+        m.setflags(write=False)
+    return tuple(mats)
+
+
+@functools.lru_cache(maxsize=64)
+def _h2_squared(num: tuple[float, ...], den: tuple[float, ...]) -> float:
+    """``||num / den||_2^2`` by :func:`control.norm`, once per process for each transfer
+    function (a float: nothing to share but the value)."""
+    import control as ct
+
+    return float(ct.norm(ct.tf(list(num), list(den)), p=2) ** 2)
 
 
 @dataclass(frozen=True)
@@ -90,10 +111,7 @@ class PerceptionModel:
         if num.size >= den.size:
             raise ConfigError(f"perception {self.name!r}: the delay-free part must be "
                               "strictly proper (numerator degree < denominator degree)")
-        A, B, C, D = scipy.signal.tf2ss(num, den)  # controllable companion form
-        for m in (A, B, C, D):
-            m.setflags(write=False)
-        object.__setattr__(self, "_ss", (A, B, C, D))
+        object.__setattr__(self, "_ss", _companion(tuple(num.tolist()), tuple(den.tolist())))
 
     @property
     def lti(self) -> ct.TransferFunction:
@@ -146,11 +164,10 @@ class PerceptionModel:
         """``E = ||P(s)/s||_2^2``: the energy of the response to a unit force step (model
         units squared x s per N^2, SPEC 12.2); ``inf`` when ``P(0) != 0``. The delay does
         not change it. Computed with :func:`control.norm`."""
-        import control as ct
         num = np.trim_zeros(np.asarray(self.num, dtype=float), "f")
         if num[-1] != 0.0:
             return math.inf
-        return float(ct.norm(ct.tf(list(num[:-1]), list(self.den)), p=2) ** 2)
+        return _h2_squared(tuple(num[:-1].tolist()), tuple(float(c) for c in self.den))
 
     def sensed_from_steady(self, force: AffineSegments, steady_N: float
                            ) -> NDArray[np.float64]:

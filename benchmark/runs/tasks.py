@@ -152,17 +152,26 @@ def _error_message(exc: BaseException) -> str:
     return msg.replace("\n", " ").replace("\r", " ")
 
 
+def _arrow_column(values: np.ndarray) -> pa.Array:
+    """An Arrow array of a time-series column, NaN as null (as pandas writes it): a float
+    column without NaN goes zero-copy (``from_pandas`` scans and copies every column)."""
+    if values.dtype.kind == "f":
+        nan = np.isnan(values)
+        return pa.array(values, mask=nan) if nan.any() else pa.array(values)
+    return pa.array(values, from_pandas=True)
+
+
 def _encode_timeseries(frame: pd.DataFrame, fmt: str) -> bytes:
     cols = list(TIMESERIES_COLUMNS) + list(TS_EXTRA)
     cols += [c for c in frame.columns if c not in cols]  # preload and four-flap columns
     buf = io.BytesIO()
     if fmt == "parquet":  # straight to Arrow; no dictionary pages (float samples repeat
         # rarely: the dictionary attempt cost 3/4 of the write and made the file larger);
-        # zstd level 1: a third faster than the default level, a few % larger
-        table = pa.table({c: pa.array(frame[c].to_numpy(), from_pandas=True)
-                          for c in cols})  # NaN as null, as pandas wrote it
-        pq.write_table(table, buf, compression="zstd", compression_level=1,
-                       use_dictionary=False)
+        # LZ4: half the time of zstd level 1 for files about 15 % larger; no column
+        # statistics (min/max per page, read by nothing here: 40 % of a zstd write)
+        table = pa.table({c: _arrow_column(frame[c].to_numpy()) for c in cols})
+        pq.write_table(table, buf, compression="lz4", use_dictionary=False,
+                       write_statistics=False)
     else:
         out = pd.DataFrame({c: frame[c].to_numpy() for c in cols})  # no attrs into the file
         out.to_csv(buf, index=False, float_format="%.17g")
@@ -216,6 +225,38 @@ def _check_planned_params(task: RowTask, cls: Any) -> None:
                              f"changed {task.algorithm}'s defaults; not computed")
 
 
+_PROBLEMS: dict[str, CueingProblem] = {}
+
+
+def _file_stamp(value: Any) -> Any:
+    """``(mtime_ns, size)`` of an override that names a file (a cam table), else None."""
+    if isinstance(value, str) and value:
+        try:
+            st = os.stat(value)
+        except (OSError, ValueError):
+            return None
+        return (st.st_mtime_ns, st.st_size)
+    return None
+
+
+def harness_problem(preset: str, overrides: dict[str, Any]) -> CueingProblem:
+    """``CueingProblem.from_preset(preset, **overrides)``, built once per worker process
+    for the harness's side (the plant it simulates and the perception it scores with;
+    frozen, and never given to an algorithm, which designs on its own deep copy,
+    ``design_view()``), so that what is reused per problem is found without rebuilding
+    and rehashing it every row. A file named by an override (a cam table) is keyed by
+    its modification time and size too."""
+    key = json.dumps({"preset": preset, "overrides": overrides,
+                      "files": {k: _file_stamp(v) for k, v in sorted(overrides.items())}},
+                     sort_keys=True, default=repr)
+    problem = _PROBLEMS.get(key)
+    if problem is None:
+        if len(_PROBLEMS) >= 16:
+            _PROBLEMS.clear()
+        problem = _PROBLEMS[key] = CueingProblem.from_preset(preset, **overrides)
+    return problem
+
+
 def compute_row(task: RowTask) -> RowOutcome:
     """Compute one row; algorithm faults become the row's status, never an exception.
 
@@ -230,7 +271,7 @@ def compute_row(task: RowTask) -> RowOutcome:
 
     row = _base_row(task)
     design: dict[str, Any] = {}
-    problem = CueingProblem.from_preset(task.preset, **task.problem)
+    problem = harness_problem(task.preset, task.problem)
     dataset = task.data
     if dataset.name != task.dataset:
         dataset = Dataset(task.dataset, dataset.t_s, dataset.f_mps2, dataset.platform_mps2,

@@ -103,8 +103,20 @@ class RunSignals:
         return cls(frame, problem, kind, step_time_s, as_array(step_time_ns))
 
     def col(self, name: str) -> NDArray[np.float64]:
-        """A frame column as a float array."""
-        return as_array(self.frame[name])
+        """A frame column as a float array (read once per run; read-only, since every
+        metric shares it)."""
+        cache = self._col_cache
+        if name not in cache:
+            arr = as_array(self.frame[name])
+            if arr.flags.writeable:  # a view of the frame's own column: never written
+                arr = arr.view()
+                arr.flags.writeable = False
+            cache[name] = arr
+        return cache[name]
+
+    @cached_property
+    def _col_cache(self) -> dict[str, NDArray[np.float64]]:
+        return {}
 
     @property
     def plant(self) -> Mapping[str, Any]:

@@ -290,7 +290,8 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     theta_max = np.array([p.limits.theta_max_rad for p in layout.plants])
 
     packed = reuse.packed_drives(problem_id, layout.plants, dt)
-    neutral = warm_up_packed(packed, layout.plants, problem.preload_rad, dt)  # unscored
+    neutral = reuse.neutral_angles(problem_id, partial(  # phase 1, unscored
+        warm_up_packed, packed, layout.plants, problem.preload_rad, dt))
     if reset:
         algorithm.reset()
     try:

@@ -99,14 +99,27 @@ def _value_key(v: Any) -> Any:
 def problem_key(problem: CueingProblem) -> str:
     """A problem's identity for reuse: its description plus the content of what it
     simulates and scores with (every simulated plant's parameters and cam tables, the
-    perception model and the other scored models, coefficient by coefficient), hashed."""
+    perception model and the other scored models, coefficient by coefficient), hashed;
+    computed once per problem object (a frozen dataclass, which the harness never
+    changes: algorithms design on their own copy, ``design_view()``)."""
+    known = _PROBLEM_KEYS.get(id(problem))
+    if known is not None and known[0] is problem:
+        return known[1]
     plants = (problem.simulated_seat.flaps if problem.simulated_seat is not None
               else (problem.simulated_plant,))
     models = (problem.perception, *scored_models(problem.perception))
     h = hashlib.sha256(json.dumps(problem.describe(), sort_keys=True, default=str).encode())
     h.update(repr(_value_key(plants)).encode())
     h.update(repr(_value_key(models)).encode())
-    return h.hexdigest()
+    key = h.hexdigest()
+    if len(_PROBLEM_KEYS) >= 16:
+        _PROBLEM_KEYS.clear()
+    _PROBLEM_KEYS[id(problem)] = (problem, key)  # the object is held: its id stays its own
+    return key
+
+
+#: :func:`problem_key` of the last problem objects, by ``id`` (with the object).
+_PROBLEM_KEYS: dict[int, tuple[CueingProblem, str]] = {}
 
 
 def resampled(ds: Dataset, dt_s: float, key: Hashable | None = None) -> Dataset:
@@ -150,3 +163,17 @@ def vehicle_sensed(key: Hashable, make: Callable[[], NDArray[np.float64]]
         return out
 
     return _memo("vehicle_sensed", key, frozen)
+
+
+def neutral_angles(problem_id: str, make: Callable[[], NDArray[np.float64]]
+                   ) -> NDArray[np.float64]:
+    """Each flap's rest angle after phase 1 of the warm-up [rad]
+    (:func:`~cueing_bench.sim.warmup.warm_up_packed`, which depends on the problem
+    only), computed once per problem (``problem_id``: its :func:`problem_key`); a run
+    gets its own copy."""
+    def frozen() -> NDArray[np.float64]:
+        out = np.array(make(), dtype=float)
+        out.setflags(write=False)
+        return out
+
+    return _memo("neutral", problem_id, frozen).copy()
