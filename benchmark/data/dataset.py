@@ -25,6 +25,29 @@ __all__ = ["MAX_RESAMPLED_SAMPLES", "Dataset"]
 MAX_RESAMPLED_SAMPLES = 20_000_000
 
 FloatArray = NDArray[np.float64]
+_ARRAY_FIELDS = ("t_s", "f_mps2", "platform_mps2", "heave_exact_mps2")
+
+
+def _immutable(a: np.ndarray) -> bool:
+    """Nobody can write ``a``'s samples through numpy: ``a`` and every array it views
+    are read-only, down to an owner (or immutable ``bytes``)."""
+    x: Any = a
+    while isinstance(x, np.ndarray):
+        if x.flags.writeable:
+            return False
+        x = x.base
+    return x is None or isinstance(x, bytes)
+
+
+def _frozen(values: ArrayLike) -> FloatArray:
+    """``values`` as float samples nobody else can write: itself when it is already
+    (a read-only array sharing nothing writable), else a read-only copy (the caller's
+    array stays theirs, writable)."""
+    a = np.asarray(values, dtype=float)
+    if not _immutable(a):
+        a = a.copy()
+        a.setflags(write=False)
+    return a
 
 
 @dataclass(frozen=True)
@@ -90,10 +113,21 @@ class Dataset:
             u = np.asarray(self.heave_exact_mps2, dtype=float)
             if u.shape != t.shape:
                 raise DatasetError(f"{where}: heave demand must have shape {t.shape}")
-            object.__setattr__(self, "heave_exact_mps2", u)
-        object.__setattr__(self, "t_s", t)
-        object.__setattr__(self, "f_mps2", f)
-        object.__setattr__(self, "platform_mps2", p)
+            object.__setattr__(self, "heave_exact_mps2", _frozen(u))
+        # the samples are read-only (copied from a writable input), so that the content
+        # hash can be computed once per instance (the reuse key of every row)
+        object.__setattr__(self, "t_s", _frozen(t))
+        object.__setattr__(self, "f_mps2", _frozen(f))
+        object.__setattr__(self, "platform_mps2", None if p is None else _frozen(p))
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Unpickled (a row's task in a worker): the samples read-only again (numpy
+        unpickles arrays writable; they own their copies)."""
+        self.__dict__.update(state)
+        for name in _ARRAY_FIELDS:
+            value = state.get(name)
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
 
     @classmethod
     def from_heave_demand(cls, name: str, t_s: ArrayLike, demand_mps2: ArrayLike,
@@ -171,7 +205,11 @@ class Dataset:
         return str(self.metadata.get("source", "arrays"))
 
     def content_hash(self) -> str:
-        """SHA-256 (16 hex digits) of the samples, kind and step time."""
+        """SHA-256 (16 hex digits) of the samples, kind and step time (computed once per
+        instance: the samples are read-only)."""
+        cached = self.__dict__.get("_content_hash")
+        if cached is not None:
+            return str(cached)
         h = hashlib.sha256()
         h.update(self.t_s.tobytes())
         h.update(self.f_mps2.tobytes())
@@ -180,7 +218,9 @@ class Dataset:
         if self.heave_exact_mps2 is not None:
             h.update(self.heave_exact_mps2.tobytes())
         h.update(f"{self.kind}|{self.step_time_s!r}".encode())
-        return h.hexdigest()[:16]
+        digest = h.hexdigest()[:16]
+        object.__setattr__(self, "_content_hash", digest)
+        return digest
 
     def resampled_size(self, dt_s: float) -> int:
         """Samples of the dataset on a uniform grid of ``dt_s`` [s] (computed, nothing

@@ -196,6 +196,46 @@ class FlapLayout:
         return x[0] if self.scalar else matrix[row] @ x
 
 
+@dataclass(frozen=True)
+class _Timeline:
+    """What a closed loop needs of a (dataset, problem) before it runs, read-only: the
+    simulation grid with the warm-up before t = 0, the demand on it, the control steps'
+    sample indexes, times and demands, the feedback schedule and the angle limits."""
+
+    t: NDArray[np.float64]
+    demand: NDArray[np.float64]
+    ctrl_idx: NDArray[np.int64]
+    t_ctrl: NDArray[np.float64]
+    feed: NDArray[np.float64]
+    sample_seg: NDArray[np.int64]
+    sample_age: float
+    theta_max: NDArray[np.float64]
+
+
+def _timeline(problem: CueingProblem, layout: FlapLayout, dataset: Dataset,
+              dataset_id: Hashable, n0: int) -> _Timeline:
+    ds = reuse.resampled(dataset, problem.sim_dt_s, dataset_id)
+    r = problem.steps_per_control
+    h = problem.sim_dt_s
+    t = np.concatenate([ds.t_s[0] + np.arange(-n0, 0) * h, ds.t_s])
+    demand_rec = layout.demands(ds)
+    demand = np.concatenate([np.repeat(demand_rec[:1], n0, axis=0), demand_rec])
+    n_ctrl = (t.size - 1) // r + 1
+    ctrl_idx = np.arange(n_ctrl) * r
+    demand_ctrl = np.ascontiguousarray(demand[ctrl_idx])
+    if problem.host_hz > 0:  # SPEC 12.7: the controller sees the frames a host delivered
+        demand_ctrl = host_feed(t, demand, ctrl_idx, problem.host_hz, ds.name,
+                                float(ds.t_s[0]))
+    feed = demand_ctrl[:, 0].copy() if layout.scalar else demand_ctrl
+    sample_seg, sample_age = _feedback_schedule(problem, n_ctrl)
+    arrays = dict(t=t, demand=demand, ctrl_idx=ctrl_idx, t_ctrl=t[ctrl_idx], feed=feed,
+                  sample_seg=sample_seg,
+                  theta_max=np.array([p.limits.theta_max_rad for p in layout.plants]))
+    for a in arrays.values():
+        a.setflags(write=False)
+    return _Timeline(sample_age=sample_age, **arrays)
+
+
 def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset: Dataset,
                     *, reset: bool = True, budget_s: float | None = None,
                     settle_s: float = SETTLE_S) -> SimResult:
@@ -264,10 +304,9 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     ``theta_cmd_<flap>_rad``, ``theta_<flap>_rad``, ``theta_dot_<flap>_radps``,
     ``theta_ddot_<flap>_radps2``, ``force_<flap>_N`` and ``limit_{angle,rate,accel}_<flap>``.
     """
-    layout = FlapLayout.of(problem)
-    scalar = layout.scalar
     dataset_id, problem_id = reuse.dataset_key(dataset), reuse.problem_key(problem)
-    ds = reuse.resampled(dataset, problem.sim_dt_s, dataset_id)  # once per (dataset, problem)
+    layout = reuse.memo("layout", problem_id, partial(FlapLayout.of, problem))
+    scalar = layout.scalar
     r = problem.steps_per_control
     h = problem.sim_dt_s
     dt = problem.dt_s
@@ -275,19 +314,14 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
     # sample before t = 0, run and timed like the rest, then cut off the frame
     n_settle = round(settle_s / dt)
     n0 = n_settle * r
-    t = np.concatenate([ds.t_s[0] + np.arange(-n0, 0) * h, ds.t_s])
-    demand_rec = layout.demands(ds)
-    demand = np.concatenate([np.repeat(demand_rec[:1], n0, axis=0), demand_rec])
-    n_sim = t.size
-    n_ctrl = (n_sim - 1) // r + 1
-    ctrl_idx = np.arange(n_ctrl) * r
-    demand_ctrl = np.ascontiguousarray(demand[ctrl_idx])
-    if problem.host_hz > 0:  # SPEC 12.7: the controller sees the frames a host delivered
-        demand_ctrl = host_feed(t, demand, ctrl_idx, problem.host_hz, ds.name,
-                                float(ds.t_s[0]))
-    feed = demand_ctrl[:, 0].copy() if scalar else demand_ctrl  # what step() is given
+    tl = reuse.memo("timeline", (dataset_id, problem_id, n0),  # once per (dataset, problem)
+                    partial(_timeline, problem, layout, dataset, dataset_id, n0))
+    t, demand, ctrl_idx = tl.t, tl.demand, tl.ctrl_idx
+    n_ctrl = ctrl_idx.size
+    # what step() is given: the scalar floats, or a row of the seat's own copy
+    feed = tl.feed if scalar else tl.feed.copy()
     lead_samples = round(problem.command_lead_s / h)
-    theta_max = np.array([p.limits.theta_max_rad for p in layout.plants])
+    theta_max = tl.theta_max
 
     packed = reuse.packed_drives(problem_id, layout.plants, dt)
     neutral = reuse.neutral_angles(problem_id, partial(  # phase 1, unscored
@@ -303,10 +337,9 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
                              f"preview_steps = {algorithm.preview_steps!r} (need >= 1)")
     padded = np.concatenate([feed, np.repeat(feed[-1:], preview_n, axis=0)]) if preview_n \
         else None
-    sample_seg, sample_age = _feedback_schedule(problem, n_ctrl)
     log = run_steps(algorithm, packed, neutral, feed,
-                    padded, preview_n, problem.host_hz > 0, sample_seg, sample_age, theta_max,
-                    n_settle, t[ctrl_idx], layout.flap_names, budget_s)
+                    padded, preview_n, problem.host_hz > 0, tl.sample_seg, tl.sample_age,
+                    theta_max, n_settle, tl.t_ctrl, layout.flap_names, budget_s)
     commands, theta_end, velocity, flags = log.commands, log.theta_end, log.velocity, log.flags
     step_ns = log.step_ns
     violations, violations_settle = log.violations, log.violations_settle
@@ -322,8 +355,8 @@ def run_closed_loop(problem: CueingProblem, algorithm: CueingAlgorithm, dataset:
                      command_violation_count=violations - violations_settle,
                      solver_failure_count=int(getattr(algorithm, "solver_failure_count", 0))
                      - failures_settle,
-                     problem=problem.describe(), dataset=ds.name, kind=ds.kind,
-                     step_time_s=ds.step_time_s)
+                     problem=problem.describe(), dataset=dataset.name, kind=dataset.kind,
+                     step_time_s=dataset.step_time_s)
 
 
 _LIMIT_FLAGS = ((LIMIT_ANGLE, "limit_angle"), (LIMIT_RATE, "limit_rate"),

@@ -5,8 +5,8 @@ sensed pressure.
 None of it depends on the algorithm. Only immutable data is kept: every cached array is
 read-only and a cached dataset is handed out as a shallow copy with its own metadata, so
 no row can change what the next one reads (a row that tries gets a ``ValueError`` from
-numpy). The cache is small (:data:`MAX_ENTRIES` per kind, least recently used out) and
-keyed by content: the dataset's samples (:meth:`Dataset.content_hash
+numpy). The cache is bounded (:data:`MAX_BYTES` and :data:`MAX_ENTRIES` per kind, least
+recently used out) and keyed by content: the dataset's samples (:meth:`Dataset.content_hash
 <cueing_bench.data.dataset.Dataset.content_hash>`) and name, the problem's description
 with the content of its plants (cam tables included) and perception models
 (:func:`problem_key`); bounded in entries and bytes.
@@ -30,40 +30,50 @@ from cueing_bench.model.plant import CamMap
 from cueing_bench.model.problem import CueingProblem
 from numpy.typing import NDArray
 
-__all__ = ["MAX_BYTES", "MAX_ENTRIES", "clear", "dataset_key", "packed_drives", "problem_key",
-           "resampled", "vehicle_sensed"]
+__all__ = ["MAX_BYTES", "MAX_ENTRIES", "clear", "dataset_key", "memo", "packed_drives",
+           "problem_key", "resampled", "vehicle_sensed"]
 
-#: Entries kept per kind of value (the four-flap seat's vehicle pressures are 9 a row).
-MAX_ENTRIES = 32
+#: Entries kept per kind of value: a tune or sweep cycles through all of its datasets
+#: for every trial or point (3 vehicle pressures a dataset, 9 on the four-flap seat), so
+#: the bound is set by :data:`MAX_BYTES`; this one only caps the bookkeeping.
+MAX_ENTRIES = 1024
 #: Bytes of arrays kept per kind of value (least recently used out beyond it).
 MAX_BYTES = 256 * 2**20
 
 T = TypeVar("T")
 _CACHES: dict[str, OrderedDict[Hashable, Any]] = {}
+_BYTES: dict[str, int] = {}  # the bytes each kind's cache holds
 
 
 def clear() -> None:
     """Forget everything (tests; a worker never needs it)."""
     _CACHES.clear()
+    _BYTES.clear()
 
 
-def _memo(kind: str, key: Hashable, make: Callable[[], T]) -> T:
+def memo(kind: str, key: Hashable, make: Callable[[], T]) -> T:
+    """``make()``, computed once per ``(kind, key)`` in this process (least recently used
+    out beyond :data:`MAX_ENTRIES` or :data:`MAX_BYTES` per kind). The caller keys by
+    content and keeps the value immutable (read-only arrays, frozen dataclasses)."""
     cache = _CACHES.setdefault(kind, OrderedDict())
     if key in cache:
         cache.move_to_end(key)
         return cache[key]
     value = make()
     cache[key] = value
-    while len(cache) > 1 and (len(cache) > MAX_ENTRIES
-                              or sum(_nbytes(v) for v in cache.values()) > MAX_BYTES):
-        cache.popitem(last=False)
+    _BYTES[kind] = _BYTES.get(kind, 0) + _nbytes(value)
+    while len(cache) > 1 and (len(cache) > MAX_ENTRIES or _BYTES[kind] > MAX_BYTES):
+        _, old = cache.popitem(last=False)
+        _BYTES[kind] -= _nbytes(old)
     return value
 
 
 def _nbytes(value: Any) -> int:
     if isinstance(value, np.ndarray):
         return int(value.nbytes)
-    return sum(int(a.nbytes) for a in (getattr(value, n, None) for n in _DATASET_ARRAYS)
+    names = ([f.name for f in dataclasses.fields(value)] if dataclasses.is_dataclass(value)
+             else _DATASET_ARRAYS)
+    return sum(int(a.nbytes) for a in (getattr(value, n, None) for n in names)
                if isinstance(a, np.ndarray))
 
 
@@ -134,7 +144,7 @@ def resampled(ds: Dataset, dt_s: float, key: Hashable | None = None) -> Dataset:
             object.__setattr__(out, name, _frozen(getattr(out, name)))
         return out
 
-    shared = _memo("resampled", (dataset_key(ds) if key is None else key, float(dt_s)), make)
+    shared = memo("resampled", (dataset_key(ds) if key is None else key, float(dt_s)), make)
     mine = copy.copy(shared)
     object.__setattr__(mine, "metadata", dict(shared.metadata))
     return mine
@@ -150,7 +160,7 @@ def packed_drives(problem_id: str, plants: tuple[Any, ...],
         packed.setflags(write=False)
         return packed
 
-    return _memo("packed", (problem_id, float(dt_s)), make)
+    return memo("packed", (problem_id, float(dt_s)), make)
 
 
 def vehicle_sensed(key: Hashable, make: Callable[[], NDArray[np.float64]]
@@ -162,7 +172,7 @@ def vehicle_sensed(key: Hashable, make: Callable[[], NDArray[np.float64]]
         out.setflags(write=False)
         return out
 
-    return _memo("vehicle_sensed", key, frozen)
+    return memo("vehicle_sensed", key, frozen)
 
 
 def neutral_angles(problem_id: str, make: Callable[[], NDArray[np.float64]]
@@ -176,4 +186,4 @@ def neutral_angles(problem_id: str, make: Callable[[], NDArray[np.float64]]
         out.setflags(write=False)
         return out
 
-    return _memo("neutral", problem_id, frozen).copy()
+    return memo("neutral", problem_id, frozen).copy()

@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 from cueing_bench import DatasetError, load_dataset
 from cueing_bench.data.catalog import builtin_datasets
+from cueing_bench.data.dataset import Dataset
 from cueing_bench.units import G0_MPS2
 
 GOOD = "t,fx,fy,fz\n0,0,0,-9.80665\n0.01,0,0,-9.9\n0.02,0,0,-10.0\n0.03,0.1,0,-10.1\n"
@@ -385,3 +386,26 @@ def test_gzip_csv_loads_and_a_corrupt_one_is_a_clear_error(tmp_path) -> None:
     notgz.write_text(GOOD)
     with pytest.raises(DatasetError, match=r"plain\.csv\.gz: cannot read"):
         load_dataset(notgz)
+
+
+def test_dataset_samples_are_read_only_and_the_callers_stay_theirs() -> None:
+    """A dataset's samples cannot be written (its content hash is computed once), and a
+    writable array given to it is copied, not frozen."""
+    import pickle
+
+    t = np.linspace(0.0, 1.0, 11)
+    f = np.zeros((11, 3))
+    f[:, 2] = -9.80665
+    ds = Dataset("mine", t, f)
+    assert t.flags.writeable and f.flags.writeable
+    with pytest.raises(ValueError, match="read-only"):
+        ds.f_mps2[0, 2] = 0.0
+    first = ds.content_hash()
+    f[0, 2] = 5.0  # the caller's own array: the dataset kept a copy
+    assert ds.f_mps2[0, 2] == -9.80665
+    assert ds.content_hash() == first == Dataset("mine", t, ds.f_mps2).content_hash()
+    back = pickle.loads(pickle.dumps(ds))
+    assert not back.t_s.flags.writeable and not back.f_mps2.flags.writeable
+    assert back.content_hash() == first
+    other = Dataset("mine", t, f)  # the edited samples hash differently
+    assert other.content_hash() != first
