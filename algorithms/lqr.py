@@ -29,7 +29,9 @@ from cueing_bench.algorithms.design import (
 from cueing_bench.algorithms.seat_channels import SeatChannels
 from cueing_bench.errors import ConfigError
 from cueing_bench.model.exact import foh_blocks
+from cueing_bench.model.filter_kernel import correction_buffer, correction_state, entries
 from cueing_bench.model.filters import LeadFilter
+from cueing_bench.model.history import HISTORY_PERIODS
 from cueing_bench.model.problem import CueingProblem
 from cueing_bench.model.seat import CHANNELS
 from cueing_bench.sim.algorithm import CueingAlgorithm, Tunable
@@ -221,10 +223,29 @@ class _Channel:
         Bp = model.A[:npc, [model.i_theta]] / self._rk
         self._phi, self._g0, self._g1 = foh_blocks(Ap, Bp, problem.dt_s)
         self._npc = npc
-        self._xp = np.zeros(npc)
-        self._xp_tmp = np.zeros(npc)
+        # x_p and its update in one buffer, stepped with the filter by compiled code
+        # (step_numpy is the same arithmetic in numpy, bit for bit)
+        self._corr = correction_buffer(self._phi, self._g0, self._g1)
+        self._bind()
         self.sample = _NO_SAMPLE
         self.reset()
+
+    def _bind(self) -> None:
+        self._xp = correction_state(self._corr)
+        self._xp_tmp = np.zeros(self._npc)
+        self._corr_address = int(self._corr.ctypes.data)
+        self._kstep = entries()["lqr"]
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickled and deep-copied without the views (rebuilt on the new buffer)."""
+        state = self.__dict__.copy()
+        for name in ("_xp", "_xp_tmp", "_corr_address", "_kstep"):
+            state.pop(name, None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind()
 
     def reset(self) -> None:
         self.lead.reset()
@@ -235,6 +256,32 @@ class _Channel:
 
     def step(self, demand: float) -> float:
         """The filter's deviation for ``demand`` after taking the feedback sample."""
+        filt = self.lead
+        theta_m, v_m, age = self.sample
+        k = filt.k
+        if age < 0.0:
+            y = self._kstep(filt.address, self._corr_address, k, 0, False, False, 0.0, 0.0,
+                            0.0, 0.0, demand)
+        else:
+            s = k - round(age)  # time index of the sample
+            if not k - HISTORY_PERIODS < s <= k:
+                raise ValueError(f"state x_{s} is not in the history (now k = {k})")
+            update = s > self._sample_index  # the measured segment [t_(s-1), t_s]
+            f0 = df = 0.0
+            if update:
+                u = filt.input_at(s - 1)
+                f0 = self._rk * self._theta_sample + self._rc * v_m - self._m * u
+                df = self._rk * (theta_m - self._theta_sample)
+            self._sample_index = s
+            self._theta_sample = theta_m
+            self.sample = _NO_SAMPLE
+            y = self._kstep(filt.address, self._corr_address, k, s, True, update, f0, df,
+                            theta_m, v_m, demand)
+        filt.k = k + 1
+        return y
+
+    def step_numpy(self, demand: float) -> float:
+        """:meth:`step` in numpy (the reference the compiled step reproduces)."""
         filt = self.lead
         theta_m, v_m, age = self.sample
         if age >= 0.0:
@@ -254,9 +301,9 @@ class _Channel:
             x[:npc] = self._xp
             x[npc] = theta_m
             x[npc + 1] = v_m
-            filt.replay_from(s)
+            filt.replay_from_numpy(s)
             self.sample = _NO_SAMPLE
-        return filt.step(demand)
+        return filt.step_numpy(demand)
 
     def summary(self) -> dict[str, Any]:
         """Gain, poles and DC gain (JSON-ready)."""

@@ -8,8 +8,9 @@ samples, so the seat force ``r (k theta + c_s theta_dot)`` is affine inside each
 
 This module evaluates the response of ``x' = A x + B f``, ``y = C x + D f`` to such an
 input exactly (matrix exponentials, no numerical integration): the per-period update is
-the first-order-hold discretisation, the sequence is filtered with ``scipy.signal.lfilter``
-(vectorised), and only the few periods that cross zero get a per-period correction.
+the first-order-hold discretisation, the sequence is filtered with ``scipy.signal.lfilter``'s
+recurrence (compiled, all state filters in one pass: :mod:`.exact_kernel`), and only
+the few periods that cross zero get a per-period correction.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 import scipy.signal
+from cueing_bench.model.exact_kernel import filter_states
 from numpy.typing import NDArray
 
 __all__ = ["AffineSegments", "affine_response", "foh_blocks", "hold_segments",
@@ -103,6 +105,23 @@ def _state_filters(Ad_bytes: bytes, n: int) -> tuple[tuple[FloatArray, FloatArra
     return tuple(out)
 
 
+@functools.lru_cache(maxsize=32)
+def _stacked_filters(Ad_bytes: bytes, n: int) -> tuple[FloatArray, FloatArray] | None:
+    """:func:`_state_filters` as one array of numerators ``(n, n, n + 1)`` and their common
+    monic denominator, for :func:`~cueing_bench.model.exact_kernel.filter_states`; None
+    when the denominators differ or are not monic (then ``lfilter`` filters each)."""
+    filters = _state_filters(Ad_bytes, n)
+    den = filters[0][1]
+    if den.ndim != 1 or den.size < 2 or den[0] != 1.0 or any(
+            not np.array_equal(d, den) for _, d in filters):
+        return None
+    nums = np.array([num for num, _ in filters], dtype=float)
+    if nums.shape != (n, n, den.size):
+        return None
+    nums.setflags(write=False)
+    return nums, den
+
+
 def _segment_contribution(A: FloatArray, B: FloatArray, a: float, b: float, h_s: float,
                           until_s: float) -> FloatArray:
     """State contribution at ``until_s`` (0 < until_s <= h) of the floored affine input
@@ -179,13 +198,17 @@ def affine_response(A: FloatArray, B: FloatArray, C: FloatArray, D: float,
     for k in np.flatnonzero(crossing):
         WT[:, k] = _segment_contribution(A, B, a_raw[k], b_raw[k], h, h)
     # States x_k = sum_{j<k} Ad^{k-1-j} w_j (x_0 = 0), each state component by lfilter.
-    XT = np.zeros((n, N))  # state components as rows: contiguous for lfilter
-    if N > 1:
-        for j, (num, den) in enumerate(_state_filters(Ad.tobytes(), n)):
-            # num has a leading zero (strictly proper): x_k depends on w_0 .. w_{k-1}.
-            for i in range(n):
-                XT[i] += scipy.signal.lfilter(num[i], den, WT[j])
-    X = np.ascontiguousarray(XT.T)  # the layout the products below always had
+    # num has a leading zero (strictly proper): x_k depends on w_0 .. w_{k-1}.
+    stacked = _stacked_filters(Ad.tobytes(), n) if N > 1 else None
+    if stacked is not None:  # every filter in one compiled pass, lfilter's recurrence
+        X = filter_states(stacked[0], stacked[1], WT)
+    else:
+        XT = np.zeros((n, N))  # state components as rows: contiguous for lfilter
+        if N > 1:
+            for j, (num, den) in enumerate(_state_filters(Ad.tobytes(), n)):
+                for i in range(n):
+                    XT[i] += scipy.signal.lfilter(num[i], den, WT[j])
+        X = np.ascontiguousarray(XT.T)  # the layout the products below always had
     if offset_s == 0.0:
         y = X @ C[0]
         return y + D * a

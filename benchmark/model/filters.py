@@ -11,9 +11,10 @@ flap some periods back, can correct the state at the sample's time
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from cueing_bench.model.filter_kernel import entries, filter_buffer, filter_views
 from cueing_bench.model.history import HISTORY_PERIODS
 from numpy.typing import NDArray
 
@@ -53,16 +54,37 @@ class LeadFilter:
         Ad, Bd = zoh(sys, dt_s)
         AL, BL = zoh(sys, lead_s) if lead_s > 0 else (np.eye(n), np.zeros((n, 1)))
         self.n = n
-        self.Ad = Ad
-        self.Bd = Bd[:, 0].copy()
         self.C = C[0].copy()
         self.D = D
-        self.c_lead = (C @ AL)[0].copy()
         self.d_lead = float((C @ BL)[0, 0]) + D
-        self._X = np.zeros((HISTORY_PERIODS, n))
-        self._U = np.zeros(HISTORY_PERIODS)
-        self._bu = np.zeros(n)
+        # matrices and history in one buffer, stepped by compiled code (the same numpy
+        # operations: bit-identical to step_numpy); the attributes are views of it
+        self._buf = filter_buffer(Ad, Bd[:, 0], (C @ AL)[0], self.d_lead, HISTORY_PERIODS)
+        self._bind()
         self.k = 0  # index of the next step
+
+    def _bind(self) -> None:
+        self.Ad, self.Bd, self.c_lead, self._X, self._U = filter_views(self._buf)
+        self._address = int(self._buf.ctypes.data)
+        kernels = entries()
+        self._kstep, self._kreplay = kernels["lead"], kernels["replay"]
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickled and deep-copied without the views (rebuilt on the new buffer)."""
+        state = self.__dict__.copy()
+        for name in ("Ad", "Bd", "c_lead", "_X", "_U", "_address", "_kstep", "_kreplay"):
+            state.pop(name, None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind()
+
+    @property
+    def address(self) -> int:
+        """The data address of the filter's buffer (valid while the filter lives), for
+        :func:`~cueing_bench.model.filter_kernel.lqr_step_at`."""
+        return self._address
 
     @property
     def x(self) -> NDArray[np.float64]:
@@ -87,23 +109,33 @@ class LeadFilter:
 
     def replay_from(self, i: int) -> None:
         """Recompute ``x_(i+1) .. x_k`` from ``x_i`` with the inputs given since."""
-        X, U, H = self._X, self._U, HISTORY_PERIODS
-        for j in range(max(i, 0), self.k):
-            nxt = X[(j + 1) % H]
-            np.dot(self.Ad, X[j % H], out=nxt)
-            np.multiply(self.Bd, U[j % H], out=self._bu)
-            nxt += self._bu
+        self._kreplay(self._address, i, self.k)
 
     def step(self, u: float) -> float:
         """Return the lead-predicted output for input ``u`` and advance one period."""
+        y = self._kstep(self._address, self.k, u)
+        self.k += 1
+        return y
+
+    def replay_from_numpy(self, i: int) -> None:
+        """:meth:`replay_from` in numpy (the reference the compiled step reproduces)."""
+        X, U, H = self._X, self._U, HISTORY_PERIODS
+        bu = np.empty(self.n)
+        for j in range(max(i, 0), self.k):
+            nxt = X[(j + 1) % H]
+            np.dot(self.Ad, X[j % H], out=nxt)
+            np.multiply(self.Bd, U[j % H], out=bu)
+            nxt += bu
+
+    def step_numpy(self, u: float) -> float:
+        """:meth:`step` in numpy (the reference the compiled step reproduces)."""
         H = HISTORY_PERIODS
         i = self.k % H
         x = self._X[i]
         y = float(np.dot(self.c_lead, x)) + self.d_lead * u
         nxt = self._X[(i + 1) % H]
         np.dot(self.Ad, x, out=nxt)
-        np.multiply(self.Bd, u, out=self._bu)
-        nxt += self._bu
+        nxt += np.multiply(self.Bd, u)
         self._U[i] = u
         self.k += 1
         return y

@@ -17,59 +17,21 @@ after an install (:func:`ensure_compiled` measures it).
 from __future__ import annotations
 
 import math
-import os
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
+from cueing_bench.model.jit import cache_dir, cached_njit, f8_pointer, numba
 from cueing_bench.model.plant import GSeatPlant
 from numpy.typing import NDArray
 
-
-def cache_dir() -> Path:
-    """The folder numba caches the compiled kernel in: ``$CUEBENCH_CACHE_DIR`` or the
-    user's cache folder (``$XDG_CACHE_HOME`` or ``~/.cache`` on Linux, ``~/Library/Caches``
-    on macOS, ``%LOCALAPPDATA%`` on Windows) + ``cueing-bench/numba``."""
-    if os.environ.get("CUEBENCH_CACHE_DIR"):
-        return Path(os.environ["CUEBENCH_CACHE_DIR"]) / "numba"
-    if sys.platform == "win32":
-        base = Path(os.environ.get("LOCALAPPDATA", Path.home() / "AppData" / "Local"))
-    elif sys.platform == "darwin":
-        base = Path.home() / "Library" / "Caches"
-    else:
-        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "cueing-bench" / "numba"
-
-
-if "numba" not in sys.modules and not os.environ.get("NUMBA_CACHE_DIR"):
-    os.environ["NUMBA_CACHE_DIR"] = str(cache_dir())
-import numba  # noqa: E402  (the cache folder is read when numba is imported)
-from numba.core import types  # noqa: E402
-from numba.extending import intrinsic  # noqa: E402
-
-if not getattr(numba.config, "CACHE_DIR", ""):  # numba was imported before this module
-    setattr(numba.config, "CACHE_DIR", str(cache_dir()))  # noqa: B010  (read at decoration)
-
 __all__ = ["BUFFER_HEADER", "HEADER", "VIOLATION_TOL_RAD", "RunBuffer", "advance_packed",
-           "cache_dir", "compile_notice", "ensure_compiled", "pack_plant", "run_buffer",
-           "step_all", "step_one"]
+           "cache_dir", "compile_notice", "ensure_compiled", "pack_plant",
+           "run_buffer", "step_all", "step_one"]
 
-def _cache_writable() -> bool:
-    """The cache folder exists or can be made, and can be written (else: no disk cache,
-    the kernel compiles in every process)."""
-    try:
-        folder = Path(getattr(numba.config, "CACHE_DIR", "") or cache_dir())
-        folder.mkdir(parents=True, exist_ok=True)
-        return os.access(folder, os.W_OK)
-    except OSError:
-        return False
-
-
-_jit = numba.njit(cache=_cache_writable())
+_jit = cached_njit
 
 #: Degrees to radians, as :data:`cueing_bench.units.DEG` (the same float).
 _DEG = math.pi / 180.0
@@ -277,6 +239,37 @@ def advance_packed(p: NDArray[np.float64], theta: float, v_prev: float,
     return theta_end, v, flags
 
 
+#: Floats per flap of the last-advance memo (:func:`_advance_memo`): its inputs (angle,
+#: velocity, command), its outputs (end angle, velocity, flags) and a valid flag.
+MEMO_WIDTH = 7
+
+
+@_jit
+def _same(a: float, b: float) -> bool:  # pragma: no cover - compiled
+    """``a`` and ``b`` are the same float (a signed zero is not the other zero)."""
+    return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+
+
+@_jit
+def _advance_memo(buf: NDArray[np.float64], mo: int, p: NDArray[np.float64], theta: float,
+                  v_prev: float, command: float) -> tuple[float, float, int]:  # pragma: no cover
+    """:func:`advance_packed`, which is a function of its arguments alone, remembered for
+    the last arguments of each flap at ``buf[mo:mo + MEMO_WIDTH]``: a flap at rest under a
+    held command (``none``, an idle channel) is not recomputed; the same floats out."""
+    if (buf[mo + 6] != 0.0 and _same(buf[mo], theta) and _same(buf[mo + 1], v_prev)
+            and _same(buf[mo + 2], command)):
+        return buf[mo + 3], buf[mo + 4], int(buf[mo + 5])
+    theta_end, v, flags = advance_packed(p, theta, v_prev, command)
+    buf[mo] = theta
+    buf[mo + 1] = v_prev
+    buf[mo + 2] = command
+    buf[mo + 3] = theta_end
+    buf[mo + 4] = v
+    buf[mo + 5] = flags
+    buf[mo + 6] = 1.0
+    return theta_end, v, flags
+
+
 @_jit
 def _feedback_row(buf: NDArray[np.float64], k: int) -> int:  # pragma: no cover - compiled
     """The state row of the feedback of step ``k + 1``: segment ``k + 1 - back``, or row 0
@@ -295,7 +288,8 @@ def step_one(buf: NDArray[np.float64], command: float) -> tuple[float, float]:  
     so = int(buf[_B_STATE])
     p = buf[BUFFER_HEADER:BUFFER_HEADER + int(buf[_B_WIDTH])]
     s = so + 4 * k
-    theta_end, v, flags = advance_packed(p, buf[s], buf[s + 1], command)
+    mo = int(buf[_B_FEEDBACK]) + 2  # the memo after the feedback slots
+    theta_end, v, flags = _advance_memo(buf, mo, p, buf[s], buf[s + 1], command)
     s += 4
     buf[s] = theta_end
     buf[s + 1] = v
@@ -305,23 +299,12 @@ def step_one(buf: NDArray[np.float64], command: float) -> tuple[float, float]:  
     return buf[f], buf[f + 1]
 
 
-@intrinsic
-def _f8_pointer(typingctx: Any, address: Any) -> Any:  # pragma: no cover - compiled
-    """An int64 address as a float64 pointer (for :func:`step_one_at`)."""
-    sig = types.CPointer(types.float64)(address)
-
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
-
-    return sig, codegen
-
-
 @_jit
 def step_one_at(address: int, command: float) -> tuple[float, float]:  # pragma: no cover
     """:func:`step_one` on the buffer at ``address`` (``RunBuffer.address``): an integer
     argument instead of an array skips numba's array unboxing, about a sixth of a call.
     The caller keeps the buffer alive (:class:`RunBuffer` holds it)."""
-    ptr: Any = _f8_pointer(address)  # type: ignore[call-arg]
+    ptr: Any = f8_pointer(address)  # type: ignore[call-arg]
     head = numba.carray(ptr, (BUFFER_HEADER,))
     return step_one(numba.carray(ptr, (int(head[_B_SIZE]),)), command)
 
@@ -352,7 +335,8 @@ def step_all(buf: NDArray[np.float64]) -> int:  # pragma: no cover - compiled
     for i in range(nf):
         p = buf[BUFFER_HEADER + i * width:BUFFER_HEADER + (i + 1) * width]
         s = so + 4 * (k * nf + i)
-        theta_end, v, flags = advance_packed(p, buf[s], buf[s + 1], buf[co + i])
+        theta_end, v, flags = _advance_memo(buf, fo + 2 * nf + MEMO_WIDTH * i, p, buf[s],
+                                            buf[s + 1], buf[co + i])
         s += 4 * nf
         buf[s] = theta_end
         buf[s + 1] = v
@@ -422,7 +406,8 @@ class RunBuffer:
     Attributes
     ----------
     buf : ndarray
-        Header, the packed plants, the segment states, the commands and the feedback.
+        Header, the packed plants, the segment states, the commands, the feedback and
+        each flap's last-advance memo.
     state : ndarray, shape (n_ctrl + 1, n_flaps, 4)
         Row ``k + 1``: segment ``k``'s end angle [rad], velocity [rad/s], limit flags and
         command [rad]; row 0: each flap at rest at its neutral angle.
@@ -456,7 +441,7 @@ def run_buffer(packed: NDArray[np.float64], n_ctrl: int, neutral: NDArray[np.flo
     n_state = (n_ctrl + 1) * nf * 4
     co = so + n_state
     fo = co + nf
-    buf = np.zeros(fo + 2 * nf)
+    buf = np.zeros(fo + 2 * nf + MEMO_WIDTH * nf)  # the last-advance memo of each flap
     buf[:8] = (nf, width, so, co, fo, 0, back, buf.size)
     buf[BUFFER_HEADER:so] = packed.ravel()
     state = buf[so:co].reshape(n_ctrl + 1, nf, 4)
@@ -469,17 +454,26 @@ def compile_notice() -> str | None:
     """Compile or load the kernel (:func:`ensure_compiled`); a one-line notice of the
     one-time cost when it was compiled, None when the cache served it."""
     seconds = ensure_compiled()
-    misses = sum(sum(f.stats.cache_misses.values()) for f in (step_one, step_one_at, step_all))
+    from cueing_bench.model import exact_kernel, filter_kernel
+
+    compiled: tuple[Any, ...] = (step_one, step_one_at, step_all, *exact_kernel.kernels(),
+                                 *filter_kernel.kernels())
+    misses = sum(sum(f.stats.cache_misses.values()) for f in compiled)
     if not misses:
         return None
-    return (f"compiled the flap drive kernel in {seconds:.1f} s (once per install or "
-            f"upgrade; cached in {cache_dir()})")
+    return (f"compiled the flap drive, filter and exact-response kernels in {seconds:.1f} s ("
+            f"once per install or upgrade; cached in {cache_dir()})")
 
 
 def ensure_compiled() -> float:
     """Compile (or load from the cache) the kernel's entry points; the wall time [s] it
     took. Long only at the first run after an install or an upgrade."""
+    # the exact response's state filters and the linear filters' steps
+    from cueing_bench.model import exact_kernel, filter_kernel
+
     t0 = time.perf_counter()
+    exact_kernel.compile_kernel()
+    filter_kernel.compile_kernel()
     for nf in (1, 2):
         run = run_buffer(pack_plant([GSeatPlant()] * nf, 0.01), 2, np.zeros(nf), 1)
         if nf == 1:

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from cueing_bench.errors import AlgorithmError, RowTimeoutError
 from cueing_bench.model import flap_kernel
+from cueing_bench.model.jit import entry_point
 from cueing_bench.sim.algorithm import CueingAlgorithm
 from numba.core import types as numba_types
 from numpy.typing import NDArray
@@ -60,18 +61,6 @@ class StepLog:
     violations: int
     violations_settle: int
     failures_settle: int
-
-
-def _entry(dispatcher: Any, *arg_types: Any) -> Any:
-    """The compiled entry point of a kernel function for exactly ``arg_types`` (compiled
-    now if it is not yet), which skips numba's per-call type dispatch; the dispatcher
-    itself if numba exposes none."""
-    try:
-        if arg_types not in dispatcher.overloads:
-            dispatcher.compile(arg_types)
-        return dispatcher.overloads[arg_types].entry_point
-    except (AttributeError, KeyError, TypeError):
-        return dispatcher
 
 
 def _chunks(n_ctrl: int, *splits: int) -> list[tuple[int, int]]:
@@ -163,7 +152,7 @@ def run_steps(algorithm: CueingAlgorithm, packed: NDArray[np.float64],
     k = 0
     try:
         if flap_names is None:
-            kstep = _entry(flap_kernel.step_one_at, numba_types.int64, numba_types.float64)
+            kstep = entry_point(flap_kernel.step_one_at, numba_types.int64, numba_types.float64)
             address = run.address  # `run` keeps the buffer alive through the loop
             feed_list = feed.tolist()
             hi0 = float(hi_bad[0])
@@ -203,7 +192,7 @@ def run_steps(algorithm: CueingAlgorithm, packed: NDArray[np.float64],
                     fb_theta, fb_v = kstep(address, x)
         else:
             fb_t, fb_vv = run.fb_theta, run.fb_v  # reused: the seat's feedback
-            kall = _entry(flap_kernel.step_all, numba_types.float64[::1])
+            kall = entry_point(flap_kernel.step_all, numba_types.float64[::1])
             cbuf = run.commands
             for a, b in chunks:
                 if a == n_settle:

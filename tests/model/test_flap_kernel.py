@@ -117,12 +117,15 @@ def test_a_feedback_from_the_segment_being_run_is_refused() -> None:
 def test_the_cache_lives_in_the_users_cache_folder(monkeypatch, tmp_path) -> None:
     monkeypatch.delenv("CUEBENCH_CACHE_DIR", raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
-    monkeypatch.setattr(flap_kernel.sys, "platform", "linux")
+    from cueing_bench.model import exact_kernel, filter_kernel, jit
+
+    monkeypatch.setattr(jit.sys, "platform", "linux")
     assert flap_kernel.cache_dir() == tmp_path / "cueing-bench" / "numba"
     monkeypatch.setenv("CUEBENCH_CACHE_DIR", str(tmp_path / "mine"))
     assert flap_kernel.cache_dir() == tmp_path / "mine" / "numba"
     assert flap_kernel.ensure_compiled() >= 0.0
-    assert not flap_kernel.step_one.targetoptions.get("fastmath", False)
+    for kernel in (flap_kernel.step_one, *exact_kernel.kernels(), *filter_kernel.kernels()):
+        assert not kernel.targetoptions.get("fastmath", False)
 
 
 @pytest.mark.parametrize(("preset", "kw"), [("flight", {}), ("four_flap", {"preload_deg": 4}),

@@ -1,0 +1,117 @@
+"""The compiled filter steps and the exact response's state filters reproduce the numpy
+and scipy arithmetic they replace, bit for bit (issue: harness speed)."""
+
+from __future__ import annotations
+
+import copy
+import pickle
+
+import numpy as np
+import pytest
+import scipy.linalg
+import scipy.signal
+from cueing_bench.algorithms.lqr import LQRWashout
+from cueing_bench.model import exact
+from cueing_bench.model.exact_kernel import filter_states
+from cueing_bench.model.problem import CueingProblem
+
+
+def _lfilter_states(filters: tuple[tuple[np.ndarray, np.ndarray], ...],
+                    w: np.ndarray) -> np.ndarray:
+    """The reference: one ``lfilter`` per (input, state), summed over inputs in order."""
+    n, N = w.shape
+    XT = np.zeros((n, N))
+    for j, (num, den) in enumerate(filters):
+        for i in range(n):
+            XT[i] += scipy.signal.lfilter(num[i], den, w[j])
+    return np.ascontiguousarray(XT.T)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_state_filters_equal_lfilter_bit_for_bit(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    for trial in range(40):
+        n = 3 if trial % 2 else int(rng.integers(1, 6))  # 3: the models' own kernel
+        A = rng.normal(size=(n, n)) - 3.0 * np.eye(n)
+        Ad = scipy.linalg.expm(A * rng.uniform(1e-4, 1e-1))
+        filters = exact._state_filters(Ad.tobytes(), n)
+        N = int(rng.integers(2, 2000))
+        w = rng.normal(size=(n, N)) * 10.0 ** rng.uniform(-6, 6)
+        if trial % 3 == 0:
+            w[:, ::7] = 0.0
+        if trial % 4 == 0:
+            w[:, ::3] *= -0.0  # signed zeros survive as lfilter leaves them
+        stacked = exact._stacked_filters(Ad.tobytes(), n)
+        assert stacked is not None
+        got = filter_states(stacked[0], stacked[1], w)
+        assert got.tobytes() == _lfilter_states(filters, w).tobytes()
+
+
+def test_state_filters_refuse_a_denominator_that_is_not_monic() -> None:
+    with pytest.raises(ValueError, match="monic"):
+        filter_states(np.zeros((1, 1, 2)), np.array([2.0, -0.5]), np.ones((1, 4)))
+
+
+def _feed(rng: np.random.Generator, a: object, b: object, steps: int) -> None:
+    """Drive two copies of an LQR channel with the same samples and demands: the compiled
+    ``step`` and the numpy ``step_numpy``; every output and state bit-identical."""
+    for _ in range(steps):
+        if rng.random() < 0.9:
+            sample = (float(rng.normal() * 0.1), float(rng.normal()),
+                      float(rng.integers(1, 4)))
+            a.sample = sample  # type: ignore[attr-defined]
+            b.sample = sample  # type: ignore[attr-defined]
+        u = float(rng.normal() * 5.0)
+        assert a.step(u) == b.step_numpy(u)  # type: ignore[attr-defined]
+        assert a.lead._X.tobytes() == b.lead._X.tobytes()  # type: ignore[attr-defined]
+        assert a._xp.tobytes() == b._xp.tobytes()  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize("preset", ["default", "realtime"])
+def test_lqr_channel_step_equals_its_numpy_reference(preset: str) -> None:
+    rng = np.random.default_rng(7)
+    problem = CueingProblem.from_preset(preset)
+    for params in ({}, {"Q": 3.1e6, "r1": 4.0e3}, {"Q": 2.0e5, "r1": 9.0e4}):
+        a = LQRWashout(problem.design_view(), **params)._cores[0]
+        b = LQRWashout(problem.design_view(), **params)._cores[0]
+        _feed(rng, a, b, 1500)
+
+
+def test_lead_filter_step_and_replay_equal_numpy() -> None:
+    rng = np.random.default_rng(11)
+    problem = CueingProblem.from_preset("default")
+    fa = LQRWashout(problem.design_view())._cores[0].lead
+    fb = LQRWashout(problem.design_view())._cores[0].lead
+    for k in range(800):
+        u = float(rng.normal())
+        assert fa.step(u) == fb.step_numpy(u)
+        if k % 5 == 4:
+            s = fa.k - int(rng.integers(0, 4))
+            x = rng.normal(size=fa.n)
+            fa.state_at(s)[:] = x
+            fb.state_at(s)[:] = x
+            fa.replay_from(s)
+            fb.replay_from_numpy(s)
+        assert fa._X.tobytes() == fb._X.tobytes()
+
+
+def test_copies_and_pickles_step_their_own_buffers() -> None:
+    """A deep copy of a channel, or an unpickled filter, steps its own buffer (the views
+    are rebuilt): it continues exactly as the original, and leaves the original alone."""
+    rng = np.random.default_rng(5)
+    problem = CueingProblem.from_preset("default")
+    a = LQRWashout(problem.design_view())._cores[0]
+    ref = LQRWashout(problem.design_view())._cores[0]
+    _feed(rng, a, ref, 50)
+    lead = pickle.loads(pickle.dumps(a.lead))
+    assert np.shares_memory(lead._X, lead._buf) and lead.k == a.lead.k
+    assert lead._X.tobytes() == a.lead._X.tobytes()
+    assert lead.step(0.5) == copy.deepcopy(ref.lead).step_numpy(0.5)
+    for twin in (copy.deepcopy(a),):
+        assert not np.shares_memory(twin.lead._buf, a.lead._buf)
+        assert np.shares_memory(twin.lead._X, twin.lead._buf)
+        assert np.shares_memory(twin._xp, twin._corr)
+        before = a.lead._X.copy()
+        mirror = copy.deepcopy(ref)
+        _feed(np.random.default_rng(9), twin, mirror, 30)
+        np.testing.assert_array_equal(a.lead._X, before)
