@@ -52,8 +52,13 @@ RETRIED_STATUSES = ("error", "timeout")
 #: when a computation ends, fails or is interrupted). A rewrite costs time in proportion
 #: to the table, so one per row made a long sweep's parent quadratic and left the workers
 #: waiting on it; a parent killed outright (SIGKILL, power) loses at most the rows of the
-#: last interval, which a rerun computes again.
+#: last interval, which a rerun computes again. The interval also grows to
+#: :data:`SAVE_COST_FACTOR` times the last rewrite's duration, so that rewriting a large
+#: table takes at most about 5 % of the parent's time (which shares the cores with the
+#: workers).
 SAVE_INTERVAL_S = 1.0
+#: See :data:`SAVE_INTERVAL_S`.
+SAVE_COST_FACTOR = 20.0
 
 
 def probe_writable(out: Path) -> None:
@@ -74,6 +79,17 @@ def probe_writable(out: Path) -> None:
 def _fingerprint(entry: dict[str, Any]) -> str:
     """A metadata entry as the compact JSON text it would be written as."""
     return json_text(entry, indent=None)
+
+
+def _same_entry(new: dict[str, Any], old: dict[str, Any]) -> bool:
+    """Two metadata entries would be written alike: equal plain values (no JSON text
+    needed), else the same JSON text (NaN, arrays)."""
+    try:
+        if new == old:
+            return True
+    except (TypeError, ValueError):  # arrays
+        pass
+    return _fingerprint(new) == _fingerprint(old)
 
 
 def is_current(old: dict[str, Any] | None, task: RowTask) -> bool:
@@ -109,6 +125,10 @@ class ResultsDir:
         #: rows recorded but not yet in the file -> the row they replace (None: new)
         self._unsaved: dict[RowKey, dict[str, Any] | None] = {}
         self._saved_t = -math.inf
+        self._save_cost_s = 0.0  # the last table rewrite's duration
+        #: a row's metadata entry changed since the metadata was last written (it is
+        #: written before the table, so the table never holds a row without its entry)
+        self._meta_dirty = False
         self._lock: contextlib.ExitStack | None = None
 
     def __enter__(self) -> ResultsDir:
@@ -212,19 +232,21 @@ class ResultsDir:
             new = {"params": task.full_params, "params_hash": task.params_hash,
                    "code_hash": task.code_hash,
                    "design": outcome.design or old.get("design", {})}
-            # one entry per (row label, problem) serves every dataset's row: written when
-            # it changes, so a sweep over D datasets rewrites the metadata once per point
-            # (and the table never holds a row whose entry is not on disk)
-            if _fingerprint(new) != _fingerprint(old):
+            # one entry per (row label, problem) serves every dataset's row: written (with
+            # the table, first) when it changes, so a sweep over D datasets rewrites the
+            # metadata once per point at most (and the table never holds a row whose
+            # entry is not on disk)
+            if not _same_entry(new, old):
                 entry["problems"][task.problem_hash] = new
-                self._write_meta()
+                self._meta_dirty = True
         except OSError as exc:
             with contextlib.suppress(ResultsError):  # the rows before this one are whole
                 self.flush()
             raise self._save_error(exc, f"the row {task.label} on {task.dataset}") from None
         self._unsaved.setdefault(task.key, self.table.find(task.key))
         self.table.put(outcome.row)  # last: a row is saved when the saved table holds it
-        if time.monotonic() - self._saved_t >= SAVE_INTERVAL_S:
+        if time.monotonic() - self._saved_t >= max(SAVE_INTERVAL_S,
+                                                  SAVE_COST_FACTOR * self._save_cost_s):
             self.flush()
 
     def flush(self) -> None:
@@ -236,10 +258,15 @@ class ResultsDir:
             The write failed; the rows recorded since the last write are dropped again
             (the file on disk is the last complete table).
         """
-        if not self._unsaved:
+        if not self._unsaved and not self._meta_dirty:
             return
+        t0 = time.monotonic()
         try:
-            self.table.save()
+            if self._meta_dirty:  # the rows' entries first
+                self._write_meta()
+                self._meta_dirty = False
+            if self._unsaved:
+                self.table.save()
         except OSError as exc:
             n = len(self._unsaved)
             for key, previous in self._unsaved.items():  # back to what the file holds
@@ -252,6 +279,7 @@ class ResultsDir:
         self.saved += len(self._unsaved)
         self._unsaved.clear()
         self._saved_t = time.monotonic()
+        self._save_cost_s = self._saved_t - t0
 
     def _save_error(self, exc: OSError, what: str) -> ResultsError:
         why = "no space left on the device" if exc.errno == errno.ENOSPC else (

@@ -335,9 +335,11 @@ def test_a_failed_metadata_write_saves_the_rows_before_it_and_counts_them(
     import cueing_bench.runs.store as store
     from cueing_bench.errors import ResultsError
     plan, outcomes = canned_rows
-    monkeypatch.setattr(store, "SAVE_INTERVAL_S", 1e9)  # rows 2 and 3 wait in memory
-    fresh = iter(range(10**6))  # every row's entry counts as changed: one write per row
-    monkeypatch.setattr(store, "_fingerprint", lambda entry: str(next(fresh)))
+    # the metadata (each row's entry) is written before the table at every save: one
+    # save per row here, every row's entry changed
+    monkeypatch.setattr(store, "SAVE_INTERVAL_S", 0.0)
+    monkeypatch.setattr(store, "SAVE_COST_FACTOR", 0.0)
+    monkeypatch.setattr(store, "_same_entry", lambda new, old: False)
     real = store.write_json
     calls = {"n": 0}
 
