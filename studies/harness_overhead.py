@@ -78,7 +78,8 @@ def _child(tree: Path, args: list[str], env: dict[str, str] | None = None) -> An
 
 
 # ----------------------------------------------------------------------- worker side
-def worker_rows(preset: str, datasets: list[str]) -> list[dict[str, Any]]:
+def worker_rows(preset: str, datasets: list[str],
+                algorithms: tuple[str, ...] = ALGORITHMS) -> list[dict[str, Any]]:
     """Loop overhead and scoring time of every (dataset, algorithm) at ``preset``."""
     from cueing_bench.data.catalog import load_dataset
     from cueing_bench.model.problem import CueingProblem
@@ -103,7 +104,7 @@ def worker_rows(preset: str, datasets: list[str]) -> list[dict[str, Any]]:
     warm = True
     for name in datasets:
         ds = load_dataset(name)
-        for algo_name in ALGORITHMS:
+        for algo_name in algorithms:
             algo = build_algorithm(get_algorithm(algo_name), problem.design_view())
             for _ in range(2 if warm else 1):  # the first row warms imports and caches
                 load = os.getloadavg()[0]
@@ -195,6 +196,8 @@ def main() -> int:
     ap.add_argument("--datasets", default="all", help="all, or the first N built-ins")
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--no-throughput", action="store_true", help="skip the sweep and tune")
+    ap.add_argument("--algorithms", default=",".join(ALGORITHMS),
+                    help="comma-separated (identity checks of other algorithms)")
     ap.add_argument("--out", default=None, help="Markdown report (default: stdout); the "
                     "measurements go to the same name with .json, after every block")
     ap.add_argument("--from-log", default=None, metavar="JSON",
@@ -203,7 +206,8 @@ def main() -> int:
     if len(sys.argv) > 2 and sys.argv[1] == "--worker":  # a child (its args are its own)
         mode, *rest = sys.argv[2:]
         if mode == "rows":
-            print(json.dumps(worker_rows(rest[0], rest[1].split(","))))
+            algos = tuple(rest[2].split(",")) if len(rest) > 2 else ALGORITHMS
+            print(json.dumps(worker_rows(rest[0], rest[1].split(","), algos)))
         elif mode == "compile":
             print(json.dumps(worker_compile()))
         elif mode == "cli":
@@ -249,7 +253,7 @@ def main() -> int:
         for preset in presets:
             for side in order:
                 t0 = time.perf_counter()
-                rows = _child(sides[side], ["rows", preset, ",".join(names)],
+                rows = _child(sides[side], ["rows", preset, ",".join(names), ns.algorithms],
                               {"CUEBENCH_CACHE_DIR": str(tmp / f"cache_{side}")})
                 for r in rows:
                     r.update(side=side, repeat=rep)
@@ -292,7 +296,9 @@ def report(log: dict[str, Any], ns: argparse.Namespace, names: list[str],
         "# Harness overhead: loop overhead per step and scoring time per row", "",
         f"Measured {started} by `python studies/harness_overhead.py --parent {ns.parent} "
         f"--result {ns.result} --presets {ns.presets} --datasets {ns.datasets} "
-        f"--repeats {ns.repeats}` on {os.cpu_count()} cores; "
+        f"--repeats {ns.repeats}"
+        + (f" --algorithms {ns.algorithms}" if ns.algorithms != ",".join(ALGORITHMS) else "")
+        + f"` on {os.cpu_count()} cores; "
         f"{len(names)} built-in datasets; medians over datasets and repeats; child "
         "processes alternate between the two sides.", "",
         "Loop overhead per step: closed-loop wall time up to the column computation minus "
@@ -304,7 +310,7 @@ def report(log: dict[str, Any], ns: argparse.Namespace, names: list[str],
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for preset in presets:
-        for algo in ALGORITHMS:
+        for algo in ns.algorithms.split(","):
             sel = {s: [r for r in rows if r["preset"] == preset and r["algorithm"] == algo
                        and r["side"] == s] for s in ("parent", "result")}
             ov = {s: _median([r["loop_overhead_us_per_step"] for r in v])
@@ -315,12 +321,12 @@ def report(log: dict[str, Any], ns: argparse.Namespace, names: list[str],
                          f"{ov['result'] / ov['parent']:.3f} | {sc['parent']:.3f} | "
                          f"{sc['result']:.3f} | {sc['result'] / sc['parent']:.3f} | "
                          f"{load:.2f} |")
-    lines += ["", "Per preset over all three algorithms (every row a sample):", "",
+    lines += ["", "Per preset over the algorithms (every row a sample):", "",
               "| preset | loop overhead ratio (median of per-row ratios) | p90 of the "
               "per-row ratios | scoring ratio (median) | p90 |", "|---|---|---|---|---|"]
     for preset in presets:
         ratios, sratios = [], []
-        for algo in ALGORITHMS:
+        for algo in ns.algorithms.split(","):
             for name in names:
                 pair = {r["side"]: r for r in rows if r["preset"] == preset
                         and r["algorithm"] == algo and r["dataset"] == name
