@@ -31,6 +31,7 @@ from cueing_bench.algorithms.design import (
     read_design_params,
     realtime_defaults,
 )
+from cueing_bench.algorithms.mpc import kernels as mpc_kernels
 from cueing_bench.algorithms.mpc.backend import QPBackend, QPResult, quiet_c_stdout
 from cueing_bench.algorithms.mpc.constraints import ConstraintFamily, constraint_families
 from cueing_bench.algorithms.mpc.mimo import SeatMPC, build_mimo_mpc
@@ -274,10 +275,18 @@ class LinearMPC(CueingAlgorithm):
         # x_(j+1) = Ahb @ [x_j; a_j; 1]: the replay's step (hold model)
         self._advance = functools.partial(np.dot, self._Ahb)
         self._A_hold, self._B = af.A_hold, af.B
-        self._i_theta, self._i_demand = fm.i_theta, fm.i_demand
+        self._i_theta, self._i_demand = int(fm.i_theta), int(fm.i_demand)
         self._b_theta = float(af.B[fm.i_theta])
         self._setup_relaxation(mm)
         self._n = n
+        # the step's work around the solve, compiled (.kernels; bit-identical), unless a
+        # subclass overrides a method it replaces: the ring as one array, a scratch state
+        self._ring, self._tmp = self._hist.data[0], np.zeros(n)
+        kern = mpc_kernels.entries("F" if self._Mrow.flags.f_contiguous else "C")
+        self._kbefore, self._kaccept, self._kafter = (kern["before"], kern["accept"],
+                                                      kern["after"])
+        self._compiled_step = not self._preview and all(getattr(type(self), m) is getattr(
+            LinearMPC, m) for m in ("current_state", "_apply_feedback", "finish_step"))
         self._theta_max = self.problem.plant.limits.theta_max_rad
         # the model's angle is the deviation from the neutral angle (the preload)
         self._neutral = self.problem.neutral_rad
@@ -368,34 +377,28 @@ class LinearMPC(CueingAlgorithm):
     def _accept(self, row: Array, z: Array, relaxed: bool) -> bool:
         """Put ``[row; z]`` in the step buffer, evaluate the command, the first
         acceleration and the rows (``self._o``); True when ``z`` passes the answer
-        check against the bounds it was solved for."""
-        buf = self._buf
-        n2 = self._n + 2
-        buf[:n2] = row
-        buf[n2:] = z
-        np.dot(self._W, buf, out=self._o)
-        viol = self._viol
-        if relaxed:
-            np.subtract(self._o_rows, self._dmid2, out=viol)
-            np.abs(viol, out=viol)
-            np.subtract(viol, self._half2, out=viol)
-            return bool(viol.item(viol.argmax()) <= 0.0)  # also False for NaN
-        np.abs(self._o_rows, out=viol)
-        return bool(viol.item(viol.argmax()) <= 1.0)  # also False for NaN
+        check against the bounds it was solved for (:func:`.kernels.accept`)."""
+        if not (type(z) is np.ndarray and z.dtype == np.float64 and z.ndim == 1
+                and z.flags.c_contiguous):
+            z = np.ascontiguousarray(z, dtype=np.float64).reshape(-1)
+        return bool(self._kaccept(self._buf, row, z, self._W, self._o, relaxed,
+                                  self._dmid2, self._half2))
 
-    def _solve_checked(self, row: Array) -> bool:
+    def _solve_checked(self, row: Array, accept: Any = None) -> bool:
         """Solve the step's QP and check the answer; when that fails and the QP has
         contact rows, retry without them (counted in ``contact_relaxed_count``). True
-        when an answer was accepted (then in ``self._buf`` and ``self._o``)."""
+        when an answer was accepted (then in ``self._buf`` and ``self._o``). ``accept``:
+        the check (default :meth:`_accept`)."""
+        accept = self._accept if accept is None else accept
         res = self._solve(self._q, self._l, self._u)
-        if res.found and res.x is not None and self._accept(row, res.x, False):
+        if res.found and res.x is not None and accept(row, res.x, False):
             return True
         if not self._relaxable:
             return False
         np.add(self._l, self._relax_dl, out=self._l2)
         np.add(self._u, self._relax_du, out=self._u2)
         res = self._solve(self._q, self._l2, self._u2)
-        if res.found and res.x is not None and self._accept(row, res.x, True):
+        if res.found and res.x is not None and accept(row, res.x, True):
             self.contact_relaxed_count += 1
             return True
         return False
@@ -459,11 +462,39 @@ class LinearMPC(CueingAlgorithm):
         return min(max(theta + self._neutral, 0.0), self._theta_max)
 
     def step(self, demand: float, future: Array | None = None) -> float:
+        if not self._compiled_step:  # a subclass hooks a method the kernels replace
+            return self.step_by_methods(demand, future)
+        k = self._step_index  # current_state and the fused product, compiled
+        s = -1
+        if self._hist.pending_age >= 0.0:
+            taken = self._hist.take(k)
+            s = -1 if taken is None else taken
+        self._kbefore(self._ring, self._Ahb, self._Mrow, self._vec, self._tmp, k, s,
+                      self._fb_theta, self._b_theta, self._n, self._i_theta,
+                      self._i_demand, demand)
+        row = self._rows[k % HISTORY_PERIODS]
+        if self._solve_checked(row):
+            o = self._o
+            self._buf, self._plan_buf = self._plan_buf, self._buf
+            self._plan_age = 0
+            accel, theta = o.item(1), o.item(0)
+        else:
+            self.solver_failure_count += 1
+            accel, theta = self._fallback(row[:self._n])
+        self._kafter(self._ring, self._Ahb, self._tmp, k, self._n, accel)  # finish_step
+        self._step_index = k + 1
+        return min(max(theta + self._neutral, 0.0), self._theta_max)
+
+    def step_by_methods(self, demand: float, future: Array | None = None,
+                        accept: Any = None) -> float:
+        """:meth:`step` through ``current_state``, ``_solve_checked`` (with ``accept``)
+        and ``finish_step``: what a subclass that overrides one of them gets, and with
+        the numpy check the reference of the compiled step."""
         row = self.current_state(demand)
         if self._preview:
             return self._step_preview(row, demand, future)
         np.dot(self._Mrow, row, out=self._vec)
-        if self._solve_checked(row):
+        if self._solve_checked(row, accept):
             o = self._o
             self._buf, self._plan_buf = self._plan_buf, self._buf
             self._plan_age = 0

@@ -450,19 +450,25 @@ def run_buffer(packed: NDArray[np.float64], n_ctrl: int, neutral: NDArray[np.flo
     return RunBuffer(buf, state, buf[co:fo], buf[fo:fo + nf], buf[fo + nf:fo + 2 * nf])
 
 
-def compile_notice() -> str | None:
-    """Compile or load the kernel (:func:`ensure_compiled`); a one-line notice of the
-    one-time cost when it was compiled, None when the cache served it."""
-    seconds = ensure_compiled()
+def compile_notice(extra: Sequence[tuple[Any, Sequence[Any]]] = ()) -> str | None:
+    """Compile or load the suite's kernels (:func:`ensure_compiled`, then each ``extra``
+    ``(compile_function, dispatchers)`` of a higher layer, e.g. the MPC step's); a
+    one-line notice of the one-time cost when one of them was compiled, None when the
+    cache served them all."""
+    t0 = time.perf_counter()
+    ensure_compiled()
+    for compile_more, _ in extra:
+        compile_more()
+    seconds = time.perf_counter() - t0
     from cueing_bench.model import exact_kernel, filter_kernel
 
     compiled: tuple[Any, ...] = (step_one, step_one_at, step_all, *exact_kernel.kernels(),
-                                 *filter_kernel.kernels())
+                                 *filter_kernel.kernels(), *(d for _, ds in extra for d in ds))
     misses = sum(sum(f.stats.cache_misses.values()) for f in compiled)
     if not misses:
         return None
-    return (f"compiled the flap drive, filter and exact-response kernels in {seconds:.1f} s ("
-            f"once per install or upgrade; cached in {cache_dir()})")
+    return (f"compiled the numba kernels (flap drive, filters, exact response, MPC step) in "
+            f"{seconds:.1f} s (once per install or upgrade; cached in {cache_dir()})")
 
 
 def ensure_compiled() -> float:

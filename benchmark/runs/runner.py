@@ -84,11 +84,14 @@ def _sigint_deferred() -> Iterator[None]:
 
 
 def make_executor(cfg: RunConfig) -> Executor:
-    """The executor a run configuration asks for (``local`` or ``dask``), after the flap
-    drive's kernel is compiled or loaded from its cache here, once, so that no worker
-    compiles it (the first run after an install says what that cost, on stderr)."""
+    """The executor a run configuration asks for (``local`` or ``dask``), after the suite's
+    numba kernels are compiled or loaded from their cache here, once, so that no worker
+    compiles them (the first run after an install says what that cost, on stderr)."""
+    from cueing_bench.algorithms.mpc import kernels as mpc_kernels
+
     with _sigint_deferred():  # a Ctrl-C while numba compiles: raised when it is done
-        notice = flap_kernel.compile_notice()
+        notice = flap_kernel.compile_notice(
+            extra=[(mpc_kernels.compile_kernels, mpc_kernels.kernels())])
     if notice:
         print(notice, file=sys.stderr)
     if cfg.executor == "dask":

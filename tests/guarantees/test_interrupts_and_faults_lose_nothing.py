@@ -396,7 +396,7 @@ def test_ctrl_c_while_the_kernel_compiles_is_raised_after_it(monkeypatch) -> Non
 
     done = []
 
-    def compile_with_a_ctrl_c() -> None:
+    def compile_with_a_ctrl_c(**kwargs: object) -> None:
         os.kill(os.getpid(), sig.SIGINT)  # delivered in the middle of the "compile"
         done.append("compiled")
 

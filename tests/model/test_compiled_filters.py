@@ -115,3 +115,29 @@ def test_copies_and_pickles_step_their_own_buffers() -> None:
         mirror = copy.deepcopy(ref)
         _feed(np.random.default_rng(9), twin, mirror, 30)
         np.testing.assert_array_equal(a.lead._X, before)
+
+
+@pytest.mark.parametrize("preset", ["default", "realtime"])
+def test_linear_mpc_step_equals_its_numpy_reference(preset: str) -> None:
+    """mpc_daqp's compiled work around the solve (feedback correction, fused product,
+    answer check with its relaxed retry, hold-model prediction) against the numpy
+    methods, with feedback samples that make the checks fail and the fallback run."""
+    from cueing_bench.algorithms.mpc.kernels import numpy_step
+    from cueing_bench.algorithms.mpc_daqp import MPCDaqp
+
+    problem = CueingProblem.from_preset(preset)
+    a, b = MPCDaqp(problem.design_view()), MPCDaqp(problem.design_view())
+    a.reset()
+    b.reset()
+    rng = np.random.default_rng(2)
+    demand = np.cumsum(rng.normal(size=1500)) * 0.3
+    for k in range(demand.size):
+        if rng.random() < (0.95 if k % 400 < 200 else 0.0):  # also spans without feedback
+            sample = (float(rng.uniform(0.0, 0.3)), float(rng.normal()),
+                      float(rng.integers(1, 3)))
+            a.observe(*sample)
+            b.observe(*sample)
+        assert a.step(float(demand[k])) == numpy_step(b, float(demand[k]))
+        assert a._hist.data.tobytes() == b._hist.data.tobytes()
+    assert a.solver_failure_count == b.solver_failure_count > 0
+    assert a.contact_relaxed_count == b.contact_relaxed_count

@@ -140,3 +140,24 @@ def test_the_compiled_warm_up_ends_where_the_reference_does(preset: str, kw: dic
     got = warm_up_packed(packed, plants, prob.preload_rad, prob.dt_s)
     want = [warm_up(FlapSimulator(p), prob.preload_rad, prob.dt_s) for p in plants]
     assert prob.preload_rad > 0 and got.tolist() == want
+
+
+def test_the_first_run_states_the_compile_once_and_the_cache_serves_the_next(tmp_path) -> None:
+    """With an empty cache folder the kernels compile and the notice says so; a second
+    process loads them from the cache and says nothing (every kernel counted: flap
+    drive, filters, exact response, MPC step)."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("from cueing_bench.algorithms.mpc import kernels as k\n"
+            "from cueing_bench.model import flap_kernel as f\n"
+            "print(f.compile_notice(extra=[(k.compile_kernels, k.kernels())]))\n")
+    env = {**os.environ, "CUEBENCH_CACHE_DIR": str(tmp_path)}
+    env.pop("NUMBA_CACHE_DIR", None)
+    first, second = (subprocess.run([sys.executable, "-c", code], env=env, check=True,
+                                    capture_output=True, text=True).stdout.strip()
+                     for _ in range(2))
+    assert first.startswith("compiled the numba kernels") and str(tmp_path) in first
+    assert second == "None"
+    assert any((tmp_path / "numba").rglob("*.nbi"))
