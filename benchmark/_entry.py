@@ -78,7 +78,9 @@ def main() -> int:
                 raise  # not standard output's (a named file's errors are one-liners)
             _stdout_failed(broken or exc)
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # done: a late Ctrl-C changes nothing
-    except (KeyboardInterrupt, ImportError) as exc:
+    except (KeyboardInterrupt, Exception) as exc:  # re-raised unless a Ctrl-C caused it
+        # a Ctrl-C inside an import surfaces as the error it interrupted: ImportError
+        # from a C extension, RuntimeError from a dataclass's __set_name__, ...
         if not caused_by_interrupt(exc):
             raise
         with contextlib.suppress(Exception):

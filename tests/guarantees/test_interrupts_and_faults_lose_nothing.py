@@ -407,3 +407,29 @@ def test_ctrl_c_while_the_kernel_compiles_is_raised_after_it(monkeypatch) -> Non
         runner.make_executor(RunConfig(algorithms=["none"], datasets=["thesis_step"]))
     assert done == ["compiled"]  # the compile ran to its end first
     assert sig.getsignal(sig.SIGINT) is sig.default_int_handler
+
+
+def test_a_ctrl_c_that_surfaces_as_another_error_is_the_interrupt() -> None:
+    """A Ctrl-C inside a module's import can surface as the error it interrupted (a
+    dataclass's ``__set_name__`` re-raises it as RuntimeError): exit 130 and one line,
+    never a traceback; an unrelated RuntimeError stays a traceback (a bug)."""
+    code = ("import sys\n"
+            "from cueing_bench import _entry\n"
+            "import cueing_bench.cli as cli\n"
+            "def boom():\n"
+            "    try:\n"
+            "        raise KeyboardInterrupt\n"
+            "    except KeyboardInterrupt as ki:\n"
+            "        raise RuntimeError(\"Error calling __set_name__\") from ki\n"
+            "def bug():\n"
+            "    raise RuntimeError('a bug')\n"
+            "cli.main = boom if sys.argv[1] == 'ctrl_c' else bug\n"
+            "sys.exit(_entry.main())\n")
+    hit = subprocess.run([sys.executable, "-c", code, "ctrl_c"], capture_output=True,
+                         text=True, timeout=120)
+    assert hit.returncode == 130, hit.stderr
+    assert "Traceback" not in hit.stderr and "interrupted" in hit.stderr
+    assert len(hit.stderr.strip().splitlines()) == 1, hit.stderr
+    bug = subprocess.run([sys.executable, "-c", code, "bug"], capture_output=True,
+                         text=True, timeout=120)
+    assert bug.returncode == 1 and "RuntimeError: a bug" in bug.stderr
