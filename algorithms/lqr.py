@@ -28,6 +28,7 @@ from cueing_bench.algorithms.design import (
 )
 from cueing_bench.algorithms.seat_channels import SeatChannels
 from cueing_bench.errors import ConfigError
+from cueing_bench.model import packed
 from cueing_bench.model.exact import foh_blocks
 from cueing_bench.model.filter_kernel import correction_buffer, correction_state, entries
 from cueing_bench.model.filters import LeadFilter
@@ -233,7 +234,7 @@ class _Channel:
     def _bind(self) -> None:
         self._xp = correction_state(self._corr)
         self._xp_tmp = np.zeros(self._npc)
-        self._corr_address = int(self._corr.ctypes.data)
+        self._corr_address = packed.address_of(self._corr)
         self._kstep = entries()["lqr"]
 
     def __getstate__(self) -> dict[str, Any]:

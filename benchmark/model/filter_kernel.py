@@ -9,11 +9,12 @@ as numpy does), every elementwise product rounded before its sum (no ``fastmath`
 fused multiply-add), so that every output is bit-identical to the numpy reference
 (:meth:`LeadFilter.step_numpy <cueing_bench.model.filters.LeadFilter.step_numpy>`).
 
-Filter buffer: a header ``[size, n, H, d_lead]``, then ``A_d`` (n x n), ``B_d`` (n),
-the lead output row ``c_lead`` (n), the state history ``X`` (H x n) and the input
-history ``U`` (H). Correction buffer (:func:`correction_buffer`): ``[size, m]``, then
-``Phi`` (m x m), ``G0`` (m), ``G1`` (m), the perception state ``x_p`` (m) and a
-scratch vector (m).
+Both buffers are :mod:`cueing_bench.model.packed` buffers (their header describes the
+layout, read by Python and compiled code alike). Filter buffer: ``A_d`` (n x n),
+``B_d`` (n), the lead output row ``c_lead`` (n), the state history ``X`` (H x n), the
+input history ``U`` (H) and ``[d_lead]``. Correction buffer (:func:`correction_buffer`):
+``Phi`` (m x m), ``G0`` (m), ``G1`` (m), the perception state ``x_p`` (m) and a scratch
+vector (m).
 """
 
 from __future__ import annotations
@@ -21,15 +22,16 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from cueing_bench.model.jit import cached_njit, entry_point, f8_pointer, numba, types
+from cueing_bench.model import packed
+from cueing_bench.model.jit import cached_njit, entry_point, types
 from numpy.typing import NDArray
 
-__all__ = ["FILTER_HEADER", "correction_buffer", "entries", "filter_buffer", "kernels",
+__all__ = ["correction_buffer", "entries", "filter_buffer", "kernels",
            "lead_step_at", "lqr_step_at", "replay_at"]
 
-#: Length of a filter buffer's header.
-FILTER_HEADER = 4
-_CORRECTION_HEADER = 2
+#: parts of a filter buffer and of a correction buffer (packed.pack order)
+_AD, _BD, _C_LEAD, _X, _U, _D_LEAD = range(6)
+_PHI, _G0, _G1, _XP, _TMP = range(5)
 
 
 def filter_buffer(Ad: NDArray[np.float64], Bd: NDArray[np.float64],
@@ -38,28 +40,13 @@ def filter_buffer(Ad: NDArray[np.float64], Bd: NDArray[np.float64],
     """The buffer of a filter ``x+ = Ad x + Bd u``, ``y = c_lead x + d_lead u`` with
     ``history`` periods of states and inputs (all zero: at rest)."""
     n = Ad.shape[0]
-    size = FILTER_HEADER + n * n + 2 * n + history * n + history
-    buf = np.zeros(size)
-    buf[:FILTER_HEADER] = (size, n, history, d_lead)
-    o = FILTER_HEADER
-    buf[o:o + n * n] = np.asarray(Ad, dtype=float).ravel()
-    o += n * n
-    buf[o:o + n] = Bd
-    buf[o + n:o + 2 * n] = c_lead
-    return buf
+    return packed.pack([np.ascontiguousarray(Ad, dtype=float), Bd, c_lead,
+                        np.zeros((history, n)), np.zeros(history), np.array([d_lead])])
 
 
 def filter_views(buf: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
     """``(Ad, Bd, c_lead, X, U)``: views of a filter buffer's parts."""
-    n, h = int(buf[1]), int(buf[2])
-    o = FILTER_HEADER
-    Ad = buf[o:o + n * n].reshape(n, n)
-    o += n * n
-    Bd, c_lead = buf[o:o + n], buf[o + n:o + 2 * n]
-    o += 2 * n
-    X = buf[o:o + h * n].reshape(h, n)
-    U = buf[o + h * n:o + h * n + h]
-    return Ad, Bd, c_lead, X, U
+    return tuple(packed.views(buf)[:_D_LEAD])
 
 
 def correction_buffer(phi: NDArray[np.float64], g0: NDArray[np.float64],
@@ -67,38 +54,28 @@ def correction_buffer(phi: NDArray[np.float64], g0: NDArray[np.float64],
     """The buffer of the measured-segment update ``x_p+ = Phi x_p + G0 f0 + G1 df``
     (``x_p`` zero)."""
     m = phi.shape[0]
-    size = _CORRECTION_HEADER + m * m + 4 * m
-    buf = np.zeros(size)
-    buf[:_CORRECTION_HEADER] = (size, m)
-    o = _CORRECTION_HEADER
-    buf[o:o + m * m] = np.asarray(phi, dtype=float).ravel()
-    buf[o + m * m:o + m * m + m] = g0
-    buf[o + m * m + m:o + m * m + 2 * m] = g1
-    return buf
+    return packed.pack([np.ascontiguousarray(phi, dtype=float), g0, g1, np.zeros(m),
+                        np.zeros(m)])
 
 
 def correction_state(buf: NDArray[np.float64]) -> NDArray[np.float64]:
     """The perception state ``x_p`` of a correction buffer (a view)."""
-    m = int(buf[1])
-    o = _CORRECTION_HEADER + m * m + 2 * m
-    return buf[o:o + m]
+    return packed.views(buf)[_XP]
 
 
 @cached_njit
 def _filter_parts(address: int) -> Any:  # pragma: no cover - compiled
-    ptr: Any = f8_pointer(address)  # type: ignore[call-arg]
-    head = numba.carray(ptr, (FILTER_HEADER,))
-    size, n, h = int(head[0]), int(head[1]), int(head[2])
-    b = numba.carray(ptr, (size,))
-    o = FILTER_HEADER
-    Ad = b[o:o + n * n].reshape((n, n))
-    o += n * n
-    Bd = b[o:o + n]
-    c_lead = b[o + n:o + 2 * n]
-    o += 2 * n
-    X = b[o:o + h * n].reshape((h, n))
-    U = b[o + h * n:o + h * n + h]
-    return head[3], Ad, Bd, c_lead, X, U, h
+    X = packed.matrix_at(address, _X)
+    return (packed.scalar_at(address, _D_LEAD, 0), packed.matrix_at(address, _AD),
+            packed.vector_at(address, _BD), packed.vector_at(address, _C_LEAD), X,
+            packed.vector_at(address, _U), X.shape[0])
+
+
+@cached_njit
+def _correction_parts(address: int) -> Any:  # pragma: no cover - compiled
+    return (packed.matrix_at(address, _PHI), packed.vector_at(address, _G0),
+            packed.vector_at(address, _G1), packed.vector_at(address, _XP),
+            packed.vector_at(address, _TMP))
 
 
 @cached_njit
@@ -151,17 +128,8 @@ def lqr_step_at(address: int, correction: int, k: int, s: int, has_sample: bool,
     replay to step ``k``; then the lead output for ``u`` (:func:`lead_step_at`)."""
     d_lead, Ad, Bd, c_lead, X, U, h = _filter_parts(address)
     if has_sample:
-        ptr: Any = f8_pointer(correction)  # type: ignore[call-arg]
-        head = numba.carray(ptr, (_CORRECTION_HEADER,))
-        size, m = int(head[0]), int(head[1])
-        b = numba.carray(ptr, (size,))
-        o = _CORRECTION_HEADER
-        phi = b[o:o + m * m].reshape((m, m))
-        o += m * m
-        g0 = b[o:o + m]
-        g1 = b[o + m:o + 2 * m]
-        xp = b[o + 2 * m:o + 3 * m]
-        tmp = b[o + 3 * m:o + 4 * m]
+        phi, g0, g1, xp, tmp = _correction_parts(correction)
+        m = xp.shape[0]
         if update:
             np.dot(phi, xp, tmp)
             for i in range(m):
@@ -183,7 +151,7 @@ def compile_kernel() -> None:
     """Compile (or load from the cache) the entry points."""
     f = filter_buffer(np.eye(3) * 0.5, np.ones(3), np.ones(3), 0.0, 4)
     c = correction_buffer(np.eye(1) * 0.5, np.ones(1), np.ones(1))
-    fa, ca = int(f.ctypes.data), int(c.ctypes.data)
+    fa, ca = packed.address_of(f), packed.address_of(c)
     lead_step_at(fa, 0, 1.0)
     replay_at(fa, 0, 1)
     lqr_step_at(fa, ca, 1, 0, True, True, 1.0, 0.5, 0.1, 0.0, 1.0)

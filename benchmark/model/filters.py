@@ -14,6 +14,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from cueing_bench.model import packed
 from cueing_bench.model.filter_kernel import entries, filter_buffer, filter_views
 from cueing_bench.model.history import HISTORY_PERIODS
 from numpy.typing import NDArray
@@ -65,7 +66,7 @@ class LeadFilter:
 
     def _bind(self) -> None:
         self.Ad, self.Bd, self.c_lead, self._X, self._U = filter_views(self._buf)
-        self._address = int(self._buf.ctypes.data)
+        self._address = packed.address_of(self._buf)
         kernels = entries()
         self._kstep, self._kreplay = kernels["lead"], kernels["replay"]
 

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from cueing_bench.model import packed
 from cueing_bench.model.jit import cache_dir, cached_njit, f8_pointer, numba
 from cueing_bench.model.plant import GSeatPlant
 from numpy.typing import NDArray
@@ -426,7 +427,7 @@ class RunBuffer:
     @property
     def address(self) -> int:
         """The buffer's data address (valid while this object lives)."""
-        return int(self.buf.ctypes.data)
+        return packed.address_of(self.buf)
 
 
 def run_buffer(packed: NDArray[np.float64], n_ctrl: int, neutral: NDArray[np.float64],
