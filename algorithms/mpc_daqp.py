@@ -76,6 +76,14 @@ class DaqpBackend:
         self._model = daqp.Model()  # forget the working set
         self._build()
 
+    def solve_vector(self, q: np.ndarray, lower: np.ndarray,
+                     upper: np.ndarray) -> np.ndarray | None:
+        """:meth:`solve`'s solution alone (None when DAQP reports none), the same two
+        DAQP calls without the result record: the linear MPC's timed step calls this."""
+        self._update(f=q, bupper=upper, blower=lower)
+        x, _, flag, _ = self._solve()
+        return x if flag == 1 or flag == 2 else None
+
     def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
         self._update(f=q, bupper=upper, blower=lower)
         x, _, flag, info = self._solve()

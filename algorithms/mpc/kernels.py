@@ -11,6 +11,13 @@ before its sum, no ``fastmath``), so the commands are bit-identical to the numpy
 they replace (``current_state``, :func:`numpy_accept`, ``finish_step``; the other MPCs
 keep them; :func:`numpy_step` is the whole numpy step), at a fraction of the Python cost
 per step.
+
+The step calls them through two entry points that take the address of the MPC's step
+buffer (:mod:`cueing_bench.model.packed`, parts in the order of :data:`STEP_PARTS`) and of
+its history ring, not arrays: :func:`pre_at` (the sample rule of
+:func:`~cueing_bench.model.history.sample_period`, the correction and the product) and
+:func:`post_at` (the check, the accepted plan kept, the prediction and the clipped
+command); :func:`advance_at` records a fallback move.
 """
 
 from __future__ import annotations
@@ -18,13 +25,25 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from cueing_bench.model.jit import cached_njit, entry_point, types
+from cueing_bench.model import history, packed
+from cueing_bench.model.jit import cached_njit, entry_point, f8_pointer, numba, types
 from numpy.typing import NDArray
 
-__all__ = ["accept", "after_accept", "before_solve", "compile_kernels", "entries", "kernels",
-           "numpy_accept", "numpy_step"]
+__all__ = ["STEP_PARTS", "accept", "advance_at", "after_accept", "before_solve",
+           "compile_kernels", "entries", "kernels", "numpy_accept", "numpy_step", "post_at",
+           "pre_at", "step_entries"]
 
 Array = NDArray[np.float64]
+
+#: The parts of the step buffer, in order: the hold model ``[A | B | 0]`` (n x n+2), the
+#: fused product (column-major), its result ``[q; l; u]``, a scratch state, the current
+#: and the accepted ``[x0; a; 1; z]``, the check's product and result, the relaxed
+#: check's shifts, and the scalars ``[b_theta, neutral_rad, theta_max_rad, n, i_theta,
+#: i_keep]``.
+STEP_PARTS = ("Ahb", "M", "vec", "tmp", "buf", "plan", "W", "o", "dmid2", "half2", "scalars")
+_AHB, _M, _VEC, _TMP, _BUF, _PLAN, _W, _O, _DMID2, _HALF2, _SCAL = range(len(STEP_PARTS))
+_H = history.HISTORY_PERIODS
+_sample_period = cached_njit(history.sample_period)
 
 
 @cached_njit
@@ -61,6 +80,8 @@ def accept(buf: Array, row: Array, z: Array, W: Array, o: Array, relaxed: bool,
     """``buf = [row; z]``, ``o = W @ buf``; True when every scaled row passes the
     answer check (the relaxed one when ``relaxed``); False for NaN."""
     n2 = row.shape[0]
+    if z.shape[0] != buf.shape[0] - n2:  # never written past the buffer
+        return False
     for i in range(n2):
         buf[i] = row[i]
     for i in range(z.shape[0]):
@@ -87,6 +108,86 @@ def after_accept(rows: Array, Ahb: Array, tmp: Array, k: int, n: int,
     nxt = rows[(k + 1) % h]
     for i in range(n):
         nxt[i] = tmp[i]
+
+
+@cached_njit
+def _ring(address: int, width: int) -> Any:  # pragma: no cover - compiled
+    return numba.carray(f8_pointer(address), (_H, width))  # type: ignore[call-arg]
+
+
+@cached_njit
+def pre_at(address: int, ring: int, k: int, age: float, theta_m: float,
+           demand: float) -> None:  # pragma: no cover - compiled
+    """:func:`before_solve` for step ``k`` with the pending feedback sample of age
+    ``age`` [periods] (negative: none) and angle ``theta_m``, on the step buffer at
+    ``address`` and the history ring at ``ring``."""
+    n = int(packed.scalar_at(address, _SCAL, 3))
+    s = -1 if age < 0.0 else _sample_period(k, age)
+    before_solve(_ring(ring, n + 2), packed.matrix_at(address, _AHB),
+                 packed.fortran_at(address, _M), packed.vector_at(address, _VEC),
+                 packed.vector_at(address, _TMP), k, s, theta_m,
+                 packed.scalar_at(address, _SCAL, 0), n,
+                 int(packed.scalar_at(address, _SCAL, 4)),
+                 int(packed.scalar_at(address, _SCAL, 5)), demand)
+
+
+@cached_njit
+def _clip(theta: float, neutral: float, theta_max: float) -> float:  # pragma: no cover
+    """``min(max(theta + neutral, 0.0), theta_max)`` as Python evaluates it (a -0.0 and
+    a NaN pass through)."""
+    v = theta + neutral
+    if v < 0.0:
+        v = 0.0
+    if theta_max < v:
+        v = theta_max
+    return v
+
+
+@cached_njit
+def post_at(address: int, ring: int, z: Array, k: int,
+            relaxed: bool) -> float:  # pragma: no cover - compiled
+    """Check the answer ``z`` of step ``k`` (:func:`accept`); if it passes, keep
+    ``[x0; a; 1; z]`` as the accepted plan, record its first acceleration and predict
+    the next state (:func:`after_accept`), and return the clipped command [rad];
+    -1.0 if it fails (nothing else changed)."""
+    sc = packed.vector_at(address, _SCAL)
+    n = int(sc[3])
+    rows = _ring(ring, n + 2)
+    buf, o = packed.vector_at(address, _BUF), packed.vector_at(address, _O)
+    if not accept(buf, rows[k % _H], z, packed.matrix_at(address, _W), o, relaxed,
+                  packed.vector_at(address, _DMID2), packed.vector_at(address, _HALF2)):
+        return -1.0
+    plan = packed.vector_at(address, _PLAN)
+    for i in range(buf.shape[0]):
+        plan[i] = buf[i]
+    after_accept(rows, packed.matrix_at(address, _AHB), packed.vector_at(address, _TMP), k,
+                 n, o[1])
+    return _clip(o[0], sc[1], sc[2])
+
+
+@cached_njit
+def advance_at(address: int, ring: int, k: int,
+               accel: float) -> None:  # pragma: no cover - compiled
+    """:func:`after_accept` with the move ``accel`` (a fallback's) on the buffers at
+    ``address`` and ``ring``."""
+    n = int(packed.scalar_at(address, _SCAL, 3))
+    after_accept(_ring(ring, n + 2), packed.matrix_at(address, _AHB),
+                 packed.vector_at(address, _TMP), k, n, accel)
+
+
+_STEP_ENTRIES: dict[str, Any] = {}
+
+
+def step_entries() -> dict[str, Any]:
+    """Entry points of :func:`pre_at`, :func:`post_at` and :func:`advance_at`."""
+    if not _STEP_ENTRIES:
+        f8, i8, b1 = types.float64, types.int64, types.boolean
+        _STEP_ENTRIES.update({
+            "pre": entry_point(pre_at, i8, i8, i8, f8, f8, f8),
+            "post": entry_point(post_at, i8, i8, f8[::1], i8, b1),
+            "advance": entry_point(advance_at, i8, i8, i8, f8),
+        })
+    return _STEP_ENTRIES
 
 
 _ENTRIES: dict[str, Any] = {}
@@ -133,11 +234,12 @@ def numpy_step(mpc: Any, demand: float) -> float:
 
 
 def compile_kernels() -> None:
-    """Compile (or load from the cache) the entry points for the layout ``LinearMPC``
-    uses (a column-major ``M``)."""
+    """Compile (or load from the cache) the entry points ``LinearMPC`` uses (the step's,
+    and the check of the method path)."""
     entries("F")
+    step_entries()
 
 
 def kernels() -> tuple[Any, ...]:
     """The compiled dispatchers (their ``stats`` tell a cache hit from a compile)."""
-    return (before_solve, accept, after_accept)
+    return (before_solve, accept, after_accept, pre_at, post_at, advance_at)

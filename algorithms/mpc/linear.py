@@ -33,6 +33,7 @@ from cueing_bench.algorithms.design import (
 )
 from cueing_bench.algorithms.mpc import kernels as mpc_kernels
 from cueing_bench.algorithms.mpc.backend import QPBackend, QPResult, quiet_c_stdout
+from cueing_bench.algorithms.mpc.compiled_step import CompiledStep
 from cueing_bench.algorithms.mpc.constraints import ConstraintFamily, constraint_families
 from cueing_bench.algorithms.mpc.mimo import SeatMPC, build_mimo_mpc
 from cueing_bench.algorithms.mpc.model import FlapModel, flap_model
@@ -61,7 +62,7 @@ FEAS_TOL = 1e-4
 _RELAXED = 1e9
 
 
-class LinearMPC(CueingAlgorithm):
+class LinearMPC(CompiledStep, CueingAlgorithm):
     """Base of the linear MPC algorithms: model, QP data, state handling, fallback.
 
     A subclass names its solver in :meth:`make_backend`; everything else is shared.
@@ -222,6 +223,7 @@ class LinearMPC(CueingAlgorithm):
         self.preview_steps = int(opts["horizon"]) if self.needs_preview else 0
         self._preview = mm.q_d.shape[1] > 0
         nq = mm.q_x.shape[0]
+        self._nq = nq
         m = mm.A.shape[0]
         nz = mm.P.shape[0]
         # History ring: row i holds [x_i; a_i; 1] (x_i at t_i, a_i over [t_i, t_(i+1)],
@@ -272,24 +274,25 @@ class LinearMPC(CueingAlgorithm):
         # per-period hold model in acceleration form, [A | B | 0] on the rows [x; a; 1]
         self._Ahb = np.ascontiguousarray(np.hstack([af.A_hold, af.B[:, None],
                                                     np.zeros((n, 1))]))
-        # x_(j+1) = Ahb @ [x_j; a_j; 1]: the replay's step (hold model)
-        self._advance = functools.partial(np.dot, self._Ahb)
         self._A_hold, self._B = af.A_hold, af.B
         self._i_theta, self._i_demand = int(fm.i_theta), int(fm.i_demand)
         self._b_theta = float(af.B[fm.i_theta])
         self._setup_relaxation(mm)
         self._n = n
-        # the step's work around the solve, compiled (.kernels; bit-identical), unless a
-        # subclass overrides a method it replaces: the ring as one array, a scratch state
-        self._ring, self._tmp = self._hist.data[0], np.zeros(n)
-        kern = mpc_kernels.entries("F" if self._Mrow.flags.f_contiguous else "C")
-        self._kbefore, self._kaccept, self._kafter = (kern["before"], kern["accept"],
-                                                      kern["after"])
-        self._compiled_step = not self._preview and all(getattr(type(self), m) is getattr(
-            LinearMPC, m) for m in ("current_state", "_apply_feedback", "finish_step"))
+        self._tmp = np.zeros(n)
         self._theta_max = self.problem.plant.limits.theta_max_rad
         # the model's angle is the deviation from the neutral angle (the preload)
         self._neutral = self.problem.neutral_rad
+        # the step's work around the solve, compiled (.compiled_step, .kernels;
+        # bit-identical) on one buffer, unless a subclass overrides a method it replaces
+        self._bind_step_pack(np.array([self._b_theta, self._neutral, self._theta_max, n,
+                                       self._i_theta, self._i_demand], dtype=np.float64))
+        # x_(j+1) = Ahb @ [x_j; a_j; 1]: the replay's step (hold model, method path)
+        self._advance = functools.partial(np.dot, self._Ahb)
+        self._kaccept = mpc_kernels.entries("F" if self._Mrow.flags.f_contiguous
+                                            else "C")["accept"]
+        self._compiled_step = not self._preview and all(getattr(type(self), m) is getattr(
+            LinearMPC, m) for m in ("current_state", "_apply_feedback", "finish_step"))
         self._a_max = self.problem.plant.limits.accel_max_radps2
         self._dt = self.problem.dt_s
         self._lead_steps = math.floor(self.problem.command_lead_s / self._dt + 1e-9)
@@ -301,6 +304,7 @@ class LinearMPC(CueingAlgorithm):
         # backend directly (one Python call less per step)
         overridden = type(self).solve is not LinearMPC.solve
         self._solve = self.solve if overridden else self.backend.solve
+        self._bind_solver(overridden)
 
     def _setup_seat(self) -> None:
         """The MIMO QP of the four-flap seat (:mod:`cueing_bench.algorithms.mpc.mimo`); its online
@@ -418,7 +422,7 @@ class LinearMPC(CueingAlgorithm):
     def observe(self, theta_rad: float, velocity_radps: float, age_periods: float) -> None:
         if self._feedback:
             self._fb_theta = theta_rad - self._neutral
-            self._hist.hold(age_periods)
+            self._hist.pending_age = age_periods  # FeedbackHistory.hold, one call less
 
     def _apply_feedback(self, k: int) -> None:
         """Correct the state history with the feedback sample.
@@ -461,30 +465,6 @@ class LinearMPC(CueingAlgorithm):
         self._step_index = k + 1
         return min(max(theta + self._neutral, 0.0), self._theta_max)
 
-    def step(self, demand: float, future: Array | None = None) -> float:
-        if not self._compiled_step:  # a subclass hooks a method the kernels replace
-            return self.step_by_methods(demand, future)
-        k = self._step_index  # current_state and the fused product, compiled
-        s = -1
-        if self._hist.pending_age >= 0.0:
-            taken = self._hist.take(k)
-            s = -1 if taken is None else taken
-        self._kbefore(self._ring, self._Ahb, self._Mrow, self._vec, self._tmp, k, s,
-                      self._fb_theta, self._b_theta, self._n, self._i_theta,
-                      self._i_demand, demand)
-        row = self._rows[k % HISTORY_PERIODS]
-        if self._solve_checked(row):
-            o = self._o
-            self._buf, self._plan_buf = self._plan_buf, self._buf
-            self._plan_age = 0
-            accel, theta = o.item(1), o.item(0)
-        else:
-            self.solver_failure_count += 1
-            accel, theta = self._fallback(row[:self._n])
-        self._kafter(self._ring, self._Ahb, self._tmp, k, self._n, accel)  # finish_step
-        self._step_index = k + 1
-        return min(max(theta + self._neutral, 0.0), self._theta_max)
-
     def step_by_methods(self, demand: float, future: Array | None = None,
                         accept: Any = None) -> float:
         """:meth:`step` through ``current_state``, ``_solve_checked`` (with ``accept``)
@@ -496,7 +476,7 @@ class LinearMPC(CueingAlgorithm):
         np.dot(self._Mrow, row, out=self._vec)
         if self._solve_checked(row, accept):
             o = self._o
-            self._buf, self._plan_buf = self._plan_buf, self._buf
+            self._plan_buf[:] = self._buf  # the accepted plan (the fallback's)
             self._plan_age = 0
             return self.finish_step(o.item(1), o.item(0))
         self.solver_failure_count += 1
@@ -524,7 +504,7 @@ class LinearMPC(CueingAlgorithm):
             if np.max(np.abs(o[2:])) <= 1.0:
                 accepted = True
                 theta, accel = float(o[0]), float(o[1])
-                self._buf, self._plan_buf = self._plan_buf, buf
+                self._plan_buf[:] = buf
                 self._d_plan[:] = d
                 self._plan_age = 0
         row[i_d] = demand

@@ -22,12 +22,23 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["HISTORY_PERIODS", "FeedbackHistory"]
+__all__ = ["HISTORY_PERIODS", "FeedbackHistory", "sample_period"]
 
 #: Periods of state/input history kept (the oldest feedback sample a model can use).
 HISTORY_PERIODS = 64
 
 Array = NDArray[np.float64]
+
+
+def sample_period(k: int, age_periods: float) -> int:
+    """The period ``s = k - age`` whose start a feedback sample of this age describes at
+    step ``k``, or -1 when the row ``s - 1`` its correction needs has left the ring (or
+    ``s < 1``). The rule of :meth:`FeedbackHistory.take`; compiled kernels compile this
+    same function."""
+    s = k - round(age_periods)
+    if s < 1 or s <= k - HISTORY_PERIODS + 1:  # x_(s-1) must still be in the ring
+        return -1
+    return s
 
 
 class FeedbackHistory:
@@ -78,11 +89,23 @@ class FeedbackHistory:
         sample is consumed either way."""
         if self.pending_age < 0.0:
             return None
-        s = k - round(self.pending_age)
+        s = sample_period(k, self.pending_age)
         self.pending_age = -1.0
-        if s < 1 or s <= k - HISTORY_PERIODS + 1:  # x_(s-1) must still be in the ring
-            return None
-        return s
+        return None if s < 0 else s
+
+    def __getstate__(self) -> dict[str, object]:
+        return {"data": self.data, "n_state": self.n_state, "pending_age": self.pending_age}
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        """A copy's row views are views of its own data (not copies of the original's)."""
+        data = state["data"]
+        assert isinstance(data, np.ndarray)
+        self.data = data
+        self.n_state = int(state["n_state"])  # type: ignore[call-overload]
+        self.pending_age = float(state["pending_age"])  # type: ignore[arg-type]
+        ch, H, n = data.shape[0], data.shape[1], self.n_state
+        self.rows = [[data[c, i] for i in range(H)] for c in range(ch)]
+        self.states = [[data[c, i, :n] for i in range(H)] for c in range(ch)]
 
     def replay(self, c: int, s: int, k: int, theta_rad: float, i_theta: int, i_keep: int,
                advance: Callable[[Array, Array], object]) -> None:

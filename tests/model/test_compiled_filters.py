@@ -117,16 +117,24 @@ def test_copies_and_pickles_step_their_own_buffers() -> None:
         np.testing.assert_array_equal(a.lead._X, before)
 
 
+@pytest.mark.parametrize("backend", ["mpc_daqp", "mpc_qp"])
 @pytest.mark.parametrize("preset", ["default", "realtime"])
-def test_linear_mpc_step_equals_its_numpy_reference(preset: str) -> None:
-    """mpc_daqp's compiled work around the solve (feedback correction, fused product,
-    answer check with its relaxed retry, hold-model prediction) against the numpy
-    methods, with feedback samples that make the checks fail and the fallback run."""
+def test_linear_mpc_step_equals_its_numpy_reference(preset: str, backend: str) -> None:
+    """The linear MPC's compiled step around the solve (feedback correction, fused
+    product, answer check with its relaxed retry, hold-model prediction, on the step
+    buffer) against the numpy methods, with feedback samples that make the checks fail
+    and the fallback run: through DAQP's ``solve_vector`` and through a backend without
+    one (qpsolvers: the answer of ``solve``)."""
     from cueing_bench.algorithms.mpc.kernels import numpy_step
     from cueing_bench.algorithms.mpc_daqp import MPCDaqp
+    from cueing_bench.algorithms.mpc_qp import MPCQpsolvers
 
+    cls = {"mpc_daqp": MPCDaqp, "mpc_qp": MPCQpsolvers}[backend]
     problem = CueingProblem.from_preset(preset)
-    a, b = MPCDaqp(problem.design_view()), MPCDaqp(problem.design_view())
+    a, b = cls(problem.design_view()), cls(problem.design_view())
+    assert a._compiled_step
+    assert (a._solve_vector == a.backend.solve_vector if backend == "mpc_daqp"
+            else a._solve_vector == a._vector_of)
     a.reset()
     b.reset()
     rng = np.random.default_rng(2)
@@ -139,5 +147,29 @@ def test_linear_mpc_step_equals_its_numpy_reference(preset: str) -> None:
             b.observe(*sample)
         assert a.step(float(demand[k])) == numpy_step(b, float(demand[k]))
         assert a._hist.data.tobytes() == b._hist.data.tobytes()
+        assert a._plan_buf.tobytes() == b._plan_buf.tobytes()
     assert a.solver_failure_count == b.solver_failure_count > 0
-    assert a.contact_relaxed_count == b.contact_relaxed_count
+    assert a.contact_relaxed_count == b.contact_relaxed_count > 0
+
+
+def test_the_mpc_step_buffer_is_never_shared_by_a_copy() -> None:
+    """The kernels take the step buffer's address: an algorithm cannot be copied or
+    pickled (a copy would step on the original's buffer), and the history a copy of
+    its own makes has views of its own data."""
+    from cueing_bench.algorithms.mpc_qp import MPCQpsolvers
+    from cueing_bench.model.history import FeedbackHistory
+
+    a = MPCQpsolvers(CueingProblem.from_preset("default"))
+    with pytest.raises(TypeError):
+        copy.deepcopy(a)
+    with pytest.raises(TypeError):
+        pickle.dumps(a)
+    hist = FeedbackHistory(5, 3, channels=2)
+    hist.hold(2.0)
+    for twin in (copy.deepcopy(hist), pickle.loads(pickle.dumps(hist))):
+        assert twin.pending_age == 2.0
+        twin.rows[1][7][0] = 4.5
+        twin.states[0][3][2] = -1.0
+        assert twin.data[1, 7, 0] == 4.5 and twin.data[0, 3, 2] == -1.0
+        assert not np.shares_memory(twin.data, hist.data)
+        assert hist.data[1, 7, 0] == 0.0
