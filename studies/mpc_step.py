@@ -147,6 +147,8 @@ class _Capture:
         self.found: list[bool] = []
         self._inner = algo.backend.solve
         algo._solve = self.solve  # type: ignore[method-assign]
+        # the compiled step calls the solver through _solve_vector: the answer of _solve
+        algo._solve_vector = algo._vector_of  # type: ignore[method-assign]
 
     def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
         a = self.algo
@@ -182,6 +184,13 @@ class _CachedAnswers:
         self._i += 1
         return r
 
+    def solve_vector(self, q: np.ndarray, lower: np.ndarray,
+                     upper: np.ndarray) -> np.ndarray | None:
+        """The recorded answer (what a backend's ``solve_vector`` returns)."""
+        z = self._answers[self._i]
+        self._i += 1
+        return z
+
 
 def _vectors(mm: Any, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     b = mm.b_x @ x0
@@ -202,27 +211,41 @@ def first_move_error(mm: Any, z: np.ndarray, exact: np.ndarray, rate: float) -> 
     return abs(mm.accel.v_u * float(mm.plan_z[0] @ (z - exact))) / rate
 
 
-def daqp_floor(mm: Any, states: list[np.ndarray], repeats: int, timing: Timing,
-               dt_s: float) -> None:
+class DaqpFloor:
     """Persistent ``daqp.Model``: ``update(f, bupper, blower)`` + ``solve()`` on the
-    captured QPs (the vectors are formed outside the timed region)."""
-    import daqp
+    captured QPs (the vectors are formed outside the timed region); :meth:`once` is one
+    repeat."""
 
-    H, A = dense_qp(mm)
-    vecs = [_vectors(mm, x) for x in states]
-    clock = time.perf_counter_ns
-    for _ in range(repeats):
+    def __init__(self, mm: Any, states: list[np.ndarray], dt_s: float) -> None:
+        self.mm, self.dt_s = mm, dt_s
+        self.H, self.A = dense_qp(mm)
+        self.vecs = [_vectors(mm, x) for x in states]
+
+    def once(self, timing: Timing) -> None:
+        import daqp
+
+        mm, H, A = self.mm, self.H, self.A
+        clock = time.perf_counter_ns
         model = daqp.Model()
         model.setup(H, np.zeros(H.shape[0]), A, mm.u0.copy(), mm.l0.copy(),
                     np.zeros(A.shape[0], dtype=np.int32))
         update, solve = model.update, model.solve
-        ts = np.empty(len(vecs))
-        for i, (q, lo, up) in enumerate(vecs):
+        ts = np.empty(len(self.vecs))
+        for i, (q, lo, up) in enumerate(self.vecs):
             t0 = clock()
             update(f=q, bupper=up, blower=lo)
             solve()
             ts[i] = clock() - t0
-        timing.add(ts / 1e3, dt_s)
+        timing.add(ts / 1e3, self.dt_s)
+
+
+def floor_ratio(t: Timing, floor: Timing) -> float:
+    """A backend's median step over the floor's, paired by repeat (each repeat of the
+    backend follows one repeat of the floor on the same dataset, so that a slow spell
+    of the machine weighs on both sides of a ratio): the median of the per-repeat
+    ratios."""
+    k = min(len(t.medians), len(floor.medians))
+    return float(np.median([t.medians[i] / floor.medians[i] for i in range(k)]))
 
 
 def osqp_accuracy(mm: Any, cap: _Capture, rate: float, stride: int) -> dict[str, float]:
@@ -429,6 +452,9 @@ def run_all(args: argparse.Namespace) -> dict[str, Any]:
         problem = CueingProblem.from_preset(preset)
         backends = BACKENDS if preset == "default" else {
             k: v for k, v in BACKENDS.items() if k in REALTIME_BACKENDS}
+        if args.backends:
+            backends = {k: v for k, v in backends.items()
+                        if k.split(" ")[0] in args.backends.split(",")}
         rate = problem.plant.limits.rate_max_radps
         for name in names:
             ds = load_dataset(name)
@@ -436,26 +462,30 @@ def run_all(args: argparse.Namespace) -> dict[str, Any]:
             algo = MPCDaqp(problem)
             cap = _Capture(algo)
             simulate(problem, algo, ds)
-            floor = Timing()
-            daqp_floor(algo.mpc, cap.x0, R, floor, problem.dt_s)
+            floor, stub = Timing(), Timing()
+            replay = DaqpFloor(algo.mpc, cap.x0, problem.dt_s)
             out["floor"][(preset, name)] = floor
-            stub = Timing()
             stub_algo = MPCDaqp(problem)
             cached = _CachedAnswers(cap.z)
             stub_algo.backend = cached  # type: ignore[assignment]
             stub_algo._solve = cached.solve  # type: ignore[method-assign]
-            for _ in range(R):
+            stub_algo._solve_vector = cached.solve_vector  # type: ignore[method-assign]
+            out["stub"][(preset, name)] = stub
+            del cap
+            timed = {label: make for label, make in backends.items()
+                     if not (preset != "default" and label == "mpc_osqp"
+                             and args.realtime_osqp_datasets
+                             and name not in args.realtime_osqp_datasets.split(","))}
+            # (mpc_osqp at 1 kHz: about 1.5 ms a step, hours on every dataset)
+            times = {label: Timing() for label in timed}
+            # repeat by repeat: the floor, the stub, then each backend once, so that every
+            # backend's repeat has the floor's of the same moment (floor_ratio)
+            for rep in range(R):
+                replay.once(floor)
                 cached.reset()
                 closed_loop(problem, stub_algo, ds, stub)
-            out["stub"][(preset, name)] = stub
-            del cap, cached
-            for label, make in backends.items():
-                if (preset != "default" and label == "mpc_osqp"
-                        and args.realtime_osqp_datasets
-                        and name not in args.realtime_osqp_datasets.split(",")):
-                    continue  # about 1.5 ms a step at 1 kHz: hours on every dataset
-                t = Timing()
-                for rep in range(R):
+                for label, make in timed.items():
+                    t = times[label]
                     algo = make(problem)
                     if label == "mpc_osqp" and rep == 0:
                         ocap = _Capture(algo)  # type: ignore[arg-type]
@@ -466,11 +496,13 @@ def run_all(args: argparse.Namespace) -> dict[str, Any]:
                         del ocap
                     else:
                         closed_loop(problem, algo, ds, t)
+            del replay, cached
+            for label, t in times.items():
                 out["rows"][(preset, label, name)] = t
                 log(f"{preset:8s} {name:30s} {label:18s} median {t.median:8.1f} us  p99 "
                     f"{t.p99:8.1f}  p99.9 {t.p999:8.1f}  fail {t.failures}  "
                     f"nrmse {t.nrmse:.4f}  floor {floor.median:.1f}/{floor.p99:.1f}  "
-                    f"stub {stub.median:.1f}")
+                    f"stub {stub.median:.1f}  ratio {floor_ratio(t, floor):.2f}")
             for label, cls in (("mpc_unconstrained", MPCUnconstrained),):
                 t = Timing()
                 closed_loop(problem, cls(problem), ds, t)
@@ -562,9 +594,10 @@ def write_report(out: dict[str, Any], args: argparse.Namespace, wall_s: float) -
         labels = [lab for (p, lab, _) in rows if p == preset]
         labels = list(dict.fromkeys(labels))
         L += [f"## `{preset}` preset", ""]
-        L += ["| dataset | floor median / p99 | stub median | " + " | ".join(
-            f"{lab} median / p99 / p99.9 (miss, fail) nrmse" for lab in labels) + " |",
-              "|---|---|---|" + "---|" * len(labels)]
+        L += ["| dataset | floor median / p99 | stub median | mpc_daqp / floor | "
+              + " | ".join(f"{lab} median / p99 / p99.9 (miss, fail) nrmse"
+                           for lab in labels) + " |",
+              "|---|---|---|---|" + "---|" * len(labels)]
         for name in names:
             fl, st = floor.get((preset, name)), stub.get((preset, name))
             if fl is None:
@@ -577,19 +610,22 @@ def write_report(out: dict[str, Any], args: argparse.Namespace, wall_s: float) -
                     continue
                 cells.append(f"{t.median:.0f} / {t.p99:.0f} / {t.p999:.0f} "
                              f"({max(t.miss):.1e}, {t.failures}) {t.nrmse:.4f}")
+            own = rows.get((preset, "mpc_daqp", name))
+            ratio_cell = "" if own is None else f"{floor_ratio(own, fl):.2f}"
             L.append(f"| {name} | {fl.median:.1f} / {fl.p99:.1f} | {st.median:.1f} | "
-                     + " | ".join(cells) + " |")
+                     f"{ratio_cell} | " + " | ".join(cells) + " |")
         L += ["", f"Per backend over every dataset (`{preset}`): worst median, worst p99, "
               "worst p99.9, worst miss fraction, total failures, largest ratio of its "
               "median to the floor's on the same dataset, repeat spread of the medians on "
-              "the worst dataset.", "",
+              "the worst dataset. A ratio to the floor pairs each repeat of the backend with "
+              "the floor's repeat just before it (the median of the per-repeat ratios).", "",
               "| backend | worst median | worst p99 | worst p99.9 | worst miss | failures | "
               "max median / floor | spread |", "|---|---|---|---|---|---|---|---|"]
         for lab in labels:
             ts = [(name, rows[(preset, lab, name)]) for name in names
                   if (preset, lab, name) in rows]
             worst = max(ts, key=lambda nt: nt[1].median)
-            ratio = max(t.median / floor[(preset, n)].median for n, t in ts)
+            ratio = max(floor_ratio(t, floor[(preset, n)]) for n, t in ts)
             L.append(f"| {lab} | {worst[1].median:.0f} ({worst[0]}) | "
                      f"{max(t.p99 for _, t in ts):.0f} | {max(t.p999 for _, t in ts):.0f} | "
                      f"{max(max(t.miss) for _, t in ts):.1e} | "
@@ -669,7 +705,7 @@ def write_report(out: dict[str, Any], args: argparse.Namespace, wall_s: float) -
 def _targets(out: dict[str, Any], args: argparse.Namespace) -> list[str]:
     rows, floor, stub = out["rows"], out["floor"], out["stub"]
     names = out["datasets"]
-    L = ["## Issue 15's numbers, as measured in this run", "",
+    L = ["## The targets (issues 15 and 24), as measured in this run", "",
          "| target | measured | met |", "|---|---|---|"]
 
     def over(preset: str, lab: str) -> list[tuple[str, Timing]]:
@@ -679,12 +715,16 @@ def _targets(out: dict[str, Any], args: argparse.Namespace) -> list[str]:
     if d:
         med = max(t.median for _, t in d)
         p99 = max(t.p99 for _, t in d)
-        ratio = max(t.median / floor[("default", n)].median for n, t in d)
+        ratio = max(floor_ratio(t, floor[("default", n)]) for n, t in d)
         fails = sum(t.failures for _, t in d)
         L.append(f"| mpc_daqp median <= 20 us, p99 <= 50 us (`default`, every dataset) | "
                  f"worst median {med:.1f}, worst p99 {p99:.1f} | {_ok(med <= 20 and p99 <= 50)} |")
         L.append(f"| mpc_daqp median <= 2.5x the floor, 0 failures | max ratio {ratio:.2f}, "
                  f"{fails} failures | {_ok(ratio <= 2.5 and fails == 0)} |")
+        worst = max(d, key=lambda nt: floor_ratio(nt[1], floor[("default", nt[0])]))
+        L.append(f"| issue 24: mpc_daqp median <= 1.5x the floor on every dataset "
+                 f"(`default`, paired by repeat) | max ratio {ratio:.2f} ({worst[0]}) over "
+                 f"{len(d)} datasets | {_ok(ratio <= 1.5)} |")
     s = [t for (p, _), t in stub.items() if p == "default"]
     if s:
         worst = max(t.median for t in s)
@@ -746,24 +786,25 @@ def _targets(out: dict[str, Any], args: argparse.Namespace) -> list[str]:
 CAUSES: dict[str, str] = {
     "mpc_daqp median <= 20 us": (
         "the DAQP solve alone (the floor: a persistent `daqp.Model`, `update` + `solve`) "
-        "takes about 10 us median on these QPs, and the per-step work around it about 9 us "
-        "(next row); tried: a persistent model with hot-started working set (the floor "
-        "itself), the condensed QP (201 rows, 50 variables), one fused vector product per "
-        "step."),
+        "takes 13-14 us median on these QPs here (about 10 us on an idle day), and the "
+        "per-step work around it 4-5 us (the stub column); tried: a persistent model with "
+        "hot-started working set (the floor itself), the condensed QP (201 rows, 50 "
+        "variables), one fused vector product per step, the step compiled around the "
+        "solver call (next row)."),
+    "issue 24: mpc_daqp median <= 1.5x": (
+        "the work outside the solver (the stub column, 4-5 us) against a floor of 13-14 "
+        "us: measured one by one in the closed loop (v2_turn_t38_s304, with the caches the "
+        "solver leaves), the compiled part before the solver 1.4 us (of which the 452 x 11 "
+        "product for q, l and u about 1 us), after it 3.0 us (the 203 x 61 product of the "
+        "answer check about 2 us), the harness's timer, `observe()` and the calls 0.7 us; "
+        "the products are BLAS's, kept so that the commands stay bit-identical; tried: a "
+        "column loop over the check's nonzero blocks (5.1 against 1.9 us for BLAS)."),
     "per-step work outside the solver": (
-        "about a dozen numpy calls of 0.1-2 us each, measured one by one on step_8 "
-        "(`default`; in the closed loop, with the caches the solver leaves, the check takes "
-        "3.8 us and the feedback correction 1.5 us): the answer check 3.1 us (copying "
-        "state and answer into one buffer 0.6, "
-        "one 203 x 61 product for command, first acceleration and every constraint row 1.8,"
-        " abs and argmax 0.55), the history update and drive target 2.2 us, the feedback "
-        "correction of the state history 1.5 us (the stub with `feedback = false` takes "
-        "1.5 us less), the fused product for q, l and u 1.1 us; tried: every vector update "
-        "fused into one product (u included), rows prescaled so that the check is one "
-        "reduction, a column-major product matrix (0.4 us), preallocated buffers, bound "
-        "methods, the feedback correction as one vectorised update (slower: 1.8 against "
-        "1.3 us for its two products). What is left is mostly the answer check the issue "
-        "asks to keep and the feedback every algorithm receives."),
+        "before the step was compiled around the solver call: about a dozen numpy calls "
+        "of 0.1-2 us each (the answer check 3.1 us, the history update 2.2 us, the "
+        "feedback correction 1.5 us, the fused product 1.1 us); since then two compiled "
+        "calls on one buffer (`algorithms/mpc/compiled_step.py`), 4-5 us in all, most of "
+        "it the two BLAS products above."),
     "mpc_osqp: 0 cap hits": (
         "measured, not the conditioning (`reports/studies/osqp_conditioning.md`, every "
         "dataset, `python studies/osqp_conditioning.py`): from a QP's own exact primal "
@@ -834,6 +875,10 @@ def main() -> None:
     parser.add_argument("--presets", default="default,realtime")
     parser.add_argument("--datasets", default="", help="comma-separated subset")
     parser.add_argument("--quick", action="store_true", help=f"only {', '.join(QUICK_DATASETS)}")
+    parser.add_argument("--backends", default="",
+                        help="comma-separated subset of " + ", ".join(
+                            sorted({k.split(" ")[0] for k in BACKENDS}))
+                        + " (default: all; the floor and the stub are always measured)")
     parser.add_argument("--no-peers", action="store_true")
     parser.add_argument("--no-nmpc", action="store_true")
     parser.add_argument("--no-default-run", action="store_true")
