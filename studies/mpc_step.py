@@ -798,7 +798,11 @@ CAUSES: dict[str, str] = {
         "product for q, l and u about 1 us), after it 3.0 us (the 203 x 61 product of the "
         "answer check about 2 us), the harness's timer, `observe()` and the calls 0.7 us; "
         "the products are BLAS's, kept so that the commands stay bit-identical; tried: a "
-        "column loop over the check's nonzero blocks (5.1 against 1.9 us for BLAS)."),
+        "column loop over the check's nonzero blocks (5.1 against 1.9 us for BLAS), BLAS "
+        "on 8 row blocks cut to each block's nonzero prefix with a rounding bound that "
+        "leaves the decision to the full product when it could differ (8.6 instead of "
+        "12.4 thousand products, but 3.5 against 2.6 us a check: the calls cost more than "
+        "the products saved)."),
     "per-step work outside the solver": (
         "before the step was compiled around the solver call: about a dozen numpy calls "
         "of 0.1-2 us each (the answer check 3.1 us, the history update 2.2 us, the "
