@@ -40,6 +40,9 @@ class DaqpBackend:
     """
 
     name = "daqp"
+    #: ``solve_vector`` returns DAQP's own solution array (1-D, float64, C-contiguous,
+    #: the QP's size) or None: the linear MPC's compiled step takes it unchecked
+    solve_vector_contract = True
 
     def __init__(self, iter_limit: int = 1000, primal_tol: float = 1e-6,
                  dual_tol: float = 1e-12) -> None:
@@ -79,7 +82,8 @@ class DaqpBackend:
     def solve_vector(self, q: np.ndarray, lower: np.ndarray,
                      upper: np.ndarray) -> np.ndarray | None:
         """:meth:`solve`'s solution alone (None when DAQP reports none), the same two
-        DAQP calls without the result record: the linear MPC's timed step calls this."""
+        DAQP calls without the result record: the linear MPC's timed step calls this
+        (so a subclass that changes :meth:`solve` changes this too)."""
         self._update(f=q, bupper=upper, blower=lower)
         x, _, flag, _ = self._solve()
         return x if flag == 1 or flag == 2 else None

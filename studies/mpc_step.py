@@ -148,7 +148,7 @@ class _Capture:
         self._inner = algo.backend.solve
         algo._solve = self.solve  # type: ignore[method-assign]
         # the compiled step calls the solver through _solve_vector: the answer of _solve
-        algo._solve_vector = algo._vector_of  # type: ignore[method-assign]
+        algo._solve_vector = algo._vector_of
 
     def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
         a = self.algo
@@ -240,11 +240,13 @@ class DaqpFloor:
 
 
 def floor_ratio(t: Timing, floor: Timing) -> float:
-    """A backend's median step over the floor's, paired by repeat (each repeat of the
-    backend follows one repeat of the floor on the same dataset, so that a slow spell
-    of the machine weighs on both sides of a ratio): the median of the per-repeat
-    ratios."""
+    """A backend's median step over the floor's, paired by repeat (repeat ``r`` of every
+    backend runs in the same round as the floor's repeat ``r``, on the same dataset, so
+    that a slow spell of the machine weighs on both sides of a ratio): the median of the
+    per-repeat ratios (NaN without a repeat)."""
     k = min(len(t.medians), len(floor.medians))
+    if k == 0:
+        return math.nan
     return float(np.median([t.medians[i] / floor.medians[i] for i in range(k)]))
 
 
@@ -469,7 +471,7 @@ def run_all(args: argparse.Namespace) -> dict[str, Any]:
             cached = _CachedAnswers(cap.z)
             stub_algo.backend = cached  # type: ignore[assignment]
             stub_algo._solve = cached.solve  # type: ignore[method-assign]
-            stub_algo._solve_vector = cached.solve_vector  # type: ignore[method-assign]
+            stub_algo._solve_vector = cached.solve_vector
             out["stub"][(preset, name)] = stub
             del cap
             timed = {label: make for label, make in backends.items()
@@ -618,7 +620,8 @@ def write_report(out: dict[str, Any], args: argparse.Namespace, wall_s: float) -
               "worst p99.9, worst miss fraction, total failures, largest ratio of its "
               "median to the floor's on the same dataset, repeat spread of the medians on "
               "the worst dataset. A ratio to the floor pairs each repeat of the backend with "
-              "the floor's repeat just before it (the median of the per-repeat ratios).", "",
+              "the floor's repeat of the same round (the median of the per-repeat ratios); "
+              "the floor counts one entry per solver call, a backend one per step.", "",
               "| backend | worst median | worst p99 | worst p99.9 | worst miss | failures | "
               "max median / floor | spread |", "|---|---|---|---|---|---|---|---|"]
         for lab in labels:

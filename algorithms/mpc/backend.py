@@ -79,6 +79,11 @@ class QPBackend(Protocol):
         """Forget the warm start (a new run)."""
         ...
 
+    # Optional, for the linear MPC's compiled step: ``solve_vector(q, lower, upper)``
+    # returns the solution alone (a 1-D C-contiguous float64 array of the QP's size) or
+    # None, with ``solve_vector_contract = True`` on the backend (the step reads the
+    # array unchecked; without the flag it checks the answer of ``solve``).
+
 
 @contextlib.contextmanager
 def quiet_c_stdout() -> Iterator[None]:

@@ -1,18 +1,19 @@
 """The linear MPC's timed step, compiled around the solver call.
 
-:class:`CompiledStep` is the part of :class:`~cueing_bench.algorithms.mpc.linear.LinearMPC`
-that runs at every control period when no subclass hooks a method it replaces (the
-``current_state`` / ``_apply_feedback`` / ``finish_step`` path stays for those, see
-``LinearMPC.step_by_methods``). A step is three calls: the compiled :func:`pre_at
-<cueing_bench.algorithms.mpc.kernels.pre_at>` (feedback sample, history correction,
-``[q; l; u]``), the solver (``solve_vector`` of the backend when it has one: the solution
-or None, no result record), and the compiled :func:`post_at
-<cueing_bench.algorithms.mpc.kernels.post_at>` (answer check, accepted plan, prediction,
-clipped command). A rejected answer takes the Python path of the relaxed retry and the
-fallback (:meth:`CompiledStep._step_rejected`). The step's arrays live in one buffer
-(:mod:`cueing_bench.model.packed`) whose address the kernels take. An algorithm instance
-cannot be copied or pickled (its parameters are a read-only mapping), so no copy can
-step on the original's buffer.
+:class:`CompiledStep` is the part of
+:class:`~cueing_bench.algorithms.mpc.linear.LinearMPC` that runs at every control period
+when no subclass hooks a method it replaces (a subclass that overrides
+``current_state``, ``_apply_feedback``, ``finish_step``, ``_accept`` or
+``_solve_checked`` keeps the method path, ``LinearMPC.step_by_methods``). A step is
+three calls: the compiled :func:`pre_at <cueing_bench.algorithms.mpc.kernels.pre_at>`
+(feedback sample, history correction, ``[q; l; u]``), the solver (``solve_vector`` of a
+backend that declares its contract: the solution or None, no result record), and the
+compiled :func:`post_at <cueing_bench.algorithms.mpc.kernels.post_at>` (answer check, accepted
+plan, prediction, clipped command). A rejected answer takes the Python path of the
+relaxed retry and the fallback (:meth:`CompiledStep._step_rejected`). The step's arrays
+live in one buffer (:mod:`cueing_bench.model.packed`) whose address the kernels take, so
+an instance refuses to be copied or pickled (:meth:`CompiledStep.__reduce_ex__`): a copy
+would step on the original's buffers.
 """
 
 from __future__ import annotations
@@ -67,9 +68,24 @@ class CompiledStep:
     backend: QPBackend
     _solve: Any
 
+    if TYPE_CHECKING:  # LinearMPC's
+        def _fallback(self, x: Array) -> tuple[float, float]: ...
+
+        def step_by_methods(self, demand: float, future: Array | None = None,
+                            accept: Any = None) -> float: ...
+
+    def __reduce_ex__(self, protocol: Any) -> Any:
+        """Refused: the compiled step holds the addresses of this instance's buffers, a
+        copy (``copy``, ``deepcopy``, pickle) would step on them."""
+        raise TypeError(f"{type(self).__name__} cannot be copied or pickled (its compiled "
+                        "step holds the addresses of its buffers); build a new one from "
+                        "the problem and its parameters")
+
     def _bind_step_pack(self, scalars: Array) -> None:
         """Move the step's arrays and ``scalars`` (``kernels.STEP_PARTS``) into one buffer
         and bind the views and the addresses the kernels take."""
+        if not self._Mrow.flags.f_contiguous:  # pre_at reads it column-major
+            raise ValueError("the MPC's fused product matrix must be column-major")
         self._pack = packed.pack([self._Ahb, self._Mrow, self._vec, self._tmp, self._buf,
                                   self._plan_buf, self._W, self._o, self._dmid2,
                                   self._half2, scalars])
@@ -89,11 +105,16 @@ class CompiledStep:
                                                    entries["advance"])
 
     def _bind_solver(self, wrapped: bool) -> None:
-        """The step's solver call: the backend's ``solve_vector`` (the solution or None)
-        when it has one and no subclass wraps ``solve`` (``wrapped``), else the answer of
-        ``_solve`` (:meth:`_vector_of`)."""
+        """The step's solver call: the backend's ``solve_vector`` when the backend
+        declares its contract (``solve_vector_contract = True``: the solution as a 1-D
+        C-contiguous float64 array of the QP's size, or None; the kernels read it
+        unchecked) and no subclass wraps ``solve`` (``wrapped``), else the answer of
+        ``_solve``, checked (:meth:`_vector_of`). To watch the solver of a built
+        algorithm, replace ``_solve_vector`` (the studies do)."""
         direct = getattr(self.backend, "solve_vector", None)
-        self._solve_vector = direct if direct is not None and not wrapped else self._vector_of
+        trusted = getattr(self.backend, "solve_vector_contract", False) is True
+        self._solve_vector = (direct if direct is not None and trusted and not wrapped
+                              else self._vector_of)
 
     def _vector_of(self, q: Array, lower: Array, upper: Array) -> Array | None:
         """``_solve``'s answer as the step's kernels take it (a 1-D C-contiguous float64
@@ -113,7 +134,7 @@ class CompiledStep:
 
     def step(self, demand: float, future: Array | None = None) -> float:
         if not self._compiled_step:  # a subclass hooks a method the kernels replace
-            return self.step_by_methods(demand, future)  # type: ignore[attr-defined]
+            return self.step_by_methods(demand, future)
         k = self._step_index
         hist = self._hist
         self._kpre(self._address, self._ring_address, k, hist.pending_age, self._fb_theta,
@@ -143,6 +164,6 @@ class CompiledStep:
                     self._plan_age = 0
                     return cmd
         self.solver_failure_count += 1
-        accel, theta = self._fallback(self._rows[k % HISTORY_PERIODS][:self._n])  # type: ignore[attr-defined]
+        accel, theta = self._fallback(self._rows[k % HISTORY_PERIODS][:self._n])
         self._kadvance(self._address, self._ring_address, k, accel)
         return min(max(theta + self._neutral, 0.0), self._theta_max)

@@ -149,7 +149,7 @@ def post_at(address: int, ring: int, z: Array, k: int,
     """Check the answer ``z`` of step ``k`` (:func:`accept`); if it passes, keep
     ``[x0; a; 1; z]`` as the accepted plan, record its first acceleration and predict
     the next state (:func:`after_accept`), and return the clipped command [rad];
-    -1.0 if it fails (nothing else changed)."""
+    -1.0 if it fails (the history and the accepted plan unchanged)."""
     sc = packed.vector_at(address, _SCAL)
     n = int(sc[3])
     rows = _ring(ring, n + 2)

@@ -292,7 +292,8 @@ class LinearMPC(CompiledStep, CueingAlgorithm):
         self._kaccept = mpc_kernels.entries("F" if self._Mrow.flags.f_contiguous
                                             else "C")["accept"]
         self._compiled_step = not self._preview and all(getattr(type(self), m) is getattr(
-            LinearMPC, m) for m in ("current_state", "_apply_feedback", "finish_step"))
+            LinearMPC, m) for m in ("current_state", "_apply_feedback", "finish_step",
+                                    "_accept", "_solve_checked"))
         self._a_max = self.problem.plant.limits.accel_max_radps2
         self._dt = self.problem.dt_s
         self._lead_steps = math.floor(self.problem.command_lead_s / self._dt + 1e-9)

@@ -10,8 +10,8 @@ indexes (:func:`pack_plant`) and the state of every segment.
 
 Compiled by numba (no ``fastmath``: IEEE operations in the order written; Python's
 ``min``/``max`` argument order is kept for signed zeros) and cached on disk in the user's
-cache folder (:func:`cache_dir`), so the one-time compile cost is paid at the first run
-after an install (:func:`ensure_compiled` measures it).
+cache folder (:func:`~cueing_bench.model.jit.kernel_cache_dir`), so the one-time compile
+cost is paid at the first run after an install (:func:`ensure_compiled` measures it).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 from cueing_bench.model import packed
-from cueing_bench.model.jit import cache_dir, cached_njit, f8_pointer, numba
+from cueing_bench.model.jit import cache_dir, cached_njit, f8_pointer, kernel_cache_dir, numba
 from cueing_bench.model.plant import GSeatPlant
 from numpy.typing import NDArray
 
@@ -469,7 +469,7 @@ def compile_notice(extra: Sequence[tuple[Any, Sequence[Any]]] = ()) -> str | Non
     if not misses:
         return None
     return (f"compiled the numba kernels (flap drive, filters, exact response, MPC step) in "
-            f"{seconds:.1f} s (once per install or upgrade; cached in {cache_dir()})")
+            f"{seconds:.1f} s (once per install or upgrade; cached in {kernel_cache_dir()})")
 
 
 def ensure_compiled() -> float:

@@ -33,8 +33,10 @@ Array = NDArray[np.float64]
 def sample_period(k: int, age_periods: float) -> int:
     """The period ``s = k - age`` whose start a feedback sample of this age describes at
     step ``k``, or -1 when the row ``s - 1`` its correction needs has left the ring (or
-    ``s < 1``). The rule of :meth:`FeedbackHistory.take`; compiled kernels compile this
-    same function."""
+    ``s < 1``, or the age is not a number). The rule of :meth:`FeedbackHistory.take`;
+    compiled kernels compile this same function."""
+    if not 0.0 <= age_periods <= HISTORY_PERIODS:  # older than the ring (or NaN): none
+        return -1
     s = k - round(age_periods)
     if s < 1 or s <= k - HISTORY_PERIODS + 1:  # x_(s-1) must still be in the ring
         return -1

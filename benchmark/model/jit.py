@@ -1,8 +1,8 @@
 """numba as the suite's compiled kernels use it: the on-disk cache in the user's cache
-folder (:func:`cache_dir`), no ``fastmath`` (IEEE operations in the order written, no
-contraction into fused multiply-adds), so that compiled results are bit-identical to the
-Python (or scipy) reference they replace. Import numba through this module: the cache
-folder is read when numba is imported.
+folder (:func:`kernel_cache_dir`: one folder per source digest), no ``fastmath`` (IEEE
+operations in the order written, no contraction into fused multiply-adds), so that
+compiled results are bit-identical to the Python (or scipy) reference they replace.
+Import numba through this module: the cache folder is read when numba is imported.
 """
 
 from __future__ import annotations
@@ -12,7 +12,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ["cache_dir", "cached_njit", "entry_point", "f8_pointer", "numba", "types"]
+__all__ = ["cache_dir", "cached_njit", "entry_point", "f8_pointer", "kernel_cache_dir", "numba",
+           "source_stamp", "types"]
 
 
 def cache_dir() -> Path:
@@ -30,21 +31,53 @@ def cache_dir() -> Path:
     return base / "cueing-bench" / "numba"
 
 
+def source_stamp(root: Path | None = None) -> str:
+    """A digest of every Python source of the package (``root``: another source tree)
+    and of numba's version.
+
+    numba checks a cached kernel against the file that defines it only, and freezes the
+    globals it reads (a constant, a function of another module) when it compiles: a
+    kernel of ``algorithms/mpc/kernels.py`` built on ``model/packed.py``'s layout would
+    keep the old layout after an edit of ``packed.py`` alone. The cache folder is
+    therefore one per source digest (:func:`kernel_cache_dir`): an installed version
+    compiles once, a changed source tree compiles anew."""
+    import contextlib
+    import hashlib
+    from importlib.metadata import PackageNotFoundError, version
+
+    digest = hashlib.sha256()
+    top = Path(__file__).absolute().parents[1] if root is None else root  # the package
+    for path in sorted(top.rglob("*.py")):
+        digest.update(path.relative_to(top).as_posix().encode())
+        digest.update(path.read_bytes())
+    with contextlib.suppress(PackageNotFoundError):  # numba is a dependency
+        digest.update(version("numba").encode())
+    return digest.hexdigest()[:16]
+
+
+def kernel_cache_dir() -> Path:
+    """Where the compiled kernels of this source tree are cached: :func:`cache_dir` /
+    :func:`source_stamp`."""
+    return cache_dir() / _STAMP
+
+
+_STAMP = source_stamp()
+
 if "numba" not in sys.modules and not os.environ.get("NUMBA_CACHE_DIR"):
-    os.environ["NUMBA_CACHE_DIR"] = str(cache_dir())
+    os.environ["NUMBA_CACHE_DIR"] = str(kernel_cache_dir())
 import numba  # noqa: E402  (the cache folder is read when numba is imported)
 from numba.core import types  # noqa: E402
 from numba.extending import intrinsic  # noqa: E402
 
 if not getattr(numba.config, "CACHE_DIR", ""):  # numba was imported before this module
-    setattr(numba.config, "CACHE_DIR", str(cache_dir()))  # noqa: B010  (read at decoration)
+    setattr(numba.config, "CACHE_DIR", str(kernel_cache_dir()))  # noqa: B010  (read at decoration)
 
 
 def _cache_writable() -> bool:
     """The cache folder exists or can be made, and can be written (else: no disk cache,
     the kernel compiles in every process)."""
     try:
-        folder = Path(getattr(numba.config, "CACHE_DIR", "") or cache_dir())
+        folder = Path(getattr(numba.config, "CACHE_DIR", "") or kernel_cache_dir())
         folder.mkdir(parents=True, exist_ok=True)
         return os.access(folder, os.W_OK)
     except OSError:

@@ -8,8 +8,8 @@ layout has one home: Python reads its views back with :func:`views`, compiled co
 given to :func:`pack`).
 
 Header: ``[n_parts, then per part: offset, rows, cols, column-major (0 or 1)]``; a
-one-dimensional part has ``cols = 0``. The owner keeps the buffer alive for as long as
-compiled code holds its address.
+one-dimensional part has ``cols = -1``. Every part starts on a 64-byte boundary. The
+owner keeps the buffer alive for as long as compiled code holds its address.
 """
 
 from __future__ import annotations
@@ -26,21 +26,26 @@ __all__ = ["address_of", "fortran_at", "matrix_at", "pack", "scalar_at", "vector
 
 Array = NDArray[np.float64]
 _PER_PART = 4
+_ALIGN = 8  # float64 entries in 64 bytes
 
 
 def pack(parts: Sequence[Array]) -> Array:
     """One buffer holding copies of ``parts`` (1-D, or 2-D in their own memory order: a
-    column-major part stays column-major), after the header that describes them."""
-    header = 1 + _PER_PART * len(parts)
-    buf = np.zeros(header + sum(int(np.asarray(p).size) for p in parts))
-    buf[0] = len(parts)
-    offset = header
-    for i, part in enumerate(parts):
-        a = np.asarray(part, dtype=np.float64)
+    column-major part stays column-major), after the header that describes them; every
+    part starts on a 64-byte boundary (as BLAS finds numpy's own arrays)."""
+    arrays = [np.asarray(p, dtype=np.float64) for p in parts]
+    for i, a in enumerate(arrays):
         if a.ndim not in (1, 2):
             raise ValueError(f"pack: part {i} has {a.ndim} dimensions (1 or 2 allowed)")
+    header = 1 + _PER_PART * len(arrays)
+    buf = np.zeros(header + sum(a.size + _ALIGN for a in arrays))
+    buf[0] = len(arrays)
+    base = address_of(buf) // 8
+    offset = header
+    for i, a in enumerate(arrays):
+        offset += -(base + offset) % _ALIGN  # to the next 64-byte boundary
         fortran = a.ndim == 2 and a.flags.f_contiguous and not a.flags.c_contiguous
-        rows, cols = (a.shape[0], 0) if a.ndim == 1 else a.shape
+        rows, cols = (a.shape[0], -1) if a.ndim == 1 else a.shape
         buf[1 + _PER_PART * i:1 + _PER_PART * (i + 1)] = (offset, rows, cols, float(fortran))
         buf[offset:offset + a.size] = a.ravel(order="F" if fortran else "C")
         offset += a.size
@@ -52,8 +57,8 @@ def views(buf: Array) -> list[Array]:
     out = []
     for i in range(int(buf[0])):
         o, r, c, f = (int(v) for v in buf[1 + _PER_PART * i:1 + _PER_PART * (i + 1)])
-        flat = buf[o:o + r * max(c, 1)]
-        out.append(flat if c == 0 else flat.reshape((r, c), order="F" if f else "C"))
+        flat = buf[o:o + (r if c < 0 else r * c)]
+        out.append(flat if c < 0 else flat.reshape((r, c), order="F" if f else "C"))
     return out
 
 
@@ -76,7 +81,7 @@ def vector_at(address: int, i: int) -> Any:  # pragma: no cover - compiled
     memory order)."""
     o, r, c = _part(address, i)
     return numba.carray(f8_pointer(address + 8 * o),  # type: ignore[call-arg]
-                        (r * max(c, 1),))
+                        (r if c < 0 else r * c,))
 
 
 @cached_njit

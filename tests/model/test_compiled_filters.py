@@ -160,10 +160,9 @@ def test_the_mpc_step_buffer_is_never_shared_by_a_copy() -> None:
     from cueing_bench.model.history import FeedbackHistory
 
     a = MPCQpsolvers(CueingProblem.from_preset("default"))
-    with pytest.raises(TypeError):
-        copy.deepcopy(a)
-    with pytest.raises(TypeError):
-        pickle.dumps(a)
+    for duplicate in (copy.copy, copy.deepcopy, pickle.dumps):
+        with pytest.raises(TypeError, match="holds the addresses of its buffers"):
+            duplicate(a)
     hist = FeedbackHistory(5, 3, channels=2)
     hist.hold(2.0)
     for twin in (copy.deepcopy(hist), pickle.loads(pickle.dumps(hist))):
@@ -173,3 +172,24 @@ def test_the_mpc_step_buffer_is_never_shared_by_a_copy() -> None:
         assert twin.data[1, 7, 0] == 4.5 and twin.data[0, 3, 2] == -1.0
         assert not np.shares_memory(twin.data, hist.data)
         assert hist.data[1, 7, 0] == 0.0
+
+
+def test_the_feedback_sample_rule_is_the_same_compiled() -> None:
+    """``history.sample_period`` in Python (``FeedbackHistory.take``) and as the MPC
+    step's kernel compiles it: the same period for every age, halves (round half to
+    even), ages older than the ring, negative, infinite and NaN ones included."""
+    from cueing_bench.algorithms.mpc.kernels import _sample_period
+    from cueing_bench.model.history import HISTORY_PERIODS, FeedbackHistory, sample_period
+
+    ages = [0.0, 0.5, 1.0, 1.5, 2.5, 3.49, 62.5, 63.0, 63.5, 64.0, 64.5, 1e300,
+            float("inf"), -0.0, -1.0, float("nan")]
+    for k in (0, 1, 2, 3, 62, 63, 64, 65, 200):
+        for age in ages:
+            s = sample_period(k, age)
+            assert _sample_period(k, age) == s, (k, age)
+            if 0.0 <= age <= 3.0 and k - round(age) >= max(1, k - HISTORY_PERIODS + 2):
+                assert s == k - round(age)  # a sample still in the ring is taken
+            hist = FeedbackHistory(3, 1)
+            hist.hold(age)
+            assert hist.take(k) == (None if s < 0 else s)
+            assert hist.pending_age == -1.0 or age < 0.0

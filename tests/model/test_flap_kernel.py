@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -126,6 +127,26 @@ def test_the_cache_lives_in_the_users_cache_folder(monkeypatch, tmp_path) -> Non
     assert flap_kernel.ensure_compiled() >= 0.0
     for kernel in (flap_kernel.step_one, *exact_kernel.kernels(), *filter_kernel.kernels()):
         assert not kernel.targetoptions.get("fastmath", False)
+
+
+def test_the_cache_folder_changes_with_any_source_of_the_package(tmp_path) -> None:
+    """numba checks a cached kernel against its own file only: a kernel built on another
+    module's function or constant would outlive an edit of that module. The cache
+    folder is one per digest of every source (and numba's version)."""
+    import shutil
+
+    from cueing_bench.model import jit
+
+    tree = tmp_path / "pkg"
+    shutil.copytree(Path(jit.__file__).absolute().parents[1], tree, symlinks=False,
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    before = jit.source_stamp(tree)
+    assert jit.source_stamp(tree) == before  # a digest, not a clock
+    layout = tree / "model" / "packed.py"
+    layout.write_text(layout.read_text(encoding="utf-8") + "\n# edited\n", encoding="utf-8")
+    assert jit.source_stamp(tree) != before
+    assert jit.kernel_cache_dir().parent == jit.cache_dir()
+    assert jit.kernel_cache_dir().name == jit.source_stamp()
 
 
 @pytest.mark.parametrize(("preset", "kw"), [("flight", {}), ("four_flap", {"preload_deg": 4}),

@@ -59,6 +59,18 @@ def test_parts_round_trip_in_python_and_compiled_code() -> None:
     assert packed.address_of(f) == addr + 8 * int(buf[1 + 4 * 2])
 
 
+def test_parts_start_on_64_byte_boundaries_and_empty_ones_stay_empty() -> None:
+    parts = [np.ones(3), np.zeros((4, 0)), np.full((2, 3), 2.0), np.zeros(0), np.ones(5)]
+    buf = packed.pack(parts)
+    views = packed.views(buf)
+    for part, view in zip(parts, views, strict=True):
+        assert view.shape == part.shape
+        np.testing.assert_array_equal(view, part)
+        if view.size:
+            assert packed.address_of(view) % 64 == 0
+    assert not np.shares_memory(views[2], views[4])
+
+
 def test_a_part_of_three_dimensions_is_refused() -> None:
     with pytest.raises(ValueError, match="part 0 has 3 dimensions"):
         packed.pack([np.zeros((2, 2, 2))])
