@@ -29,8 +29,8 @@ from cueing_bench.model import history, packed
 from cueing_bench.model.jit import cached_njit, entry_point, f8_pointer, numba, types
 from numpy.typing import NDArray
 
-__all__ = ["STEP_PARTS", "accept", "advance_at", "after_accept", "before_solve",
-           "compile_kernels", "entries", "kernels", "numpy_accept", "numpy_step", "post_at",
+__all__ = ["STEP_PARTS", "accept", "accept_entry", "advance_at", "after_accept",
+           "before_solve", "compile_kernels", "kernels", "numpy_accept", "numpy_step", "post_at",
            "pre_at", "step_entries"]
 
 Array = NDArray[np.float64]
@@ -190,23 +190,17 @@ def step_entries() -> dict[str, Any]:
     return _STEP_ENTRIES
 
 
-_ENTRIES: dict[str, Any] = {}
+_ACCEPT: list[Any] = []
 
 
-def entries(m_layout: str) -> dict[str, Any]:
-    """Entry points (no per-call type dispatch) of the three kernels, for a product
-    matrix ``M`` of layout ``m_layout`` (``C`` or ``F``)."""
-    if m_layout not in _ENTRIES:
-        f8, i8, b1 = types.float64, types.int64, types.boolean
-        v, m2c = f8[::1], f8[:, ::1]
-        m2 = f8[::1, :] if m_layout == "F" else m2c
-        _ENTRIES[m_layout] = {
-            "before": entry_point(before_solve, m2c, m2c, m2, v, v, i8, i8, f8, f8, i8, i8,
-                                  i8, f8),
-            "accept": entry_point(accept, v, v, v, m2c, v, b1, v, v),
-            "after": entry_point(after_accept, m2c, m2c, v, i8, i8, f8),
-        }
-    return _ENTRIES[m_layout]
+def accept_entry() -> Any:
+    """The entry point (no per-call type dispatch) of :func:`accept` for arrays, the
+    check of the method path (``LinearMPC._accept``)."""
+    if not _ACCEPT:
+        f8, b1 = types.float64, types.boolean
+        v = f8[::1]
+        _ACCEPT.append(entry_point(accept, v, v, v, f8[:, ::1], v, b1, v, v))
+    return _ACCEPT[0]
 
 
 def numpy_accept(mpc: Any, row: Array, z: Array, relaxed: bool) -> bool:
@@ -236,7 +230,7 @@ def numpy_step(mpc: Any, demand: float) -> float:
 def compile_kernels() -> None:
     """Compile (or load from the cache) the entry points ``LinearMPC`` uses (the step's,
     and the check of the method path)."""
-    entries("F")
+    accept_entry()
     step_entries()
 
 

@@ -289,8 +289,7 @@ class LinearMPC(CompiledStep, CueingAlgorithm):
                                        self._i_theta, self._i_demand], dtype=np.float64))
         # x_(j+1) = Ahb @ [x_j; a_j; 1]: the replay's step (hold model, method path)
         self._advance = functools.partial(np.dot, self._Ahb)
-        self._kaccept = mpc_kernels.entries("F" if self._Mrow.flags.f_contiguous
-                                            else "C")["accept"]
+        self._kaccept = mpc_kernels.accept_entry()
         self._compiled_step = not self._preview and all(getattr(type(self), m) is getattr(
             LinearMPC, m) for m in ("current_state", "_apply_feedback", "finish_step",
                                     "_accept", "_solve_checked"))
